@@ -1,0 +1,17 @@
+"""``calib extract``."""
+
+from __future__ import annotations
+
+import argparse
+
+SUMMARY = "(extract: not implemented yet)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    from calib.errors import CalibError
+
+    raise CalibError("'calib extract' is not implemented yet")

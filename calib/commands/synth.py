@@ -1,0 +1,17 @@
+"""``calib synth``."""
+
+from __future__ import annotations
+
+import argparse
+
+SUMMARY = "(synth: not implemented yet)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    from calib.errors import CalibError
+
+    raise CalibError("'calib synth' is not implemented yet")
