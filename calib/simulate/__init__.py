@@ -1,0 +1,1 @@
+"""Simulation of the SFA slider block with stick and slip (kernel + protocols)."""

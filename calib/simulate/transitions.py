@@ -1,0 +1,210 @@
+"""Transitions between stick slip and steady sliding (dimensionless).
+
+* V_c(down) -- lowering V, small perturbations of steady sliding grow: the Hopf
+  point V_H, where Tr J = 0 (closed form per law; exact, no integration).
+* V_c(up) -- raising V, the block no longer resticks: the largest V at which a
+  stable stick-slip cycle exists. calib finds it on the stick-to-stick return map
+  P (kernel.return_map): a stick onset lies on the line f = theta, so P is a map
+  of one number. A stable cycle is a root of G(theta) = P(theta) - theta where G
+  crosses from + to -; it exists while min_theta G < 0. V_c(up) is the root of
+  m(V) = min_theta G(theta; V), found by bracketing from V_H and a secant /
+  bisection hybrid (m jumps to "no returning orbit" for model I, where the cycle
+  disappears at V_H itself). Orbits that do not stick again count as G = +1.
+* The paper's protocol (ramps with a dwell) is in :mod:`calib.simulate.protocols`
+  and converges to these values as the dwell grows (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.models import Dimensionless, FrictionLaw
+from calib.simulate import kernel as _k
+
+#: tolerance in V~ of the fast V_c(up) and the integrator tolerance it uses
+FAST_VC_TOL = 1e-6
+FAST_RTOL = 1e-8
+
+
+@dataclass(frozen=True)
+class CriticalVelocities:
+    """Dimensionless transition velocities at one (tau~, alpha~).
+
+    ``up`` is NaN when no stick slip exists at any V (k >= k_max for models I
+    and II); ``tolerance`` is the accuracy in V~ that the method aims at.
+    """
+
+    hopf: float
+    up: float
+    down: float
+    method: str
+    tolerance: float
+    evaluations: int = 0
+
+
+def stick_window(V: float, tau: float) -> tuple[float, float]:
+    """Range of theta~ where a sliding block can stick at drive V~: theta (1 - theta)/tau > V."""
+    disc = 1.0 - 4.0 * V * tau
+    if disc <= 0:
+        return (math.nan, math.nan)
+    r = math.sqrt(disc)
+    return (0.5 * (1.0 - r), 0.5 * (1.0 + r))
+
+
+class _ReturnMap:
+    def __init__(self, nd: Dimensionless, rtol: float):
+        self.nd = nd
+        self.rtol = rtol
+        self.atol = rtol * 1e-3
+        self.evaluations = 0
+        # a generous cap: many periods of small oscillation (2 pi sqrt(tau) .. )
+        self.t_max = 2000.0 * (1.0 + nd.tau + 1.0 / max(nd.alpha, 1e-12))
+
+    def __call__(self, theta: float, V: float) -> float:
+        self.evaluations += 1
+        nd = self.nd
+        th, _, _ = _k.return_map(
+            theta, V, nd.tau, nd.alpha, float(nd.exponent), self.rtol, self.atol, self.t_max
+        )
+        return th
+
+    def margin(self, V: float, guess: float | None = None) -> tuple[float, float]:
+        """m(V) = min over stick onsets of P(theta) - theta (+1 where no return), and argmin."""
+        lo, hi = stick_window(V, self.nd.tau)
+        if not lo < hi:
+            return 1.0, math.nan
+
+        def g(theta):
+            p = self(theta, V)
+            return 1.0 if math.isnan(p) else p - theta
+
+        eps = 1e-9
+        a, b = lo + eps, hi - eps
+        if guess is not None and a < guess < b:
+            # warm start: golden-section search on a small bracket around the guess
+            w = 0.05 * (b - a)
+            xa, xb = max(a, guess - w), min(b, guess + w)
+            xm = guess
+            ga, gm, gb = g(xa), g(guess), g(xb)
+            if not (gm <= ga and gm <= gb):
+                return self._scan(g, a, b)
+            return _golden(g, xa, xm, xb, ga, gm, gb, tol=1e-7)
+        return self._scan(g, a, b)
+
+    def _scan(self, g, a, b):
+        xs = np.linspace(a, b, 17)
+        gs = np.array([g(x) for x in xs])
+        i = int(np.argmin(gs))
+        ia, ib = max(i - 1, 0), min(i + 1, xs.size - 1)
+        if ia == i or ib == i:
+            return float(gs[i]), float(xs[i])
+        return _golden(g, xs[ia], xs[i], xs[ib], gs[ia], gs[i], gs[ib], tol=1e-7)
+
+
+def _golden(g, a, m, b, ga, gm, gb, tol):
+    """Brent-free golden-section refinement of a bracketed minimum (a < m < b)."""
+    invphi = (math.sqrt(5.0) - 1.0) / 2.0
+    best_x, best_g = m, gm
+    for _ in range(60):
+        if b - a < tol:
+            break
+        # parabolic step through the three points, fall back to golden section
+        denom = (m - a) * (gm - gb) - (m - b) * (gm - ga)
+        x = math.nan
+        if denom != 0.0:
+            x = m - 0.5 * ((m - a) ** 2 * (gm - gb) - (m - b) ** 2 * (gm - ga)) / denom
+        if not (a < x < b) or abs(x - m) < 0.1 * tol:
+            x = m + (1 - invphi) * (b - m) if (b - m) > (m - a) else m - (1 - invphi) * (m - a)
+        gx = g(x)
+        if gx < best_g:
+            best_x, best_g = x, gx
+        if x > m:
+            if gx < gm:
+                a, ga, m, gm = m, gm, x, gx
+            else:
+                b, gb = x, gx
+        else:
+            if gx < gm:
+                b, gb, m, gm = m, gm, x, gx
+            else:
+                a, ga = x, gx
+        if abs(gx - gm) < 1e-12 and b - a < 1e3 * tol:
+            break
+    return best_g, best_x
+
+
+def critical_velocity_up(
+    law: FrictionLaw, nd: Dimensionless, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
+) -> tuple[float, int]:
+    """V~_c(up): the largest V~ with a stable stick-slip cycle (overdamped block).
+
+    Returns (V~_c(up), number of return-map evaluations). NaN when stick slip
+    does not exist (no Hopf point and no cycle at small V).
+    """
+    if nd.mass != 0.0:
+        raise NotImplementedError("the fast V_c(up) method is for the overdamped block (M = 0)")
+    pmap = _ReturnMap(nd, rtol)
+    vh = law.hopf_velocity(nd.tau, nd.alpha)
+    v_ceiling = 1.0 / (4.0 * nd.tau)  # above it the block can never stick
+    if not vh > 0:
+        vh = math.nan
+    # lower end: a velocity with a stable stick-slip cycle
+    v_lo = (vh if not math.isnan(vh) else v_ceiling) * (1.0 - 1e-3)
+    m_lo, x_lo = pmap.margin(v_lo)
+    shrink = 0
+    while not m_lo < 0:
+        v_lo *= 0.5
+        shrink += 1
+        if shrink > 30:
+            return math.nan, pmap.evaluations
+        m_lo, x_lo = pmap.margin(v_lo)
+    # upper end: geometric steps until the cycle is gone
+    step = 0.02 * v_lo
+    v_hi = v_lo
+    m_hi = m_lo
+    guess = x_lo
+    while m_hi < 0:
+        v_lo, m_lo, x_lo = v_hi, m_hi, guess
+        v_hi = min(v_hi + step, v_ceiling)
+        m_hi, guess = pmap.margin(v_hi, x_lo)
+        step *= 2.0
+        if v_hi >= v_ceiling and m_hi < 0:
+            return v_ceiling, pmap.evaluations
+    # refine: secant where both margins are real numbers (model II fold), else bisection
+    for _ in range(200):
+        if v_hi - v_lo <= tol:
+            break
+        if m_hi < 1.0 and m_lo < 0.0 and m_hi > 0.0:
+            v = v_lo - m_lo * (v_hi - v_lo) / (m_hi - m_lo)
+            # keep away from the ends so the bracket shrinks on both sides
+            margin = 0.1 * (v_hi - v_lo)
+            v = min(max(v, v_lo + margin * 0.01), v_hi - margin * 0.01)
+        else:
+            v = 0.5 * (v_lo + v_hi)
+        m, x = pmap.margin(v, x_lo)
+        if m < 0:
+            v_lo, m_lo, x_lo = v, m, x
+        else:
+            v_hi, m_hi = v, m
+        if m_hi < 1.0 and m_lo < 0.0 and abs(m) < 1e-9:
+            break
+    return 0.5 * (v_lo + v_hi), pmap.evaluations
+
+
+def critical_velocities(
+    law: FrictionLaw, nd: Dimensionless, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
+) -> CriticalVelocities:
+    """V~_H, V~_c(up) (fast return-map method) and V~_c(down) = V~_H."""
+    vh = law.hopf_velocity(nd.tau, nd.alpha)
+    up, n = critical_velocity_up(law, nd, tol=tol, rtol=rtol)
+    return CriticalVelocities(
+        hopf=vh,
+        up=up,
+        down=vh if vh > 0 else math.nan,
+        method="fast",
+        tolerance=tol,
+        evaluations=n,
+    )
