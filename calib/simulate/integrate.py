@@ -62,7 +62,7 @@ class SegmentResult:
 
     @property
     def stopped(self) -> bool:
-        """True if the run stopped at the requested number of stick events."""
+        """True if the run stopped at the requested number of stick events or force maxima."""
         return self.status == _k.STATUS_STOPPED
 
 
@@ -139,6 +139,7 @@ class Orbit:
         window_start: float | None = None,
         stop_after_sticks: int = 0,
         stop_on_decay: bool = False,
+        stop_after_peaks: int = 0,
         max_events: int = 100_000,
         max_steps: int = DEFAULT_MAX_STEPS,
     ) -> SegmentResult:
@@ -177,6 +178,7 @@ class Orbit:
             int(stop_after_sticks),
             int(max_steps),
             bool(stop_on_decay),
+            int(stop_after_peaks),
         )
         if status in (_k.STATUS_STEP_FAILURE, _k.STATUS_MAX_STEPS):
             what = "step size underflow" if status == _k.STATUS_STEP_FAILURE else "step cap"

@@ -176,7 +176,7 @@ def stick_duration(f0, theta0, V, tau):
     """
     g0 = f0 - theta0
     rate0 = theta0 * (1.0 - theta0) / tau
-    if g0 > 0.0 or (g0 == 0.0 and V >= rate0):
+    if g0 > 0.0 or (g0 == 0.0 and rate0 <= V):
         return 0.0
     if V <= 0.0:
         return math.inf
@@ -269,6 +269,7 @@ def advance(
     stop_after_sticks,
     max_steps,
     stop_on_decay,
+    stop_after_peaks=0,
 ):
     """Integrate at constant drive V~ from ``state`` up to time ``t_end``.
 
@@ -302,6 +303,9 @@ def advance(
         lower: the orbit spirals into steady sliding (in the plane, between cycles the
         amplitude changes monotonically) and will not stick again; likewise when theta
         reaches the invariant theta = 0 (model I's melted trap).
+    stop_after_peaks : int
+        Return STATUS_STOPPED at the force maximum that makes this many in this call
+        (0: never); the state is then exactly at that maximum.
 
     Returns
     -------
@@ -319,6 +323,7 @@ def advance(
     n_samples = sample_times.shape[0]
     n_ev_max = events.shape[0]
     sticks_here = 0
+    peaks_here = 0
     steps = 0
     status = STATUS_DONE
     if not stuck and m == 0.0 and f - th <= 0.0:
@@ -446,6 +451,15 @@ def advance(
                             events[k, 2] = fp
                             events[k, 3] = tp
                         counters[N_EVENTS] = k + 1
+                    peaks_here += 1
+                    if stop_after_peaks > 0 and peaks_here >= stop_after_peaks:
+                        fp, tp, up, _, _, _, _, _, _ = _dp_step(
+                            f, th, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m
+                        )
+                        t = t + hp
+                        f, th, u = fp, tp, up
+                        status = STATUS_STOPPED
+                        break
                     if stop_on_decay and fp < last_peak and last_peak < math.inf:
                         t = t + h_try
                         f, th, u = f5, t5, u5
