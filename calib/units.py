@@ -30,6 +30,28 @@ SI_UNITS = {
 _NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
 _NUMBER_RE = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
 _PLUSMINUS_RE = re.compile(r"\s*(?:\+-|\+/-|±)\s*")
+# Units go to pint only if they are a plain product of unit names with small integer
+# powers: pint evaluates numbers inside unit expressions, and "10**10**10" would hang.
+_UNIT_TERM = r"[A-Za-zµμ°Ω%_]+(?:\s*(?:\^|\*\*)\s*[+-]?[0-9]{1,2})?"
+_SAFE_UNIT_RE = re.compile(rf"(?:1\s*/\s*)?{_UNIT_TERM}(?:\s*[*/.·]?\s*{_UNIT_TERM})*|1|-|")
+
+
+def unsafe_unit_reason(unit_text: str) -> str | None:
+    """Why ``unit_text`` is refused before it reaches pint, or None if it is a plain unit."""
+    text = unit_text.strip()
+    depth = 0
+    for ch in text:
+        depth += {"(": 1, ")": -1}.get(ch, 0)
+        if depth < 0:
+            break
+    if len(text) > 40:
+        return f"unit {unit_text[:40]!r}... is too long (at most 40 characters)"
+    if depth != 0 or not _SAFE_UNIT_RE.fullmatch(text.replace("(", " ").replace(")", " ").strip()):
+        return (
+            f"unknown or malformed unit {unit_text!r} (expected unit names with small integer "
+            "powers, e.g. 'kN/m', 'um/s', 'N*s/m', 'm^2')"
+        )
+    return None
 
 
 @lru_cache(maxsize=1)
@@ -74,6 +96,9 @@ def unit_factor(unit_text: str, quantity: str) -> tuple[float, float]:
     import pint
 
     target = SI_UNITS[quantity]
+    reason = unsafe_unit_reason(unit_text)
+    if reason:
+        raise InputError(reason)
     try:
         unit = _unit(unit_text)
     except (pint.errors.PintError, AttributeError, TypeError, ValueError, SyntaxError) as exc:

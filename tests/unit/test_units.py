@@ -46,3 +46,8 @@ def test_value_with_error():
 def test_bad_quantities_name_the_value(text, quantity, match):
     with pytest.raises(InputError, match=match):
         parse_value_with_error(text, quantity, name="opt")
+
+
+def test_unit_expressions_that_would_make_pint_evaluate_numbers_are_refused():
+    with pytest.raises(InputError, match="malformed unit"):
+        parse_quantity("1 m*10**10**10", "length", name="opt")

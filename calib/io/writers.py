@@ -1,0 +1,386 @@
+"""Write the three data formats (the inverse of :mod:`calib.io.loaders`).
+
+Values are given in SI and written in the unit asked for (SI by default) with
+enough digits to read back to the same float (exactly so in SI units). Every
+file is written atomically: to a temporary file in the same folder, then
+``os.replace``; a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from collections.abc import Iterable, Mapping
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+
+from calib.errors import InputError
+from calib.io.formats import COLUMNS, DIRECTIONS, HEADER_QUANTITIES
+from calib.units import SI_UNITS, parse_value_with_error, unit_factor
+
+_KEY_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_COMMENT_AS_HEADER_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\s*=.*")
+_CHUNK_ROWS = 200_000
+
+
+def _si_unit(name: str) -> str:
+    return SI_UNITS[COLUMNS[name].quantity]
+
+
+def _header_lines(
+    kind: str,
+    header: Mapping[str, str | float] | None,
+    extra: Mapping[str, str],
+    comments: Iterable[str],
+) -> list[str]:
+    lines = [f"# kind = {kind}"]
+    for text in comments:
+        text = str(text)
+        if "\n" in text or "\r" in text:
+            raise InputError(f"comments: {text!r} spans several lines; give one line per entry")
+        if _COMMENT_AS_HEADER_RE.fullmatch(text.strip()):
+            raise InputError(
+                f"comments: {text!r} would read back as a 'key = value' header line; "
+                "put it in header= instead"
+            )
+        lines.append(f"# {text}".rstrip())
+    items = dict(header or {})
+    for key in extra:
+        if key in items:
+            raise InputError(
+                f"header: {key!r} is also given as an argument ({extra[key]!r}); give it once"
+            )
+    items.update(extra)
+    if items.get("kind", kind) != kind:
+        raise InputError(f"header: kind = {items['kind']!r} but this writer writes {kind!r}")
+    items.pop("kind", None)
+    for key, value in items.items():
+        if not isinstance(key, str) or not _KEY_RE.fullmatch(key):
+            raise InputError(f"header: key {key!r} is not a name (expected letters, digits and _)")
+        if isinstance(value, bool) or not isinstance(value, str | int | float):
+            raise InputError(f"header: {key} = {value!r}; expected a string or a number")
+        if not isinstance(value, str):
+            if not math.isfinite(value):
+                raise InputError(f"header: {key} = {value!r} is not finite")
+            quantity = HEADER_QUANTITIES.get(key)
+            unit = SI_UNITS[quantity] if quantity else ""
+            value = f"{float(value)!r} {unit}".rstrip()
+        value = value.strip()
+        if not value or "\n" in value or "\r" in value:
+            raise InputError(f"header: {key} = {value!r}; expected a non-empty, one-line value")
+        if key in HEADER_QUANTITIES:
+            # a value the loader could not read back must fail here, not later
+            parse_value_with_error(value, HEADER_QUANTITIES[key], name=f"header: {key}")
+        lines.append(f"# {key} = {value}")
+    return lines
+
+
+def _column(name: str, values, n: int | None, units: Mapping[str, str]):
+    """Validate one numeric column (SI) and return (array, unit, scale, offset)."""
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 1:
+        raise InputError(f"{name}: expected a 1-D array, got shape {arr.shape}")
+    if n is not None and len(arr) != n:
+        raise InputError(f"{name}: has {len(arr)} values, but the first column has {n}")
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise InputError(f"{name}: value {float(arr[bad[0]])!r} at index {bad[0]} is not finite")
+    check = COLUMNS[name].check
+    if check == "positive":
+        bad = np.flatnonzero(~(arr > 0))
+        if bad.size:
+            raise InputError(f"{name}: must be > 0, got {float(arr[bad[0]])!r} at index {bad[0]}")
+    elif check == "nonnegative":
+        bad = np.flatnonzero(~(arr >= 0))
+        if bad.size:
+            raise InputError(f"{name}: must be >= 0, got {float(arr[bad[0]])!r} at index {bad[0]}")
+    unit = units.get(name, _si_unit(name))
+    scale, offset = unit_factor(unit, COLUMNS[name].quantity)
+    return arr, unit, scale, offset
+
+
+def _text_column(name: str, values, n: int, delimiter: str, allowed=None) -> list[str]:
+    if isinstance(values, str):
+        values = [values] * n
+    out = [str(v).strip() for v in values]
+    if len(out) != n:
+        raise InputError(f"{name}: has {len(out)} values, but the first column has {n}")
+    for i, v in enumerate(out):
+        if not v or delimiter in v or "\n" in v or "\r" in v or v.startswith("#"):
+            raise InputError(
+                f"{name}: value {v!r} at index {i} is empty, starts with '#', or holds the "
+                f"delimiter {delimiter!r} or a line break"
+            )
+        if allowed is not None and v not in allowed:
+            raise InputError(f"{name}: value {v!r} at index {i}; expected {' or '.join(allowed)}")
+    return out
+
+
+def _format(arr: np.ndarray, scale: float, offset: float) -> list[str]:
+    if scale != 1.0 or offset != 0.0:
+        arr = (arr - offset) / scale
+    return list(map(repr, arr.tolist()))
+
+
+def _write_atomic(path: str | PathLike, header: list[str], names: list[str], columns, delimiter):
+    """Write header lines, the column line and the rows; ``columns`` are (kind, data) pairs,
+    numeric as (array, scale, offset), text as a list of str."""
+    target = Path(path)
+    directory = target.parent if str(target.parent) else Path(".")
+    n = len(columns[0][1][0]) if columns[0][0] == "num" else len(columns[0][1])
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write("\n".join(header) + "\n")
+            f.write(delimiter.join(names) + "\n")
+            for start in range(0, n, _CHUNK_ROWS):
+                stop = min(start + _CHUNK_ROWS, n)
+                cells = []
+                for what, data in columns:
+                    if what == "num":
+                        arr, scale, offset = data
+                        cells.append(_format(arr[start:stop], scale, offset))
+                    else:
+                        cells.append(data[start:stop])
+                f.write("\n".join(map(delimiter.join, zip(*cells, strict=True))) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def _scalar_or_column(name: str, value, n: int, units: Mapping[str, str]):
+    """A header value (scalar) or a per-row column (array) for stop_start's k and V."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        v = float(arr)
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name}: must be a finite number > 0 (SI), got {value!r}")
+        unit = units.get(name, _si_unit(name))
+        scale, offset = unit_factor(unit, COLUMNS[name].quantity)
+        return f"{(v - offset) / scale!r} {unit}", None
+    return None, _column(name, arr, n, units)
+
+
+def _check_units(units: Mapping[str, str] | None) -> dict[str, str]:
+    units = dict(units or {})
+    for name, unit in units.items():
+        if name not in COLUMNS or COLUMNS[name].is_text:
+            raise InputError(f"units: {name!r} is not a numeric column of calib's formats")
+        if not isinstance(unit, str) or "[" in unit or "]" in unit:
+            raise InputError(f"units: {name} = {unit!r}; expected a unit such as 'kN/m'")
+    return units
+
+
+def write_vc_table(
+    path: str | PathLike,
+    k,
+    Vc,
+    Vc_err=None,
+    direction=None,
+    *,
+    lubricant=None,
+    temperature=None,
+    header: Mapping[str, str | float] | None = None,
+    units: Mapping[str, str] | None = None,
+    comments: Iterable[str] = (),
+    delimiter: str = ",",
+) -> Path:
+    """Write a critical-velocity table.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file to write (replaced atomically).
+    k : array_like
+        Spring stiffness, N/m (> 0).
+    Vc : array_like
+        Critical velocity, m/s (> 0).
+    Vc_err : array_like, optional
+        One-sigma error of Vc, m/s (> 0).
+    direction : str or sequence of str, optional
+        ``"up"`` or ``"down"`` per row (or one for all); no column when omitted (read as up).
+    lubricant : str or sequence of str, optional
+        Per-row lubricant (a column); for one lubricant put it in ``header`` instead.
+    temperature : array_like, optional
+        Per-row temperature, K.
+    header : mapping, optional
+        Header key -> value text as it should appear (``{"load": "100 +- 5 mN"}``), or an
+        SI number.
+    units : mapping, optional
+        Column name -> unit to write it in (``{"k": "kN/m", "Vc": "um/s"}``); SI by default.
+    comments : iterable of str
+        Free-text comment lines.
+    delimiter : str
+        ``","`` (default), ``";"`` or a tab.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+
+    Raises
+    ------
+    InputError
+        Naming the argument at fault, its value and what was expected.
+    """
+    units = _check_units(units)
+    _check_delimiter(delimiter)
+    k_col = _column("k", k, None, units)
+    n = len(k_col[0])
+    cols = {"k": k_col, "Vc": _column("Vc", Vc, n, units)}
+    if Vc_err is not None:
+        cols["Vc_err"] = _column("Vc_err", Vc_err, n, units)
+    if temperature is not None:
+        cols["temperature"] = _column("temperature", temperature, n, units)
+    text = {}
+    if direction is not None:
+        text["direction"] = _text_column("direction", direction, n, delimiter, DIRECTIONS)
+    if lubricant is not None:
+        text["lubricant"] = _text_column("lubricant", lubricant, n, delimiter)
+    head = _header_lines("vc_table", header, {}, comments)
+    return _write_table(path, head, cols, text, delimiter)
+
+
+def write_stop_start(
+    path: str | PathLike,
+    stop_time,
+    spike,
+    spike_err=None,
+    *,
+    k,
+    V,
+    lubricant=None,
+    temperature=None,
+    header: Mapping[str, str | float] | None = None,
+    units: Mapping[str, str] | None = None,
+    comments: Iterable[str] = (),
+    delimiter: str = ",",
+) -> Path:
+    """Write a stop-start table.
+
+    Parameters
+    ----------
+    path : str or path-like
+    stop_time : array_like
+        How long the drive was stopped, s (> 0).
+    spike : array_like
+        Spike height above the steady sliding force, N (>= 0).
+    spike_err : array_like, optional
+        One-sigma error of spike, N (> 0).
+    k : float or array_like
+        Spring stiffness, N/m: a number goes in the header, an array becomes a column.
+    V : float or array_like
+        Sliding velocity, m/s: header (number) or column (array).
+    lubricant, temperature, header, units, comments, delimiter
+        As for :func:`write_vc_table`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    units = _check_units(units)
+    _check_delimiter(delimiter)
+    st = _column("stop_time", stop_time, None, units)
+    n = len(st[0])
+    cols = {"stop_time": st, "spike": _column("spike", spike, n, units)}
+    if spike_err is not None:
+        cols["spike_err"] = _column("spike_err", spike_err, n, units)
+    extra = {}
+    for name, value in (("k", k), ("V", V)):
+        head_text, col = _scalar_or_column(name, value, n, units)
+        if col is None:
+            extra[name] = head_text
+        else:
+            cols[name] = col
+    if temperature is not None:
+        cols["temperature"] = _column("temperature", temperature, n, units)
+    text = {}
+    if lubricant is not None:
+        text["lubricant"] = _text_column("lubricant", lubricant, n, delimiter)
+    head = _header_lines("stop_start", header, extra, comments)
+    return _write_table(path, head, cols, text, delimiter)
+
+
+def write_trace(
+    path: str | PathLike,
+    t,
+    F,
+    V,
+    *,
+    k: float,
+    header: Mapping[str, str | float] | None = None,
+    units: Mapping[str, str] | None = None,
+    comments: Iterable[str] = (),
+    delimiter: str = ",",
+) -> Path:
+    """Write a force trace.
+
+    Parameters
+    ----------
+    path : str or path-like
+    t : array_like
+        Time, s (strictly increasing).
+    F : array_like
+        Spring force, N.
+    V : array_like
+        Drive velocity at each time, m/s (>= 0).
+    k : float
+        Spring stiffness, N/m (> 0); written in the header.
+    header, units, comments, delimiter
+        As for :func:`write_vc_table`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    units = _check_units(units)
+    _check_delimiter(delimiter)
+    t_col = _column("t", t, None, units)
+    n = len(t_col[0])
+    if n > 1 and not (np.diff(t_col[0]) > 0).all():
+        i = int(np.flatnonzero(~(np.diff(t_col[0]) > 0))[0]) + 1
+        now, before = float(t_col[0][i]), float(t_col[0][i - 1])
+        raise InputError(f"t: must increase, got {now!r} at index {i} after {before!r}")
+    V_arr = np.asarray(V, dtype=np.float64)
+    if V_arr.ndim == 1 and V_arr.size and np.isfinite(V_arr).all() and not (V_arr >= 0).all():
+        i = int(np.flatnonzero(~(V_arr >= 0))[0])
+        raise InputError(f"V: must be >= 0, got {float(V_arr[i])!r} at index {i}")
+    # V of a trace may be 0 (drive stopped): validate as "finite" and check the sign above
+    v_unit = units.get("V", _si_unit("V"))
+    v_scale, v_offset = unit_factor(v_unit, "velocity")
+    if V_arr.ndim != 1 or len(V_arr) != n or not np.isfinite(V_arr).all():
+        raise InputError(f"V: expected {n} finite values (one per time), got shape {V_arr.shape}")
+    cols = {
+        "t": t_col,
+        "F": _column("F", F, n, units),
+        "V": (V_arr, v_unit, v_scale, v_offset),
+    }
+    k_text, _ = _scalar_or_column("k", k, n, units)
+    if k_text is None:
+        raise InputError(f"k: a trace takes one stiffness (a number, N/m), got {k!r}")
+    head = _header_lines("trace", header, {"k": k_text}, comments)
+    return _write_table(path, head, cols, {}, delimiter)
+
+
+def _check_delimiter(delimiter: str) -> None:
+    if delimiter not in (",", ";", "\t"):
+        raise InputError(f"delimiter: {delimiter!r}; expected ',', ';' or a tab")
+
+
+def _write_table(path, head, cols, text, delimiter) -> Path:
+    names, columns = [], []
+    for name, (arr, unit, scale, offset) in cols.items():
+        names.append(f"{name} [{unit}]")
+        columns.append(("num", (arr, scale, offset)))
+    for name, values in text.items():
+        names.append(name)
+        columns.append(("text", values))
+    return _write_atomic(path, head, names, columns, delimiter)
