@@ -1,0 +1,586 @@
+"""Bayesian evidence ln Z = ln integral prior(x) L(x) dx from log-densities only.
+
+:func:`thermodynamic_integration` is the estimate calib reports. It samples the
+power posteriors p_beta ~ prior * L**beta on the fixed ladder
+beta_i = (i / (K - 1))**exponent and integrates
+
+    ln Z = integral_0^1 E_beta[ln L] d beta                 (Lartillot & Philippe 2006)
+
+The stepping-stone estimate (Xie et al. 2011) from the same samples is given
+beside it. :func:`laplace_evidence` and :func:`bic_evidence` are cheap
+approximations, to be shown beside thermodynamic integration, never instead.
+
+Quadrature. With t = beta**(1/exponent) the rungs are equally spaced in t and
+ln Z = integral_0^1 f(t) dt, f(t) = p t**(p-1) E_{t**p}[ln L]. The integrand is
+steep near beta = 0 in beta but smooth in t. calib uses the trapezoid rule in t
+with the Euler-Maclaurin end correction -h**2/12 (f'(1) - f'(0)), where
+f' = p**2 t**(2p-2) Var_beta[ln L] + p (p-1) t**(p-2) E_beta[ln L] follows from
+d E_beta[ln L] / d beta = Var_beta[ln L] (Friel, Hurn & Wyse 2014 use the same
+identity for a corrected trapezoid rule in beta). On a Gaussian test with 3
+parameters and a prior 1000 times wider than the posterior (per parameter,
+in standard deviations) the plain trapezoid rule in beta with K = 20 is off by
+-2.8 nats, this rule by -0.004. The plain trapezoid value in beta is also
+returned (``log_evidence_trapezoid``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, special
+
+from calib.bayes.ladder import sample_ladder
+from calib.bayes.priors import JointPrior
+from calib.bayes.sampler import ChainResult, prior_draws_result, sample_posterior
+from calib.errors import InputError
+
+__all__ = [
+    "EvidenceResult",
+    "LaplaceResult",
+    "bic_evidence",
+    "laplace_evidence",
+    "temperature_ladder",
+    "thermodynamic_integration",
+]
+
+
+def _frozen(array) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class EvidenceResult:
+    """Thermodynamic-integration evidence with its ladder and every rung's run.
+
+    All log values are natural logs (nats). Arrays are read-only.
+
+    Attributes
+    ----------
+    log_evidence : float
+        ln Z by thermodynamic integration (end-corrected trapezoid rule in t).
+    error : float
+        ``sqrt(mc_error**2 + discretisation_error**2)``.
+    mc_error : float
+        Monte Carlo standard error, from each rung's variance of ln L and its
+        effective sample size, through the quadrature weights.
+    discretisation_error : float
+        ``|ln Z - ln Z from every other rung|`` (rungs K-1, K-3, ... and 0).
+    log_evidence_trapezoid : float
+        Plain trapezoid rule in beta on the same rungs, for comparison.
+    log_prior_mass_finite : float
+        ln of the prior mass where L > 0, from the prior draws (0 when ln L is
+        finite everywhere); included in ``log_evidence``.
+    stepping_stone : float
+        ln Z by stepping stones from the same samples.
+    stepping_stone_error : float
+        Its Monte Carlo standard error.
+    betas : numpy.ndarray, shape (K,)
+        The ladder.
+    mean_log_likelihood, mean_log_likelihood_error : numpy.ndarray, shape (K,)
+        E_beta[ln L] on each rung and its standard error.
+    var_log_likelihood : numpy.ndarray, shape (K,)
+        Var_beta[ln L] on each rung (= d E_beta[ln L] / d beta).
+    effective_sample_size : numpy.ndarray, shape (K,)
+    rungs : tuple of ChainResult
+        Every rung's run; ``rungs[-1]`` is the posterior (beta = 1).
+    converged : bool
+        True only if every rung converged.
+    failed_rungs : tuple of int
+        Indices of rungs that did not converge.
+    message : str
+    seconds : float
+        Wall time.
+    """
+
+    log_evidence: float
+    error: float
+    mc_error: float
+    discretisation_error: float
+    log_evidence_trapezoid: float
+    log_prior_mass_finite: float
+    stepping_stone: float
+    stepping_stone_error: float
+    betas: np.ndarray
+    mean_log_likelihood: np.ndarray
+    mean_log_likelihood_error: np.ndarray
+    var_log_likelihood: np.ndarray
+    effective_sample_size: np.ndarray
+    rungs: tuple[ChainResult, ...]
+    converged: bool
+    failed_rungs: tuple[int, ...]
+    message: str
+    seconds: float = 0.0
+
+    def __post_init__(self):
+        for name in (
+            "betas",
+            "mean_log_likelihood",
+            "mean_log_likelihood_error",
+            "var_log_likelihood",
+            "effective_sample_size",
+        ):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def posterior(self) -> ChainResult:
+        """The beta = 1 rung: samples of the posterior itself."""
+        return self.rungs[-1]
+
+
+def temperature_ladder(n_temperatures: int = 20, exponent: float = 5.0) -> np.ndarray:
+    """``beta_i = (i / (K - 1))**exponent`` for i = 0 .. K-1.
+
+    Parameters
+    ----------
+    n_temperatures : int
+        K, at least 3.
+    exponent : float
+        1, or at least 2 (the end correction needs f'(0) finite).
+    """
+    problems = []
+    if (
+        isinstance(n_temperatures, bool)
+        or not isinstance(n_temperatures, int)
+        or n_temperatures < 3
+    ):
+        problems.append(f"n_temperatures must be an integer >= 3, got {n_temperatures!r}")
+    if not (exponent == 1 or exponent >= 2):
+        problems.append(f"exponent must be 1 or >= 2, got {exponent!r}")
+    if problems:
+        raise InputError("temperature ladder: " + "; ".join(problems))
+    return (np.arange(n_temperatures) / (n_temperatures - 1)) ** float(exponent)
+
+
+def _hermite_weights(t: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray]:
+    """Weights (a, b) with integral ~ sum a_i E_i + b_i V_i on nodes t (any spacing).
+
+    Piecewise cubic Hermite rule for f(t) = p t**(p-1) E(t**p): on each interval
+    h (f_l + f_r)/2 - h**2/12 (f'_r - f'_l).
+    """
+    dfdE = p * t ** (p - 1)
+    dfprime_dE = p * (p - 1) * np.where(t > 0, t ** (p - 2), 1.0 if p == 2 else 0.0)
+    dfprime_dV = p * p * t ** (2 * p - 2)
+    a = np.zeros_like(t)
+    b = np.zeros_like(t)
+    for i, h in enumerate(np.diff(t)):
+        for j, sign in ((i, 1.0), (i + 1, -1.0)):
+            a[j] += 0.5 * h * dfdE[j] + sign * h * h / 12.0 * dfprime_dE[j]
+            b[j] += sign * h * h / 12.0 * dfprime_dV[j]
+    return a, b
+
+
+def _moments(log_like: np.ndarray, ess: float):
+    """Mean, variance and the sampling (co)variances of both, using ess samples."""
+    mean = float(np.mean(log_like))
+    d = log_like - mean
+    var = float(np.mean(d**2))
+    m3, m4 = float(np.mean(d**3)), float(np.mean(d**4))
+    return mean, var, var / ess, max(m4 - var * var, 0.0) / ess, m3 / ess
+
+
+def thermodynamic_integration(
+    log_likelihood: Callable,
+    prior: JointPrior,
+    x0,
+    *,
+    rng: np.random.Generator,
+    n_temperatures: int = 20,
+    exponent: float = 5.0,
+    nwalkers: int = 32,
+    prior_sampling: str = "exact",
+    n_prior_samples: int = 4096,
+    max_steps: int = 20_000,
+    min_steps: int = 500,
+    check_every: int = 100,
+    n_tau: float = 50.0,
+    tau_rtol: float = 0.01,
+    backend_path=None,
+    backend_group: str = "evidence",
+    resume: bool = False,
+    progress: bool = False,
+    pool=None,
+    vectorize: bool = False,
+    method: str = "ladder",
+    swap_every: int = 1,
+) -> EvidenceResult:
+    """ln Z by thermodynamic integration over power posteriors, with stepping stones beside it.
+
+    Rung 0 (beta = 0) is the prior: with ``prior_sampling="exact"``,
+    ``n_prior_samples`` independent prior draws.
+
+    With ``method="ladder"`` (the default) all other rungs are sampled together
+    by :func:`calib.bayes.ladder.sample_ladder`: one vectorised stretch move
+    for every rung's ensemble, each started from the prior, run until every
+    rung has converged. Per step it costs about one emcee step, so the whole
+    ladder costs about as much as one posterior run instead of K - 1 of them.
+
+    With ``method="sequential"`` each rung is its own emcee run
+    (:func:`sample_posterior`); ``nwalkers`` prior draws start rung 1 and every
+    later rung starts from the previous rung's final walkers (a warm start).
+    With ``prior_sampling="mcmc"`` (sequential only) rung 0 is also an MCMC
+    run, started around ``x0``.
+
+    If ln L is -inf on part of the prior, E_beta[ln L] is taken over the rest and
+    ln of the prior mass with L > 0 (from the draws) is added.
+
+    Parameters
+    ----------
+    log_likelihood, prior, pool, vectorize
+        As in :func:`~calib.bayes.sampler.sample_posterior`.
+    x0 : array_like, shape (ndim,)
+        Start of an MCMC rung 0 (only used with ``prior_sampling="mcmc"``, but
+        checked to lie in the support either way).
+    rng : numpy.random.Generator
+        Each rung gets its own child generator (``rng.spawn``), so a resumed run
+        reproduces the uninterrupted one.
+    n_temperatures, exponent : int, float
+        The ladder, see :func:`temperature_ladder`.
+    nwalkers, max_steps, min_steps, check_every, n_tau, tau_rtol
+        Per rung, as in :func:`~calib.bayes.sampler.sample_posterior`.
+    prior_sampling : {"exact", "mcmc"}
+    n_prior_samples : int
+        Number of prior draws for the exact rung 0.
+    backend_path : str or path, optional
+        HDF5 file; sequential rung i goes to group
+        ``f"{backend_group}/rung_{i:02d}"``, the ladder to
+        ``f"{backend_group}/ladder"``.
+    resume : bool
+        Continue the rungs (or the ladder) stored in ``backend_path``.
+    progress : bool
+        One tqdm bar per rung (sequential) or for the whole ladder.
+    method : {"ladder", "sequential"}
+        All rungs at once (vectorised, the default) or one emcee run per rung.
+    swap_every : int
+        Ladder only: steps between exchanges of walkers between neighbouring
+        rungs (parallel tempering), 0 for none. Needed for robustness: on the
+        two-parameter decay test every rung started from the prior, and without
+        exchanges walkers stuck far out biased ln Z by -400 nats; with them the
+        error is within the reported one. Exchanges decorrelate a walker's slot
+        but not the rung's ensemble, so autocorrelation times are then the
+        larger of the per-walker and the ensemble-mean estimates.
+
+    Returns
+    -------
+    EvidenceResult
+    """
+    started = time.perf_counter()
+    betas = temperature_ladder(n_temperatures, exponent)
+    if prior_sampling not in ("exact", "mcmc"):
+        raise InputError(f"prior_sampling must be 'exact' or 'mcmc', got {prior_sampling!r}")
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != (prior.ndim,) or not bool(prior.contains(x0)):
+        raise InputError(
+            f"x0={x0.tolist()} must have shape ({prior.ndim},) and lie in the prior support"
+        )
+    if method not in ("ladder", "sequential"):
+        raise InputError(f"method must be 'ladder' or 'sequential', got {method!r}")
+    if method == "ladder" and prior_sampling != "exact":
+        raise InputError(
+            f"prior_sampling={prior_sampling!r} needs method='sequential'; "
+            "the ladder always draws rung 0 exactly"
+        )
+    if method == "ladder":
+        ladder = sample_ladder(
+            log_likelihood,
+            prior,
+            betas,
+            rng=rng,
+            nwalkers=nwalkers,
+            n_prior_samples=n_prior_samples,
+            max_steps=max_steps,
+            min_steps=min_steps,
+            check_every=check_every,
+            n_tau=n_tau,
+            tau_rtol=tau_rtol,
+            swap_every=swap_every,
+            backend_path=backend_path,
+            backend_group=backend_group,
+            resume=resume,
+            progress=progress,
+            pool=pool,
+            vectorize=vectorize,
+        )
+        rungs = list(ladder.rungs)
+        log_like_prior_all = ladder.log_likelihood_prior_draws
+    else:
+        children = rng.spawn(len(betas))
+        settings = dict(
+            nwalkers=nwalkers,
+            max_steps=max_steps,
+            min_steps=min_steps,
+            check_every=check_every,
+            n_tau=n_tau,
+            tau_rtol=tau_rtol,
+            resume=resume,
+            pool=pool,
+            vectorize=vectorize,
+        )
+
+        rungs: list[ChainResult] = []
+        log_like_prior_all = None
+        start = x0
+        for i, beta in enumerate(betas):
+            if i == 0 and prior_sampling == "exact":
+                rung, log_like_prior_all = prior_draws_result(
+                    log_likelihood,
+                    prior,
+                    rng=children[0],
+                    n_samples=n_prior_samples,
+                    nwalkers=nwalkers,
+                    pool=pool,
+                    vectorize=vectorize,
+                )
+            else:
+                rung = sample_posterior(
+                    log_likelihood,
+                    prior,
+                    start,
+                    rng=children[i],
+                    temperature_beta=float(beta),
+                    backend_path=backend_path,
+                    backend_group=f"{backend_group}/rung_{i:02d}",
+                    progress=f"rung {i + 1}/{len(betas)} beta={beta:.3g}" if progress else False,
+                    **settings,
+                )
+            rungs.append(rung)
+            start = rung.final_walkers
+
+    # E, Var of ln L per rung with their sampling (co)variances
+    stats = np.array([_moments(r.log_likelihood, r.effective_sample_size) for r in rungs])
+    mean, var, var_mean, var_var, cov_mean_var = stats.T
+    ess = np.array([r.effective_sample_size for r in rungs])
+
+    log_mass, var_log_mass = 0.0, 0.0
+    if log_like_prior_all is not None:
+        n_all = len(log_like_prior_all)
+        fraction = np.count_nonzero(np.isfinite(log_like_prior_all)) / n_all
+        log_mass = math.log(fraction)
+        var_log_mass = (1.0 - fraction) / (fraction * n_all)
+
+    t = np.arange(len(betas)) / (len(betas) - 1)
+    p = float(exponent)
+
+    def integrate(nodes):
+        a, b = _hermite_weights(t[nodes], p)
+        value = float(a @ mean[nodes] + b @ var[nodes])
+        variance = float(
+            np.sum(
+                a * a * var_mean[nodes] + b * b * var_var[nodes] + 2 * a * b * cov_mean_var[nodes]
+            )
+        )
+        return value, variance
+
+    full_nodes = np.arange(len(betas))
+    sub_nodes = np.unique(np.concatenate([[0], np.arange(len(betas) - 1, -1, -2)]))
+    integral, integral_var = integrate(full_nodes)
+    sub_integral, _ = integrate(sub_nodes)
+    log_evidence = log_mass + integral
+    mc_error = math.sqrt(integral_var + var_log_mass)
+    discretisation_error = abs(integral - sub_integral)
+    trapezoid = log_mass + float(np.sum(np.diff(betas) * (mean[1:] + mean[:-1]) / 2.0))
+
+    # stepping stones: ln Z = sum_i ln E_{beta_i}[L**(beta_{i+1} - beta_i)]
+    ss, ss_var = 0.0, 0.0
+    for i, step in enumerate(np.diff(betas)):
+        if i == 0 and log_like_prior_all is not None:
+            log_like, n_eff = log_like_prior_all, float(len(log_like_prior_all))
+        else:
+            log_like, n_eff = rungs[i].log_likelihood, ess[i]
+        x = step * log_like
+        ss += float(special.logsumexp(x) - math.log(len(x)))
+        weights = np.exp(x - np.max(x))
+        ss_var += float(np.var(weights) / (n_eff * np.mean(weights) ** 2))
+
+    failed = tuple(i for i, r in enumerate(rungs) if not r.converged)
+    if failed:
+        message = (
+            f"NOT converged: rungs {list(failed)} (beta = "
+            f"{', '.join(f'{betas[i]:.3g}' for i in failed)}) hit their step cap; "
+            f"first: {rungs[failed[0]].message}"
+        )
+    else:
+        message = (
+            f"all {len(betas)} rungs converged; ln Z = {log_evidence:.3f} +- "
+            f"{math.hypot(mc_error, discretisation_error):.3f} (MC {mc_error:.3f}, "
+            f"discretisation {discretisation_error:.3f}); stepping stone {ss:.3f} +- "
+            f"{math.sqrt(ss_var):.3f}"
+        )
+    return EvidenceResult(
+        log_evidence=log_evidence,
+        error=math.hypot(mc_error, discretisation_error),
+        mc_error=mc_error,
+        discretisation_error=discretisation_error,
+        log_evidence_trapezoid=trapezoid,
+        log_prior_mass_finite=log_mass,
+        stepping_stone=ss,
+        stepping_stone_error=math.sqrt(ss_var),
+        betas=betas,
+        mean_log_likelihood=mean,
+        mean_log_likelihood_error=np.sqrt(var_mean),
+        var_log_likelihood=var,
+        effective_sample_size=ess,
+        rungs=tuple(rungs),
+        converged=not failed,
+        failed_rungs=failed,
+        message=message,
+        seconds=time.perf_counter() - started,
+    )
+
+
+@dataclass(frozen=True)
+class LaplaceResult:
+    """Laplace approximation ln Z ~ ln prior(x*) + ln L(x*) + d/2 ln 2 pi - 1/2 ln det H.
+
+    Attributes
+    ----------
+    log_evidence : float or None
+        None when the Hessian is not positive definite.
+    x_map : numpy.ndarray, shape (ndim,)
+        Maximum of the posterior found.
+    log_posterior_max : float
+        ln prior + ln L at ``x_map``.
+    max_log_likelihood : float
+        ln L at ``x_map``.
+    hessian : numpy.ndarray, shape (ndim, ndim)
+        H = -d^2 ln(prior L) / dx^2 at ``x_map`` (central differences).
+    positive_definite : bool
+    message : str
+    """
+
+    log_evidence: float | None
+    x_map: np.ndarray
+    log_posterior_max: float
+    max_log_likelihood: float
+    hessian: np.ndarray
+    positive_definite: bool
+    message: str
+
+    def __post_init__(self):
+        object.__setattr__(self, "x_map", _frozen(self.x_map))
+        object.__setattr__(self, "hessian", _frozen(self.hessian))
+
+
+def laplace_evidence(
+    log_likelihood: Callable,
+    prior: JointPrior,
+    x0,
+    *,
+    vectorize: bool = False,
+    relative_step: float = 1e-4,
+) -> LaplaceResult:
+    """Laplace approximation of ln Z about the posterior maximum.
+
+    The maximum is found from ``x0`` by Nelder-Mead followed by Powell (both
+    derivative-free, since likelihoods may have kinks), the Hessian of
+    ln(prior L) by central differences with steps ``relative_step * |x|``.
+
+    Parameters
+    ----------
+    log_likelihood, prior, vectorize
+        As in :func:`~calib.bayes.sampler.sample_posterior`.
+    x0 : array_like, shape (ndim,)
+        Start of the optimiser.
+    relative_step : float
+        Finite-difference step relative to each coordinate (absolute where it is 0).
+
+    Returns
+    -------
+    LaplaceResult
+    """
+    x0 = np.asarray(x0, dtype=float)
+
+    def log_post(x):
+        x = np.asarray(x, dtype=float)
+        lp = float(prior.logpdf(x))
+        if lp == -math.inf:
+            return -math.inf, -math.inf
+        ll = log_likelihood(x[None, :])[0] if vectorize else log_likelihood(x)
+        ll = float(ll)
+        if math.isnan(ll):
+            raise FloatingPointError(f"log_likelihood returned NaN at {x.tolist()}")
+        return lp + ll, ll
+
+    def objective(x):
+        value = log_post(x)[0]
+        return -value if math.isfinite(value) else 1e300
+
+    if not math.isfinite(log_post(x0)[0]):
+        raise InputError(f"laplace_evidence: ln(prior L) is -inf at x0={x0.tolist()}")
+    result = optimize.minimize(
+        objective,
+        x0,
+        method="Nelder-Mead",
+        options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 20000},
+    )
+    result = optimize.minimize(
+        objective, result.x, method="Powell", options={"xtol": 1e-10, "ftol": 1e-13}
+    )
+    x_map = np.asarray(result.x, dtype=float)
+    f0, ll_max = log_post(x_map)
+    ndim = len(x_map)
+    h = relative_step * np.where(x_map != 0, np.abs(x_map), 1.0)
+    hessian = np.zeros((ndim, ndim))
+    for i in range(ndim):
+        for j in range(i, ndim):
+            ei, ej = np.eye(ndim)[i] * h[i], np.eye(ndim)[j] * h[j]
+            if i == j:
+                value = (log_post(x_map + ei)[0] - 2 * f0 + log_post(x_map - ei)[0]) / h[i] ** 2
+            else:
+                value = (
+                    log_post(x_map + ei + ej)[0]
+                    - log_post(x_map + ei - ej)[0]
+                    - log_post(x_map - ei + ej)[0]
+                    + log_post(x_map - ei - ej)[0]
+                ) / (4 * h[i] * h[j])
+            hessian[i, j] = hessian[j, i] = -value
+    try:
+        if not np.all(np.isfinite(hessian)):
+            raise np.linalg.LinAlgError
+        cholesky = np.linalg.cholesky(hessian)
+    except np.linalg.LinAlgError:
+        return LaplaceResult(
+            None,
+            x_map,
+            f0,
+            ll_max,
+            hessian,
+            False,
+            "Hessian of ln(prior L) at the maximum is not positive definite "
+            "(maximum on a prior bound, a ridge, or not a maximum): no Laplace estimate",
+        )
+    log_det = 2.0 * float(np.sum(np.log(np.diag(cholesky))))
+    log_evidence = f0 + 0.5 * ndim * math.log(2 * math.pi) - 0.5 * log_det
+    return LaplaceResult(
+        log_evidence,
+        x_map,
+        f0,
+        ll_max,
+        hessian,
+        True,
+        "Laplace approximation at the posterior maximum",
+    )
+
+
+def bic_evidence(max_log_likelihood: float, n_params: int, n_data: int) -> float:
+    """BIC approximation ln Z ~ max ln L - (k / 2) ln n (Schwarz 1978).
+
+    Parameters
+    ----------
+    max_log_likelihood : float
+        Maximum of ln L.
+    n_params : int
+        k, number of free parameters.
+    n_data : int
+        n, number of data points.
+    """
+    if n_data < 1 or n_params < 0:
+        raise InputError(
+            f"bic_evidence needs n_data >= 1 and n_params >= 0, got {n_data}, {n_params}"
+        )
+    return float(max_log_likelihood) - 0.5 * n_params * math.log(n_data)

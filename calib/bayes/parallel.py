@@ -1,0 +1,138 @@
+"""Pools with a ``map`` for emcee and for running independent jobs side by side.
+
+``make_pool(workers=N)`` gives a local multiprocessing pool,
+``make_pool(scheduler="local")`` a dask LocalCluster and
+``make_pool(scheduler="tcp://host:8786")`` a client of a running dask scheduler.
+Every pool is a context manager, has ``map(func, iterable) -> list`` and ``size``
+(number of workers, used to split a vectorised ensemble).
+
+With a likelihood costing tens of microseconds per ensemble, sending walkers to
+other processes costs more than it saves; parallelise over models or runs then.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Iterable
+
+from calib.errors import InputError
+
+__all__ = ["DaskPool", "ProcessPool", "SerialPool", "make_pool"]
+
+
+class SerialPool:
+    """``map`` in this process."""
+
+    size = 1
+
+    def map(self, func: Callable, iterable: Iterable) -> list:
+        return list(map(func, iterable))
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ProcessPool(SerialPool):
+    """A local :class:`multiprocessing.pool.Pool` of ``workers`` processes."""
+
+    def __init__(self, workers: int):
+        self.size = int(workers)
+        self._pool = multiprocessing.get_context().Pool(self.size)
+
+    def map(self, func, iterable):
+        return self._pool.map(func, list(iterable))
+
+    def close(self):
+        self._pool.terminate()
+        self._pool.join()
+
+
+class DaskPool(SerialPool):
+    """A dask.distributed client; ``map`` submits every item and gathers the results.
+
+    Parameters
+    ----------
+    scheduler : str
+        ``"local"`` for a new LocalCluster, else a scheduler address.
+    workers : int, optional
+        Workers of the LocalCluster (default 1).
+    processes : bool
+        LocalCluster workers as processes (else threads in this process).
+    """
+
+    def __init__(self, scheduler: str, workers: int | None = None, processes: bool = True):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as error:  # pragma: no cover - depends on the install
+            raise InputError(
+                "--scheduler needs dask.distributed: pip install 'calib[cluster]'"
+            ) from error
+        self._cluster = None
+        if scheduler == "local":
+            self._cluster = LocalCluster(
+                n_workers=workers or 1,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=None,
+            )
+            self._client = Client(self._cluster)
+        else:
+            self._client = Client(scheduler)
+        self.size = max(1, len(self._client.scheduler_info()["workers"]))
+
+    @property
+    def client(self):
+        """The underlying :class:`dask.distributed.Client`."""
+        return self._client
+
+    def map(self, func, iterable):
+        futures = self._client.map(func, list(iterable), pure=False)
+        return self._client.gather(futures)
+
+    def close(self):
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_pool(
+    workers: int | None = None, scheduler: str | None = None, *, processes: bool = True
+) -> SerialPool:
+    """A pool for ``--workers N`` or ``--scheduler ADDRESS`` (``"local"``: a LocalCluster).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local processes (``None`` or 1: serial), or the LocalCluster's workers.
+    scheduler : str, optional
+        ``"local"`` or a dask scheduler address such as ``"tcp://10.0.0.2:8786"``.
+    processes : bool
+        For ``scheduler="local"``: workers as processes rather than threads.
+
+    Returns
+    -------
+    SerialPool, ProcessPool or DaskPool
+        Use as a context manager so that the workers are shut down.
+    """
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise InputError(f"scheduler must be 'local' or an address, got {scheduler!r}")
+        if scheduler != "local" and workers is not None:
+            raise InputError(
+                f"workers={workers} only applies to scheduler='local'; a remote scheduler "
+                f"({scheduler}) has its own workers"
+            )
+        return DaskPool(scheduler, workers=workers, processes=processes)
+    if workers is None or workers == 1:
+        return SerialPool()
+    return ProcessPool(workers)

@@ -1,0 +1,161 @@
+"""sample_ladder: every rung against closed-form power posteriors, error paths, resume."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from calib.bayes.ladder import sample_ladder
+from calib.bayes.priors import JointPrior, Normal, Uniform
+from calib.bayes.sampler import LikelihoodNaNError
+from calib.errors import InputError
+
+MEAN = np.array([1.0, -2.0])
+COV = np.array([[0.04, 0.018], [0.018, 0.09]])
+PRECISION = np.linalg.inv(COV)
+PRIOR_SD = 3.0
+PRIOR = JointPrior(["a", "b"], [Normal(0.0, PRIOR_SD), Normal(0.0, PRIOR_SD)])
+BETAS = np.array([0.0, 1e-3, 0.03, 0.3, 1.0])
+SHORT = dict(max_steps=400, min_steps=400, check_every=100, vectorize=True)
+
+
+def gaussian_loglike(x):
+    d = np.atleast_2d(x) - MEAN
+    return -0.5 * np.einsum("...i,ij,...j->...", d, PRECISION, d)
+
+
+def expected_log_likelihood(beta):
+    """E_beta[ln L] for the Gaussian power posterior N(mu_b, S_b), S_b^-1 = P0 + beta P."""
+    cov = np.linalg.inv(np.eye(2) / PRIOR_SD**2 + beta * PRECISION)
+    mean = cov @ (beta * PRECISION @ MEAN)
+    d = mean - MEAN
+    return -0.5 * (np.trace(PRECISION @ cov) + d @ PRECISION @ d)
+
+
+@pytest.mark.parametrize("swap_every", [0, 1])
+def test_every_rung_matches_its_power_posterior(swap_every):
+    result = sample_ladder(
+        gaussian_loglike,
+        PRIOR,
+        BETAS,
+        rng=np.random.default_rng(1),
+        vectorize=True,
+        swap_every=swap_every,
+    )
+    assert all(r.converged for r in result.rungs), [r.message for r in result.rungs]
+    for rung, beta in zip(result.rungs, BETAS, strict=True):
+        assert rung.temperature_beta == beta
+        like = rung.log_likelihood
+        standard_error = np.std(like) / np.sqrt(rung.effective_sample_size)
+        assert abs(np.mean(like) - expected_log_likelihood(beta)) < 4 * standard_error, beta
+        np.testing.assert_allclose(like, gaussian_loglike(rung.samples))
+        np.testing.assert_allclose(rung.log_prior, PRIOR.logpdf(rung.samples))
+    assert result.rungs[0].n_steps == 0  # exact prior draws
+    assert result.n_steps == result.rungs[-1].n_steps
+    if swap_every:
+        assert np.all(result.swap_acceptance > 0.1)
+
+
+def test_nan_likelihood_raises():
+    def nan_far_out(x):
+        x = np.atleast_2d(x)
+        return np.where(x[:, 0] > 5.0, np.nan, gaussian_loglike(x))
+
+    with pytest.raises(LikelihoodNaNError, match=r"returned nan at a=.*bug in the likelihood"):
+        sample_ladder(nan_far_out, PRIOR, BETAS, rng=np.random.default_rng(2), **SHORT)
+
+
+def test_minus_inf_region_is_never_visited():
+    def cut(x):
+        x = np.atleast_2d(x)
+        return np.where(x[:, 1] < -2.5, -np.inf, gaussian_loglike(x))
+
+    result = sample_ladder(cut, PRIOR, BETAS, rng=np.random.default_rng(3), **SHORT)
+    for rung in result.rungs:
+        assert np.all(rung.samples[:, 1] >= -2.5)
+        assert np.all(np.isfinite(rung.log_likelihood))
+    assert np.isneginf(result.log_likelihood_prior_draws).any()
+
+
+def test_outside_prior_never_reaches_the_likelihood():
+    calls = []
+
+    def spy(x):
+        calls.append(np.array(x))
+        return gaussian_loglike(x)
+
+    narrow = JointPrior(["a", "b"], [Uniform(0.9, 1.1), Uniform(-10.0, 10.0)])
+    sample_ladder(spy, narrow, BETAS, rng=np.random.default_rng(4), **SHORT)
+    assert all(np.all((c[:, 0] >= 0.9) & (c[:, 0] <= 1.1)) for c in calls)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(betas=[0.1, 0.5, 1.0]), r"betas must increase from 0, got \[0.1, 0.5, 1.0\]"),
+        (dict(betas=[0.0, 0.5, 2.0]), r"betas must lie in \[0, 1\], got largest 2.0"),
+        (dict(nwalkers=3), r"nwalkers=3 is below 2 \* ndim = 4"),
+        (dict(resume=True), "resume=True needs a backend_path"),
+    ],
+)
+def test_bad_settings_raise(kwargs, match):
+    settings = dict(betas=BETAS) | kwargs
+    betas = settings.pop("betas")
+    with pytest.raises(InputError, match=match):
+        sample_ladder(gaussian_loglike, PRIOR, betas, rng=np.random.default_rng(5), **settings)
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_resume_continues_an_interrupted_ladder(tmp_path):
+    path = tmp_path / "ladder.h5"
+    kwargs = dict(max_steps=500, min_steps=500, check_every=100, vectorize=True)
+    reference = sample_ladder(
+        gaussian_loglike, PRIOR, BETAS, rng=np.random.default_rng(6), **kwargs
+    )
+
+    calls = {"n": 0}
+
+    def dies_after_250_steps(x):
+        calls["n"] += 1
+        if calls["n"] > 2 + 2 * 250:  # prior draws, start, then two half-steps per step
+            raise Interrupt
+        return gaussian_loglike(x)
+
+    with pytest.raises(Interrupt):
+        sample_ladder(
+            dies_after_250_steps,
+            PRIOR,
+            BETAS,
+            rng=np.random.default_rng(6),
+            backend_path=path,
+            **kwargs,
+        )
+    resumed = sample_ladder(
+        gaussian_loglike,
+        PRIOR,
+        BETAS,
+        rng=np.random.default_rng(99),  # ignored on resume: the stored state carries on
+        backend_path=path,
+        resume=True,
+        **kwargs,
+    )
+    assert resumed.n_steps == 500
+    for a, b in zip(resumed.rungs, reference.rungs, strict=True):
+        np.testing.assert_array_equal(a.samples, b.samples)
+        np.testing.assert_array_equal(a.log_likelihood, b.log_likelihood)
+    np.testing.assert_array_equal(resumed.swap_acceptance, reference.swap_acceptance)
+
+    with pytest.raises(InputError, match=r"cannot resume .*: it holds 5 rungs x 32 walkers"):
+        sample_ladder(
+            gaussian_loglike,
+            PRIOR,
+            BETAS,
+            rng=np.random.default_rng(6),
+            backend_path=path,
+            resume=True,
+            nwalkers=16,
+            **kwargs,
+        )
