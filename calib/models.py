@@ -286,6 +286,11 @@ class ModelI(FrictionLaw):
         """1/(alpha tau): above it theta~_ss = 0 and theta = 0 is invariant (SPEC section 7)."""
         return 1.0 / (alpha * tau)
 
+    def lyapunov_coefficient(self, tau, alpha):
+        """0: the leading-order coefficient vanishes for model I (checked numerically by
+        :func:`calib.analysis.lyapunov_coefficient_numeric`); normal forms are inconclusive."""
+        return 0.0
+
 
 class ModelII(FrictionLaw):
     """Model II (eq. 4): theta' = theta [(1 - theta)/tau - alpha theta U']."""

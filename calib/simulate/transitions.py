@@ -25,8 +25,8 @@ from calib.models import Dimensionless, FrictionLaw
 from calib.simulate import kernel as _k
 
 #: tolerance in V~ of the fast V_c(up) and the integrator tolerance it uses
-FAST_VC_TOL = 1e-6
-FAST_RTOL = 1e-8
+FAST_VC_TOL = 2e-5
+FAST_RTOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -66,8 +66,10 @@ class _ReturnMap:
     def __call__(self, theta: float, V: float) -> float:
         self.evaluations += 1
         nd = self.nd
+        # loading from theta_m to theta_M takes up to 1/V: allow several of those
+        t_max = self.t_max + 20.0 / max(V, 1e-300)
         th, _, _ = _k.return_map(
-            theta, V, nd.tau, nd.alpha, float(nd.exponent), self.rtol, self.atol, self.t_max
+            theta, V, nd.tau, nd.alpha, float(nd.exponent), self.rtol, self.atol, t_max
         )
         return th
 
@@ -156,9 +158,11 @@ def critical_velocity_up(
     m_lo, x_lo = pmap.margin(v_lo)
     shrink = 0
     while not m_lo < 0:
+        # no cycle just below V_H (or, without a Hopf point, below the ceiling): look
+        # lower, down to 1e-4 of the start; below that there is no stick slip to find
         v_lo *= 0.5
         shrink += 1
-        if shrink > 30:
+        if shrink > 13:
             return math.nan, pmap.evaluations
         m_lo, x_lo = pmap.margin(v_lo)
     # upper end: geometric steps until the cycle is gone
@@ -191,7 +195,8 @@ def critical_velocity_up(
             v_hi, m_hi = v, m
         if m_hi < 1.0 and m_lo < 0.0 and abs(m) < 1e-9:
             break
-    return 0.5 * (v_lo + v_hi), pmap.evaluations
+    # the first velocity known to have no stable cycle: "no longer resticks"
+    return v_hi, pmap.evaluations
 
 
 def critical_velocities(
