@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,3 +45,13 @@ def best_time(func: Callable[[], object], repeat: int = 3) -> float:
         func()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def load_note() -> str:
+    """The machine's load average (1, 5, 15 min) and CPU count, for a benchmark's note."""
+    try:
+        one, five, fifteen = os.getloadavg()
+    except OSError:
+        return "load average unavailable"
+    cpus = os.cpu_count()
+    return f"load average {one:.2f} / {five:.2f} / {fifteen:.2f} (1/5/15 min) on {cpus} CPUs"
