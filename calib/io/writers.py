@@ -149,6 +149,10 @@ def _write_atomic(path: str | PathLike, header: list[str], names: list[str], col
                 f.write("\n".join(map(delimiter.join, zip(*cells, strict=True))) + "\n")
             f.flush()
             os.fsync(f.fileno())
+        # mkstemp makes the file private (0600); give it the usual permissions
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
