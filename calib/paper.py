@@ -304,80 +304,14 @@ class Cycle:
 
 
 def unstable_cycle(law, nd, V: float, *, rtol: float = 1e-11) -> Cycle | None:
-    """Model II's unstable cycle at V~ by bisection on the peak-to-peak Poincare map.
+    """Model II's unstable cycle at V~ (:func:`calib.simulate.protocols.unstable_cycle`)."""
+    from calib.simulate.protocols import unstable_cycle as _unstable_cycle
 
-    Same construction as :func:`calib.simulate.protocols.unstable_cycle` (section
-    v = V through the fixed point, amplitude s above the steady force), except that
-    a force maximum registered at the very start of the orbit (it starts on the
-    section, where f' = 0) is skipped: the next maximum is the first one later than
-    a hundredth of the small-oscillation period. Returns None where there is none.
-    """
-    from calib.analysis import normal_form_basis
-    from calib.simulate import kernel as _k
-    from calib.simulate.integrate import Orbit
-
-    law = get_law(law)
-    th_ss = law.steady_state(nd.tau, nd.alpha, V)
-    f_ss = th_ss + V
-    try:
-        S, _, omega = normal_form_basis(law, nd.tau, nd.alpha, V)
-    except ValueError:
+    c = _unstable_cycle(law, nd, V, rtol=rtol)
+    if c is None:
         return None
-    t_min = 0.01 * 2.0 * math.pi / omega
-    horizon = 1e3 * (1.0 + nd.tau)
-
-    def first_return(s):
-        """(next peak - f_ss, time of it); inf if the orbit sticks, NaN if undecided."""
-        if not 0.0 < th_ss + s <= 1.0:
-            return math.nan, math.nan
-        orbit = Orbit(nd, f_ss + s, th_ss + s, stuck=False, rtol=rtol, atol=rtol * 1e-3)
-        res = orbit.run(V, horizon, stop_after_peaks=2, stop_after_sticks=1)
-        ev = res.events
-        if ev.n_sticks or np.any(ev.kind == _k.STICK_EVENT):
-            return math.inf, math.nan
-        later = (ev.kind == _k.PEAK_EVENT) & (ev.t > t_min)
-        if not np.any(later):
-            return math.nan, math.nan
-        i = int(np.argmax(later))
-        return float(ev.f[i] - f_ss), float(ev.t[i])
-
-    lo, hi = 0.0, None
-    s = 1e-5
-    while s < 1.0:
-        r, _ = first_return(s)
-        if math.isnan(r):
-            return None
-        if r > s:
-            hi = s
-            break
-        lo = s
-        s *= 1.5
-    if hi is None:
-        return None
-    for _ in range(100):
-        mid = 0.5 * (lo + hi)
-        r, _ = first_return(mid)
-        if r > mid:
-            hi = mid
-        else:
-            lo = mid
-        if hi - lo < 1e-12:
-            break
-    s = 0.5 * (lo + hi)
-    _, period = first_return(s)
-    if not period > 0:
-        return None
-    orbit = Orbit(nd, f_ss + s, th_ss + s, stuck=False, rtol=rtol, atol=rtol * 1e-3)
-    samples = orbit.run(V, period, sample_times=np.linspace(0.0, period, 400)).samples
-    f, th = samples[:, 0], samples[:, 2]
-    wz = np.linalg.solve(S, np.vstack([-(f - f_ss), th - th_ss]))
     return Cycle(
-        V=float(V),
-        peak_force=float(f_ss + s),
-        radius_wz=float(np.mean(np.hypot(wz[0], wz[1]))),
-        period=float(period),
-        f=f,
-        theta=th,
+        V=c.V, peak_force=c.peak_force, radius_wz=c.radius_wz, period=c.period, f=c.f, theta=c.theta
     )
 
 

@@ -1,17 +1,89 @@
-"""``calib fit``."""
+"""``calib fit``: calibrate models I and II on data files and compare them."""
 
 from __future__ import annotations
 
 import argparse
 
-SUMMARY = "(fit: not implemented yet)"
+SUMMARY = "fit models I and II to data files: estimators, posteriors, evidence, report"
+DESCRIPTION = """\
+Calibrate the friction laws on the files of one experiment (critical-velocity
+tables V_c(k), stop-start tables, traces) and say which law the data favour.
+
+Stages, each saved in the output directory as soon as it is done:
+  1. closed-form estimates of tau and alpha (eqs. 17 and 25 of Batista & Carlson 1998),
+  2. the same refined on the simulation (V_c(up) from the stick-slip dynamics),
+  3. power law V_c ~ k^-gamma, and tau from the stop-start onset via t* (eq. 5),
+  4. emcee posteriors and the Bayesian evidence of each model (thermodynamic
+     integration, stepping stone, Laplace, BIC) and the Bayes factor II vs I,
+  5. report.html / report.md with figures, summary.json, samples and chains.
+
+An interrupted run keeps the stages it finished; --resume continues the chains.
+
+example:  calib fit data/hexadecane.csv            (writes reports/hexadecane/)
+"""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("files", nargs="+", metavar="FILE", help="data files of one experiment")
+    parser.add_argument(
+        "--model", choices=["I", "II", "both"], default="both", help="which law(s) to fit"
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="output directory (default: reports/<first file's stem>/)"
+    )
+    parser.add_argument("--seed", type=int, default=1, help="seed of every random draw (1)")
+    parser.add_argument("--walkers", type=int, default=32, help="emcee walkers (32)")
+    parser.add_argument("--max-steps", type=int, default=20_000, help="step cap per chain (20000)")
+    parser.add_argument(
+        "--temperatures", type=int, default=20, help="rungs of the evidence ladder (20)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="local processes for the likelihood"
+    )
+    parser.add_argument(
+        "--scheduler", default=None, help="dask scheduler address, or 'local' for a LocalCluster"
+    )
+    parser.add_argument(
+        "--no-posterior", action="store_true", help="estimators only (no MCMC, no evidence)"
+    )
+    parser.add_argument("--resume", action="store_true", help="continue interrupted chains")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def run(args: argparse.Namespace) -> int:
-    from calib.errors import CalibError
+    import json
+    import shlex
+    import sys
+    from pathlib import Path
 
-    raise CalibError("'calib fit' is not implemented yet")
+    from calib.errors import InputError
+    from calib.fit import FitSettings, format_summary, run_fit
+
+    for name in ("walkers", "max_steps", "temperatures"):
+        value = getattr(args, name)
+        if value < 2:
+            raise InputError(f"--{name.replace('_', '-')} must be at least 2, got {value}")
+    missing = [f for f in args.files if not Path(f).is_file()]
+    if missing:
+        raise InputError("no such file: " + ", ".join(missing))
+    settings = FitSettings(
+        models=("I", "II") if args.model == "both" else (args.model,),
+        walkers=args.walkers,
+        max_steps=args.max_steps,
+        temperatures=args.temperatures,
+        seed=args.seed,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        out_dir=Path(args.out) if args.out else None,
+        resume=args.resume,
+        progress=not args.quiet,
+        posterior=not args.no_posterior,
+    )
+    command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
+    out = run_fit([Path(f) for f in args.files], settings, command=command)
+    summary = json.loads((out / "summary.json").read_text())
+    print(format_summary(summary))
+    print(f"\nwrote {out / 'summary.json'}")
+    if (out / "report.html").exists():
+        print(f"wrote {out / 'report.html'}")
+    return 0

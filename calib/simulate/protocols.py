@@ -580,16 +580,37 @@ def unstable_cycle(
     law = get_law(law)
     th_ss = law.steady_state(nd.tau, nd.alpha, V)
     f_ss = th_ss + V
+    try:
+        S, _, _ = normal_form_basis(law, nd.tau, nd.alpha, V)
+    except ValueError:
+        return None  # the steady state is not a focus: no small cycle around it
+
+    period_guess = law.hopf_period(nd.tau, nd.alpha)
+    if not period_guess > 0:
+        period_guess = 2.0 * math.pi
+
+    def first_peak(s):
+        """(time, force) of the first genuine force maximum after starting on the section.
+
+        The start lies on the section itself, so rounding can make the kernel report a
+        maximum at the very first step; maxima closer than 1e-3 periods are skipped.
+        """
+        orbit = Orbit(nd, f_ss + s, th_ss + s, stuck=False, rtol=rtol, atol=rtol * 1e-3)
+        res = orbit.run(V, 1e3 * (1 + nd.tau), stop_after_peaks=2, stop_after_sticks=1)
+        if res.events.n_sticks:
+            return math.inf, math.inf
+        peaks = res.events.of(_k.PEAK_EVENT)
+        real = [i for i in peaks if res.events.t[i] > 1e-3 * period_guess]
+        if not real:
+            return math.nan, math.nan
+        return float(res.events.t[real[0]]), float(res.events.f[real[0]])
 
     def next_peak(s):
         # on the section v = f - theta = V: f = f_ss + s, theta = theta_ss + s
         if th_ss + s > 1.0 or th_ss + s <= 0:
             return math.nan
-        orbit = Orbit(nd, f_ss + s, th_ss + s, stuck=False, rtol=rtol, atol=rtol * 1e-3)
-        res = orbit.run(V, 1e3 * (1 + nd.tau), stop_after_peaks=1, stop_after_sticks=1)
-        if res.events.n_sticks:
-            return math.inf
-        return orbit.f - f_ss if res.stopped else math.nan
+        _, f_peak = first_peak(s)
+        return f_peak - f_ss
 
     lo, hi = 0.0, None
     s = 1e-4
@@ -614,18 +635,14 @@ def unstable_cycle(
         if hi - lo < 1e-13:
             break
     s = 0.5 * (lo + hi)
-    orbit = Orbit(nd, f_ss + s, th_ss + s, stuck=False, rtol=rtol, atol=rtol * 1e-3)
-    first = orbit.copy()
-    res = orbit.run(V, 1e3 * (1 + nd.tau), stop_after_peaks=1)
-    period = orbit.t
+    period, _ = first_peak(s)
+    first = Orbit(nd, f_ss + s, th_ss + s, stuck=False, rtol=rtol, atol=rtol * 1e-3)
     times = np.linspace(0.0, period, 400)
     samp = first.run(V, period, sample_times=times).samples
     f, th = samp[:, 0], samp[:, 2]
-    S, _, _ = normal_form_basis(law, nd.tau, nd.alpha, V)
     xy = np.vstack([-(f - f_ss), th - th_ss])  # x = U - U_ss = -(f - f_ss)
     wz = np.linalg.solve(S, xy)
     radius = float(np.mean(np.hypot(wz[0], wz[1])))
-    del res
     return UnstableCycle(
         V=float(V),
         peak_force=float(f_ss + s),

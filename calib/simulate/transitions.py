@@ -92,13 +92,36 @@ class _ReturnMap:
             xm = guess
             ga, gm, gb = g(xa), g(guess), g(xb)
             if not (gm <= ga and gm <= gb):
-                return self._scan(g, a, b)
+                return self._scan(g, a, b, V)
             return _golden(g, xa, xm, xb, ga, gm, gb, tol=1e-7)
-        return self._scan(g, a, b)
+        return self._scan(g, a, b, V)
 
-    def _scan(self, g, a, b):
-        xs = np.linspace(a, b, 17)
+    def _scan(self, g, a, b, V=None):
+        # equispaced points plus points crowding the upper window edge, where stick
+        # onsets of nearly healed films lie (stiffnesses near k_max)
+        xs = np.unique(
+            np.concatenate([np.linspace(a, b, 17), b - (b - a) * np.geomspace(1e-5, 0.03, 5)])
+        )
         gs = np.array([g(x) for x in xs])
+        if V is not None and gs.min() >= 0:
+            # nothing negative on the grid: follow the attractor of the map, if any
+            x = 0.5 * (a + b)
+            for _ in range(12):
+                nxt = self(x, V)
+                if math.isnan(nxt) or not a < nxt < b:
+                    break
+                if abs(nxt - x) < 1e-10:
+                    x = nxt
+                    break
+                x = nxt
+            else:
+                pass
+            if a < x < b:
+                extra = np.clip(x + (b - a) * np.array([-1e-3, 0.0, 1e-3]), a, b)
+                xs = np.concatenate([xs, extra])
+                gs = np.concatenate([gs, [g(e) for e in extra]])
+                order = np.argsort(xs)
+                xs, gs = xs[order], gs[order]
         i = int(np.argmin(gs))
         ia, ib = max(i - 1, 0), min(i + 1, xs.size - 1)
         if ia == i or ib == i:
@@ -139,12 +162,19 @@ def _golden(g, a, m, b, ga, gm, gb, tol):
 
 
 def critical_velocity_up(
-    law: FrictionLaw, nd: Dimensionless, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
+    law: FrictionLaw,
+    nd: Dimensionless,
+    *,
+    tol: float = FAST_VC_TOL,
+    rtol: float = FAST_RTOL,
+    hint: float | None = None,
 ) -> tuple[float, int]:
     """V~_c(up): the largest V~ with a stable stick-slip cycle (overdamped block).
 
     Returns (V~_c(up), number of return-map evaluations). NaN when stick slip
-    does not exist (no Hopf point and no cycle at small V).
+    does not exist (no Hopf point and no cycle at small V). ``hint`` is a guess of
+    V~_c(up)/V~_H - 1 (e.g. from a neighbouring stiffness); it only changes where
+    the bracket search starts, never the result beyond ``tol``.
     """
     if nd.mass != 0.0:
         raise NotImplementedError("the fast V_c(up) method is for the overdamped block (M = 0)")
@@ -167,6 +197,12 @@ def critical_velocity_up(
         m_lo, x_lo = pmap.margin(v_lo)
     # upper end: geometric steps until the cycle is gone
     step = 0.02 * v_lo
+    if hint is not None and hint > 0 and not math.isnan(vh) and v_lo > 0.5 * vh:
+        v_try = vh * (1.0 + 0.9 * hint)
+        m_try, x_try = pmap.margin(v_try, x_lo)
+        if m_try < 0:
+            v_lo, m_lo, x_lo = v_try, m_try, x_try
+            step = max(0.2 * hint * vh, 4 * tol)
     v_hi = v_lo
     m_hi = m_lo
     guess = x_lo
@@ -177,34 +213,52 @@ def critical_velocity_up(
         step *= 2.0
         if v_hi >= v_ceiling and m_hi < 0:
             return v_ceiling, pmap.evaluations
-    # refine: secant where both margins are real numbers (model II fold), else bisection
+    # refine: Illinois regula falsi where both margins are real numbers (model II's
+    # fold), bisection where the upper one is "no returning orbit" (model I)
+    w_lo, w_hi = m_lo, m_hi  # margins used in the secant, halved when one end sticks
+    kept = 0
     for _ in range(200):
         if v_hi - v_lo <= tol:
             break
         if m_hi < 1.0 and m_lo < 0.0 and m_hi > 0.0:
-            v = v_lo - m_lo * (v_hi - v_lo) / (m_hi - m_lo)
-            # keep away from the ends so the bracket shrinks on both sides
-            margin = 0.1 * (v_hi - v_lo)
-            v = min(max(v, v_lo + margin * 0.01), v_hi - margin * 0.01)
+            v = v_lo - w_lo * (v_hi - v_lo) / (w_hi - w_lo)
+            v = min(max(v, v_lo + 1e-3 * (v_hi - v_lo)), v_hi - 1e-3 * (v_hi - v_lo))
         else:
             v = 0.5 * (v_lo + v_hi)
         m, x = pmap.margin(v, x_lo)
         if m < 0:
             v_lo, m_lo, x_lo = v, m, x
+            w_lo = m
+            if kept == -1:
+                w_hi *= 0.5
+            kept = -1
         else:
             v_hi, m_hi = v, m
+            w_hi = m
+            if kept == 1:
+                w_lo *= 0.5
+            kept = 1
         if m_hi < 1.0 and m_lo < 0.0 and abs(m) < 1e-9:
             break
-    # the first velocity known to have no stable cycle: "no longer resticks"
+    # the first velocity known to have no stable cycle: "no longer resticks". Below V_H
+    # steady sliding is unstable, so V_c(up) >= V_H whatever the search found (it can
+    # miss cycles whose stick onsets crowd the window edge, within ~0.1 % of k_max)
+    if not math.isnan(vh) and v_hi < vh:
+        v_hi = vh
     return v_hi, pmap.evaluations
 
 
 def critical_velocities(
-    law: FrictionLaw, nd: Dimensionless, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
+    law: FrictionLaw,
+    nd: Dimensionless,
+    *,
+    tol: float = FAST_VC_TOL,
+    rtol: float = FAST_RTOL,
+    hint: float | None = None,
 ) -> CriticalVelocities:
     """V~_H, V~_c(up) (fast return-map method) and V~_c(down) = V~_H."""
     vh = law.hopf_velocity(nd.tau, nd.alpha)
-    up, n = critical_velocity_up(law, nd, tol=tol, rtol=rtol)
+    up, n = critical_velocity_up(law, nd, tol=tol, rtol=rtol, hint=hint)
     return CriticalVelocities(
         hopf=vh,
         up=up,
@@ -213,3 +267,18 @@ def critical_velocities(
         tolerance=tol,
         evaluations=n,
     )
+
+
+def critical_velocities_sweep(
+    law: FrictionLaw, nds, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
+) -> list[CriticalVelocities]:
+    """:func:`critical_velocities` at a sequence of (tau~, alpha~), e.g. a phase diagram
+    in order of k: each search starts from the previous point's relative loop width."""
+    out = []
+    hint = None
+    for nd in nds:
+        cv = critical_velocities(law, nd, tol=tol, rtol=rtol, hint=hint)
+        out.append(cv)
+        if cv.hopf > 0 and cv.up > 0:
+            hint = cv.up / cv.hopf - 1.0
+    return out
