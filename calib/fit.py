@@ -521,6 +521,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
     from calib.report import atomic_write_text
 
     rng = np.random.default_rng(settings.seed)
+    bars = settings.progress and sys.stderr.isatty()  # bars on a terminal, stage lines always
     models = summary.setdefault("models", {})
     evidences = {}
     chains = out / "chains.h5"
@@ -543,7 +544,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                 backend_path=chains,
                 backend_group=f"{law}/posterior",
                 resume=settings.resume,
-                progress=f"model {law} posterior" if settings.progress else False,
+                progress=f"model {law} posterior" if bars else False,
                 pool=pool_arg,
                 vectorize=True,
             )
@@ -561,7 +562,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                 backend_path=chains,
                 backend_group=f"{law}/evidence",
                 resume=settings.resume,
-                progress=settings.progress,
+                progress=bars,
                 pool=pool_arg,
                 vectorize=True,
             )

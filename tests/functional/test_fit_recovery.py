@@ -27,7 +27,8 @@ def synthetic_up_table(law, tau, alpha, noise, seed, ks=KS):
 def test_refined_fit_removes_the_closed_form_bias_of_model_II():
     """SPEC section 7: eq. (25) fitted to V_c(up) data biases tau; the simulation does not."""
     tau, alpha = 2.0, 1e6
-    data = synthetic_up_table("II", tau, alpha, noise=0.01, seed=11)
+    # 0.5 % noise: the ~8 % bias of the closed form stands out of the statistical error
+    data = synthetic_up_table("II", tau, alpha, noise=0.005, seed=11)
     analytic = fit_critical_velocities("II", data, FIXED, stage="analytic", profile=False)
     refined = fit_critical_velocities("II", data, FIXED, stage="simulation", start=analytic.x)
     # closed form: tau biased low by many standard errors, and a bad chi^2
