@@ -549,6 +549,9 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                 vectorize=True,
             )
             log(f"model {law}: evidence ({settings.temperatures} temperatures)")
+            # the ladder's checkpoint (all rungs' chains, ~100 MB) only serves --resume:
+            # it is removed once the evidence is done; its results go to summary.json
+            ladder_file = out / f"ladder_{law}.h5"
             ev = thermodynamic_integration(
                 ll,
                 prior,
@@ -559,7 +562,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                 nwalkers=settings.walkers,
                 max_steps=settings.max_steps,
                 n_tau=settings.n_tau,
-                backend_path=chains,
+                backend_path=ladder_file,
                 backend_group=f"{law}/evidence",
                 resume=settings.resume,
                 progress=bars,
@@ -567,6 +570,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                 vectorize=True,
             )
             evidences[law] = ev
+            ladder_file.unlink(missing_ok=True)
             lap = laplace_evidence(ll, prior, x0, vectorize=True)
             phys = _physical_samples(prior, post.samples)
             best_i = int(np.argmax(post.log_likelihood + post.log_prior))

@@ -16,7 +16,7 @@ is the last velocity with a stable stick-slip cycle: model I has none above V_H
 (no hysteresis); model II keeps one above V_H (hysteresis, subcritical Hopf).
 
   --method fast   V_c(down) = V_H exactly; V_c(up) on the stick-to-stick return map
-                  to a stated tolerance (default 2e-5 in dimensionless V).
+                  to a stated tolerance (default 5e-5 in dimensionless V).
   --method ramp   the paper's protocol: steps of 0.001 in dimensionless V with a
                   dwell of 400 dimensionless time units, state carried over.
 

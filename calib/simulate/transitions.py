@@ -25,8 +25,10 @@ from calib.models import Dimensionless, FrictionLaw
 from calib.simulate import kernel as _k
 
 #: tolerance in V~ of the fast V_c(up) and the integrator tolerance it uses
-FAST_VC_TOL = 2e-5
+FAST_VC_TOL = 5e-5
 FAST_RTOL = 1e-7
+#: tolerance in theta~ of the minimum of the return-map margin
+GOLDEN_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -93,7 +95,7 @@ class _ReturnMap:
             ga, gm, gb = g(xa), g(guess), g(xb)
             if not (gm <= ga and gm <= gb):
                 return self._scan(g, a, b, V)
-            return _golden(g, xa, xm, xb, ga, gm, gb, tol=1e-7)
+            return _golden(g, xa, xm, xb, ga, gm, gb, tol=GOLDEN_TOL)
         return self._scan(g, a, b, V)
 
     def _scan(self, g, a, b, V=None):
@@ -126,7 +128,7 @@ class _ReturnMap:
         ia, ib = max(i - 1, 0), min(i + 1, xs.size - 1)
         if ia == i or ib == i:
             return float(gs[i]), float(xs[i])
-        return _golden(g, xs[ia], xs[i], xs[ib], gs[ia], gs[i], gs[ib], tol=1e-7)
+        return _golden(g, xs[ia], xs[i], xs[ib], gs[ia], gs[i], gs[ib], tol=GOLDEN_TOL)
 
 
 def _golden(g, a, m, b, ga, gm, gb, tol):
