@@ -99,31 +99,8 @@ class _ReturnMap:
         return self._scan(g, a, b, V)
 
     def _scan(self, g, a, b, V=None):
-        # equispaced points plus points crowding the upper window edge, where stick
-        # onsets of nearly healed films lie (stiffnesses near k_max)
-        xs = np.unique(
-            np.concatenate([np.linspace(a, b, 17), b - (b - a) * np.geomspace(1e-5, 0.03, 5)])
-        )
+        xs = np.linspace(a, b, 17)
         gs = np.array([g(x) for x in xs])
-        if V is not None and gs.min() >= 0:
-            # nothing negative on the grid: follow the attractor of the map, if any
-            x = 0.5 * (a + b)
-            for _ in range(12):
-                nxt = self(x, V)
-                if math.isnan(nxt) or not a < nxt < b:
-                    break
-                if abs(nxt - x) < 1e-10:
-                    x = nxt
-                    break
-                x = nxt
-            else:
-                pass
-            if a < x < b:
-                extra = np.clip(x + (b - a) * np.array([-1e-3, 0.0, 1e-3]), a, b)
-                xs = np.concatenate([xs, extra])
-                gs = np.concatenate([gs, [g(e) for e in extra]])
-                order = np.argsort(xs)
-                xs, gs = xs[order], gs[order]
         i = int(np.argmin(gs))
         ia, ib = max(i - 1, 0), min(i + 1, xs.size - 1)
         if ia == i or ib == i:
