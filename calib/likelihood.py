@@ -82,7 +82,9 @@ class CriticalVelocityModel:
         """
         tau_nd, alpha_nd, scale = self.dimensionless(k, tau, alpha, load, beta, theta_m, theta_M)
         up = np.broadcast_to(np.asarray(up, bool)[None, :], tau_nd.shape)
-        vh = _hopf(self.law, tau_nd, alpha_nd)
+        from calib.simulate.emulator import hopf_velocity_nd
+
+        vh = hopf_velocity_nd(self.law, tau_nd, alpha_nd)
         pred = vh.copy()
         outside = 0
         if self.method != "analytic" and up.any():
@@ -106,19 +108,6 @@ class CriticalVelocityModel:
             pred[up] = vup
         pred = np.where(np.isfinite(pred), pred, 0.0) * scale
         return pred, outside
-
-
-def _hopf(law: FrictionLaw, tau, alpha):
-    with np.errstate(invalid="ignore", divide="ignore"):
-        if law.name == "II":
-            s = alpha * tau / (tau + 1.0)
-            v = (np.sqrt(s) - 1.0) / (alpha * tau)
-        elif law.name == "I":
-            v = (1.0 - 1.0 / (alpha - 1.0 / tau)) / (alpha * tau)
-            v = np.where(alpha - 1.0 / tau > 0, v, np.nan)
-        else:
-            v = np.vectorize(law.hopf_velocity)(tau, alpha)
-    return np.where(v > 0, v, np.nan)
 
 
 @dataclass(frozen=True)

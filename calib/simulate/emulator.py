@@ -156,17 +156,23 @@ class VcUpEmulator:
         """V~_c(up) = V~_H (1 + h) (vectorised); NaN where there is no Hopf point."""
         law = self.law
         h, inside = self.relative_width(tau, alpha)
-        vh = _hopf_vectorised(law, np.asarray(tau, float), np.asarray(alpha, float))
+        vh = hopf_velocity_nd(law, tau, alpha)
         return vh * (1.0 + h), inside
 
 
-def _hopf_vectorised(law: FrictionLaw, tau, alpha):
+def hopf_velocity_nd(law: FrictionLaw, tau, alpha):
+    """V~_H of eqs. (16) and (24), vectorised over (tau~, alpha~); NaN where there is none."""
+    tau = np.asarray(tau, float)
+    alpha = np.asarray(alpha, float)
     with np.errstate(invalid="ignore", divide="ignore"):
         if law.name == "II":
             s = alpha * tau / (tau + 1.0)
             v = (np.sqrt(s) - 1.0) / (alpha * tau)
-        else:
+        elif law.name == "I":
             v = (1.0 - 1.0 / (alpha - 1.0 / tau)) / (alpha * tau)
+            v = np.where(alpha - 1.0 / tau > 0, v, np.nan)
+        else:
+            v = np.vectorize(law.hopf_velocity)(tau, alpha)
     return np.where(v > 0, v, np.nan)
 
 
