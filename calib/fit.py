@@ -285,13 +285,15 @@ def run_fit(files, settings: FitSettings, *, command: str = "") -> Path:
     elif settings.posterior:
         notes.append("no critical-velocity data: posteriors and evidence were not computed")
 
+    summary["warnings"] = list(dict.fromkeys(summary["warnings"]))
+    write_json_atomic(out / "summary.json", summary)
     log("writing the report")
     from calib.report import build_report
 
     try:
         build_report(out)
     except CalibError as exc:
-        notes.append(f"report not written: {exc}")
+        summary["warnings"].append(f"report not written: {exc}")
         write_json_atomic(out / "summary.json", summary)
     return out
 
@@ -465,6 +467,11 @@ def _estimate_stop_start(tables, fits, fixed, settings, summary, out, log):
     law = "II" if "II" in settings.models else settings.models[0]
     fit = fits.get(law)
     alpha = fit.alpha.value if fit else 1e6
+    if fit is None:
+        summary["warnings"].append(
+            "stop-start without critical-velocity data: alpha is not measured, the paper's "
+            "1/alpha = 1 um is assumed for theta_ss at the stopping speed"
+        )
     V = float(np.asarray(table.V)[0])
     entry = {
         "onset_time": {"value": onset, "stderr": onset_err},

@@ -59,7 +59,24 @@ MAX_PROBLEMS = 20
 #: header keys on which the files of one experiment must agree (within their errors)
 STRICT_KEYS = ("load", "beta", "theta_M", "theta_m")
 #: header keys that naturally differ between the files of one experiment
-PER_FILE_KEYS = frozenset({"k", "V", "kind", "source"})
+PER_FILE_KEYS = frozenset(
+    {
+        "k",
+        "V",
+        "kind",
+        "source",
+        # provenance that calib synth/simulate/extract record per file
+        "seed",
+        "noise",
+        "method",
+        "command",
+        "drive",
+        "dt",
+        "start",
+        "sha256",
+        "trace",
+    }
+)
 
 _unsafe_unit = unsafe_unit_reason
 _NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
@@ -810,7 +827,7 @@ def merge_metadata(
         ``metadata`` holds, for each key, the first file's value. Files that differ on
         a key of :data:`STRICT_KEYS` by more than their combined error (or, without
         errors, by more than 1e-9 relative) give a problem; other keys a warning.
-        Keys of :data:`PER_FILE_KEYS` (k, V, kind, source) may differ freely.
+        Keys of :data:`PER_FILE_KEYS` (k, V, kind, source, provenance) may differ freely.
     """
     merged: dict[str, HeaderValue] = {}
     first_path: dict[str, str] = {}
