@@ -8,7 +8,6 @@ output directory, so an interrupted run keeps what it finished.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import sys
 import time
@@ -198,14 +197,6 @@ def _physical_samples(prior, samples: np.ndarray) -> dict[str, np.ndarray]:
         else:
             out[name] = samples[:, i]
     return out
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def default_out_dir(files) -> Path:
