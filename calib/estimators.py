@@ -164,7 +164,9 @@ def fit_critical_velocities(
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 mini = lmfit.Minimizer(residual, best.params, scale_covar=rel)
-                out = lmfit.conf_interval(mini, best, sigmas=[0.95], maxiter=200)
+                out = lmfit.conf_interval(
+                    mini, best, sigmas=[0.95], maxiter=200, prob_func=None if rel else _chi2_profile
+                )
             for name in ci:
                 lo = [v for p, v in out[name] if p > 0 and v < best.params[name].value]
                 hi = [v for p, v in out[name] if p > 0 and v > best.params[name].value]
@@ -204,6 +206,19 @@ def fit_critical_velocities(
         x=(float(lt), float(la)),
         notes=tuple(notes),
     )
+
+
+def _chi2_profile(best_fit, new_fit):
+    """Likelihood-ratio probability for stated errors: Delta chi^2 ~ chi^2(n fixed).
+
+    lmfit's default is an F-test that rescales by chi^2/dof (right when the noise is
+    estimated from the residuals, as without Vc_err); with stated errors the profile
+    interval must use them as they are, like the covariance errors beside it.
+    """
+    from scipy.stats import chi2
+
+    n_fixed = max(best_fit.nvarys - new_fit.nvarys, 1)
+    return chi2.cdf(max(new_fit.chisqr - best_fit.chisqr, 0.0), n_fixed)
 
 
 def _grid_starts(law, data: VcObservations, fixed: FixedParameters):
