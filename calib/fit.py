@@ -271,7 +271,7 @@ def run_fit(files, settings: FitSettings, *, command: str = "") -> Path:
         write_json_atomic(out / "summary.json", summary)
 
     if settings.posterior and data is not None:
-        _bayes(data, fits, fixed, settings, summary, out, log)
+        _bayes(data, fits, fixed, settings, summary, out, log, stop_tables=stop_tables)
         write_json_atomic(out / "summary.json", summary)
     elif settings.posterior:
         notes.append("no critical-velocity data: posteriors and evidence were not computed")
@@ -507,7 +507,47 @@ def _estimate_stop_start(tables, fits, fixed, settings, summary, out, log):
     atomic_write_text(out / "stop_start_fit.csv", "\n".join(lines) + "\n")
 
 
-def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
+def _joint_likelihood(law, prior, ll, fit, stop_tables, fixed, summary, log):
+    """Add the stop-start tables (with stated errors) to the V_c likelihood, if any."""
+    from calib.likelihood import (
+        JointLogLikelihood,
+        StopStartLogLikelihood,
+        StopStartObservations,
+        StopStartSurrogate,
+    )
+
+    parts = []
+    for table in stop_tables:
+        if table.spike_err is None:
+            summary["warnings"].append(
+                f"{table.path}: no spike_err column, so the stop-start table is fitted by the "
+                "estimators only, not in the posterior"
+            )
+            continue
+        try:
+            obs = StopStartObservations.from_table(table)
+        except ValueError as exc:
+            summary["warnings"].append(f"{table.path}: {exc}; not in the posterior")
+            continue
+        sampled = [n for n in ("load", "beta", "theta_M") if n in prior.names]
+        if sampled:
+            summary["warnings"].append(
+                f"model {law}: the stop-start part of the posterior holds {', '.join(sampled)} "
+                "at the header values"
+            )
+        # a fine grid on a box around the refined V_c estimate, where the posterior is:
+        # the onset is sharp in tau, so a grid over the whole prior would be too coarse
+        bounds = dict(zip(prior.names, prior.bounds, strict=True))
+        lt0, la0 = fit.x
+        lt = (max(lt0 - 0.6, bounds["log10_tau"][0]), min(lt0 + 0.6, bounds["log10_tau"][1]))
+        la = (max(la0 - 0.3, bounds["log10_alpha"][0]), min(la0 + 0.3, bounds["log10_alpha"][1]))
+        log(f"model {law}: stop-start surrogate ({table.path})")
+        surrogate = StopStartSurrogate(law, obs, fixed, lt, la, shape=(49, 25))
+        parts.append(StopStartLogLikelihood(surrogate, ll.layout))
+    return JointLogLikelihood(ll, parts), parts
+
+
+def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log, stop_tables=()):
     from calib.bayes import (
         bayes_factor,
         bic_evidence,
@@ -527,7 +567,10 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
     with make_pool(settings.workers, settings.scheduler) as pool:
         pool_arg = pool if getattr(pool, "size", 1) > 1 else None
         for law, child in zip(settings.models, rng.spawn(len(settings.models)), strict=True):
-            prior, ll = _build_problem(law, data, fixed, settings)
+            prior, vc_ll = _build_problem(law, data, fixed, settings)
+            ll, ss_parts = _joint_likelihood(
+                law, prior, vc_ll, fits[law], stop_tables, fixed, summary, log
+            )
             x0 = _start_point(prior, fits[law], fixed, data)
             post_rng, ev_rng = child.spawn(2)
             log(f"model {law}: posterior (emcee, {settings.walkers} walkers)")
@@ -597,7 +640,9 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                 "log_evidence": ev.log_evidence,
                 "log_evidence_err": ev.error,
                 "chi2": ll.chi2(best_x),
-                "n_data": data.n,
+                "n_data": ll.n_data,
+                "likelihood_parts": ["critical velocities"]
+                + [f"stop-start at k = {p.surrogate.obs.k:.4g} N/m" for p in ss_parts],
                 "converged": converged,
                 "diagnostics": {
                     "acceptance_fraction": float(post.acceptance_fraction),
@@ -619,7 +664,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                     },
                     "stepping_stone": {"value": ev.stepping_stone, "err": ev.stepping_stone_error},
                     "laplace": lap.log_evidence,
-                    "bic": bic_evidence(max_ll, prior.ndim, data.n),
+                    "bic": bic_evidence(max_ll, prior.ndim, ll.n_data),
                     "ladder": {
                         "beta": list(map(float, ev.betas)),
                         "mean_log_likelihood": list(map(float, ev.mean_log_likelihood)),
@@ -632,7 +677,22 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log):
                     f"model {law}: the sampler did NOT converge ({post.message}; {ev.message})"
                 )
             _write_samples(out / f"samples_{law}.csv", prior, post, atomic_write_text)
-            predictive[law] = _predictive(law, ll, post, data, rng=child)
+            predictive[law] = _predictive(law, vc_ll, post, data, rng=child)
+            for part in ss_parts:
+                med = np.median(post.samples, axis=0)
+                error = part.surrogate.check(
+                    med[prior.names.index("log10_tau")], med[prior.names.index("log10_alpha")]
+                )
+                models[law]["diagnostics"]["stop_start_surrogate_error"] = error
+                models[law]["diagnostics"]["stop_start_outside_box"] = int(part.outside)
+                obs = part.surrogate.obs
+                noise = float(np.median(obs.spike_err)) / float(np.max(obs.spike))
+                if error > noise / 3:
+                    summary["warnings"].append(
+                        f"model {law}: the stop-start surrogate differs from direct simulation "
+                        f"by {100 * error:.2g} % of the largest spike at the posterior median "
+                        f"(the data's noise is {100 * noise:.2g} %): its grid is too coarse there"
+                    )
             from calib.report import write_json_atomic
 
             write_json_atomic(out / "summary.json", summary)

@@ -233,3 +233,182 @@ class VcLogLikelihood:
         d = self.data
         sigma = d.Vc_err if d.Vc_err is not None else p["noise"][0] * d.Vc
         return float(np.sum(((d.Vc - pred[0]) / sigma) ** 2))
+
+
+# ----------------------------------------------------------------------------------------
+# stop-start tables in the posterior
+
+
+@dataclass(frozen=True)
+class StopStartObservations:
+    """Stiction spikes (N) against stop time (s) at one stiffness k (N/m) and speed V (m/s)."""
+
+    stop_time: np.ndarray
+    spike: np.ndarray
+    spike_err: np.ndarray | None
+    k: float
+    V: float
+
+    @property
+    def n(self) -> int:
+        return int(self.stop_time.size)
+
+    @classmethod
+    def from_table(cls, table) -> StopStartObservations:
+        k = np.unique(np.asarray(table.k))
+        V = np.unique(np.asarray(table.V))
+        if k.size != 1 or V.size != 1:
+            raise ValueError("a stop-start table in the posterior needs one k and one V")
+        err = None if table.spike_err is None else np.asarray(table.spike_err, float)
+        return cls(
+            np.asarray(table.stop_time, float),
+            np.asarray(table.spike, float),
+            err,
+            float(k[0]),
+            float(V[0]),
+        )
+
+
+class StopStartSurrogate:
+    """Simulated spike heights on a grid over (log10 tau, log10 alpha), per stop time.
+
+    The stop-start protocol is simulated (:func:`calib.simulate.protocols.stop_start`)
+    at every node of a grid over a box in (log10 tau, log10 alpha) -- calib fit puts it
+    around the V_c estimate, where the posterior is, since the onset is sharp in tau --
+    with load, beta and theta held at the header values; outside the box the edge
+    values are used (and counted); spikes in between come from cubic B-splines in the two
+    coordinates (the compiled :func:`calib.simulate.kernel.bspline2d`). Building it
+    costs (grid size) x (one protocol run per stop time); its error against direct
+    simulation is reported by :meth:`check`.
+    """
+
+    def __init__(
+        self,
+        law,
+        obs: StopStartObservations,
+        fixed: FixedParameters,
+        log_tau_range,
+        log_alpha_range,
+        shape=(61, 33),
+    ):
+        from scipy.ndimage import spline_filter
+
+        from calib.models import FrictionParameters
+        from calib.simulate.protocols import stop_start
+
+        self.law = get_law(law)
+        self.obs = obs
+        self.fixed = fixed
+        self.log_tau = np.linspace(*log_tau_range, shape[0])
+        self.log_alpha = np.linspace(*log_alpha_range, shape[1])
+        table = np.empty((shape[0], shape[1], obs.n))
+        for i, lt in enumerate(self.log_tau):
+            for j, la in enumerate(self.log_alpha):
+                p = FrictionParameters(
+                    tau=10**lt,
+                    alpha=10**la,
+                    load=fixed.load,
+                    beta=fixed.beta,
+                    theta_m=fixed.theta_m,
+                    theta_M=fixed.theta_M,
+                )
+                table[i, j] = stop_start(self.law, p, obs.k, obs.V, obs.stop_time).spike
+        self.table = table
+        self.coefficients = [
+            spline_filter(table[:, :, s], order=3, mode="mirror") for s in range(obs.n)
+        ]
+
+    def predict(self, log_tau, log_alpha) -> np.ndarray:
+        """Spikes (N), shape (n_params, n_stops); edge values outside the grid."""
+        from calib.simulate.kernel import bspline2d
+
+        lt = np.clip(np.atleast_1d(np.asarray(log_tau, float)), self.log_tau[0], self.log_tau[-1])
+        la = np.clip(
+            np.atleast_1d(np.asarray(log_alpha, float)), self.log_alpha[0], self.log_alpha[-1]
+        )
+        i = (lt - self.log_tau[0]) / (self.log_tau[1] - self.log_tau[0])
+        j = (la - self.log_alpha[0]) / (self.log_alpha[1] - self.log_alpha[0])
+        return np.column_stack([bspline2d(c, i, j) for c in self.coefficients])
+
+    def check(self, log_tau: float, log_alpha: float) -> float:
+        """Largest |surrogate - direct simulation| at one point, relative to the largest
+        measured spike."""
+        from calib.models import FrictionParameters
+        from calib.simulate.protocols import stop_start
+
+        f = self.fixed
+        p = FrictionParameters(
+            tau=10**log_tau,
+            alpha=10**log_alpha,
+            load=f.load,
+            beta=f.beta,
+            theta_m=f.theta_m,
+            theta_M=f.theta_M,
+        )
+        direct = stop_start(self.law, p, self.obs.k, self.obs.V, self.obs.stop_time).spike
+        approx = self.predict(log_tau, log_alpha)[0]
+        scale = max(float(np.max(np.abs(self.obs.spike))), 1e-300)
+        return float(np.max(np.abs(approx - direct)) / scale)
+
+
+class StopStartLogLikelihood:
+    """Gaussian log-likelihood of spike heights with their stated errors (vectorised)."""
+
+    def __init__(self, surrogate: StopStartSurrogate, layout: ParameterLayout):
+        if surrogate.obs.spike_err is None:
+            raise ValueError("stop-start data need spike_err to enter the posterior")
+        self.surrogate = surrogate
+        self.layout = layout
+        self.outside = 0  # evaluations beyond the surrogate's box (edge values used)
+
+    def __call__(self, x):
+        x = np.atleast_2d(np.asarray(x, float))
+        lay = self.layout
+        sg = self.surrogate
+        lt, la = x[:, lay.index("log10_tau")], x[:, lay.index("log10_alpha")]
+        beyond = (lt < sg.log_tau[0]) | (lt > sg.log_tau[-1])
+        beyond |= (la < sg.log_alpha[0]) | (la > sg.log_alpha[-1])
+        self.outside += int(np.count_nonzero(beyond))
+        pred = self.surrogate.predict(x[:, lay.index("log10_tau")], x[:, lay.index("log10_alpha")])
+        obs = self.surrogate.obs
+        r = (obs.spike[None, :] - pred) / obs.spike_err[None, :]
+        return (
+            -0.5 * np.sum(r * r, axis=1)
+            - np.sum(np.log(obs.spike_err))
+            - 0.5 * obs.n * math.log(2.0 * math.pi)
+        )
+
+    def chi2(self, x) -> float:
+        x = np.atleast_2d(np.asarray(x, float))
+        lay = self.layout
+        pred = self.surrogate.predict(x[:, lay.index("log10_tau")], x[:, lay.index("log10_alpha")])
+        obs = self.surrogate.obs
+        return float(np.sum(((obs.spike - pred[0]) / obs.spike_err) ** 2))
+
+
+class JointLogLikelihood:
+    """Sum of independent parts (V_c tables, stop-start tables) sharing one parameter vector.
+
+    ``vc`` is the V_c part (used for predictive bands); ``outside`` counts the V_c
+    emulator's edge evaluations.
+    """
+
+    def __init__(self, vc: VcLogLikelihood, others: list):
+        self.vc = vc
+        self.parts = [vc, *others]
+
+    @property
+    def outside(self) -> int:
+        return self.vc.outside
+
+    @property
+    def n_data(self) -> int:
+        return self.vc.data.n + sum(p.surrogate.obs.n for p in self.parts[1:])
+
+    def __call__(self, x):
+        single = np.ndim(x) == 1
+        total = sum(np.atleast_1d(p(x)) for p in self.parts)
+        return float(total[0]) if single else total
+
+    def chi2(self, x) -> float:
+        return float(sum(p.chi2(x) for p in self.parts))

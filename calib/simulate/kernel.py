@@ -175,11 +175,15 @@ def stick_duration(f0, theta0, V, tau):
     steps safeguarded by bisection.
     """
     g0 = f0 - theta0
-    rate0 = theta0 * (1.0 - theta0) / tau
-    if g0 > 0.0 or (g0 == 0.0 and rate0 <= V):
+    if g0 > 0.0:
         return 0.0
     if V <= 0.0:
+        # no drive: the spring cannot load, a block at or below threshold stays stuck
+        # (also when theta has healed to exactly 1 and would not grow any more)
         return math.inf
+    rate0 = theta0 * (1.0 - theta0) / tau
+    if g0 == 0.0 and rate0 <= V:
+        return 0.0
     lo = 0.0
     disc = 1.0 - 4.0 * V * tau
     if disc > 0.0 and 0.0 < theta0 < 1.0:
@@ -400,6 +404,13 @@ def advance(
                 else:
                     err = err / 2.0
                 err = math.sqrt(err)
+                # theta cannot leave [0, 1]. Near the healed fixed point theta = 1 an
+                # explicit step at its stability limit (stiff healing, tau~ << 1) overshoots
+                # by about the error tolerance: that is clamped; a real overshoot is rejected
+                if 1.0 < t5 <= 1.0 + 10.0 * st:
+                    t5 = 1.0
+                elif -10.0 * atol <= t5 < 0.0:
+                    t5 = 0.0
                 if not (err <= 1.0) or t5 < 0.0 or t5 > 1.0:
                     counters[N_REJECTED] += 1
                     factor = 0.2 if not err < 1e300 else max(0.2, 0.9 * err**-0.2)

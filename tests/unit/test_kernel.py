@@ -37,6 +37,8 @@ def test_stick_duration_is_first_crossing(f0, theta0, V, tau):
 
 def test_stick_duration_edge_cases():
     assert kernel.stick_duration(0.5, 0.5, 0.0, 1.0) == math.inf  # no drive: stuck forever
+    # healed to exactly theta = 1 at the threshold with no drive: stays stuck (no chatter)
+    assert kernel.stick_duration(1.0, 1.0, 0.0, 1e-3) == math.inf
     assert kernel.stick_duration(0.6, 0.5, 0.1, 1.0) == 0.0  # spring already beyond threshold
     # at f = theta with the drive outrunning healing the block slips at once
     assert kernel.stick_duration(0.5, 0.5, 1.0, 1.0) == 0.0
