@@ -7,6 +7,13 @@ import os
 import matplotlib
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI runs the property-based tests with a fixed seed sequence (reproducible verdicts);
+# locally they explore new examples each run
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
