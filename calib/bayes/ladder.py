@@ -55,6 +55,7 @@ from calib.bayes.sampler import (
     _LogPosterior,
     _PooledVectorised,
     integrated_time,
+    prior_chain,
 )
 from calib.errors import InputError
 
@@ -556,29 +557,8 @@ def _swap(position, log_like, log_prior, betas, rng, tried, taken):
 
 
 def _prior_rung(prior, draws, log_like_all, nwalkers, started) -> ChainResult:
-    finite = np.isfinite(log_like_all)
-    kept = draws[finite]
-    return ChainResult(
-        names=prior.names,
-        samples=kept,
-        log_likelihood=log_like_all[finite],
-        log_prior=prior.logpdf(kept),
-        temperature_beta=0.0,
-        acceptance_fraction=1.0,
-        acceptance_fraction_per_walker=np.ones(nwalkers),
-        autocorr_time=np.ones(prior.ndim),
-        autocorr_time_log_likelihood=1.0,
-        effective_sample_size=float(len(kept)),
-        n_walkers=int(nwalkers),
-        n_steps=0,
-        burn=0,
-        thin=1,
-        chain_over_tau=math.inf,
-        converged=True,
-        message=f"{len(draws)} independent draws from the prior, {len(kept)} with finite ln L",
-        final_walkers=kept[:nwalkers],
-        seconds=time.perf_counter() - started,
-    )
+    kept = draws[np.isfinite(log_like_all)]
+    return prior_chain(prior, draws, log_like_all, nwalkers, kept[:nwalkers], started)
 
 
 def _summarise_rung(

@@ -706,7 +706,15 @@ def prior_draws_result(
         )
     kept = draws[finite]
     start = kept[rng.choice(len(kept), size=nwalkers, replace=False)]
-    result = ChainResult(
+    result = prior_chain(prior, draws, log_like_all, nwalkers, start, started)
+    return result, log_like_all
+
+
+def prior_chain(prior, draws, log_like_all, nwalkers, final_walkers, started) -> ChainResult:
+    """A beta = 0 rung made of independent prior draws (those with finite ln L)."""
+    finite = np.isfinite(log_like_all)
+    kept = draws[finite]
+    return ChainResult(
         names=prior.names,
         samples=kept,
         log_likelihood=log_like_all[finite],
@@ -723,11 +731,10 @@ def prior_draws_result(
         thin=1,
         chain_over_tau=math.inf,
         converged=True,
-        message=f"{n_samples} independent draws from the prior, {len(kept)} with finite ln L",
-        final_walkers=start,
+        message=f"{len(draws)} independent draws from the prior, {len(kept)} with finite ln L",
+        final_walkers=final_walkers,
         seconds=time.perf_counter() - started,
     )
-    return result, log_like_all
 
 
-__all__ += ["BufferedHDFBackend", "prior_draws_result"]
+__all__ += ["BufferedHDFBackend", "prior_chain", "prior_draws_result"]
