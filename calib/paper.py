@@ -763,6 +763,25 @@ def compute(settings: PaperSettings, *, progress=None) -> dict[str, Any]:
 # figures
 
 
+def _plot_ramps(ax, steady_V, steady_force, run) -> None:
+    """Steady sliding and the up/down ramps' maximum spring force (Figs. 5 and 6)."""
+    from calib.report.style import DIRECTION_COLOURS
+
+    ax.plot(steady_V, steady_force, color="0.6", lw=1, label="steady sliding")
+    ax.plot(
+        run["up_V"], run["up_max_force"], "o", ms=3, color=DIRECTION_COLOURS["up"], label="ramp up"
+    )
+    ax.plot(
+        run["down_V"],
+        run["down_max_force"],
+        "s",
+        mfc="none",
+        ms=3,
+        color=DIRECTION_COLOURS["down"],
+        label="ramp down",
+    )
+
+
 def _figures(results: dict, settings: PaperSettings) -> dict[str, bytes]:
     from matplotlib.figure import Figure
 
@@ -849,24 +868,7 @@ def _figures(results: dict, settings: PaperSettings) -> dict[str, bytes]:
         longest = runs[-1]
         fig = Figure(figsize=(8.4, 3.6), layout="constrained")
         ax, ax_w = fig.subplots(1, 2, width_ratios=(1.6, 1.0))
-        ax.plot(b1["steady_V"], b1["steady_force"], color="0.6", lw=1, label="steady sliding")
-        ax.plot(
-            longest["up_V"],
-            longest["up_max_force"],
-            "o",
-            ms=3,
-            color=DIRECTION_COLOURS["up"],
-            label="ramp up",
-        )
-        ax.plot(
-            longest["down_V"],
-            longest["down_max_force"],
-            "s",
-            mfc="none",
-            ms=3,
-            color=DIRECTION_COLOURS["down"],
-            label="ramp down",
-        )
+        _plot_ramps(ax, b1["steady_V"], b1["steady_force"], longest)
         ax.axvline(b1["nd_V_H"], color="black", lw=0.8, ls=":")
         ax.set_xlabel("V~")
         ax.set_ylabel("max spring force F~")
@@ -890,24 +892,7 @@ def _figures(results: dict, settings: PaperSettings) -> dict[str, bytes]:
         fig = Figure(figsize=(4.0 * len(b2), 3.8), layout="constrained")
         axes = fig.subplots(1, len(b2), squeeze=False)[0]
         for ax, b in zip(axes, b2, strict=True):
-            ax.plot(b["steady_V"], b["steady_force"], color="0.6", lw=1, label="steady sliding")
-            ax.plot(
-                b["up_V"],
-                b["up_max_force"],
-                "o",
-                ms=3,
-                color=DIRECTION_COLOURS["up"],
-                label="ramp up",
-            )
-            ax.plot(
-                b["down_V"],
-                b["down_max_force"],
-                "s",
-                mfc="none",
-                ms=3,
-                color=DIRECTION_COLOURS["down"],
-                label="ramp down",
-            )
+            _plot_ramps(ax, b["steady_V"], b["steady_force"], b)
             if len(b["unstable_V"]):
                 ax.plot(
                     b["unstable_V"],
