@@ -9,15 +9,14 @@ file is written atomically: to a temporary file in the same folder, then
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from collections.abc import Iterable, Mapping
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 
+from calib.atomic import atomic_open
 from calib.errors import InputError
 from calib.io.formats import COLUMNS, DIRECTIONS, HEADER_QUANTITIES
 from calib.units import SI_UNITS, parse_value_with_error, unit_factor
@@ -130,33 +129,20 @@ def _write_atomic(path: str | PathLike, header: list[str], names: list[str], col
     """Write header lines, the column line and the rows; ``columns`` are (kind, data) pairs,
     numeric as (array, scale, offset), text as a list of str."""
     target = Path(path)
-    directory = target.parent if str(target.parent) else Path(".")
     n = len(columns[0][1][0]) if columns[0][0] == "num" else len(columns[0][1])
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write("\n".join(header) + "\n")
-            f.write(delimiter.join(names) + "\n")
-            for start in range(0, n, _CHUNK_ROWS):
-                stop = min(start + _CHUNK_ROWS, n)
-                cells = []
-                for what, data in columns:
-                    if what == "num":
-                        arr, scale, offset = data
-                        cells.append(_format(arr[start:stop], scale, offset))
-                    else:
-                        cells.append(data[start:stop])
-                f.write("\n".join(map(delimiter.join, zip(*cells, strict=True))) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-        # mkstemp makes the file private (0600); give it the usual permissions
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_open(target, "w", encoding="utf-8", newline="\n") as f:
+        f.write("\n".join(header) + "\n")
+        f.write(delimiter.join(names) + "\n")
+        for start in range(0, n, _CHUNK_ROWS):
+            stop = min(start + _CHUNK_ROWS, n)
+            cells = []
+            for what, data in columns:
+                if what == "num":
+                    arr, scale, offset = data
+                    cells.append(_format(arr[start:stop], scale, offset))
+                else:
+                    cells.append(data[start:stop])
+            f.write("\n".join(map(delimiter.join, zip(*cells, strict=True))) + "\n")
     return target
 
 

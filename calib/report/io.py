@@ -10,19 +10,16 @@ a full disk) leaves the previous file untouched and removes the temporary one.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 __all__ = ["atomic_write_bytes", "atomic_write_text", "to_jsonable", "write_json_atomic"]
 
-#: permission bits of a newly created file (the target's own bits are kept on overwrite)
-_NEW_FILE_MODE = 0o644
+from calib.atomic import atomic_open
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
@@ -41,20 +38,8 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
         ``path``.
     """
     target = Path(path)
-    mode = target.stat().st_mode & 0o777 if target.exists() else _NEW_FILE_MODE
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp_name, mode)
-        os.replace(tmp_name, target)
-    except BaseException:
-        # BaseException: Ctrl-C mid-write must not leave a stray temporary file either.
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
+    with atomic_open(target, "wb") as fh:
+        fh.write(data)
     return target
 
 
