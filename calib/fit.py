@@ -485,7 +485,6 @@ def _estimate_stop_start(tables, fits, fixed, settings, summary, out, log):
     est["stop_start"] = entry
     # model curves for the report
     from calib.models import FrictionParameters
-    from calib.report import atomic_write_text
     from calib.simulate.protocols import stop_start
 
     t = np.geomspace(np.min(table.stop_time) / 2, np.max(table.stop_time) * 2, 60)
@@ -501,10 +500,7 @@ def _estimate_stop_start(tables, fits, fixed, settings, summary, out, log):
             theta_M=fixed.theta_M,
         )
         cols[f"spike_{name} [N]"] = stop_start(name, p, k, V, t).spike
-    lines = [",".join(cols)] + [
-        ",".join(repr(float(cols[c][i])) for c in cols) for i in range(t.size)
-    ]
-    atomic_write_text(out / "stop_start_fit.csv", "\n".join(lines) + "\n")
+    _write_columns(out / "stop_start_fit.csv", cols)
 
 
 def _joint_likelihood(law, prior, ll, fit, stop_tables, fixed, summary, log):
@@ -556,7 +552,6 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log, stop_tab
         sample_posterior,
         thermodynamic_integration,
     )
-    from calib.report import atomic_write_text
 
     rng = np.random.default_rng(settings.seed)
     bars = settings.progress and sys.stderr.isatty()  # bars on a terminal, stage lines always
@@ -676,7 +671,7 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log, stop_tab
                 summary["warnings"].append(
                     f"model {law}: the sampler did NOT converge ({post.message}; {ev.message})"
                 )
-            _write_samples(out / f"samples_{law}.csv", prior, post, atomic_write_text)
+            _write_samples(out / f"samples_{law}.csv", prior, post)
             predictive[law] = _predictive(law, vc_ll, post, data, rng=child)
             for part in ss_parts:
                 med = np.median(post.samples, axis=0)
@@ -702,16 +697,24 @@ def _bayes(data, fits, fixed, settings: FitSettings, summary, out, log, stop_tab
         summary["log_bayes_factor_err"] = bf.error
         summary["preferred_model"] = bf.favoured
         summary["bayes_factor_wording"] = bf.wording
-    _write_predictive(out / "predictive.csv", predictive, fits, data, fixed, atomic_write_text)
+    _write_predictive(out / "predictive.csv", predictive, fits, data, fixed)
 
 
-def _write_samples(path, prior, post, write_text):
-    phys = _physical_samples(prior, post.samples)
-    cols = [f"{n} [{_UNITS[n]}]" if _UNITS.get(n) else n for n in phys] + ["log_likelihood"]
-    arrays = [*phys.values(), post.log_likelihood]
+def _write_columns(path, cols: dict) -> None:
+    """A CSV of named columns (full float precision), written atomically."""
+    from calib.report import atomic_write_text
+
+    arrays = [np.asarray(v, float) for v in cols.values()]
     lines = [",".join(cols)]
-    lines += [",".join(f"{a[i]:.10g}" for a in arrays) for i in range(post.samples.shape[0])]
-    write_text(path, "\n".join(lines) + "\n")
+    lines += [",".join(repr(float(a[i])) for a in arrays) for i in range(arrays[0].size)]
+    atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _write_samples(path, prior, post):
+    phys = _physical_samples(prior, post.samples)
+    cols = {f"{n} [{_UNITS[n]}]" if _UNITS.get(n) else n: v for n, v in phys.items()}
+    cols["log_likelihood"] = post.log_likelihood
+    _write_columns(path, cols)
 
 
 def _k_grid(data):
@@ -732,7 +735,7 @@ def _predictive(law, ll, post, data, rng, n_draws: int = 300):
     return out
 
 
-def _write_predictive(path, predictive, fits, data, fixed, write_text):
+def _write_predictive(path, predictive, fits, data, fixed):
     from calib.likelihood import CriticalVelocityModel
 
     k = _k_grid(data)
@@ -754,9 +757,7 @@ def _write_predictive(path, predictive, fits, data, fixed, write_text):
                 theta_M=fixed.theta_M,
             )
             cols[f"Vc_{direction}_{law}_analytic [m/s]"] = analytic[0]
-    lines = [",".join(cols)]
-    lines += [",".join(f"{cols[c][i]:.10g}" for c in cols) for i in range(k.size)]
-    write_text(path, "\n".join(lines) + "\n")
+    _write_columns(path, cols)
 
 
 # ----------------------------------------------------------------------------------------
