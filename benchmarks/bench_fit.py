@@ -53,7 +53,7 @@ def _likelihood_ratio() -> Ratio:
 
 def _fit_breakdown(quick: bool) -> Ratio:
     from calib import fit as fit_module
-    from calib.fit import FitSettings, run_fit
+    from calib.fitting import FitSettings, run_fit
 
     timings: dict[str, float] = {}
 
@@ -71,10 +71,10 @@ def _fit_breakdown(quick: bool) -> Ratio:
     for name in ("_estimate", "_bayes"):
         originals[name] = getattr(fit_module, name)
         setattr(fit_module, name, timed(name, originals[name]))
-    import calib.report
+    import calib.reporting
 
-    originals["build_report"] = calib.report.build_report
-    calib.report.build_report = timed("report", originals["build_report"])
+    originals["build_report"] = calib.reporting.build_report
+    calib.reporting.build_report = timed("report", originals["build_report"])
     out = Path(tempfile.mkdtemp(prefix="calib-bench-"))
     try:
         settings = FitSettings(out_dir=out, progress=False, max_steps=2000 if quick else 20_000)
@@ -84,7 +84,7 @@ def _fit_breakdown(quick: bool) -> Ratio:
     finally:
         for name, func in originals.items():
             if name == "build_report":
-                calib.report.build_report = func
+                calib.reporting.build_report = func
             else:
                 setattr(fit_module, name, func)
         shutil.rmtree(out, ignore_errors=True)

@@ -20,9 +20,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from benchmarks.common import Ratio, load_note
-from calib.models import MODEL_II, PAPER_PARAMETERS
-from calib.simulate import kernel as _k
-from calib.simulate.integrate import Orbit
+from calib.laws import MODEL_II, PAPER_PARAMETERS
+from calib.simulation import kernel as _k
+from calib.simulation.integrate import Orbit
 
 K = 3500.0  # N/m
 V = 0.2  # dimensionless drive (< V~_H = 0.219: stick slip is the only attractor)

@@ -28,9 +28,9 @@ import numpy as np
 
 from benchmarks.common import Ratio, load_note
 from calib.analysis import k_max
-from calib.models import MODEL_II, PAPER_PARAMETERS, Dimensionless
-from calib.simulate.protocols import PAPER_DV, ramp, ramp_critical_velocities, ramp_grid
-from calib.simulate.transitions import CriticalVelocities, critical_velocities, critical_velocity_up
+from calib.laws import MODEL_II, PAPER_PARAMETERS, Dimensionless
+from calib.simulation.protocols import PAPER_DV, ramp, ramp_critical_velocities, ramp_grid
+from calib.analysis.transitions import CriticalVelocities, critical_velocities, critical_velocity_up
 
 K_PAPER = 3500.0  # N/m, the baseline's stiffness
 N_STIFFNESSES = 40

@@ -1,15 +1,25 @@
-"""calib: calibrate rate-and-state friction models of boundary lubrication.
+"""calib: calibrate rate-and-state friction laws against laboratory friction data.
 
-The models are those of Carlson & Batista (model I) and Batista & Carlson,
-Phys. Rev. E 58, 4985 (1998) (model II). The flow of the package is
+The package is layered, each layer importing only those below it::
 
-    calib.io (data) -> calib.models (friction laws) -> calib.simulate (slider block)
-    -> calib.estimators / calib.bayes -> calib.report
+    laws  <-  simulation  <-  analysis  <-  observables, likelihood, problem
+          <-  estimators  <-  bayes  <-  fitting, pipeline  <-  reporting  <-  cli, commands
 
+``calib.io`` (data files) and ``calib.results`` (typed, versioned results) are used by
+the upper layers; ``calib.units`` and ``calib.atomic`` (all file writing) by all.
+See ``calib/README.md`` for where a new law, observable or data format goes.
+
+The Python interface: :func:`load`, :func:`fit`, :func:`simulate`, :func:`report`.
 SI units are used everywhere inside; user units are parsed at the edges
 (:mod:`calib.units`).
 """
 
-__version__ = "0.1.0"
+import logging
 
-__all__ = ["__version__"]
+__version__ = "0.2.0"
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+from calib.api import fit, load, report, simulate  # noqa: E402
+
+__all__ = ["__version__", "fit", "load", "report", "simulate"]

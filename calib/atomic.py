@@ -1,4 +1,7 @@
-"""Atomic file writes, shared by the data writers and the report layer.
+"""File writing for all of calib: atomic writes of text, bytes, JSON and CSV columns.
+
+Every file calib writes goes through here (data copies, ``summary.json``, samples,
+reports, figures).
 
 A file is either the old one or the complete new one, never half of each: content
 goes to a temporary file in the destination directory, is flushed to disk, and then
@@ -10,11 +13,14 @@ file untouched and removes the temporary one.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import json
+import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 #: permission bits of a newly created file (the target's own bits are kept on overwrite)
 NEW_FILE_MODE = 0o644
@@ -41,3 +47,68 @@ def atomic_open(path: str | os.PathLike[str], mode: str = "w", **kwargs) -> Iter
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp_name)
         raise
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically and return the path (its directory must exist)."""
+    target = Path(path)
+    with atomic_open(target, "wb") as fh:
+        fh.write(data)
+    return target
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically (UTF-8 by default) and return the path."""
+    return atomic_write_bytes(path, text.encode(encoding))
+
+
+def to_jsonable(obj: Any) -> Any:
+    """``obj`` made of plain JSON types: dicts, lists, str, int, float, bool and None.
+
+    Dataclasses become dicts (through their ``_to_json`` method where they define one),
+    NumPy scalars and arrays become Python numbers and lists, paths become strings,
+    tuples and sets become lists, and non-finite floats (NaN, +-inf) become ``None``,
+    so that the file is strict JSON that any reader accepts.
+    """
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        custom = getattr(obj, "_to_json", None)
+        if custom is not None:
+            return custom()
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(key): to_jsonable(value) for key, value in obj.items()}
+    if isinstance(obj, list | tuple | set | frozenset):
+        return [to_jsonable(value) for value in obj]
+    if isinstance(obj, bool | str) or obj is None:
+        return obj
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if isinstance(obj, int):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    # NumPy without importing it here: scalars have .item(), arrays .tolist()
+    if hasattr(obj, "tolist"):
+        return to_jsonable(obj.tolist())
+    if hasattr(obj, "item"):
+        return to_jsonable(obj.item())
+    raise TypeError(f"cannot write a {type(obj).__name__} to JSON: {obj!r}")
+
+
+def write_json_atomic(path: str | os.PathLike[str], obj: Any, *, indent: int = 2) -> Path:
+    """Write ``obj`` as strict JSON (UTF-8, indented, trailing newline) atomically.
+
+    See :func:`to_jsonable` for the conversions applied (NaN and inf become ``null``).
+    """
+    text = json.dumps(to_jsonable(obj), indent=indent, ensure_ascii=False, allow_nan=False)
+    return atomic_write_text(path, text + "\n")
+
+
+def write_columns(path: str | os.PathLike[str], columns: Mapping[str, Any]) -> Path:
+    """A CSV of named numeric columns at full float precision (``repr``), written atomically."""
+    import numpy as np
+
+    arrays = [np.asarray(v, float) for v in columns.values()]
+    lines = [",".join(columns)]
+    lines += [",".join(repr(float(a[i])) for a in arrays) for i in range(arrays[0].size)]
+    return atomic_write_text(path, "\n".join(lines) + "\n")

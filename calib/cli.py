@@ -29,6 +29,7 @@ COMMANDS = {
     "synth": "synth",
     "run": "run",
     "report": "report",
+    "emulator": "emulator",
 }
 
 EPILOG = """\

@@ -32,3 +32,7 @@ class DataError(CalibError, ValueError):
         self.problems = list(problems)
         shown = "\n".join(f"  - {p}" for p in self.problems)
         super().__init__(f"{self.path}: cannot be read:\n{shown}")
+
+
+class CalibWarning(UserWarning):
+    """Something a user should know about a result (a default relied on, a failed check)."""

@@ -1,139 +1,163 @@
-"""Estimators: tau and alpha from V_c(k) (eqs. 17, 25 and the simulation), power laws,
-and tau from the stop-start stiction onset via t* (eq. 5).
+"""Estimators: least squares of a law's parameters on a Problem, power laws, and the
+stop-start estimators of tau (onset via t*, eq. 5, and the simulated protocol).
 
-Stages, reported side by side:
+Least squares (:func:`fit_least_squares`) work for any law and observables:
 
-* ``analytic`` -- weighted least squares of the closed-form Hopf velocity
-  (general forms of eqs. 17 and 25) to every point, as in the paper;
-* ``simulation`` -- the same fit with what the simulation predicts for the measured
-  quantity: V_c(up) for upward sweeps (model II is hysteretic, so eq. 25 gives
-  V_H, not V_c(up)), V_H for downward sweeps (:mod:`calib.likelihood`).
+* stage ``analytic`` -- the observables' closed forms (for V_c(k): the Hopf velocity,
+  general forms of eqs. 17 and 25, for every point, as in the paper);
+* stage ``simulation`` -- what the simulation predicts for the measured quantity
+  (V_c(up) for upward sweeps: model II is hysteretic, so eq. 25 gives V_H, not V_c(up)).
 
-Fits run in log10 tau and log10 alpha from a grid of starting points and keep the
-best (a local minimum is not reported as the fit); standard errors come from the
-covariance, and profile-likelihood 95 % intervals from lmfit's ``conf_interval``.
+Fits run in the sampled coordinates of the Problem (log10 of log-scale parameters)
+from several starting points -- the best distinct points of a grid over each
+parameter's search range, ranked at the cheapest stage -- and keep the best (a local
+minimum is not reported as the fit). Standard errors come from the covariance and
+95 % intervals from the profile likelihood (lmfit's ``conf_interval``).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 
 import numpy as np
 
 from calib.errors import CalibError
-from calib.likelihood import (
-    CriticalVelocityModel,
-    FixedParameters,
-    ParameterLayout,
-    VcLogLikelihood,
-    VcObservations,
-)
+from calib.problem import Problem
+from calib.results import Estimate, PowerLaw, StageFit
+
+#: starting points of a least-squares fit kept from the grid, and their distance apart
+N_STARTS = 5
+START_SEPARATION = 0.6
+#: largest starting grid evaluated at the closed-form stage
+MAX_GRID = 20_000
 
 
-@dataclass(frozen=True)
-class Estimate:
-    """A value with its standard error (SI) and a 95 % interval (profile likelihood)."""
-
-    value: float
-    stderr: float
-    ci95: tuple[float, float] = (math.nan, math.nan)
-
-    def as_dict(self) -> dict:
-        return {"value": self.value, "stderr": self.stderr, "ci95": list(self.ci95)}
-
-
-@dataclass(frozen=True)
-class VcFit:
-    """Outcome of one least-squares fit of tau, alpha to V_c(k)."""
-
-    model: str
-    stage: str
-    tau: Estimate
-    alpha: Estimate
-    noise: float | None  # fitted relative noise when the data state no errors
-    chi2: float
-    n_points: int
-    aic: float
-    bic: float
-    correlation: float
-    flagged: tuple[str, ...] = ()
-    x: tuple[float, ...] = ()  # best (log10 tau, log10 alpha)
-    notes: tuple[str, ...] = field(default=())
-
-    def as_dict(self) -> dict:
-        return {
-            "tau": self.tau.as_dict(),
-            "alpha": self.alpha.as_dict(),
-            "noise": self.noise,
-            "chi2": self.chi2,
-            "n_points": self.n_points,
-            "aic": self.aic,
-            "bic": self.bic,
-            "correlation_tau_alpha": self.correlation,
-            "ci95": {"tau": list(self.tau.ci95), "alpha": list(self.alpha.ci95)},
-            "flagged": list(self.flagged),
-            "notes": list(self.notes),
-        }
-
-
-def _check_identifiable(data: VcObservations) -> None:
-    if data.n < 2:
+def _check_identifiable(problem: Problem) -> None:
+    if len(problem.observables) == 1:
+        why = problem.observables[0].identifiability(problem.law)
+        if why:
+            raise CalibError("; ".join(why))
+    n_fit = sum(c.source == "law" for c in problem.coordinates)
+    if problem.n_data < n_fit:
         raise CalibError(
-            f"cannot fit tau and alpha to {data.n} critical-velocity point(s): "
-            "at least 2 stiffnesses are needed (3 or more to judge the fit)"
-        )
-    if np.unique(data.k).size < 2:
-        raise CalibError(
-            "all critical velocities are at one stiffness: tau and alpha are not "
-            "identifiable from V_c(k) at a single k"
+            f"cannot fit {n_fit} parameters of law {problem.law.key} to {problem.n_data} "
+            "data point(s)"
         )
 
 
-def fit_critical_velocities(
-    law: str,
-    data: VcObservations,
-    fixed: FixedParameters,
+class _LeastSquares:
+    """Residuals of a Problem over the law's fitted coordinates (others held)."""
+
+    def __init__(self, problem: Problem):
+        self.problem = problem
+        self.coords = [c for c in problem.coordinates if c.source == "law"]
+        self.names = [c.name for c in self.coords]
+        self.stated = None
+
+    def values(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Physical values for coordinate rows ``x`` (n, n_fit); others at their values."""
+        law, p = self.problem.law, self.problem
+        x = np.atleast_2d(x)
+        out = {c.spec.name: c.spec.from_sampled(x[:, i]) for i, c in enumerate(self.coords)}
+        for s in law.specs:
+            if s.name not in out:
+                out[s.name] = np.full(x.shape[0], p.value_of(s.name))
+        return out
+
+    def scaled(self, x: np.ndarray, stage: str):
+        """(R (n, n_data), scales (n_data,), all stated) at coordinate rows ``x``."""
+        vals = self.values(x)
+        parts = [o.residuals(self.problem.law, vals, stage) for o in self.problem.observables]
+        R = np.concatenate([r for r, _, _ in parts], axis=1)
+        scale = np.concatenate([s for _, s, _ in parts])
+        return R, scale, all(st for _, _, st in parts)
+
+    def residual(self, params) -> np.ndarray:
+        x = np.array([[params[n].value for n in self.names]])
+        R, _, _ = self.scaled(x, self.problem.stage)
+        return R[0]
+
+
+def grid_starts(problem: Problem, n: int = N_STARTS) -> list[tuple[float, ...]]:
+    """Starting points: the best distinct nodes of a grid over the search ranges.
+
+    The grid is ranked by chi^2 at the closed-form stage where every observable has
+    one (cheap), else at the problem's stage.
+    """
+    ls = _LeastSquares(problem)
+    axes = []
+    for c in ls.coords:
+        lo, hi = c.spec.search_range
+        if c.spec.scale == "log":
+            lo, hi = math.log10(lo), math.log10(hi)
+        axes.append(np.linspace(lo, hi, c.spec.grid_points))
+    closed = all(o.has_closed_form for o in problem.observables)
+    size = math.prod(a.size for a in axes)
+    if not closed or size > MAX_GRID:
+        # too many nodes to simulate: a scrambled Sobol sample of the box instead
+        from scipy.stats import qmc
+
+        count = 64 if not closed else MAX_GRID
+        sample = qmc.Sobol(len(axes), scramble=True, seed=0).random(count)
+        x = np.column_stack(
+            [a[0] + u * (a[-1] - a[0]) for a, u in zip(axes, sample.T, strict=True)]
+        )
+    else:
+        mesh = np.meshgrid(*axes, indexing="ij")
+        x = np.column_stack([m.ravel() for m in mesh])
+    stage = "analytic" if closed else problem.stage
+    with np.errstate(all="ignore"):
+        R, _, _ = ls.scaled(x, stage)
+    chi = np.sum(R * R, axis=1)
+    chi = np.where(np.isfinite(chi), chi, np.inf)
+    order = np.argsort(chi)
+    picked: list[int] = []
+    for i in order:
+        if all(math.dist(x[i], x[j]) > START_SEPARATION for j in picked):
+            picked.append(i)
+        if len(picked) == n:
+            break
+    return [tuple(x[i]) for i in picked]
+
+
+def fit_least_squares(
+    problem: Problem,
     *,
-    stage: str = "analytic",
-    start: tuple[float, float] | None = None,
+    start: Sequence[float] | None = None,
     profile: bool = True,
-) -> VcFit:
-    """Weighted least squares of V_c(k) for one law (see the module docstring).
+) -> StageFit:
+    """Least squares of the law's fitted parameters on ``problem`` (module docstring).
 
     Parameters
     ----------
-    law : {'I', 'II'}
-    data : VcObservations
-    fixed : FixedParameters
-        load (N), beta (N s/m), theta_m, theta_M, held fixed here.
-    stage : {'analytic', 'simulation'}
-    start : (log10 tau [s], log10 alpha [1/m]), optional
-        Start of the local fit; default: the best of a grid of starts.
+    problem : Problem
+        The law, its observables (data) and header values; its ``stage`` is the stage.
+    start : sequence of float, optional
+        Start of the local fit in the fitted coordinates; default: the best of a grid.
+    profile : bool
+        Compute profile-likelihood 95 % intervals.
     """
     import lmfit
 
-    _check_identifiable(data)
-    method = "analytic" if stage == "analytic" else "emulator"
-    model = CriticalVelocityModel(law, method=method)
-    layout = ParameterLayout(("log10_tau", "log10_alpha"))
-    ll = VcLogLikelihood(model, data, fixed, layout)
-    rel = data.Vc_err is None
-
-    def residual(params):
-        x = np.array([[params["log10_tau"].value, params["log10_alpha"].value]])
-        pred, _, _ = ll.predict(x)
-        sigma = data.Vc if rel else data.Vc_err
-        return (data.Vc - pred[0]) / sigma
+    _check_identifiable(problem)
+    ls = _LeastSquares(problem)
+    scales = [o.noise_scale() for o in problem.observables]
+    base = np.concatenate([s for s, _ in scales])
+    rel = not all(stated for _, stated in scales)
 
     def fit_from(x0):
         params = lmfit.Parameters()
-        params.add("log10_tau", value=x0[0], min=-6, max=6)
-        params.add("log10_alpha", value=x0[1], min=0, max=12)
-        return lmfit.minimize(residual, params, method="leastsq", scale_covar=rel)
+        for c, v in zip(ls.coords, x0, strict=True):
+            lo, hi = c.spec.bounds
+            if c.spec.scale == "log":
+                lo, hi = (math.log10(lo) if lo > 0 else -math.inf), math.log10(hi)
+            params.add(c.name, value=v, min=lo, max=hi)
+        return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel)
 
-    starts = _grid_starts(law, data, fixed) if start is None else [start]
+    starts = grid_starts(problem) if start is None else [tuple(start)]
     best = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -141,79 +165,92 @@ def fit_critical_velocities(
             res = fit_from(x0)
             if best is None or res.chisqr < best.chisqr:
                 best = res
-    # polish from the best start with the other stage's optimum, if given
-    lt, la = best.params["log10_tau"].value, best.params["log10_alpha"].value
+    xs = [best.params[n].value for n in ls.names]
+    n = problem.n_data
+    n_fit = len(ls.names)
     chi_raw = float(best.chisqr)
     if rel:
-        noise = math.sqrt(chi_raw / max(data.n - 2, 1))
+        noise = math.sqrt(chi_raw / max(n - n_fit, 1))
         chi2 = chi_raw / noise**2
     else:
         noise, chi2 = None, chi_raw
-
-    def stderr_of(name, value_log):
-        s = best.params[name].stderr
-        return math.nan if s is None else float(10**value_log * math.log(10) * s)
-
-    corr = math.nan
-    if best.params["log10_tau"].correl:
-        corr = float(best.params["log10_tau"].correl.get("log10_alpha", math.nan))
-    ci = {"log10_tau": (math.nan, math.nan), "log10_alpha": (math.nan, math.nan)}
+    ci = {name: (math.nan, math.nan) for name in ls.names}
     notes = []
     if profile and best.errorbars:
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                mini = lmfit.Minimizer(residual, best.params, scale_covar=rel)
-                out = lmfit.conf_interval(
-                    mini, best, sigmas=[0.95], maxiter=200, prob_func=None if rel else _chi2_profile
-                )
-            for name in ci:
-                lo = [v for p, v in out[name] if p > 0 and v < best.params[name].value]
-                hi = [v for p, v in out[name] if p > 0 and v > best.params[name].value]
-                if lo and hi:
-                    ci[name] = (10 ** min(lo), 10 ** max(hi))
-        except (ValueError, lmfit.minimizer.MinimizerException) as exc:
-            notes.append(f"profile-likelihood interval not available: {exc}")
+        ci, note = _profile_intervals(best, ls, rel)
+        notes += note
     elif not best.errorbars:
         notes.append("covariance not available (the fit is not identifiable near the optimum)")
-    # flag points the fitted law cannot explain: beyond its k_max
-    pred, _, _ = ll.predict(np.array([[lt, la]]))
+    estimates = {}
+    for c, v in zip(ls.coords, xs, strict=True):
+        s = best.params[c.name].stderr
+        lo, hi = ci[c.name]
+        if c.spec.scale == "log":
+            value = 10**v
+            stderr = math.nan if s is None else float(10**v * math.log(10) * s)
+            interval = (10**lo, 10**hi) if math.isfinite(lo) else (math.nan, math.nan)
+        else:
+            value, stderr = v, (math.nan if s is None else float(s))
+            interval = (lo, hi)
+        estimates[c.spec.name] = Estimate(value, stderr, interval)
+    correlations = {}
+    for a, b in itertools.combinations(ls.coords, 2):
+        corr = (best.params[a.name].correl or {}).get(b.name)
+        if corr is not None:
+            correlations[f"{a.spec.name}:{b.spec.name}"] = float(corr)
+    vals = ls.values(np.array([xs]))
     flagged = tuple(
-        f"k = {k:.4g} N/m is at or above this fit's k_max: model {law} predicts no stick slip "
-        "there (V_c = 0)"
-        for k, v in zip(data.k, pred[0], strict=True)
-        if v <= 0
+        f for o in problem.observables for f in o.flags(problem.law, vals, problem.stage)
     )
-    n = data.n
     loglike = (
         -0.5 * chi2
         - n * 0.5 * math.log(2 * math.pi)
-        - float(np.sum(np.log(data.Vc * noise if rel else data.Vc_err)))
+        - float(np.sum(np.log(base * noise if rel else base)))
     )
-    n_par = 3 if rel else 2
-    return VcFit(
-        model=law,
-        stage=stage,
-        tau=Estimate(10**lt, stderr_of("log10_tau", lt), ci["log10_tau"]),
-        alpha=Estimate(10**la, stderr_of("log10_alpha", la), ci["log10_alpha"]),
+    n_par = n_fit + (1 if rel else 0)
+    return StageFit(
+        stage=problem.stage,
+        parameters=estimates,
         noise=noise,
         chi2=float(chi2),
         n_points=n,
         aic=float(2 * n_par - 2 * loglike),
         bic=float(n_par * math.log(n) - 2 * loglike),
-        correlation=corr,
+        correlations=correlations,
         flagged=flagged,
-        x=(float(lt), float(la)),
         notes=tuple(notes),
+        x=tuple(float(v) for v in xs),
+        coordinates=tuple(ls.names),
     )
+
+
+def _profile_intervals(best, ls: _LeastSquares, rel: bool):
+    import lmfit
+
+    ci = {name: (math.nan, math.nan) for name in ls.names}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mini = lmfit.Minimizer(ls.residual, best.params, scale_covar=rel)
+            out = lmfit.conf_interval(
+                mini, best, sigmas=[0.95], maxiter=200, prob_func=None if rel else _chi2_profile
+            )
+        for name in ci:
+            lo = [v for p, v in out[name] if p > 0 and v < best.params[name].value]
+            hi = [v for p, v in out[name] if p > 0 and v > best.params[name].value]
+            if lo and hi:
+                ci[name] = (min(lo), max(hi))
+    except (ValueError, lmfit.minimizer.MinimizerException) as exc:
+        return ci, [f"profile-likelihood interval not available: {exc}"]
+    return ci, []
 
 
 def _chi2_profile(best_fit, new_fit):
     """Likelihood-ratio probability for stated errors: Delta chi^2 ~ chi^2(n fixed).
 
     lmfit's default is an F-test that rescales by chi^2/dof (right when the noise is
-    estimated from the residuals, as without Vc_err); with stated errors the profile
-    interval must use them as they are, like the covariance errors beside it.
+    estimated from the residuals, as without stated errors); with stated errors the
+    profile interval must use them as they are, like the covariance errors beside it.
     """
     from scipy.stats import chi2
 
@@ -221,54 +258,16 @@ def _chi2_profile(best_fit, new_fit):
     return chi2.cdf(max(new_fit.chisqr - best_fit.chisqr, 0.0), n_fixed)
 
 
-def _grid_starts(law, data: VcObservations, fixed: FixedParameters):
-    """Starting points: a coarse grid in (log10 tau, log10 alpha) ranked by chi^2."""
-    model = CriticalVelocityModel(law, method="analytic")
-    layout = ParameterLayout(("log10_tau", "log10_alpha"))
-    ll = VcLogLikelihood(model, data, fixed, layout)
-    lt, la = np.meshgrid(np.linspace(-3, 3, 25), np.linspace(2, 10, 33), indexing="ij")
-    x = np.column_stack([lt.ravel(), la.ravel()])
-    pred, _, _ = ll.predict(x)
-    sigma = data.Vc if data.Vc_err is None else data.Vc_err
-    chi = np.sum(((data.Vc[None, :] - pred) / sigma[None, :]) ** 2, axis=1)
-    order = np.argsort(chi)
-    picked = []
-    for i in order:
-        if all(np.hypot(*(x[i] - x[j])) > 0.6 for j in picked):
-            picked.append(i)
-        if len(picked) == 5:
-            break
-    return [tuple(x[i]) for i in picked]
+# ----------------------------------------------------------------------------------------
+# power law
 
 
-@dataclass(frozen=True)
-class PowerLaw:
-    """V_c ~ k^-gamma over a k range, with the fitted laws' local exponents."""
-
-    gamma: Estimate
-    k_range: tuple[float, float]
-    n_points: int
-    local_exponents: dict
-
-    def as_dict(self) -> dict:
-        return {
-            "gamma": self.gamma.as_dict(),
-            "k_range": list(self.k_range),
-            "n_points": self.n_points,
-            "local_exponents": self.local_exponents,
-        }
-
-
-def fit_power_law(
-    data: VcObservations,
-    k_range=None,
-    fits: dict | None = None,
-    fixed: FixedParameters | None = None,
-) -> PowerLaw:
+def fit_power_law(data, k_range=None, fits: dict | None = None) -> PowerLaw:
     """Weighted linear fit of ln V_c = c - gamma ln k (95 % t interval).
 
-    ``fits`` maps model names to their :class:`VcFit`; each one's local exponent
-    -d ln V_c/d ln k at the geometric middle of the range is reported beside gamma.
+    ``data`` is a :class:`calib.observables.CriticalVelocities`; ``fits`` maps law keys
+    to (Problem, StageFit): each law's local exponent -d ln V_c/d ln k at the geometric
+    middle of the range, from its fit, is reported beside gamma.
     """
     from scipy import stats
 
@@ -295,29 +294,17 @@ def fit_power_law(
         t = 1.959963984540054
     gamma = -slope
     local = {}
-    if fits and fixed is not None:
-        km = math.sqrt(lo * hi)
-        for name, fit in fits.items():
-            model = CriticalVelocityModel(
-                name, method="analytic" if fit.stage == "analytic" else "emulator"
-            )
-            ks = np.array([km / 1.01, km * 1.01])
-            pred, _ = model.predict(
-                ks,
-                np.ones(2, bool),
-                fit.tau.value,
-                fit.alpha.value,
-                load=fixed.load,
-                beta=fixed.beta,
-                theta_m=fixed.theta_m,
-                theta_M=fixed.theta_M,
-            )
-            p = pred[0]
-            local[name] = (
-                float(-(math.log(p[1]) - math.log(p[0])) / (math.log(ks[1]) - math.log(ks[0])))
-                if np.all(p > 0)
-                else None
-            )
+    km = math.sqrt(lo * hi)
+    ks = np.array([km / 1.01, km * 1.01])
+    for key, (problem, fit) in (fits or {}).items():
+        grid = data.at(ks, True)
+        vals = _LeastSquares(problem.with_observables([grid])).values(np.array([fit.x]))
+        p = grid.predict(problem.law, vals, fit.stage)[0]
+        local[key] = (
+            float(-(math.log(p[1]) - math.log(p[0])) / (math.log(ks[1]) - math.log(ks[0])))
+            if np.all(p > 0)
+            else None
+        )
     return PowerLaw(
         gamma=Estimate(float(gamma), float(se), (float(gamma - t * se), float(gamma + t * se))),
         k_range=(float(lo), float(hi)),
@@ -327,35 +314,7 @@ def fit_power_law(
 
 
 # ----------------------------------------------------------------------------------------
-# stop-start
-
-
-@dataclass(frozen=True)
-class StopStartFit:
-    """Onset of the stiction spike and tau from t* = tau_N (eq. 5)."""
-
-    onset_time: Estimate  # tau_N, s
-    tau_from_tstar: Estimate  # s
-    theta_at_stop: float
-    amplitude: float  # N
-    width: float  # in ln(stop time)
-    tau_simulation: Estimate | None = None
-    chi2: float = math.nan
-    n_points: int = 0
-
-    def as_dict(self) -> dict:
-        out = {
-            "onset_time": self.onset_time.as_dict(),
-            "tau_from_tstar": self.tau_from_tstar.as_dict(),
-            "theta_at_stop": self.theta_at_stop,
-            "amplitude": self.amplitude,
-            "width_ln_time": self.width,
-            "chi2": self.chi2,
-            "n_points": self.n_points,
-        }
-        if self.tau_simulation is not None:
-            out["tau_simulation"] = self.tau_simulation.as_dict()
-        return out
+# stop-start (healing-melting laws)
 
 
 def _step(log_t, amplitude, log_onset, width):
@@ -402,28 +361,22 @@ def fit_stop_start_onset(stop_time, spike, spike_err=None):
     return onset, onset * se_log, float(popt[0]), float(popt[2]), chi
 
 
-def tau_from_onset(onset, onset_err, law, alpha, V, fixed: FixedParameters):
+def tau_from_onset(onset, onset_err, law, params, V):
     """Solve t*(tau; theta_0 = theta_ss(V)) = tau_N for tau (eq. 5); theta_ss depends on tau.
 
-    Returns (tau, stderr, theta_0). The error propagates that of tau_N only.
+    ``params`` (the law's FrictionParameters) give alpha, load, beta and the state
+    bounds; tau is solved for. Returns (tau, stderr, theta_0). The error propagates
+    that of tau_N only.
     """
     from scipy.optimize import brentq
 
-    from calib.analysis import steady_state_theta, t_star
+    def theta0(tau):
+        return float(law.steady_state_theta(params.replace(tau=tau), V))
 
     def g(log_tau):
         tau = 10**log_tau
-        th0 = steady_state_theta(
-            law,
-            tau,
-            alpha,
-            V,
-            load=fixed.load,
-            beta=fixed.beta,
-            theta_m=fixed.theta_m,
-            theta_M=fixed.theta_M,
-        )
-        return float(t_star(tau, th0, theta_m=fixed.theta_m, theta_M=fixed.theta_M)) - onset
+        t = law.t_star(tau, theta0(tau), theta_m=params.theta_m, theta_M=params.theta_M)
+        return float(t) - onset
 
     grid = np.linspace(-4, 4, 161)
     vals = np.array([g(x) for x in grid])
@@ -440,44 +393,22 @@ def tau_from_onset(onset, onset_err, law, alpha, V, fixed: FixedParameters):
     h = 1e-5
     d = (g(lt + h) - g(lt - h)) / (2 * h)  # d(t*)/d(log10 tau)
     se = tau * math.log(10) * abs(onset_err / d) if d != 0 else math.nan
-    th0 = float(
-        steady_state_theta(
-            law,
-            tau,
-            alpha,
-            V,
-            load=fixed.load,
-            beta=fixed.beta,
-            theta_m=fixed.theta_m,
-            theta_M=fixed.theta_M,
-        )
-    )
-    return tau, se, th0
+    return tau, se, theta0(tau)
 
 
-def fit_stop_start_simulation(table, law, alpha, tau0, fixed: FixedParameters):
-    """Fit tau to the spike heights with the simulated stop-start protocol (alpha fixed)."""
+def fit_stop_start_simulation(spikes, law, params, tau0: float):
+    """Fit tau to the spike heights with the simulated stop-start protocol (the other
+    parameters held at ``params``). ``spikes`` is a StopStartSpikes observable.
+
+    Returns (Estimate of tau, chi^2).
+    """
     from scipy.optimize import least_squares
 
-    from calib.models import FrictionParameters
-    from calib.simulate.protocols import stop_start
-
-    t = np.asarray(table.stop_time)
-    y = np.asarray(table.spike)
-    err = np.asarray(table.spike_err) if table.spike_err is not None else None
-    k = float(np.asarray(table.k)[0])
-    V = float(np.asarray(table.V)[0])
+    y = spikes.spike
+    err = spikes.spike_err
 
     def residual(x):
-        p = FrictionParameters(
-            tau=10 ** x[0],
-            alpha=alpha,
-            load=fixed.load,
-            beta=fixed.beta,
-            theta_m=fixed.theta_m,
-            theta_M=fixed.theta_M,
-        )
-        model = stop_start(law, p, k, V, t).spike
+        model = spikes.simulate(law, params.replace(tau=10 ** x[0]).as_dict())
         r = y - model
         return r / err if err is not None else r
 
@@ -488,7 +419,7 @@ def fit_stop_start_simulation(table, law, alpha, tau0, fixed: FixedParameters):
             best = res
     lt = float(best.x[0])
     J = best.jac
-    dof = max(t.size - 1, 1)
+    dof = max(y.size - 1, 1)
     s2 = 1.0 if err is not None else 2 * best.cost / dof
     try:
         cov = np.linalg.inv(J.T @ J) * s2

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from calib.errors import InputError
-from calib.models import PAPER_PARAMETERS, FrictionParameters, get_law
+from calib.laws import PAPER_PARAMETERS, FrictionParameters, get_law
 
 __all__ = [
     "PaperSettings",
@@ -304,8 +304,8 @@ class Cycle:
 
 
 def unstable_cycle(law, nd, V: float, *, rtol: float = 1e-11) -> Cycle | None:
-    """Model II's unstable cycle at V~ (:func:`calib.simulate.protocols.unstable_cycle`)."""
-    from calib.simulate.protocols import unstable_cycle as _unstable_cycle
+    """Model II's unstable cycle at V~ (:func:`calib.analysis.cycles.unstable_cycle`)."""
+    from calib.analysis.cycles import unstable_cycle as _unstable_cycle
 
     c = _unstable_cycle(law, nd, V, rtol=rtol)
     if c is None:
@@ -317,7 +317,7 @@ def unstable_cycle(law, nd, V: float, *, rtol: float = 1e-11) -> Cycle | None:
 
 def stick_slip_cycle(law, nd, V: float, *, settle_sticks: int = 40) -> Cycle | None:
     """The stable stick-slip cycle at V~, reached from a frozen film at rest (dimensionless)."""
-    from calib.simulate.integrate import Orbit
+    from calib.simulation.integrate import Orbit
 
     orbit = Orbit(nd, 0.0, 1.0, rtol=1e-9, atol=1e-12)
     horizon = 1e4 * (1.0 + nd.tau) / max(V, 1e-9)
@@ -374,8 +374,8 @@ def compute(settings: PaperSettings, *, progress=None) -> dict[str, Any]:
     Velocities are in m/s and forces in N unless a key says ``nd_`` (dimensionless).
     """
     from calib import analysis
-    from calib.simulate import protocols
-    from calib.simulate.phase import phase_point
+    from calib.analysis.phase import phase_point
+    from calib.simulation import protocols
 
     def say(msg):
         if progress:
@@ -765,7 +765,7 @@ def compute(settings: PaperSettings, *, progress=None) -> dict[str, Any]:
 
 def _plot_ramps(ax, steady_V, steady_force, run) -> None:
     """Steady sliding and the up/down ramps' maximum spring force (Figs. 5 and 6)."""
-    from calib.report.style import DIRECTION_COLOURS
+    from calib.reporting.style import DIRECTION_COLOURS
 
     ax.plot(steady_V, steady_force, color="0.6", lw=1, label="steady sliding")
     ax.plot(
@@ -785,8 +785,8 @@ def _plot_ramps(ax, steady_V, steady_force, run) -> None:
 def _figures(results: dict, settings: PaperSettings) -> dict[str, bytes]:
     from matplotlib.figure import Figure
 
-    from calib.report.figures import to_png
-    from calib.report.style import DIRECTION_COLOURS, MODEL_COLOURS, OKABE_ITO, report_style
+    from calib.reporting.figures import to_png
+    from calib.reporting.style import DIRECTION_COLOURS, MODEL_COLOURS, OKABE_ITO, report_style
 
     um = 1e6
     dpi = settings.dpi
@@ -1126,7 +1126,7 @@ def write_outputs(results: dict, settings: PaperSettings) -> list[Path]:
     import jinja2
 
     from calib import __version__
-    from calib.report.io import atomic_write_bytes, atomic_write_text, write_json_atomic
+    from calib.atomic import atomic_write_bytes, atomic_write_text, write_json_atomic
 
     out = Path(settings.out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)

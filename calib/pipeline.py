@@ -2,28 +2,31 @@
 
 A pipeline file names its ``kind`` and holds everything a run needs:
 
-* ``kind = "fit"`` -- a calibration (:func:`calib.fit.run_fit`) with every
-  setting of :class:`calib.fit.FitSettings` written out;
-* ``kind = "validation"`` -- synthetic V_c(up) tables from known parameters,
-  fitted back, with coverage of the 95 % intervals and the model choice;
+* ``kind = "fit"`` -- a calibration (:func:`calib.fitting.run_fit`);
+* ``kind = "validation"`` -- synthetic V_c(up) tables from known parameters, fitted
+  back, with the coverage of the 95 % intervals and the model choice;
 * ``kind = "paper"`` -- the reproduction of Batista & Carlson (1998) by the
   simulation alone (:mod:`calib.paper`).
 
-Files are read with :mod:`tomllib` and validated strictly: an unknown key, a
-value of the wrong type, an unreadable quantity or a missing file is an error
-that names the file, the table and the key, and every problem is listed at once.
-Paths are relative to the pipeline file; quantities may carry units
-(``"2 s"``, ``"1 1/um"``) and are parsed by :func:`calib.units.parse_quantity`.
+The schema of the fit and validation kinds is the :class:`calib.fitting.FitSettings`
+model itself (its fields and defaults, validated by pydantic) plus the tables that
+name data, truths and outputs; parameter names, their units and their priors come
+from the laws' declarations. What a pipeline accepts is exactly what runs: a bad
+prior, an unknown key, a value of the wrong type, an unreadable quantity or a missing
+file is an error naming the table and key, listed with every other problem before
+anything runs. Paths are relative to the pipeline file; quantities may carry units
+(``"2 s"``, ``"1 1/um"``), parsed by :func:`calib.units.parse_quantity`.
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from calib.errors import InputError
 
@@ -35,26 +38,6 @@ __all__ = [
     "run_pipeline",
     "run_validation",
 ]
-
-PRIOR_DISTRIBUTIONS = ("log-uniform", "uniform", "normal", "truncated-normal")
-#: parameter name -> quantity kind of its prior bounds and moments
-PRIOR_QUANTITIES = {
-    "tau": "time",
-    "alpha": "inverse_length",
-    "load": "force",
-    "beta": "viscous",
-    "theta_M": "dimensionless",
-    "noise": "dimensionless",
-}
-#: truth parameter -> quantity kind (validation pipelines)
-TRUTH_QUANTITIES = {
-    "tau": "time",
-    "alpha": "inverse_length",
-    "load": "force",
-    "beta": "viscous",
-    "theta_M": "dimensionless",
-}
-MODELS = ("I", "II")
 
 
 class PipelineError(InputError):
@@ -70,11 +53,855 @@ class PipelineError(InputError):
 
 
 # ----------------------------------------------------------------------------------------
-# a strict reader of TOML tables
+# the schema: tables of a fit or validation pipeline
 
 
-class _Reader:
-    """Typed access to TOML tables that records every problem instead of stopping."""
+def _fit_default(name: str):
+    from calib.fitting import FitSettings
+
+    return FitSettings.model_fields[name].default
+
+
+class _Table(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+Number = int | float
+QuantityText = int | float | str
+
+
+class DataTable(_Table):
+    files: list[str] = Field(min_length=1)
+
+
+class ModelsTable(_Table):
+    fit: list[str] | None = None
+
+    @field_validator("fit")
+    @classmethod
+    def _laws(cls, value):
+        from calib.laws import get_law
+
+        if value is None:
+            return None
+        if not value or len(set(value)) != len(value):
+            raise ValueError("expected a list of distinct law names")
+        return [get_law(v).key for v in value]
+
+
+class PriorTable(_Table):
+    dist: Literal["log-uniform", "uniform", "normal", "truncated-normal"]
+    low: QuantityText | None = None
+    high: QuantityText | None = None
+    mu: QuantityText | None = None
+    sigma: QuantityText | None = None
+
+
+class SamplerTable(_Table):
+    walkers: int = Field(default_factory=lambda: _fit_default("walkers"), ge=4)
+    max_steps: int = Field(default_factory=lambda: _fit_default("max_steps"), ge=2)
+    n_tau: float = Field(default_factory=lambda: _fit_default("n_tau"), gt=0)
+    seed: int = Field(default_factory=lambda: _fit_default("seed"), ge=0)
+    # TOML has no null: 0 workers and an empty scheduler mean "none" (serial, no dask)
+    workers: int = Field(0, ge=0)
+    scheduler: str = ""
+    progress: bool = True
+
+    @field_validator("walkers")
+    @classmethod
+    def _even(cls, value):
+        if value % 2:
+            raise ValueError(f"must be even (emcee's stretch move), got {value}")
+        return value
+
+
+class EvidenceTable(_Table):
+    temperatures: int = Field(default_factory=lambda: _fit_default("temperatures"), ge=2)
+    exponent: float = Field(default_factory=lambda: _fit_default("exponent"), gt=0)
+
+
+class OutputTable(_Table):
+    dir: str | None = None
+    resume: bool = False
+
+
+class _Common(_Table):
+    description: str = ""
+    models: ModelsTable = ModelsTable()
+    priors: dict[str, PriorTable] = Field(default_factory=dict)
+    fixed: dict[str, QuantityText] = Field(default_factory=dict)
+    sampler: SamplerTable = SamplerTable()
+    evidence: EvidenceTable = EvidenceTable()
+
+
+class FitDocument(_Common):
+    kind: Literal["fit"]
+    posterior: bool = True
+    data: DataTable
+    output: OutputTable = OutputTable()
+
+
+class StiffnessRange(_Table):
+    from_: QuantityText = Field(alias="from")
+    to: QuantityText
+    count: int = Field(ge=2)
+
+
+class DesignTable(_Table):
+    stiffnesses: list[QuantityText] | StiffnessRange
+    noise: float = Field(0.03, gt=0)
+    replicas: int = Field(3, ge=1)
+    seed: int = Field(1, ge=0)
+
+    @field_validator("stiffnesses", mode="before")
+    @classmethod
+    def _list_or_range(cls, value):
+        if not isinstance(value, list | dict):
+            raise ValueError(
+                "expected a list of stiffnesses or a table {from, to, count} (log-spaced), "
+                f"got {value!r}"
+            )
+        return value
+
+
+class ValidationOutput(_Table):
+    dir: str | None = None
+
+
+class ValidationDocument(_Common):
+    kind: Literal["validation"]
+    truth: dict[str, dict[str, QuantityText]] = Field(min_length=1)
+    design: DesignTable
+    output: ValidationOutput = ValidationOutput()
+
+
+# ----------------------------------------------------------------------------------------
+# what a pipeline is once read
+
+
+@dataclass(frozen=True)
+class FitPipeline:
+    """A ``kind = "fit"`` pipeline: data files, the FitSettings and the output."""
+
+    path: Path
+    files: tuple[Path, ...]
+    settings: Any  # calib.fitting.FitSettings
+    out_dir: Path | None = None
+    progress: bool = True
+
+    kind: str = "fit"
+
+
+@dataclass(frozen=True)
+class ValidationPipeline:
+    """A ``kind = "validation"`` pipeline (SI units).
+
+    Attributes
+    ----------
+    truths : dict of law -> dict of parameter -> SI value
+        True parameter sets (every other parameter: the law's default).
+    stiffnesses : tuple of float
+        Design stiffnesses, N/m.
+    noise : float
+        Relative one-sigma Gaussian noise of V_c.
+    replicas, seed : int
+        Data sets per true law, and the seed of the noise.
+    settings : calib.fitting.FitSettings
+        Fit settings (posterior on).
+    """
+
+    path: Path
+    truths: dict[str, dict[str, float]]
+    stiffnesses: tuple[float, ...]
+    noise: float
+    replicas: int
+    seed: int
+    settings: Any
+    out_dir: Path
+    progress: bool = False
+
+    kind: str = "validation"
+
+
+def _where(loc) -> str:
+    """'[sampler] walkers' from a pydantic error location."""
+    parts = [str(p) for p in loc]
+    if not parts:
+        return ""
+    if len(parts) == 1:
+        return parts[0]
+    head, rest = parts[0], parts[1:]
+    if head in ("priors", "truth") and rest:
+        head, rest = f"{head}.{rest[0]}", rest[1:]
+    return f"[{head}] " + ".".join(rest) if rest else f"[{head}]"
+
+
+_TYPE_WORDS = {
+    "int": "an integer",
+    "float": "a number",
+    "bool": "true or false",
+    "string": "a string",
+    "list": "a list",
+    "dict": "a table",
+    "model": "a table",
+}
+
+
+def _message(e: dict) -> str:
+    """One pydantic error in the words of the rest of calib."""
+    kind, ctx = e["type"], e.get("ctx", {})
+    given = e.get("input")
+    if kind == "extra_forbidden":
+        return "unknown key"
+    if kind == "missing":
+        return "missing key" if len(e["loc"]) > 1 else "missing table"
+    head = kind.split("_")[0]
+    if (kind.endswith(("_type", "_parsing")) or kind == "int_from_float") and head in _TYPE_WORDS:
+        return f"expected {_TYPE_WORDS[head]}, got {given!r}"
+    if kind == "literal_error":
+        return f"expected one of {ctx.get('expected')}, got {given!r}"
+    if kind in ("greater_than_equal", "greater_than"):
+        sign = ">=" if kind.endswith("equal") else ">"
+        return f"must be {sign} {ctx.get('ge', ctx.get('gt'))}, got {given!r}"
+    if kind == "too_short":
+        return f"must not be empty, got {given!r}"
+    return e["msg"].removeprefix("Value error, ")
+
+
+def _pydantic_problems(exc: ValidationError) -> list[str]:
+    out = []
+    for e in exc.errors():
+        # drop the union members pydantic appends to a location ('list[...]', a model name)
+        loc = tuple(
+            p for p in e["loc"] if not (isinstance(p, str) and ("[" in p or p[:1].isupper()))
+        )
+        line = f"{_where(loc)}: {_message(e)}"
+        if line not in out:
+            out.append(line)
+    return out
+
+
+def _parameter_quantity(name: str) -> str | None:
+    """The quantity of a parameter of any registered law (or an observable's nuisance)."""
+    from calib.laws import available_laws, get_law
+    from calib.observables import NUISANCE_SPECS
+
+    for law in available_laws():
+        for spec in get_law(law).specs:
+            if spec.name == name:
+                return spec.quantity
+    spec = NUISANCE_SPECS.get(name)
+    return spec.quantity if spec is not None else None
+
+
+def _parameter_names() -> list[str]:
+    from calib.laws import available_laws, get_law
+    from calib.observables import NUISANCE_SPECS
+
+    names = {s.name for law in available_laws() for s in get_law(law).specs}
+    return sorted(names | set(NUISANCE_SPECS))
+
+
+class _Problems(list):
+    def quantity(self, value, quantity: str, where: str):
+        from calib.units import parse_quantity
+
+        if value is None:
+            return None
+        try:
+            return parse_quantity(value, quantity, name=where)
+        except InputError as exc:
+            self.append(str(exc))
+            return None
+
+
+def _priors(doc: _Common, problems: _Problems) -> dict:
+    from calib.laws import PriorSpec
+
+    out = {}
+    for name, table in doc.priors.items():
+        where = f"[priors.{name}]"
+        quantity = _parameter_quantity(name)
+        if quantity is None:
+            problems.append(
+                f"{where}: unknown parameter (expected one of: {', '.join(_parameter_names())})"
+            )
+            continue
+        values = {
+            k: problems.quantity(getattr(table, k), quantity, f"{where} {k}")
+            for k in ("low", "high", "mu", "sigma")
+        }
+        needed = {
+            "log-uniform": ("low", "high"),
+            "uniform": ("low", "high"),
+            "normal": ("mu", "sigma"),
+            "truncated-normal": ("low", "high", "mu", "sigma"),
+        }[table.dist]
+        given = {k for k in values if getattr(table, k) is not None}
+        missing = [k for k in needed if k not in given]
+        extra = sorted(given - set(needed))
+        if missing:
+            problems.append(f"{where}: dist = {table.dist!r} needs {', '.join(missing)}")
+        if extra:
+            problems.append(f"{where}: dist = {table.dist!r} does not take {', '.join(extra)}")
+        spec = PriorSpec(table.dist, **values)
+        if not missing and not extra:
+            found = spec.problems(where) or _prior_fits(name, spec, where)
+            problems += found
+            if not found:
+                out[name] = spec
+    return out
+
+
+def _prior_fits(name: str, spec, where: str) -> list[str]:
+    """The prior must be one the fit can build for every law that has the parameter
+    (e.g. a log-scale parameter takes only 'log-uniform'): checked here, before any run."""
+    from calib.laws import available_laws, get_law
+    from calib.observables import NUISANCE_SPECS
+    from calib.problem import make_prior
+
+    specs = [s for law in available_laws() for s in get_law(law).specs if s.name == name]
+    specs += [NUISANCE_SPECS[name]] if name in NUISANCE_SPECS else []
+    for parameter in specs:
+        try:
+            make_prior(parameter, spec)
+        except InputError as exc:
+            return [f"{where}: {str(exc).removeprefix(f'prior of {name}: ')}"]
+    return []
+
+
+def _fixed(doc: _Common, problems: _Problems) -> dict:
+    out = {}
+    for name, value in doc.fixed.items():
+        quantity = _parameter_quantity(name)
+        if quantity is None:
+            problems.append(f"[fixed] {name}: unknown parameter")
+            continue
+        v = problems.quantity(value, quantity, f"[fixed] {name}")
+        if v is not None:
+            out[name] = v
+    return out
+
+
+def _settings(doc: _Common, problems: _Problems, **extra):
+    from calib.fitting import FitSettings
+
+    values = dict(
+        models=tuple(doc.models.fit) if doc.models.fit else None,
+        priors=_priors(doc, problems),
+        fixed=_fixed(doc, problems),
+        walkers=doc.sampler.walkers,
+        max_steps=doc.sampler.max_steps,
+        n_tau=doc.sampler.n_tau,
+        seed=doc.sampler.seed,
+        workers=doc.sampler.workers or None,
+        scheduler=doc.sampler.scheduler or None,
+        temperatures=doc.evidence.temperatures,
+        exponent=doc.evidence.exponent,
+        **extra,
+    )
+    try:
+        return FitSettings(**values)
+    except ValidationError as exc:
+        problems += _pydantic_problems(exc)
+        return None
+
+
+def _path(base: Path, value: str) -> Path:
+    p = Path(value).expanduser()
+    return p if p.is_absolute() else base / p
+
+
+def load_pipeline(path: str | Path, *, check_files: bool = True):
+    """Read and validate a pipeline file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    check_files : bool
+        Whether data files must exist (False lets a pipeline be checked before
+        its data are made).
+
+    Returns
+    -------
+    FitPipeline, ValidationPipeline or calib.paper.PaperSettings
+
+    Raises
+    ------
+    PipelineError
+        Listing every problem, each naming the table and key.
+    """
+    path = Path(path)
+    shown = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PipelineError(shown, ["file not found"]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PipelineError(shown, [f"cannot be read ({exc})"]) from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise PipelineError(shown, [f"not valid TOML: {exc}"]) from None
+    kind = doc.get("kind")
+    kinds = ("fit", "validation", "paper")
+    if kind not in kinds:
+        raise PipelineError(
+            shown, [f"kind: expected one of {', '.join(map(repr, kinds))}, got {kind!r}"]
+        )
+    base = path.resolve().parent
+    if kind == "paper":
+        from calib.paper import read_paper_settings
+
+        r = TomlReader(base)
+        description = doc.get("description", "")
+        if not isinstance(description, str):
+            r.problem("description", f"expected a string, got {description!r}")
+        result = read_paper_settings(r, doc, path)
+        if r.problems:
+            raise PipelineError(shown, r.problems)
+        return result
+    model = FitDocument if kind == "fit" else ValidationDocument
+    problems = _Problems()
+    try:
+        parsed = model.model_validate(doc)
+    except ValidationError as exc:
+        problems += _pydantic_problems(exc)
+        parsed = None
+    if kind == "fit" and check_files:
+        _check_files(doc, base, problems)
+    if parsed is not None:
+        reader = _read_fit if kind == "fit" else _read_validation
+        result = reader(parsed, path, base, problems, check_files)
+    if problems:
+        raise PipelineError(shown, list(problems))
+    return result
+
+
+def _check_files(doc: dict, base: Path, problems: _Problems) -> None:
+    """Every data file named in [data] files exists (checked even when other keys are bad)."""
+    data = doc.get("data")
+    files = data.get("files") if isinstance(data, dict) else None
+    if not isinstance(files, list):
+        return
+    for i, given in enumerate(files):
+        if isinstance(given, str) and given and not _path(base, given).is_file():
+            problems.append(
+                f"[data] files[{i}]: file not found: {given!r} (looked for {_path(base, given)})"
+            )
+
+
+def _read_fit(doc: FitDocument, path, base, problems, check_files) -> FitPipeline | None:
+    files = [_path(base, f) for f in doc.data.files]
+    settings = _settings(doc, problems, resume=doc.output.resume, posterior=doc.posterior)
+    if problems:
+        return None
+    out = _path(base, doc.output.dir) if doc.output.dir else None
+    return FitPipeline(path, tuple(files), settings, out, doc.sampler.progress)
+
+
+def _stiffnesses(design: DesignTable, problems: _Problems):
+    import numpy as np
+
+    where = "[design] stiffnesses"
+    if isinstance(design.stiffnesses, list):
+        ks = [
+            problems.quantity(v, "stiffness", f"{where}[{i}]")
+            for i, v in enumerate(design.stiffnesses)
+        ]
+        if None in ks:
+            return None
+        bad = [k for k in ks if not k > 0]
+        if bad:
+            problems.append(f"{where}: stiffnesses must be positive, got {bad}")
+            return None
+        return tuple(ks)
+    r = design.stiffnesses
+    lo = problems.quantity(r.from_, "stiffness", f"{where} from")
+    hi = problems.quantity(r.to, "stiffness", f"{where} to")
+    if lo is None or hi is None:
+        return None
+    if not 0 < lo < hi:
+        problems.append(f"{where}: 'to' must exceed 'from' > 0, got {r.from_!r} .. {r.to!r}")
+        return None
+    return tuple(float(k) for k in np.geomspace(lo, hi, r.count))
+
+
+def _read_validation(doc: ValidationDocument, path, base, problems, check_files):
+    from calib.laws import get_law
+
+    del check_files  # a validation pipeline reads no data files
+    truths = {}
+    for name, table in doc.truth.items():
+        where = f"[truth.{name}]"
+        try:
+            law = get_law(name)
+        except InputError as exc:
+            problems.append(f"{where}: {exc}")
+            continue
+        if not law.supports("critical_velocity"):
+            problems.append(f"{where}: law {law.key} cannot predict critical velocities")
+            continue
+        specs = {s.name: s for s in law.specs}
+        values = {}
+        for key, value in table.items():
+            if key not in specs:
+                problems.append(
+                    f"{where} {key}: unknown parameter of law {law.key} (its "
+                    f"parameters: {', '.join(specs)})"
+                )
+                continue
+            v = problems.quantity(value, specs[key].quantity, f"{where} {key}")
+            if v is not None:
+                values[key] = v
+        missing = [s.name for s in law.fitted if s.name not in table]
+        if missing:
+            problems.append(f"{where}: missing key(s) {', '.join(missing)}")
+        try:
+            values = dict(law.parameter_set(values))
+        except InputError as exc:
+            problems.append(f"{where}: {exc}")
+            continue
+        truths[law.key] = values
+    ks = _stiffnesses(doc.design, problems)
+    settings = _settings(doc, problems, posterior=True)
+    if problems:
+        return None
+    out = (
+        _path(base, doc.output.dir)
+        if doc.output.dir
+        else (base.parent / "reports" / path.stem).resolve()
+    )
+    d = doc.design
+    return ValidationPipeline(
+        path, truths, ks, d.noise, d.replicas, d.seed, settings, out, doc.sampler.progress
+    )
+
+
+# ----------------------------------------------------------------------------------------
+# running
+
+
+def run_pipeline(pipeline, *, out_dir: str | Path | None = None, progress=None) -> list[Path]:
+    """Run a loaded pipeline; returns the files and directories it wrote.
+
+    ``out_dir`` (e.g. ``calib run --out``) overrides the pipeline's ``[output] dir``;
+    ``progress`` is passed to long stages.
+    """
+    command = f"calib run {pipeline.path}"
+    if isinstance(pipeline, FitPipeline):
+        from calib.fitting import run_fit
+
+        out = Path(out_dir) if out_dir is not None else pipeline.out_dir
+        written = run_fit(
+            list(pipeline.files), pipeline.settings, out_dir=out, command=command, progress=progress
+        )
+        return [Path(written)]
+    if isinstance(pipeline, ValidationPipeline):
+        if out_dir is not None:
+            pipeline = replace(pipeline, out_dir=Path(out_dir))
+        return run_validation(pipeline, command=command, progress=progress)
+    from calib.paper import PaperSettings, run_paper
+
+    if isinstance(pipeline, PaperSettings):
+        if out_dir is not None:
+            pipeline = replace(pipeline, out_dir=Path(out_dir))
+        return run_paper(pipeline)
+    raise TypeError(f"not a pipeline: {pipeline!r}")
+
+
+# ----------------------------------------------------------------------------------------
+# synthetic validation
+
+
+@dataclass(frozen=True)
+class ReplicaResult:
+    """One synthetic data set fitted back (SI units).
+
+    ``estimates[law][param]`` holds median, q025, q975 and best_fit of the fitted
+    law's posterior; ``covered[param]`` says whether the 95 % interval of the true
+    law's fit covers the truth; ``picked`` is the law with the largest evidence.
+    """
+
+    true_model: str
+    replica: int
+    table: Path
+    fit_dir: Path
+    truth: dict[str, float]
+    estimates: dict[str, dict[str, dict[str, float]]]
+    covered: dict[str, bool]
+    log_bayes_factors: dict[str, float]
+    picked: str | None
+    correct_model: bool | None
+    warnings: tuple[str, ...] = field(default=())
+
+
+def synthetic_vc_table(law, truth: dict[str, float], stiffnesses, noise: float, rng):
+    """Synthetic V_c(up) against k: the fast simulation method plus relative Gaussian noise.
+
+    Returns (k N/m, V_c observed m/s, one-sigma error m/s, V_c true m/s).
+    """
+    import numpy as np
+
+    from calib.analysis.phase import phase_point
+    from calib.laws import get_law
+
+    law = get_law(law)
+    params = law.family_parameters(truth)
+    ks = np.asarray(stiffnesses, float)
+    vc_true = np.array([phase_point(law, params, float(k), method="fast").Vc_up for k in ks])
+    bad = ks[~(vc_true > 0)]
+    if bad.size:
+        raise InputError(
+            f"[design] stiffnesses: no stick slip for law {law.key} at k = "
+            f"{', '.join(f'{k:.4g}' for k in bad)} N/m (at or above k_max for [truth.{law.key}])"
+        )
+    observed = vc_true * (1.0 + noise * rng.standard_normal(ks.size))
+    return ks, observed, noise * np.abs(observed), vc_true
+
+
+def run_validation(
+    pipeline: ValidationPipeline, *, command: str = "", progress: Callable | None = None
+) -> list[Path]:
+    """Generate, fit and score every (true law, replica); writes validation.json and a
+    small HTML report into ``pipeline.out_dir`` and returns the files written."""
+    import logging
+
+    import numpy as np
+
+    from calib.atomic import write_json_atomic
+    from calib.fitting import run_fit
+    from calib.io import write_vc_table
+    from calib.laws import get_law
+
+    log = logging.getLogger(__name__)
+    out = Path(pipeline.out_dir)
+    (out / "data").mkdir(parents=True, exist_ok=True)
+    results: list[ReplicaResult] = []
+    for m_index, (model, truth) in enumerate(sorted(pipeline.truths.items())):
+        law = get_law(model)
+        header = {
+            s.name: truth[s.name] for s in law.header_parameters if s.sampleable and s.name in truth
+        }
+        for replica in range(pipeline.replicas):
+            rng = np.random.default_rng([pipeline.seed, m_index, replica])
+            ks, vc, err, _ = synthetic_vc_table(
+                law, truth, pipeline.stiffnesses, pipeline.noise, rng
+            )
+            name = f"truth_{model}_replica_{replica:02d}"
+            table = write_vc_table(
+                out / "data" / f"{name}.csv",
+                ks,
+                vc,
+                err,
+                "up",
+                header=header
+                | {
+                    "source": (
+                        f"synthetic: law {model} V_c(up) by calib's fast method, "
+                        f"{pipeline.noise:g} relative Gaussian noise, seed "
+                        f"[{pipeline.seed}, {m_index}, {replica}] ({command or 'calib run'})"
+                    ),
+                },
+            )
+            settings = pipeline.settings.model_copy(
+                update={
+                    "posterior": True,
+                    "seed": pipeline.settings.seed + 1000 * m_index + replica,
+                }
+            )
+            log.info("fitting %s", name)
+            fit_dir = Path(
+                run_fit(
+                    [table],
+                    settings,
+                    out_dir=out / "fits" / name,
+                    command=command,
+                    progress=progress,
+                )
+            )
+            results.append(_score(law, replica, table, fit_dir, truth))
+    payload = validation_payload(pipeline, results)
+    written = [write_json_atomic(out / "validation.json", payload)]
+    written.append(_write_validation_report(out, payload, results))
+    return written
+
+
+def _score(law, replica, table, fit_dir, truth) -> ReplicaResult:
+    from calib.results import FitResult
+
+    result = FitResult.read(fit_dir / "summary.json")
+    estimates = {
+        key: {
+            name: {"median": p.median, "q025": p.q025, "q975": p.q975, "best_fit": p.best_fit}
+            for name, p in m.parameters.items()
+        }
+        for key, m in result.models.items()
+    }
+    own = estimates.get(law.key, {})
+    covered, notes = {}, []
+    for spec in law.fitted:
+        e = own.get(spec.name)
+        if e is None:
+            notes.append(f"summary.json has no 95 % interval of {spec.name} for law {law.key}")
+            continue
+        covered[spec.name] = bool(e["q025"] <= truth[spec.name] <= e["q975"])
+    picked = result.preferred()
+    return ReplicaResult(
+        true_model=law.key,
+        replica=replica,
+        table=Path(table),
+        fit_dir=fit_dir,
+        truth={s.name: truth[s.name] for s in law.fitted},
+        estimates=estimates,
+        covered=covered,
+        log_bayes_factors={k: v.log for k, v in result.bayes_factors.items()},
+        picked=picked,
+        correct_model=None if picked is None else picked == law.key,
+        warnings=tuple(notes),
+    )
+
+
+def validation_payload(pipeline: ValidationPipeline, results: list[ReplicaResult]) -> dict:
+    """The content of validation.json (SI units): settings, per-replica rows, and rates."""
+    from dataclasses import asdict
+
+    summary: dict[str, dict] = {}
+    for model in sorted(pipeline.truths):
+        rows = [r for r in results if r.true_model == model]
+        names = sorted({n for r in rows for n in r.covered})
+        cov = {name: [r.covered[name] for r in rows if name in r.covered] for name in names}
+        choice = [r.correct_model for r in rows if r.correct_model is not None]
+        summary[model] = {
+            "replicas": len(rows),
+            "coverage_95": {name: (sum(v) / len(v) if v else None) for name, v in cov.items()},
+            "model_choice_rate": sum(choice) / len(choice) if choice else None,
+        }
+    return {
+        "pipeline": str(pipeline.path),
+        "units": "SI (parameters as their laws declare them; k N/m; V_c m/s)",
+        "design": {
+            "stiffnesses": list(pipeline.stiffnesses),
+            "noise": pipeline.noise,
+            "replicas": pipeline.replicas,
+            "seed": pipeline.seed,
+            "method": "V_c(up) by calib.analysis.phase.phase_point(method='fast')",
+        },
+        "truth": pipeline.truths,
+        "fit_settings": pipeline.settings.as_dict(),
+        "summary": summary,
+        "replicas": [
+            {
+                **{k: v for k, v in asdict(r).items() if k not in ("table", "fit_dir")},
+                "table": str(r.table),
+                "fit_dir": str(r.fit_dir),
+            }
+            for r in results
+        ],
+    }
+
+
+def _write_validation_report(out: Path, payload: dict, results: list[ReplicaResult]) -> Path:
+    """report.html of a validation run: coverage, model choice, estimates / truth."""
+    import base64
+
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from calib.atomic import atomic_write_text
+    from calib.laws import get_law
+    from calib.presentation import format_interval, format_number, shown_interval
+    from calib.reporting.figures import to_png
+    from calib.reporting.html import render_template
+    from calib.reporting.style import law_colour, report_style
+
+    names = sorted({n for r in results for n in r.truth})
+    with report_style():
+        fig = Figure(figsize=(3.5 * max(len(names), 1), 3.4), layout="constrained")
+        axes = np.atleast_1d(fig.subplots(1, max(len(names), 1), sharey=True))
+        for ax, name in zip(axes, names, strict=False):
+            for i, r in enumerate(results):
+                e = r.estimates.get(r.true_model, {}).get(name)
+                if e is None or name not in r.truth:
+                    continue
+                t = r.truth[name]
+                ax.errorbar(
+                    i,
+                    e["median"] / t,
+                    yerr=[[(e["median"] - e["q025"]) / t], [(e["q975"] - e["median"]) / t]],
+                    fmt="o",
+                    color=law_colour(r.true_model),
+                    label=f"truth: law {r.true_model}",
+                )
+            ax.axhline(1.0, color="black", lw=0.8)
+            ax.set_title(f"{name}: estimate / truth")
+            ax.set_xlabel("replica")
+            ax.set_xticks(np.arange(len(results)))
+            handles, labels = ax.get_legend_handles_labels()
+            unique = dict(zip(labels, handles, strict=True))
+            if unique:
+                ax.legend(unique.values(), unique.keys())
+        png = to_png(fig, dpi=100)
+
+    rows = []
+    for r in results:
+        law = get_law(r.true_model)
+        own = r.estimates.get(r.true_model, {})
+        cells = []
+        for name in names:
+            e = own.get(name)
+            if e is None or name not in r.truth:
+                cells.append(("-", "-", True))
+                continue
+            spec = law.spec(name)
+            label, m, lo, hi, unit = shown_interval(spec, e["median"], e["q025"], e["q975"])
+            _, t, _, _, _ = shown_interval(spec, r.truth[name], r.truth[name], r.truth[name])
+            cells.append(
+                (format_number(t), format_interval(m, lo, hi, unit), r.covered.get(name, False))
+            )
+        rows.append(
+            {
+                "true_model": r.true_model,
+                "replica": r.replica,
+                "cells": cells,
+                "bayes": ", ".join(
+                    f"{k}: {format_number(v, 3)}" for k, v in r.log_bayes_factors.items()
+                )
+                or "-",
+                "picked": r.picked or "-",
+                "pick_ok": bool(r.correct_model),
+            }
+        )
+    design = payload["design"]
+    html = render_template(
+        "validation.html.j2",
+        name=Path(payload["pipeline"]).stem,
+        replicas=design["replicas"],
+        n_k=len(design["stiffnesses"]),
+        k_lo=format_number(min(design["stiffnesses"])),
+        k_hi=format_number(max(design["stiffnesses"])),
+        noise_pct=f"{100 * design['noise']:g}",
+        settings=f"walkers {payload['fit_settings']['walkers']}, "
+        f"{payload['fit_settings']['temperatures']} temperatures",
+        names=names,
+        summary=payload["summary"],
+        fmt=lambda x: "-" if x is None else f"{x:.0%}",
+        figure=base64.b64encode(png).decode("ascii"),
+        rows=rows,
+    )
+    return atomic_write_text(out / "report.html", html)
+
+
+# ----------------------------------------------------------------------------------------
+# the paper kind reads its tables one by one (calib.paper.read_paper_settings)
+
+import math as _math  # noqa: E402  (the reader below uses it)
+
+
+class TomlReader:
+    """Typed access to TOML tables that records every problem instead of stopping
+    (used by the ``paper`` kind, whose settings are read table by table)."""
 
     def __init__(self, base: Path):
         self.base = base
@@ -129,7 +956,7 @@ class _Reader:
             self.problem(f"{where} {key}", f"expected a number, got {value!r}")
             return default
         value = float(value)
-        if not math.isfinite(value) or (positive and not value > 0):
+        if not _math.isfinite(value) or (positive and not value > 0):
             what = "a positive finite number" if positive else "a finite number"
             self.problem(f"{where} {key}", f"expected {what}, got {value!r}")
             return default
@@ -205,7 +1032,7 @@ class _Reader:
         if value is None:
             return None
         ok = isinstance(value, list) and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            isinstance(v, int | float) and not isinstance(v, bool) and _math.isfinite(v)
             for v in value
         )
         if ok and positive:
@@ -227,733 +1054,3 @@ class _Reader:
         if must_exist and not p.is_file():
             self.problem(where, f"file not found: {value!r} (looked for {p})")
         return p
-
-
-# ----------------------------------------------------------------------------------------
-# shared tables: [models], [priors.*], [sampler], [evidence], [output]
-
-SAMPLER_KEYS = ("walkers", "max_steps", "n_tau", "seed", "workers", "scheduler", "progress")
-EVIDENCE_KEYS = ("temperatures", "exponent")
-PRIOR_KEYS = ("dist", "low", "high", "mu", "sigma")
-
-
-def _fit_settings_kwargs(r: _Reader, doc: dict) -> dict:
-    """FitSettings fields from [models], [priors], [sampler], [evidence] (unset: defaults)."""
-    from calib.fit import FitSettings, PriorSpec
-
-    defaults = FitSettings()
-    out: dict[str, Any] = {}
-    models = r.table(doc, "models")
-    r.unknown(models, ("fit",), "[models]")
-    if "fit" in models:
-        fit = models["fit"]
-        if (
-            not isinstance(fit, list)
-            or not fit
-            or any(m not in MODELS for m in fit)
-            or len(set(fit)) != len(fit)
-        ):
-            r.problem(
-                "[models] fit", f"expected a list of distinct models from 'I', 'II', got {fit!r}"
-            )
-        else:
-            out["models"] = tuple(fit)
-
-    priors = r.table(doc, "priors")
-    specs = {}
-    for name, spec in priors.items():
-        where = f"[priors.{name}]"
-        if name not in PRIOR_QUANTITIES:
-            r.problem(
-                where,
-                f"unknown parameter (expected one of: {', '.join(PRIOR_QUANTITIES)})",
-            )
-            continue
-        if not isinstance(spec, dict):
-            r.problem(where, f"expected a table, got {spec!r}")
-            continue
-        r.unknown(spec, PRIOR_KEYS, where)
-        dist = r.string(spec, "dist", where, choices=PRIOR_DISTRIBUTIONS, required=True)
-        kind = PRIOR_QUANTITIES[name]
-        values = {key: r.quantity(spec, key, where, kind) for key in PRIOR_KEYS[1:]}
-        needed = {
-            "log-uniform": ("low", "high"),
-            "uniform": ("low", "high"),
-            "normal": ("mu", "sigma"),
-            "truncated-normal": ("low", "high", "mu", "sigma"),
-        }.get(dist, ())
-        missing = [key for key in needed if key not in spec]
-        if missing:
-            r.problem(where, f"dist = {dist!r} needs {', '.join(missing)}")
-        extra = [key for key in PRIOR_KEYS[1:] if key in spec and key not in needed and dist]
-        if extra:
-            r.problem(where, f"dist = {dist!r} does not take {', '.join(extra)}")
-        lo, hi = values["low"], values["high"]
-        if lo is not None and hi is not None and not hi > lo:
-            r.problem(
-                where, f"high must exceed low, got low={spec['low']!r}, high={spec['high']!r}"
-            )
-        if dist == "log-uniform" and lo is not None and not lo > 0:
-            r.problem(f"{where} low", f"a log-uniform prior needs low > 0, got {spec['low']!r}")
-        if values["sigma"] is not None and not values["sigma"] > 0:
-            r.problem(f"{where} sigma", f"must be positive, got {spec['sigma']!r}")
-        if dist and not missing:
-            specs[name] = PriorSpec(dist=dist, **values)
-    if specs:
-        out["priors"] = specs
-
-    sampler = r.table(doc, "sampler")
-    r.unknown(sampler, SAMPLER_KEYS, "[sampler]")
-    w = "[sampler]"
-    out["walkers"] = r.integer(sampler, "walkers", w, defaults.walkers, minimum=4)
-    out["max_steps"] = r.integer(sampler, "max_steps", w, defaults.max_steps, minimum=1)
-    out["n_tau"] = r.number(sampler, "n_tau", w, defaults.n_tau, positive=True)
-    out["seed"] = r.integer(sampler, "seed", w, defaults.seed, minimum=0)
-    # TOML has no null: 0 workers and an empty scheduler mean "none" (serial, no dask)
-    workers = r.integer(sampler, "workers", w, 0, minimum=0)
-    out["workers"] = workers or None
-    out["scheduler"] = r.string(sampler, "scheduler", w, "") or None
-    out["progress"] = r.boolean(sampler, "progress", w, defaults.progress)
-    if isinstance(out["walkers"], int) and out["walkers"] % 2:
-        r.problem(f"{w} walkers", f"must be even (emcee's stretch move), got {out['walkers']}")
-
-    evidence = r.table(doc, "evidence")
-    r.unknown(evidence, EVIDENCE_KEYS, "[evidence]")
-    out["temperatures"] = r.integer(
-        evidence, "temperatures", "[evidence]", defaults.temperatures, minimum=2
-    )
-    out["exponent"] = r.number(evidence, "exponent", "[evidence]", defaults.exponent, positive=True)
-    return out
-
-
-def _output_table(r: _Reader, doc: dict, allowed=("dir",)) -> tuple[dict, Path | None]:
-    output = r.table(doc, "output")
-    r.unknown(output, allowed, "[output]")
-    out_dir = None
-    if "dir" in output:
-        out_dir = r.path(output["dir"], "[output] dir", must_exist=False)
-    return output, out_dir
-
-
-# ----------------------------------------------------------------------------------------
-# the three kinds
-
-
-@dataclass(frozen=True)
-class FitPipeline:
-    """A ``kind = "fit"`` pipeline: data files and the :class:`calib.fit.FitSettings`."""
-
-    path: Path
-    files: tuple[Path, ...]
-    settings: Any  # calib.fit.FitSettings
-
-    kind: str = "fit"
-
-
-@dataclass(frozen=True)
-class ValidationPipeline:
-    """A ``kind = "validation"`` pipeline (SI units).
-
-    Attributes
-    ----------
-    truths : dict of model -> dict of parameter -> SI value
-        True parameter sets (tau s, alpha 1/m, load N, beta N s/m, theta_M).
-    stiffnesses : tuple of float
-        Design stiffnesses, N/m.
-    noise : float
-        Relative one-sigma Gaussian noise of V_c.
-    replicas, seed : int
-        Data sets per true model, and the seed of the noise.
-    settings : calib.fit.FitSettings
-        Fit settings (posterior on; ``out_dir`` is the validation output directory).
-    """
-
-    path: Path
-    truths: dict[str, dict[str, float]]
-    stiffnesses: tuple[float, ...]
-    noise: float
-    replicas: int
-    seed: int
-    settings: Any
-    out_dir: Path
-
-    kind: str = "validation"
-
-
-TOP_KEYS = {
-    "fit": (
-        "kind",
-        "description",
-        "posterior",
-        "data",
-        "models",
-        "priors",
-        "sampler",
-        "evidence",
-        "output",
-    ),
-    "validation": (
-        "kind",
-        "description",
-        "truth",
-        "design",
-        "models",
-        "priors",
-        "sampler",
-        "evidence",
-        "output",
-    ),
-}
-
-
-def load_pipeline(path: str | Path, *, check_files: bool = True):
-    """Read and validate a pipeline file.
-
-    Parameters
-    ----------
-    path : str or Path
-        The TOML file.
-    check_files : bool
-        Whether data files must exist (False lets a pipeline be checked before
-        its data are made).
-
-    Returns
-    -------
-    FitPipeline, ValidationPipeline or calib.paper.PaperSettings
-
-    Raises
-    ------
-    PipelineError
-        Listing every problem, each naming the table and key.
-    """
-    path = Path(path)
-    shown = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PipelineError(shown, ["file not found"]) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PipelineError(shown, [f"cannot be read ({exc})"]) from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise PipelineError(shown, [f"not valid TOML: {exc}"]) from None
-    r = _Reader(path.resolve().parent)
-    kind = doc.get("kind")
-    kinds = ("fit", "validation", "paper")
-    if kind not in kinds:
-        raise PipelineError(
-            shown, [f"kind: expected one of {', '.join(map(repr, kinds))}, got {kind!r}"]
-        )
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        r.problem("description", f"expected a string, got {description!r}")
-    if kind == "paper":
-        from calib.paper import read_paper_settings
-
-        result = read_paper_settings(r, doc, path)
-    else:
-        r.unknown(doc, TOP_KEYS[kind], "")
-        reader: Callable = _read_fit if kind == "fit" else _read_validation
-        result = reader(r, doc, path, check_files)
-    if r.problems:
-        raise PipelineError(shown, r.problems)
-    return result
-
-
-def _read_fit(r: _Reader, doc: dict, path: Path, check_files: bool) -> FitPipeline | None:
-    from calib.fit import FitSettings
-
-    data = r.table(doc, "data", required=True)
-    r.unknown(data, ("files",), "[data]")
-    files = []
-    if "files" not in data and "data" in doc:
-        r.problem("[data] files", "missing key")
-    elif "files" in data:
-        value = data["files"]
-        if not isinstance(value, list) or not value:
-            r.problem("[data] files", f"expected a non-empty list of paths, got {value!r}")
-        else:
-            for i, item in enumerate(value):
-                p = r.path(item, f"[data] files[{i}]", must_exist=check_files)
-                if p is not None:
-                    files.append(p)
-    kwargs = _fit_settings_kwargs(r, doc)
-    _, out_dir = _output_table(r, doc, ("dir", "resume"))
-    output = doc.get("output", {}) if isinstance(doc.get("output"), dict) else {}
-    kwargs["resume"] = r.boolean(output, "resume", "[output]", False)
-    kwargs["posterior"] = r.boolean(doc, "posterior", "", True)
-    kwargs["out_dir"] = out_dir
-    if r.problems:
-        return None
-    return FitPipeline(path=path, files=tuple(files), settings=FitSettings(**kwargs))
-
-
-def _read_stiffness_design(r: _Reader, design: dict) -> tuple[float, ...] | None:
-    import numpy as np
-
-    where = "[design] stiffnesses"
-    value = design.get("stiffnesses")
-    if value is None:
-        r.problem(where, "missing key")
-        return None
-    if isinstance(value, list):
-        ks = r.quantities(design, "stiffnesses", "[design]", "stiffness", positive=True)
-        return tuple(ks) if ks else None
-    if isinstance(value, dict):
-        r.unknown(value, ("from", "to", "count"), where)
-        lo = r.quantity(value, "from", where, "stiffness", positive=True, required=True)
-        hi = r.quantity(value, "to", where, "stiffness", positive=True, required=True)
-        n = r.integer(value, "count", where, minimum=2, required=True)
-        if lo is not None and hi is not None and not hi > lo:
-            r.problem(
-                where, f"'to' must exceed 'from', got {value.get('from')!r} .. {value.get('to')!r}"
-            )
-            return None
-        if None in (lo, hi, n):
-            return None
-        return tuple(float(k) for k in np.geomspace(lo, hi, n))
-    r.problem(
-        where,
-        "expected a list of stiffnesses or a table {from, to, count} (log-spaced), "
-        f"got {value!r}",
-    )
-    return None
-
-
-def _read_validation(
-    r: _Reader, doc: dict, path: Path, check_files: bool
-) -> ValidationPipeline | None:
-    from calib.fit import FitSettings
-    from calib.models import PAPER_PARAMETERS
-
-    del check_files  # a validation pipeline reads no data files
-    truth = r.table(doc, "truth", required=True)
-    truths: dict[str, dict[str, float]] = {}
-    for model, table in truth.items():
-        where = f"[truth.{model}]"
-        if model not in MODELS:
-            r.problem(where, "unknown model (expected 'I' or 'II')")
-            continue
-        if not isinstance(table, dict):
-            r.problem(where, f"expected a table, got {table!r}")
-            continue
-        r.unknown(table, TRUTH_QUANTITIES, where)
-        values = {}
-        for name, kind in TRUTH_QUANTITIES.items():
-            default = getattr(PAPER_PARAMETERS, name) if name not in ("tau", "alpha") else None
-            values[name] = r.quantity(
-                table, name, where, kind, default, positive=True, required=name in ("tau", "alpha")
-            )
-        if None not in values.values():
-            truths[model] = values
-    if "truth" in doc and not truth:
-        r.problem("[truth]", "give at least one of [truth.I], [truth.II]")
-
-    design = r.table(doc, "design", required=True)
-    r.unknown(design, ("stiffnesses", "noise", "replicas", "seed"), "[design]")
-    ks = _read_stiffness_design(r, design) if "design" in doc else None
-    noise = r.number(design, "noise", "[design]", 0.03, positive=True)
-    replicas = r.integer(design, "replicas", "[design]", 3, minimum=1)
-    seed = r.integer(design, "seed", "[design]", 1, minimum=0)
-
-    kwargs = _fit_settings_kwargs(r, doc)
-    _, out_dir = _output_table(r, doc)
-    if out_dir is None:
-        out_dir = (path.resolve().parent.parent / "reports" / path.stem).resolve()
-    if r.problems:
-        return None
-    kwargs.update(out_dir=out_dir, posterior=True)
-    return ValidationPipeline(
-        path=path,
-        truths=truths,
-        stiffnesses=ks,
-        noise=noise,
-        replicas=replicas,
-        seed=seed,
-        settings=FitSettings(**kwargs),
-        out_dir=out_dir,
-    )
-
-
-# ----------------------------------------------------------------------------------------
-# running
-
-
-def run_pipeline(pipeline, *, out_dir: str | Path | None = None) -> list[Path]:
-    """Run a loaded pipeline; returns the files and directories it wrote.
-
-    ``out_dir`` (e.g. ``calib run --out``) overrides the pipeline's ``[output] dir``.
-    """
-    from dataclasses import replace
-
-    command = f"calib run {pipeline.path}"
-    if isinstance(pipeline, FitPipeline):
-        from calib import fit
-
-        settings = pipeline.settings
-        if out_dir is not None:
-            settings = replace(settings, out_dir=Path(out_dir))
-        written = fit.run_fit(list(pipeline.files), settings, command=command)
-        return [Path(written)]
-    if isinstance(pipeline, ValidationPipeline):
-        if out_dir is not None:
-            pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_validation(pipeline, command=command)
-    from calib.paper import PaperSettings, run_paper
-
-    if isinstance(pipeline, PaperSettings):
-        if out_dir is not None:
-            pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_paper(pipeline)
-    raise TypeError(f"not a pipeline: {pipeline!r}")
-
-
-@dataclass(frozen=True)
-class ReplicaResult:
-    """One synthetic data set fitted back (SI units).
-
-    ``estimates[model][param]`` holds median, q025, q975 (and best_fit when given)
-    of the fitted ``model``'s posterior; ``covered[param]`` says whether the 95 %
-    interval of the true model's fit covers the truth; ``picked`` is the model
-    that log_bayes_factor_II_vs_I favours.
-    """
-
-    true_model: str
-    replica: int
-    table: Path
-    fit_dir: Path
-    truth: dict[str, float]
-    estimates: dict[str, dict[str, dict[str, float]]]
-    covered: dict[str, bool]
-    log_bayes_factor_II_vs_I: float | None
-    picked: str | None
-    correct_model: bool | None
-    warnings: tuple[str, ...] = field(default=())
-
-
-def synthetic_vc_table(
-    model: str,
-    truth: dict[str, float],
-    stiffnesses,
-    noise: float,
-    rng,
-):
-    """Synthetic V_c(up) against k: the fast simulation method plus relative Gaussian noise.
-
-    Returns (k N/m, V_c observed m/s, one-sigma error m/s, V_c true m/s).
-    """
-    import numpy as np
-
-    from calib.models import FrictionParameters
-    from calib.simulate.phase import phase_point
-
-    params = FrictionParameters(
-        tau=truth["tau"],
-        alpha=truth["alpha"],
-        load=truth["load"],
-        beta=truth["beta"],
-        theta_M=truth["theta_M"],
-    )
-    ks = np.asarray(stiffnesses, float)
-    vc_true = np.array([phase_point(model, params, float(k), method="fast").Vc_up for k in ks])
-    bad = ks[~(vc_true > 0)]
-    if bad.size:
-        raise InputError(
-            f"[design] stiffnesses: no stick slip for model {model} at k = "
-            f"{', '.join(f'{k:.4g}' for k in bad)} N/m (at or above k_max for [truth.{model}])"
-        )
-    observed = vc_true * (1.0 + noise * rng.standard_normal(ks.size))
-    return ks, observed, noise * np.abs(observed), vc_true
-
-
-def _read_summary(fit_dir: Path) -> dict:
-    import json
-
-    summary = fit_dir / "summary.json"
-    try:
-        return json.loads(summary.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read the fit summary {summary}: {exc}") from None
-
-
-def _estimates(summary: dict, models) -> dict[str, dict[str, dict[str, float]]]:
-    out = {}
-    for model in models:
-        params = summary.get("models", {}).get(model, {}).get("parameters", {})
-        out[model] = {
-            name: {
-                key: params[name][key]
-                for key in ("median", "q025", "q975", "best_fit")
-                if isinstance(params.get(name), dict) and params[name].get(key) is not None
-            }
-            for name in ("tau", "alpha")
-            if name in params
-        }
-    return out
-
-
-def run_validation(
-    pipeline: ValidationPipeline, *, command: str = "", progress: Callable | None = None
-) -> list[Path]:
-    """Generate, fit and score every (true model, replica); writes validation.json and
-    a small HTML report into ``pipeline.out_dir`` and returns the files written."""
-    from dataclasses import replace
-
-    import numpy as np
-
-    from calib import fit
-    from calib.io import write_vc_table
-    from calib.report.io import write_json_atomic
-
-    out = Path(pipeline.out_dir)
-    (out / "data").mkdir(parents=True, exist_ok=True)
-    results: list[ReplicaResult] = []
-    for m_index, (model, truth) in enumerate(sorted(pipeline.truths.items())):
-        for replica in range(pipeline.replicas):
-            rng = np.random.default_rng([pipeline.seed, m_index, replica])
-            ks, vc, err, _ = synthetic_vc_table(
-                model, truth, pipeline.stiffnesses, pipeline.noise, rng
-            )
-            name = f"truth_{model}_replica_{replica:02d}"
-            table = write_vc_table(
-                out / "data" / f"{name}.csv",
-                ks,
-                vc,
-                err,
-                "up",
-                header={
-                    "load": truth["load"],
-                    "beta": truth["beta"],
-                    "theta_M": truth["theta_M"],
-                    "source": (
-                        f"synthetic: model {model} V_c(up) by calib's fast method, "
-                        f"{pipeline.noise:g} relative Gaussian noise, seed "
-                        f"[{pipeline.seed}, {m_index}, {replica}] ({command or 'calib run'})"
-                    ),
-                },
-            )
-            fit_dir = out / "fits" / name
-            settings = replace(
-                pipeline.settings,
-                out_dir=fit_dir,
-                posterior=True,
-                seed=pipeline.settings.seed + 1000 * m_index + replica,
-            )
-            if progress:
-                progress(f"fitting {name}")
-            fit_dir = Path(fit.run_fit([table], settings, command=command))
-            results.append(_score(model, replica, table, fit_dir, truth, settings.models))
-    payload = validation_payload(pipeline, results)
-    written = [write_json_atomic(out / "validation.json", payload)]
-    written.append(_write_validation_report(out, payload, results))
-    return written
-
-
-def _score(model, replica, table, fit_dir, truth, models) -> ReplicaResult:
-    summary = _read_summary(fit_dir)
-    estimates = _estimates(summary, models)
-    own = estimates.get(model, {})
-    covered = {}
-    notes = []
-    for name in ("tau", "alpha"):
-        e = own.get(name, {})
-        if "q025" in e and "q975" in e:
-            covered[name] = bool(e["q025"] <= truth[name] <= e["q975"])
-        else:
-            notes.append(f"summary.json has no 95 % interval of {name} for model {model}")
-    lbf = summary.get("log_bayes_factor_II_vs_I")
-    lbf = float(lbf) if isinstance(lbf, int | float) and math.isfinite(lbf) else None
-    picked = None if lbf is None or lbf == 0 else ("II" if lbf > 0 else "I")
-    return ReplicaResult(
-        true_model=model,
-        replica=replica,
-        table=Path(table),
-        fit_dir=fit_dir,
-        truth={k: truth[k] for k in ("tau", "alpha")},
-        estimates=estimates,
-        covered=covered,
-        log_bayes_factor_II_vs_I=lbf,
-        picked=picked,
-        correct_model=None if picked is None else picked == model,
-        warnings=tuple(notes),
-    )
-
-
-def validation_payload(pipeline: ValidationPipeline, results: list[ReplicaResult]) -> dict:
-    """The content of validation.json (SI units): settings, per-replica rows, and rates."""
-    from dataclasses import asdict
-
-    summary: dict[str, dict] = {}
-    for model in sorted(pipeline.truths):
-        rows = [r for r in results if r.true_model == model]
-        cov = {
-            name: [r.covered[name] for r in rows if name in r.covered] for name in ("tau", "alpha")
-        }
-        choice = [r.correct_model for r in rows if r.correct_model is not None]
-        summary[model] = {
-            "replicas": len(rows),
-            "coverage_95": {name: (sum(v) / len(v) if v else None) for name, v in cov.items()},
-            "model_choice_rate": sum(choice) / len(choice) if choice else None,
-        }
-    settings = asdict(pipeline.settings)
-    settings["priors"] = {k: asdict(v) for k, v in pipeline.settings.priors.items()}
-    return {
-        "pipeline": str(pipeline.path),
-        "units": {"tau": "s", "alpha": "1/m", "k": "N/m", "V_c": "m/s"},
-        "design": {
-            "stiffnesses": list(pipeline.stiffnesses),
-            "noise": pipeline.noise,
-            "replicas": pipeline.replicas,
-            "seed": pipeline.seed,
-            "method": "V_c(up) by calib.simulate.phase.phase_point(method='fast')",
-        },
-        "truth": pipeline.truths,
-        "fit_settings": {k: v for k, v in settings.items() if k != "out_dir"},
-        "summary": summary,
-        "replicas": [
-            {
-                **{k: v for k, v in asdict(r).items() if k not in ("table", "fit_dir")},
-                "table": str(r.table),
-                "fit_dir": str(r.fit_dir),
-            }
-            for r in results
-        ],
-    }
-
-
-_VALIDATION_TEMPLATE = """\
-<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta http-equiv="Content-Security-Policy"
- content="default-src 'none'; img-src data:; style-src 'unsafe-inline'">
-<title>calib validation: {{ name }}</title>
-<style>
- body { font-family: system-ui, sans-serif; max-width: 70rem; margin: 0 auto; padding: 1.5rem; }
- table { border-collapse: collapse; font-size: 0.9rem; }
- th, td { border-bottom: 1px solid #d0d0d0; padding: 0.2rem 0.5rem; text-align: right; }
- th { background: #f4f6f8; } .bad { color: #D55E00; font-weight: 600; }
- img { max-width: 100%; }
-</style>
-</head>
-<body>
-<h1>Synthetic validation: {{ name }}</h1>
-<p>{{ replicas }} replica(s) per true model; {{ n_k }} stiffnesses
-from {{ k_lo }} to {{ k_hi }} N/m;
-{{ noise_pct }} % relative Gaussian noise on V<sub>c</sub>(up) (calib's fast method).
-Fits: {{ command }}.</p>
-<h2>Coverage and model choice</h2>
-<table>
-<tr><th>true model</th><th>replicas</th><th>95 % coverage of tau</th><th>95 % coverage of alpha</th>
-<th>Bayes factor picks the true model</th></tr>
-{% for model, s in summary.items() %}
-<tr><td>{{ model }}</td><td>{{ s.replicas }}</td><td>{{ fmt(s.coverage_95.tau) }}</td>
-<td>{{ fmt(s.coverage_95.alpha) }}</td><td>{{ fmt(s.model_choice_rate) }}</td></tr>
-{% endfor %}
-</table>
-<figure><img alt="estimates against truth" src="data:image/png;base64,{{ figure }}">
-<figcaption>Posterior median and 95 % interval of the true model's fit,
-divided by the truth.</figcaption></figure>
-<h2>Every replica</h2>
-<table>
-<tr><th>true</th><th>replica</th><th>tau true [s]</th><th>tau median [2.5 %, 97.5 %]</th>
-<th>1/alpha true [um]</th><th>alpha median [2.5 %, 97.5 %] [1/um]</th><th>ln B(II/I)</th>
-<th>picked</th></tr>
-{% for r in rows %}
-<tr><td>{{ r.true_model }}</td><td>{{ r.replica }}</td><td>{{ r.tau_true }}</td>
-<td class="{{ '' if r.tau_ok else 'bad' }}">{{ r.tau_est }}</td><td>{{ r.melt_true }}</td>
-<td class="{{ '' if r.alpha_ok else 'bad' }}">{{ r.alpha_est }}</td><td>{{ r.lbf }}</td>
-<td class="{{ '' if r.pick_ok else 'bad' }}">{{ r.picked }}</td></tr>
-{% endfor %}
-</table>
-</body>
-</html>
-"""
-
-
-def _interval(e: dict, scale: float) -> str:
-    if not {"median", "q025", "q975"} <= set(e):
-        return "-"
-    return f"{e['median'] * scale:.4g} [{e['q025'] * scale:.4g}, {e['q975'] * scale:.4g}]"
-
-
-def _write_validation_report(out: Path, payload: dict, results: list[ReplicaResult]) -> Path:
-    import base64
-
-    import jinja2
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    from calib.report.figures import to_png
-    from calib.report.io import atomic_write_text
-    from calib.report.style import MODEL_COLOURS, report_style
-
-    with report_style():
-        fig = Figure(figsize=(7.0, 3.4), layout="constrained")
-        axes = fig.subplots(1, 2, sharey=True)
-        for ax, name in zip(axes, ("tau", "alpha"), strict=True):
-            for i, r in enumerate(results):
-                e = r.estimates.get(r.true_model, {}).get(name, {})
-                if not {"median", "q025", "q975"} <= set(e):
-                    continue
-                t = r.truth[name]
-                ax.errorbar(
-                    i,
-                    e["median"] / t,
-                    yerr=[[(e["median"] - e["q025"]) / t], [(e["q975"] - e["median"]) / t]],
-                    fmt="o",
-                    color=MODEL_COLOURS[r.true_model],
-                    label=f"truth: model {r.true_model}",
-                )
-            ax.axhline(1.0, color="black", lw=0.8)
-            ax.set_title(f"{name}: estimate / truth")
-            ax.set_xlabel("replica")
-            ax.set_xticks(np.arange(len(results)))
-            handles, labels = ax.get_legend_handles_labels()
-            unique = dict(zip(labels, handles, strict=True))
-            if unique:
-                ax.legend(unique.values(), unique.keys())
-        png = to_png(fig, dpi=100)
-
-    def fmt(x):
-        return "-" if x is None else f"{x:.0%}"
-
-    rows = []
-    for r in results:
-        own = r.estimates.get(r.true_model, {})
-        rows.append(
-            {
-                "true_model": r.true_model,
-                "replica": r.replica,
-                "tau_true": f"{r.truth['tau']:.4g}",
-                "tau_est": _interval(own.get("tau", {}), 1.0),
-                "tau_ok": r.covered.get("tau", False),
-                "melt_true": f"{1e6 / r.truth['alpha']:.4g}",
-                "alpha_est": _interval(own.get("alpha", {}), 1e-6),
-                "alpha_ok": r.covered.get("alpha", False),
-                "lbf": "-"
-                if r.log_bayes_factor_II_vs_I is None
-                else f"{r.log_bayes_factor_II_vs_I:.3g}",
-                "picked": r.picked or "-",
-                "pick_ok": bool(r.correct_model),
-            }
-        )
-    design = payload["design"]
-    env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined)
-    html = env.from_string(_VALIDATION_TEMPLATE).render(
-        name=Path(payload["pipeline"]).stem,
-        replicas=design["replicas"],
-        n_k=len(design["stiffnesses"]),
-        k_lo=f"{min(design['stiffnesses']):.4g}",
-        k_hi=f"{max(design['stiffnesses']):.4g}",
-        noise_pct=f"{100 * design['noise']:g}",
-        command=f"walkers {payload['fit_settings']['walkers']}, "
-        f"{payload['fit_settings']['temperatures']} temperatures",
-        summary=payload["summary"],
-        fmt=fmt,
-        figure=base64.b64encode(png).decode("ascii"),
-        rows=rows,
-    )
-    return atomic_write_text(out / "report.html", html)

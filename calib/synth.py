@@ -23,18 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from calib.errors import DataError, InputError
-from calib.models import FrictionParameters, get_law
-from calib.simulate.protocols import DriveHistory
-
-#: header units in which parameters are written (readable, and exact to 12 digits)
-_HEADER_UNITS = {
-    "tau": ("s", "time"),
-    "alpha": ("1/um", "inverse_length"),
-    "load": ("mN", "force"),
-    "beta": ("N*s/m", "viscous"),
-    "mass": ("kg", "mass"),
-}
-
+from calib.laws import FrictionParameters, get_law
+from calib.simulation.protocols import DriveHistory
 
 # ----------------------------------------------------------------------------------------
 # drive specifications
@@ -211,16 +201,15 @@ def parameter_header(model: str, params: FrictionParameters) -> dict[str, str]:
 
     law = get_law(model)
     out = {"model": law.name, "friction_law": law.equation}
-    for name in ("tau", "alpha", "load", "beta"):
-        unit, quantity = _HEADER_UNITS[name]
-        scale, _ = unit_factor(unit, quantity)
-        out[name] = f"{getattr(params, name) / scale:.12g} {unit}"
-    out["theta_M"] = f"{params.theta_M:.12g}"
-    out["theta_m"] = f"{params.theta_m:.12g}"
-    if params.mass > 0:
-        out["mass"] = f"{params.mass:.12g} kg"
-    else:
-        out["regime"] = "overdamped (block mass 0)"
+    values = params.as_dict()
+    for spec in law.specs:
+        value = values[spec.name]
+        if spec.name == "mass" and value <= 0:
+            out["regime"] = "overdamped (block mass 0)"
+            continue
+        unit = spec.header_unit or spec.unit
+        scale, _ = unit_factor(unit, spec.quantity) if unit else (1.0, 0.0)
+        out[spec.name] = f"{value / scale:.12g} {unit}".strip()
     return out
 
 
@@ -258,7 +247,7 @@ class SyntheticVcTable:
         )
         out["seed"] = str(self.seed)
         out["method"] = (
-            "calib.simulate.phase.phase_point, method fast "
+            "calib.analysis.phase.phase_point, method fast "
             f"(Vc_up to {self.tolerance * 1e6:.3g} um/s; Vc_down = Hopf point)"
         )
         return out
@@ -291,7 +280,7 @@ class SyntheticStopStart:
         )
         out["seed"] = str(self.seed)
         out["steady_force"] = f"{self.steady_force * 1e3:.12g} mN"
-        out["method"] = "calib.simulate.protocols.stop_start (peak force after restart - F_ss)"
+        out["method"] = "calib.simulation.protocols.stop_start (peak force after restart - F_ss)"
         return out
 
 
@@ -349,7 +338,7 @@ def synth_vc_table(
         k, N/m.
     direction : {'up', 'down', 'both'}
         V_c(up) (raising V; the fast return-map value of
-        :func:`calib.simulate.phase.phase_point`), V_c(down) (= V_H), or both
+        :func:`calib.analysis.phase.phase_point`), V_c(down) (= V_H), or both
         (two rows per k, up first).
     noise : float
         Relative sigma of V_c (>= 0, < 0.3).
@@ -361,7 +350,7 @@ def synth_vc_table(
     InputError
         For a bad argument, or when no stiffness has a transition (all k >= k_max).
     """
-    from calib.simulate.phase import phase_point
+    from calib.analysis.phase import phase_point
 
     if direction not in ("up", "down", "both"):
         raise InputError(f"--direction: expected up, down or both, got {direction!r}")
@@ -430,7 +419,7 @@ def synth_stop_start(
     noise : float
         Sigma of the additive noise on each spike, N (>= 0).
     """
-    from calib.simulate.protocols import stop_start
+    from calib.simulation.protocols import stop_start
 
     problems = []
     if not (math.isfinite(V) and V > 0):
@@ -505,7 +494,7 @@ def synth_trace(
     """
     import warnings
 
-    from calib.simulate.protocols import simulate
+    from calib.simulation.protocols import simulate
 
     problems = []
     if dt is not None and not (math.isfinite(dt) and 0 < dt < drive.total_time):

@@ -221,7 +221,8 @@ def thermodynamic_integration(
     backend_path=None,
     backend_group: str = "evidence",
     resume: bool = False,
-    progress: bool = False,
+    progress=None,
+    progress_label: str = "evidence",
     pool=None,
     vectorize: bool = False,
     method: str = "ladder",
@@ -270,8 +271,9 @@ def thermodynamic_integration(
         ``f"{backend_group}/ladder"``.
     resume : bool
         Continue the rungs (or the ladder) stored in ``backend_path``.
-    progress : bool
-        One tqdm bar per rung (sequential) or for the whole ladder.
+    progress : callable, optional
+        ``progress(label, steps_done, steps_total)``: per rung (sequential) or for the
+        whole ladder, labelled from ``progress_label``.
     method : {"ladder", "sequential"}
         All rungs at once (vectorised, the default) or one emcee run per rung.
     swap_every : int
@@ -321,6 +323,7 @@ def thermodynamic_integration(
             backend_group=backend_group,
             resume=resume,
             progress=progress,
+            progress_label=progress_label,
             pool=pool,
             vectorize=vectorize,
         )
@@ -363,7 +366,8 @@ def thermodynamic_integration(
                     temperature_beta=float(beta),
                     backend_path=backend_path,
                     backend_group=f"{backend_group}/rung_{i:02d}",
-                    progress=f"rung {i + 1}/{len(betas)} beta={beta:.3g}" if progress else False,
+                    progress=progress,
+                    progress_label=f"{progress_label}: rung {i + 1}/{len(betas)} beta={beta:.3g}",
                     **settings,
                 )
             rungs.append(rung)

@@ -48,15 +48,9 @@ import h5py
 import numpy as np
 
 from calib.bayes.priors import JointPrior
-from calib.bayes.sampler import (
-    ChainResult,
-    _check_positive_int,
-    _evaluate,
-    _LogPosterior,
-    _PooledVectorised,
-    integrated_time,
-    prior_chain,
-)
+from calib.bayes.sampler import ChainResult, integrated_time, prior_chain
+from calib.bayes.target import LogPosterior, PooledVectorised, check_positive_int
+from calib.bayes.target import evaluate as evaluate_walkers
 from calib.errors import InputError
 
 __all__ = ["LadderResult", "burn_in", "sample_ladder"]
@@ -127,14 +121,14 @@ class _Evaluator:
     """``(ln prior, ln L)`` of an ``(n, ndim)`` array; ln L only where the prior is positive."""
 
     def __init__(self, log_likelihood, prior, vectorize, pool):
-        self.log_posterior = _LogPosterior(log_likelihood, prior, 0.0, bool(vectorize))
+        self.log_posterior = LogPosterior(log_likelihood, prior, 0.0, bool(vectorize))
         self.log_likelihood = log_likelihood
         self.prior = prior
         self.pool = pool
         self.vectorize = bool(vectorize)
         self.pooled = None
         if vectorize and pool is not None:
-            self.pooled = _PooledVectorised(
+            self.pooled = PooledVectorised(
                 self.log_posterior, pool, max(1, int(getattr(pool, "size", 2)))
             )
 
@@ -143,11 +137,11 @@ class _Evaluator:
             values = (
                 self.pooled(points)
                 if self.pooled is not None
-                else _evaluate(self.log_posterior, points, self.pool)
+                else evaluate_walkers(self.log_posterior, points, self.pool)
             )
             log_like = values[:, 1]
             return np.where(np.isfinite(log_like), values[:, 0], -np.inf), log_like
-        # the hot path: one direct call, checked like _LogPosterior.many
+        # the hot path: one direct call, checked like LogPosterior.many
         log_prior = self.prior.logpdf(points)
         inside = np.isfinite(log_prior)
         every = bool(inside.all())
@@ -258,7 +252,8 @@ def sample_ladder(
     backend_path=None,
     backend_group: str = "evidence",
     resume: bool = False,
-    progress: bool = False,
+    progress=None,
+    progress_label: str = "evidence ladder",
     pool=None,
     vectorize: bool = False,
 ) -> LadderResult:
@@ -287,8 +282,10 @@ def sample_ladder(
         HDF5 file; the ladder goes to group ``f"{backend_group}/ladder"``.
     resume : bool
         Continue the ladder stored there (a new run if there is none).
-    progress : bool
-        Show a tqdm bar.
+    progress : callable, optional
+        ``progress(progress_label, steps_done, max_steps)`` after every step.
+    progress_label : str
+        The label passed to ``progress``.
 
     Returns
     -------
@@ -306,7 +303,7 @@ def sample_ladder(
     betas = np.asarray(betas, dtype=float)
     ndim = prior.ndim
     problems: list[str] = []
-    _check_positive_int("nwalkers", nwalkers, problems)
+    check_positive_int("nwalkers", nwalkers, problems)
     if not problems and nwalkers < 2 * ndim:
         problems.append(f"nwalkers={nwalkers} is below 2 * ndim = {2 * ndim} for {ndim} parameters")
     for name, value in (
@@ -314,9 +311,9 @@ def sample_ladder(
         ("check_every", check_every),
         ("n_prior_samples", n_prior_samples),
     ):
-        _check_positive_int(name, value, problems)
-    _check_positive_int("min_steps", min_steps, problems, minimum=0)
-    _check_positive_int("swap_every", swap_every, problems, minimum=0)
+        check_positive_int(name, value, problems)
+    check_positive_int("min_steps", min_steps, problems, minimum=0)
+    check_positive_int("swap_every", swap_every, problems, minimum=0)
     if betas.ndim != 1 or len(betas) < 2 or betas[0] != 0.0 or np.any(np.diff(betas) <= 0):
         problems.append(f"betas must increase from 0, got {betas.tolist()}")
     elif betas[-1] > 1.0:
@@ -381,12 +378,6 @@ def sample_ladder(
     def steps_done():
         return chain.n - 1  # row 0 is the start
 
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=max_steps, initial=steps_done(), desc="ladder", leave=False)
-
     def checkpoint():
         nonlocal saved
         if store is None:
@@ -432,12 +423,10 @@ def sample_ladder(
                 _swap(position, log_like, log_prior, hot, generator, swaps_tried, swaps_taken)
             chain.append(position, log_like, log_prior)
             rng_words = _rng_words(generator)
-            if bar is not None:
-                bar.update(1)
+            if progress is not None:
+                progress(progress_label, steps_done(), max_steps)
     finally:
         checkpoint()
-        if bar is not None:
-            bar.close()
 
     n = steps_done()
     rungs = [_prior_rung(prior, prior_draws, prior_log_like, nwalkers, started)]

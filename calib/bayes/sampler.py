@@ -28,6 +28,14 @@ import numpy as np
 import scipy.fft
 
 from calib.bayes.priors import JointPrior
+from calib.bayes.target import (
+    LikelihoodNaNError,
+    LogPosterior,
+    PooledVectorised,
+    ProgressCallback,
+    check_positive_int,
+    evaluate,
+)
 from calib.errors import InputError
 
 __all__ = [
@@ -36,13 +44,6 @@ __all__ = [
     "integrated_time",
     "sample_posterior",
 ]
-
-
-class LikelihoodNaNError(FloatingPointError):
-    """The log-likelihood returned NaN (or +inf): a bug in the likelihood, not in the data.
-
-    An impossible parameter or a failed solve must return ``-inf``.
-    """
 
 
 def _frozen(array) -> np.ndarray:
@@ -149,77 +150,6 @@ class ChainResult:
         return np.percentile(self.samples, [tail, 100.0 - tail], axis=0).T
 
 
-@dataclass(frozen=True)
-class _LogPosterior:
-    """``ln prior + beta ln L`` with the ln L value as an emcee blob; picklable for pools."""
-
-    log_likelihood: Callable[[np.ndarray], Any]
-    prior: JointPrior
-    beta: float
-    vectorize: bool
-
-    def _nan_error(self, x, value) -> LikelihoodNaNError:
-        where = ", ".join(f"{n}={v!r}" for n, v in zip(self.prior.names, np.ravel(x), strict=False))
-        return LikelihoodNaNError(
-            f"log_likelihood returned {value} at {where}; that is a bug in the likelihood "
-            "(impossible parameters or failed solves must return -inf)"
-        )
-
-    def __call__(self, x):
-        if self.vectorize:
-            return self.many(np.atleast_2d(x))
-        x = np.asarray(x, dtype=float)
-        log_prior = float(self.prior.logpdf(x))
-        if log_prior == -math.inf:
-            return -math.inf, -math.inf
-        log_like = float(self.log_likelihood(x))
-        if math.isnan(log_like) or log_like == math.inf:
-            raise self._nan_error(x, log_like)
-        if log_like == -math.inf:
-            return -math.inf, -math.inf
-        return log_prior + self.beta * log_like, log_like
-
-    def many(self, x: np.ndarray) -> np.ndarray:
-        """Rows ``(ln p_beta, ln L)`` for an ``(n, ndim)`` array.
-
-        ln L is only asked where the prior is positive.
-        """
-        log_prior = self.prior.logpdf(x)
-        inside = np.isfinite(log_prior)
-        log_like = np.full(len(x), -np.inf)
-        if inside.any():
-            values = np.asarray(self.log_likelihood(x[inside]), dtype=float)
-            expected = (int(inside.sum()),)
-            if values.shape != expected:
-                raise ValueError(
-                    f"vectorised log_likelihood returned shape {values.shape}, but {expected} is "
-                    f"required (one value per row of its (n, {x.shape[1]}) input)"
-                )
-            bad = np.isnan(values) | (values == np.inf)
-            if bad.any():
-                i = int(np.argmax(bad))
-                raise self._nan_error(x[inside][i], values[i])
-            log_like[inside] = values
-        finite = np.isfinite(log_like)
-        log_post = np.where(
-            finite, log_prior + self.beta * np.where(finite, log_like, 0.0), -np.inf
-        )
-        return np.column_stack([log_post, log_like])
-
-
-@dataclass
-class _PooledVectorised:
-    """Split the ensemble into chunks, evaluate each chunk vectorised on a pool."""
-
-    log_posterior: _LogPosterior
-    pool: Any
-    n_chunks: int
-
-    def __call__(self, x):
-        chunks = np.array_split(np.atleast_2d(x), self.n_chunks)
-        return np.concatenate(list(self.pool.map(self.log_posterior.many, chunks)))
-
-
 class BufferedHDFBackend(emcee.backends.Backend):
     """An in-memory emcee backend mirrored to an :class:`emcee.backends.HDFBackend` group.
 
@@ -308,7 +238,9 @@ def integrated_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
 
     The estimator of :func:`emcee.autocorr.integrated_time` (walker-averaged
     autocorrelation function, Sokal's window with ``c = 5``), computed for all
-    walkers and parameters in one FFT: it is called at every convergence check.
+    walkers and parameters in one FFT: it is called at every convergence check. The FFT
+    uses scipy's default worker count (one thread, or what :func:`scipy.fft.set_workers`
+    sets around the call: ``calib fit --workers`` bounds it).
 
     Parameters
     ----------
@@ -325,8 +257,8 @@ def integrated_time(chain: np.ndarray, c: float = 5.0) -> np.ndarray:
     # any length >= 2n - 1 gives the linear (not circular) autocorrelation
     size = scipy.fft.next_fast_len(2 * n - 1, real=True)
     centred = chain - chain.mean(axis=0)
-    spectrum = scipy.fft.rfft(centred, n=size, axis=0, workers=-1)
-    acf = scipy.fft.irfft(spectrum * np.conjugate(spectrum), n=size, axis=0, workers=-1)[:n]
+    spectrum = scipy.fft.rfft(centred, n=size, axis=0)
+    acf = scipy.fft.irfft(spectrum * np.conjugate(spectrum), n=size, axis=0)[:n]
     with np.errstate(invalid="ignore", divide="ignore"):
         acf = (acf / acf[0]).mean(axis=1)
     taus = 2.0 * np.cumsum(acf, axis=0) - 1.0
@@ -378,11 +310,6 @@ def _initial_walkers(x0, prior: JointPrior, nwalkers: int, rng, ball_scale: floa
     return np.clip(walkers, low, high)
 
 
-def _check_positive_int(name: str, value, problems: list[str], minimum: int = 1) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        problems.append(f"{name} must be an integer >= {minimum}, got {value!r}")
-
-
 def sample_posterior(
     log_likelihood: Callable[[np.ndarray], Any],
     prior: JointPrior,
@@ -400,7 +327,8 @@ def sample_posterior(
     backend_path=None,
     backend_group: str = "posterior",
     resume: bool = False,
-    progress: bool | str = False,
+    progress: ProgressCallback | None = None,
+    progress_label: str = "posterior",
     pool=None,
     vectorize: bool = False,
     moves=None,
@@ -446,8 +374,11 @@ def sample_posterior(
     resume : bool
         Continue the chain stored in ``backend_path``/``backend_group`` (a new run
         if there is none). Without it an existing group is overwritten.
-    progress : bool or str
-        Show a tqdm bar (a str is used as its label).
+    progress : callable, optional
+        ``progress(progress_label, steps_done, max_steps)`` after every step (the
+        command line turns it into a progress bar).
+    progress_label : str
+        The label passed to ``progress``.
     pool : object with ``map``, optional
         Parallel map (see :func:`calib.bayes.parallel.make_pool`). With
         ``vectorize=True`` the ensemble is split into one chunk per worker.
@@ -476,12 +407,12 @@ def sample_posterior(
     started = time.perf_counter()
     ndim = prior.ndim
     problems: list[str] = []
-    _check_positive_int("nwalkers", nwalkers, problems)
+    check_positive_int("nwalkers", nwalkers, problems)
     if not problems and nwalkers < 2 * ndim:
         problems.append(f"nwalkers={nwalkers} is below 2 * ndim = {2 * ndim} for {ndim} parameters")
     for name, value in (("max_steps", max_steps), ("check_every", check_every)):
-        _check_positive_int(name, value, problems)
-    _check_positive_int("min_steps", min_steps, problems, minimum=0)
+        check_positive_int(name, value, problems)
+    check_positive_int("min_steps", min_steps, problems, minimum=0)
     if not 0.0 <= float(temperature_beta) <= 1.0:
         problems.append(f"temperature_beta must be in [0, 1], got {temperature_beta!r}")
     if not float(n_tau) > 0 or not float(tau_rtol) > 0:
@@ -491,11 +422,11 @@ def sample_posterior(
     if problems:
         raise InputError("sample_posterior: " + "; ".join(problems))
 
-    log_posterior = _LogPosterior(log_likelihood, prior, float(temperature_beta), bool(vectorize))
+    log_posterior = LogPosterior(log_likelihood, prior, float(temperature_beta), bool(vectorize))
     target: Callable = log_posterior
     emcee_pool = pool
     if vectorize and pool is not None:
-        target = _PooledVectorised(log_posterior, pool, max(1, int(getattr(pool, "size", 2))))
+        target = PooledVectorised(log_posterior, pool, max(1, int(getattr(pool, "size", 2))))
         emcee_pool = None
 
     if backend_path is not None:
@@ -526,7 +457,7 @@ def sample_posterior(
         state = backend.get_last_sample()
     else:
         walkers = _initial_walkers(x0, prior, nwalkers, rng, ball_scale)
-        values = _evaluate(log_posterior, walkers, pool if not vectorize else None)
+        values = evaluate(log_posterior, walkers, pool if not vectorize else None)
         # a walker of a ball where ln L = -inf is redrawn; a warm start must be valid as given
         for _ in range(100):
             dead = ~np.isfinite(values[:, 0])
@@ -534,7 +465,7 @@ def sample_posterior(
                 break
             fresh = _initial_walkers(x0, prior, nwalkers, rng, ball_scale)[dead]
             walkers[dead] = fresh
-            values[dead] = _evaluate(log_posterior, fresh, pool if not vectorize else None)
+            values[dead] = evaluate(log_posterior, fresh, pool if not vectorize else None)
         dead = ~np.isfinite(values[:, 0])
         if dead.any():
             first = dict(zip(prior.names, walkers[np.argmax(dead)].tolist(), strict=True))
@@ -551,13 +482,6 @@ def sample_posterior(
             blobs=values[:, 1],
             random_state=np.random.RandomState(int(rng.integers(2**32))).get_state(),
         )
-
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        label = progress if isinstance(progress, str) else f"beta={temperature_beta:.3g}"
-        bar = tqdm(total=max_steps, initial=backend.iteration, desc=label, leave=False)
 
     converged = False
     message = ""
@@ -598,14 +522,12 @@ def sample_posterior(
             steps = min(check_every - n % check_every, max_steps - n)
             for new_state in sampler.sample(state, iterations=steps, store=True):
                 last = new_state
-                if bar is not None:
-                    bar.update(1)
+                if progress is not None:
+                    progress(progress_label, backend.iteration, max_steps)
             state = last
     finally:
         if isinstance(backend, BufferedHDFBackend):
             backend.flush()
-        if bar is not None:
-            bar.close()
 
     return _summarise(
         backend,
@@ -616,16 +538,6 @@ def sample_posterior(
         started,
         backend_path=None if backend_path is None else str(backend_path),
         backend_group=backend_group if backend_path is not None else None,
-    )
-
-
-def _evaluate(log_posterior: _LogPosterior, walkers: np.ndarray, pool) -> np.ndarray:
-    """Rows ``(ln p_beta, ln L)`` for every walker."""
-    if log_posterior.vectorize:
-        return log_posterior.many(walkers)
-    mapper = map if pool is None else pool.map
-    return np.array(list(mapper(log_posterior, list(walkers))), dtype=float).reshape(
-        len(walkers), 2
     )
 
 
@@ -690,13 +602,11 @@ def prior_draws_result(
     """
     started = time.perf_counter()
     draws = prior.sample(rng, n_samples)
-    log_posterior = _LogPosterior(log_likelihood, prior, 0.0, bool(vectorize))
+    log_posterior = LogPosterior(log_likelihood, prior, 0.0, bool(vectorize))
     if vectorize and pool is not None:
-        values = _PooledVectorised(log_posterior, pool, max(1, int(getattr(pool, "size", 2))))(
-            draws
-        )
+        values = PooledVectorised(log_posterior, pool, max(1, int(getattr(pool, "size", 2))))(draws)
     else:
-        values = _evaluate(log_posterior, draws, pool)
+        values = evaluate(log_posterior, draws, pool)
     log_like_all = values[:, 1]
     finite = np.isfinite(log_like_all)
     if finite.sum() < nwalkers:

@@ -1,20 +1,21 @@
-"""``calib fit``: calibrate models I and II on data files and compare them."""
+"""``calib fit``: calibrate friction laws on data files and compare them by evidence."""
 
 from __future__ import annotations
 
 import argparse
 
-SUMMARY = "fit models I and II to data files: estimators, posteriors, evidence, report"
+SUMMARY = "fit friction laws to data files: estimators, posteriors, evidence, report"
 DESCRIPTION = """\
-Calibrate the friction laws on the files of one experiment (critical-velocity
+Calibrate friction laws on the files of one experiment (critical-velocity
 tables V_c(k), stop-start tables, traces) and say which law the data favour.
 
 Stages, each saved in the output directory as soon as it is done:
-  1. closed-form estimates of tau and alpha (eqs. 17 and 25 of Batista & Carlson 1998),
+  1. closed-form estimates (for models I and II: eqs. 17 and 25 of Batista &
+     Carlson 1998),
   2. the same refined on the simulation (V_c(up) from the stick-slip dynamics),
   3. power law V_c ~ k^-gamma, and tau from the stop-start onset via t* (eq. 5),
-  4. emcee posteriors and the Bayesian evidence of each model (thermodynamic
-     integration, stepping stone, Laplace, BIC) and the Bayes factor II vs I,
+  4. emcee posteriors and the Bayesian evidence of each law (thermodynamic
+     integration, stepping stone, Laplace, BIC) and the Bayes factor of every pair,
   5. report.html / report.md with figures, summary.json, samples and chains.
 
 An interrupted run keeps the stages it finished; --resume continues the chains.
@@ -24,9 +25,15 @@ example:  calib fit data/hexadecane.csv            (writes reports/hexadecane/)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from calib.commands.options import law_choices
+
     parser.add_argument("files", nargs="+", metavar="FILE", help="data files of one experiment")
     parser.add_argument(
-        "--model", choices=["I", "II", "both"], default="both", help="which law(s) to fit"
+        "--model",
+        metavar="LAW[,LAW...]",
+        default=None,
+        help="which law(s) to fit, comma-separated (default: every law that predicts the data; "
+        f"available: {', '.join(law_choices())}; 'both' means I,II)",
     )
     parser.add_argument(
         "--out", metavar="DIR", help="output directory (default: reports/<first file's stem>/)"
@@ -38,7 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--temperatures", type=int, default=20, help="rungs of the evidence ladder (20)"
     )
     parser.add_argument(
-        "--workers", type=int, default=None, help="local processes for the likelihood"
+        "--workers",
+        type=int,
+        default=None,
+        help="local processes: laws run in parallel, expensive likelihoods split by walkers",
     )
     parser.add_argument(
         "--scheduler", default=None, help="dask scheduler address, or 'local' for a LocalCluster"
@@ -51,38 +61,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
     import shlex
     import sys
     from pathlib import Path
 
+    from calib.commands.options import fit_settings_from, parse_models, progress_reporter
     from calib.errors import InputError
-    from calib.fit import FitSettings, format_summary, run_fit
+    from calib.fitting import run_fit
+    from calib.results import FitResult
 
-    for name in ("walkers", "max_steps", "temperatures"):
-        value = getattr(args, name)
-        if value < 2:
-            raise InputError(f"--{name.replace('_', '-')} must be at least 2, got {value}")
     missing = [f for f in args.files if not Path(f).is_file()]
     if missing:
         raise InputError("no such file: " + ", ".join(missing))
-    settings = FitSettings(
-        models=("I", "II") if args.model == "both" else (args.model,),
+    settings = fit_settings_from(
+        models=parse_models(args.model),
         walkers=args.walkers,
         max_steps=args.max_steps,
         temperatures=args.temperatures,
         seed=args.seed,
         workers=args.workers,
         scheduler=args.scheduler,
-        out_dir=Path(args.out) if args.out else None,
         resume=args.resume,
-        progress=not args.quiet,
         posterior=not args.no_posterior,
     )
     command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
-    out = run_fit([Path(f) for f in args.files], settings, command=command)
-    summary = json.loads((out / "summary.json").read_text())
-    print(format_summary(summary))
+    with progress_reporter(enabled=not args.quiet) as progress:
+        out = run_fit(
+            [Path(f) for f in args.files],
+            settings,
+            out_dir=Path(args.out) if args.out else None,
+            command=command,
+            progress=progress,
+        )
+    print(FitResult.read(out / "summary.json").summary())
     print(f"\nwrote {out / 'summary.json'}")
     if (out / "report.html").exists():
         print(f"wrote {out / 'report.html'}")

@@ -1,42 +1,158 @@
-"""Shared command-line options: physical parameters with units."""
+"""Shared command-line options, derived from what the friction laws declare.
+
+Every parameter of every registered law becomes an option ``--<name>`` (underscores
+as dashes) taking an SI number or a quantity with units; its help text, quantity and
+default come from the law's :class:`calib.laws.ParameterSpec`.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import sys
 
-#: option name -> (FrictionParameters field, quantity kind, help)
-PARAMETER_OPTIONS = {
-    "--tau": ("tau", "time", "healing time tau (default 2 s)"),
-    "--alpha": ("alpha", "inverse_length", "inverse melting length alpha (default 1 1/um)"),
-    "--load": ("load", "force", "load sigma (default 100 mN)"),
-    "--beta": ("beta", "viscous", "viscous coefficient beta (default 6e4 N*s/m)"),
-    "--theta-m": ("theta_m", "dimensionless", "lower state bound theta_m (default 0)"),
-    "--theta-max": ("theta_M", "dimensionless", "upper state bound theta_M (default 1)"),
-    "--mass": ("mass", "mass", "block mass M (default 0: overdamped)"),
-}
+#: extra spellings of parameter options kept from earlier versions
+OPTION_ALIASES = {"theta_M": ("--theta-max",)}
 
 
-def add_parameter_options(parser: argparse.ArgumentParser, *, mass: bool = False) -> None:
-    group = parser.add_argument_group(
-        "model parameters (SI numbers or quantities with units; defaults: the paper's)"
-    )
-    for flag, (_, _, text) in PARAMETER_OPTIONS.items():
-        if flag == "--mass" and not mass:
+def law_choices(observable: str | None = None) -> list[str]:
+    """Names of the registered laws (that predict ``observable``, if given)."""
+    from calib.laws import available_laws, get_law
+
+    return [n for n in available_laws() if observable is None or get_law(n).supports(observable)]
+
+
+def record_argument(parser, *args, **kwargs):
+    """``parser.add_argument`` that also remembers the action, to rebuild the command
+    line (:func:`command_line`); the parser needs ``set_defaults(_actions=[])``."""
+    action = parser.add_argument(*args, **kwargs)
+    parser.get_default("_actions").append(action)
+    return action
+
+
+def command_line(words: list[str], args: argparse.Namespace) -> str:
+    """The command, rebuilt from the parsed options (every recorded option with a value)."""
+    import shlex
+
+    out = list(words)
+    for action in getattr(args, "_actions", ()):
+        value = getattr(args, action.dest, None)
+        if value is None or value is False:
             continue
-        group.add_argument(flag, metavar="Q", help=text)
+        flag = action.option_strings[0]
+        if value is True:
+            out.append(flag)
+        elif isinstance(value, list) and action.nargs is None:
+            for v in value:
+                out += [flag, str(v)]
+        elif isinstance(value, list):
+            out += [flag, *map(str, value)]
+        else:
+            out += [flag, str(value)]
+    return shlex.join(out)
 
 
-def parameters_from_args(args: argparse.Namespace):
-    """FrictionParameters from the options (unset ones keep the paper's values)."""
-    from calib.models import PAPER_PARAMETERS
+def _specs(laws=None):
+    """Parameter specs by name over ``laws`` (default: every registered law)."""
+    from calib.laws import get_law
+
+    specs = {}
+    for name in laws or law_choices():
+        for s in get_law(name).specs:
+            specs.setdefault(s.name, s)
+    return specs
+
+
+def option_name(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def add_parameter_options(
+    parser: argparse.ArgumentParser, *, laws=None, skip=(), record: bool = False
+) -> None:
+    """One option per law parameter (SI number or quantity with units); ``record``
+    remembers them for :func:`command_line`."""
+    group = parser.add_argument_group(
+        "law parameters (SI numbers or quantities with units; defaults: each law's own)"
+    )
+    recorded = parser.get_default("_actions") if record else None
+    for name, spec in _specs(laws).items():
+        if name in skip:
+            continue
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        default = "" if spec.default is None else f"; default {spec.default:g}{unit}"
+        action = group.add_argument(
+            option_name(name),
+            *OPTION_ALIASES.get(name, ()),
+            dest=f"param_{name}",
+            metavar="Q",
+            help=f"{spec.description}{default}",
+        )
+        if recorded is not None:
+            recorded.append(action)
+
+
+def parameter_values(args: argparse.Namespace, law) -> dict[str, float]:
+    """The parameter values given on the command line for ``law`` (SI)."""
+    from calib.errors import InputError
     from calib.units import parse_quantity
 
-    changes = {}
-    for flag, (field, quantity, _) in PARAMETER_OPTIONS.items():
-        value = getattr(args, flag[2:].replace("-", "_"), None)
-        if value is not None:
-            changes[field] = parse_quantity(value, quantity, name=flag)
-    return PAPER_PARAMETERS.replace(**changes)
+    values = {}
+    names = {s.name: s for s in law.specs}
+    for key, text in vars(args).items():
+        if not key.startswith("param_") or text is None:
+            continue
+        name = key[len("param_") :]
+        spec = names.get(name)
+        if spec is None:
+            raise InputError(
+                f"{option_name(name)} is not a parameter of law {law.key} (its parameters: "
+                + ", ".join(names)
+                + ")"
+            )
+        values[name] = parse_quantity(text, spec.quantity, name=option_name(name))
+    return values
+
+
+def parameters_from_args(args: argparse.Namespace, law):
+    """The law's validated parameters from the options (unset ones: defaults), in the
+    law family's own form (e.g. FrictionParameters)."""
+    values = law.parameter_set(parameter_values(args, law))
+    typed = getattr(law, "family_parameters", None)
+    return typed(values) if typed is not None else values
+
+
+def parse_models(text: str | None) -> tuple[str, ...] | None:
+    """'I,II' (or 'both') -> ('I', 'II'); None stays None (the default laws)."""
+    if text is None:
+        return None
+    from calib.errors import InputError
+    from calib.laws import get_law
+
+    if text.strip().lower() == "both":
+        text = "I,II"
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise InputError("--model: give at least one law")
+    return tuple(get_law(n).key for n in names)
+
+
+def fit_settings_from(**values):
+    """FitSettings, with validation errors as one InputError naming each option."""
+    from pydantic import ValidationError
+
+    from calib.errors import InputError
+    from calib.fitting import FitSettings
+
+    try:
+        return FitSettings(**values)
+    except ValidationError as exc:
+        raise InputError(
+            "; ".join(
+                f"--{'.'.join(str(p) for p in e['loc']).replace('_', '-')}: {e['msg']}"
+                for e in exc.errors()
+            )
+        ) from None
 
 
 def parse_stiffnesses(values: list[str]) -> list[float]:
@@ -55,3 +171,66 @@ def parse_stiffnesses(values: list[str]) -> list[float]:
     if not out:
         raise InputError("--k: give at least one stiffness")
     return out
+
+
+class _Bars:
+    """A progress callback that draws one tqdm bar per label on a terminal."""
+
+    def __init__(self):
+        self.bars = {}
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        from tqdm.auto import tqdm
+
+        bar = self.bars.get(label)
+        if bar is None:
+            for other in self.bars.values():
+                other.close()
+            self.bars = {label: tqdm(total=total, initial=done, desc=label, leave=False)}
+            return
+        bar.update(done - bar.n)
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+
+
+@contextlib.contextmanager
+def progress_reporter(enabled: bool = True):
+    """Stage lines on stderr (logging) and, on a terminal, progress bars.
+
+    Yields the progress callback for :func:`calib.fitting.run_fit` (None when disabled or
+    when stderr is not a terminal).
+    """
+    import logging
+    import time
+    import warnings
+
+    from calib.errors import CalibWarning
+
+    logger = logging.getLogger("calib")
+    start = time.perf_counter()
+
+    class _Format(logging.Formatter):
+        def format(self, record):
+            if record.levelno >= logging.WARNING:
+                return f"warning: {record.getMessage()}"
+            return f"[{time.perf_counter() - start:6.1f} s] {record.getMessage()}"
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_Format())
+    handler.setLevel(logging.INFO if enabled else logging.WARNING)
+    logger.addHandler(handler)
+    old_level = logger.level
+    logger.setLevel(logging.INFO)
+    bars = _Bars() if enabled and sys.stderr.isatty() else None
+    try:
+        with warnings.catch_warnings():
+            # the same messages reach the terminal through logging
+            warnings.simplefilter("ignore", CalibWarning)
+            yield bars
+    finally:
+        if bars is not None:
+            bars.close()
+        logger.removeHandler(handler)
+        logger.setLevel(old_level)

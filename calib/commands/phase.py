@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from calib.commands.options import add_parameter_options
+from calib.commands.options import add_parameter_options, law_choices
 
 SUMMARY = "Hopf point, V_c(up), V_c(down) and k_max of model I or II at given stiffnesses"
 DESCRIPTION = """\
@@ -25,7 +25,9 @@ example:  calib phase --model II --k "3.5 kN/m,35 kN/m" --json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", choices=["I", "II"], default="II", help="friction law")
+    parser.add_argument(
+        "--model", choices=law_choices("critical_velocity"), default="II", help="friction law"
+    )
     parser.add_argument(
         "--k",
         action="append",
@@ -33,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="K[,K...]",
         help="stiffness(es), e.g. '3.5 kN/m' or '700,3500' (N/m); may be repeated",
     )
-    add_parameter_options(parser)
+    add_parameter_options(parser, laws=law_choices("critical_velocity"), skip=("mass",))
     parser.add_argument("--method", choices=["fast", "ramp"], default="fast")
     parser.add_argument("--json", action="store_true", help="print JSON (SI units)")
 
@@ -41,10 +43,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from calib.analysis.phase import phase_point
     from calib.commands.options import parameters_from_args, parse_stiffnesses
-    from calib.simulate.phase import phase_point
+    from calib.laws import get_law
 
-    params = parameters_from_args(args)
+    params = parameters_from_args(args, get_law(args.model))
     ks = parse_stiffnesses(args.k)
     points = [phase_point(args.model, params, k, method=args.method) for k in ks]
     if args.json:

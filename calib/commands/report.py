@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from calib.report import build_report
+    from calib.reporting import build_report
 
     paths = build_report(args.directory)
     for path in paths.all():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from calib.commands.options import PARAMETER_OPTIONS
+from calib.commands.options import add_parameter_options, law_choices, record_argument
 
 SUMMARY = "an SFA-style force trace F(t) from the simulation, under a drive history"
 DESCRIPTION = """\
@@ -28,10 +28,15 @@ examples:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.synth import _record
-
+    _record = record_argument
     parser.set_defaults(_actions=[])
-    _record(parser, "--model", choices=["I", "II"], default="II", help="friction law (default II)")
+    _record(
+        parser,
+        "--model",
+        choices=law_choices("trace"),
+        default="II",
+        help="friction law (default II)",
+    )
     _record(parser, "--k", required=True, metavar="K", help="stiffness, e.g. '3.5 kN/m'")
     _record(parser, "--drive", required=True, metavar="SPEC", help="'V:duration,...' or @table.csv")
     _record(
@@ -45,11 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _record(parser, "--dt", metavar="DT", help="sample interval (default: <= 10000 samples)")
     _record(parser, "--out", metavar="FILE.csv", help="write the trace here")
     _record(parser, "--plot", metavar="FILE.png", help="plot F(t) and V(t) to a PNG")
-    group = parser.add_argument_group(
-        "model parameters (SI numbers or quantities with units; defaults: the paper's)"
-    )
-    for flag, (_, _, text) in PARAMETER_OPTIONS.items():
-        _record(group, flag, metavar="Q", help=text)
+    add_parameter_options(parser, laws=law_choices("trace"), record=True)
 
 
 def plot_trace(path, t, F, V, *, title: str) -> None:
@@ -83,14 +84,15 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from calib import synth
-    from calib.commands.options import parameters_from_args, parse_stiffnesses
-    from calib.commands.synth import _quantity, command_line
+    from calib.commands.options import command_line, parameters_from_args, parse_stiffnesses
     from calib.io import write_trace
+    from calib.laws import get_law
+    from calib.units import parse_quantity
 
-    params = parameters_from_args(args)
+    params = parameters_from_args(args, get_law(args.model))
     k = parse_stiffnesses([args.k])[0]
     drive = synth.parse_drive(args.drive)
-    dt = None if args.dt is None else _quantity(args.dt, "time", "--dt")
+    dt = None if args.dt is None else parse_quantity(args.dt, "time", name="--dt")
     result = synth.synth_trace(args.model, params, k, drive, dt=dt, start=args.start, seed=0)
     for note in result.warnings:
         print(f"calib simulate: warning: {note}", file=sys.stderr)

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from calib.commands.options import PARAMETER_OPTIONS
+from calib.commands.options import (
+    add_parameter_options,
+    command_line,
+    law_choices,
+    record_argument,
+)
 
 SUMMARY = "synthetic data sets (V_c table, stop-start table, force trace) with noise and a seed"
 DESCRIPTION = """\
@@ -34,16 +39,18 @@ examples:
 KINDS = ("vc_table", "stop_start", "trace")
 
 
-def _record(parser, *args, **kwargs):
-    """``parser.add_argument`` that also remembers the action, to rebuild the command."""
-    action = parser.add_argument(*args, **kwargs)
-    parser.get_default("_actions").append(action)
-    return action
+_record = record_argument
 
 
 def _head(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(_actions=[])
-    _record(parser, "--model", choices=["I", "II"], default="II", help="friction law (default II)")
+    _record(
+        parser,
+        "--model",
+        choices=law_choices("critical_velocity"),
+        default="II",
+        help="friction law (default II)",
+    )
 
 
 def _tail(parser: argparse.ArgumentParser, *, mass: bool = False, noise_help: str) -> None:
@@ -52,13 +59,9 @@ def _tail(parser: argparse.ArgumentParser, *, mass: bool = False, noise_help: st
     _record(parser, "--lubricant", metavar="NAME", help="lubricant, for the header")
     _record(parser, "--temperature", metavar="Q", help="temperature, e.g. '17 degC'")
     _record(parser, "--out", metavar="FILE.csv", help="file to write (default: print a summary)")
-    group = parser.add_argument_group(
-        "model parameters (SI numbers or quantities with units; defaults: the paper's)"
+    add_parameter_options(
+        parser, laws=law_choices("critical_velocity"), skip=() if mass else ("mass",), record=True
     )
-    for flag, (_, _, text) in PARAMETER_OPTIONS.items():
-        if flag == "--mass" and not mass:
-            continue
-        _record(group, flag, metavar="Q", help=text)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -131,28 +134,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _tail(p, mass=True, noise_help="additive Gaussian force noise (default 0)")
 
 
-def command_line(words: list[str], args: argparse.Namespace) -> str:
-    """The command, rebuilt from the parsed options (every option that has a value)."""
-    import shlex
-
-    out = list(words)
-    for action in getattr(args, "_actions", ()):
-        value = getattr(args, action.dest, None)
-        if value is None or value is False:
-            continue
-        flag = action.option_strings[0]
-        if value is True:
-            out.append(flag)
-        elif isinstance(value, list) and action.nargs is None:
-            for v in value:
-                out += [flag, str(v)]
-        elif isinstance(value, list):
-            out += [flag, *map(str, value)]
-        else:
-            out += [flag, str(value)]
-    return shlex.join(out)
-
-
 def _log_range(values, quantity: str, name: str) -> list[float]:
     import numpy as np
 
@@ -216,8 +197,9 @@ def run(args: argparse.Namespace) -> int:
     from calib import synth
     from calib.commands.options import parameters_from_args, parse_stiffnesses
     from calib.errors import InputError
+    from calib.laws import get_law
 
-    params = parameters_from_args(args)
+    params = parameters_from_args(args, get_law(args.model))
     command = command_line(["calib", "synth", args.kind], args)
     if args.temperature is not None:
         _quantity(args.temperature, "temperature", "--temperature")

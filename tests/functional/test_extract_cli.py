@@ -8,8 +8,8 @@ import pytest
 
 from calib.cli import main
 from calib.io import load_file
-from calib.models import PAPER_PARAMETERS
-from calib.simulate.phase import phase_point
+from calib.laws import PAPER_PARAMETERS
+from calib.analysis.phase import phase_point
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from calib.cli import main
+from calib.results import FitResult
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "data" / "hexadecane.csv"
@@ -17,21 +18,23 @@ def test_fit_estimators_only(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["fit", str(DATA), "--out", str(out), "--no-posterior", "--quiet"]) == 0
     text = capsys.readouterr().out
-    assert "model II" in text and "simulation" in text
+    assert "law II" in text and "simulation" in text
     summary = json.loads((out / "summary.json").read_text())
+    # the layout issue 12 names: estimates.<law>.simulation.<param> = {value, stderr, ci95}
     est = summary["estimates"]
     for law in ("I", "II"):
         for stage in ("analytic", "simulation"):
             for name in ("tau", "alpha"):
                 node = est[law][stage][name]
-                assert node["value"] > 0 and node["stderr"] > 0
+                assert node["value"] > 0 and node["stderr"] > 0 and len(node["ci95"]) == 2
             assert est[law][stage]["n_points"] == 12
             assert est[law][stage]["chi2"] > 0
-    assert est["power_law"]["gamma"]["value"] > 0
+    result = FitResult.read(out / "summary.json")
+    assert result.power_law.gamma.value > 0
     assert (out / "report.html").exists()
     # the shipped data are model II with tau = 2 s: the refined fit is consistent with it
-    tau = est["II"]["simulation"]["tau"]
-    assert abs(tau["value"] - 2.0) < 3 * tau["stderr"]
+    tau = result.estimates["II"]["simulation"]["tau"]
+    assert abs(tau.value - 2.0) < 3 * tau.stderr
 
 
 def test_fit_with_posterior_writes_models_and_bayes_factor(tmp_path):
@@ -78,6 +81,10 @@ def test_fit_with_posterior_writes_models_and_bayes_factor(tmp_path):
     assert summary["log_bayes_factor_II_vs_I"] == pytest.approx(
         summary["models"]["II"]["log_evidence"] - summary["models"]["I"]["log_evidence"]
     )
+    # every pair, keyed A_vs_B, with its wording (issue: typed results keyed by law)
+    pair = summary["bayes_factors"]["II_vs_I"]
+    assert pair["log"] == summary["log_bayes_factor_II_vs_I"] and "Kass" in pair["wording"]
+    assert FitResult.read(out / "summary.json").preferred() == summary["preferred_model"]
 
 
 def test_fit_is_deterministic_for_a_seed(tmp_path):

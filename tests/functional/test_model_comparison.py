@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from calib.fit import FitSettings, run_fit
+from calib.fitting import FitSettings, run_fit
 from calib.io import write_vc_table
-from calib.models import PAPER_PARAMETERS
-from calib.simulate.phase import phase_point
+from calib.laws import PAPER_PARAMETERS
+from calib.analysis.phase import phase_point
 
 
 def _table(path, law, direction, seed, noise=0.03):
@@ -35,7 +35,7 @@ def _table(path, law, direction, seed, noise=0.03):
 def test_bayes_factor_favours_the_true_model(truth, tmp_path):
     # upward sweeps: model II's hysteresis separates the laws (model I has none)
     data = _table(tmp_path / "data.csv", truth, "up", seed=21)
-    out = run_fit([data], FitSettings(out_dir=tmp_path / "fit", progress=False, seed=4))
+    out = run_fit([data], FitSettings(seed=4), out_dir=tmp_path / "fit")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["preferred_model"] == truth
     ln_b = summary["log_bayes_factor_II_vs_I"]

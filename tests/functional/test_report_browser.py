@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib.report import build_report
-from calib.report.example import write_example_results
+from calib.reporting import build_report
+from calib.reporting.example import write_example_results
 
 CHROMIUM = Path("/usr/bin/chromium")
 

@@ -7,8 +7,8 @@ import pytest
 
 from calib.cli import main
 from calib.io import load_file
-from calib.models import PAPER_PARAMETERS
-from calib.simulate.protocols import DriveHistory, simulate
+from calib.laws import PAPER_PARAMETERS
+from calib.simulation.protocols import DriveHistory, simulate
 
 
 def test_trace_file_matches_the_simulation_and_records_the_run(tmp_path, capsys):
@@ -66,7 +66,7 @@ def test_summary_without_out_and_a_drive_table(tmp_path, capsys):
             ["--k", "3500", "--drive", "0.3 um/s:10 s", "--out", "/no/such/dir/x.csv"],
             "cannot write",
         ),
-        (["--k", "3500", "--drive", "0.3 um/s:10 s", "--tau", "-1 s"], "tau must be a positive"),
+        (["--k", "3500", "--drive", "0.3 um/s:10 s", "--tau", "-1 s"], "tau = -1 lies outside"),
     ],
 )
 def test_errors_exit_2_without_traceback(argv, match, capsys, tmp_path, monkeypatch):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.models import MODEL_I, MODEL_II, PAPER_PARAMETERS
-from calib.simulate import protocols
-from calib.simulate.transitions import critical_velocities, critical_velocity_up
+from calib.laws import MODEL_I, MODEL_II, PAPER_PARAMETERS
+from calib.simulation import protocols
+from calib.analysis.transitions import critical_velocities, critical_velocity_up
 
 UM = 1e-6
 
@@ -99,11 +99,13 @@ def test_model_II_ramp_converges_to_fast_value_as_dwell_grows():
 
 
 def test_unstable_cycle_by_poincare_map_matches_normal_form():
-    from calib.analysis import unstable_cycle_radius
+    from calib.laws.healing_melting import unstable_cycle_radius
 
     nd = nd_at(MODEL_II, 3500.0)
     vh = MODEL_II.hopf_velocity(nd.tau, nd.alpha)
-    cycle = protocols.unstable_cycle(MODEL_II, nd, vh + 2e-5)
+    from calib.analysis.cycles import unstable_cycle
+
+    cycle = unstable_cycle(MODEL_II, nd, vh + 2e-5)
     assert cycle is not None
     assert cycle.radius_wz == pytest.approx(0.001898, rel=2e-3)
     assert cycle.radius_wz == pytest.approx(

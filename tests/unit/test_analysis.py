@@ -8,30 +8,39 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from calib import analysis
-from calib.models import MODEL_I, MODEL_II, PAPER_PARAMETERS, FrictionParameters
+from calib.laws import MODEL_I, MODEL_II, PAPER_PARAMETERS, FrictionParameters, get_law
+from calib.laws.healing_melting import lyapunov_coefficient_numeric, unstable_cycle_radius
 
 UM = 1e-6
 
 
+def hopf_velocity(law, tau, alpha, k, **kw):
+    """V_H in m/s from the law's closed form (through its dimensionless reduction)."""
+    return get_law(law).hopf_velocity_si(FrictionParameters(tau=tau, alpha=alpha, **kw), k)
+
+
+def printed_hopf(law, tau, alpha, k, **kw):
+    return get_law(law).printed_hopf_velocity(tau, alpha, k, **kw)
+
+
 def test_paper_hopf_velocities_at_3p5_kN_per_m():
-    assert analysis.hopf_velocity("I", 2.0, 1e6, 3500.0) == pytest.approx(0.475 * UM, rel=1e-4)
-    assert analysis.hopf_velocity("II", 2.0, 1e6, 3500.0) == pytest.approx(0.3639 * UM, rel=2e-4)
+    assert hopf_velocity("I", 2.0, 1e6, 3500.0) == pytest.approx(0.475 * UM, rel=1e-4)
+    assert hopf_velocity("II", 2.0, 1e6, 3500.0) == pytest.approx(0.3639 * UM, rel=2e-4)
 
 
 @pytest.mark.parametrize("law", ["I", "II"])
 def test_k_max_of_the_paper(law):
-    kmax = analysis.k_max(law, 2.0, 1e6)
+    kmax = get_law(law).k_max(FrictionParameters(tau=2.0, alpha=1e6))
     assert kmax == pytest.approx(7.0e4, rel=1e-12)
-    assert analysis.hopf_velocity(law, 2.0, 1e6, kmax * (1 - 1e-9)) >= 0
-    assert math.isnan(analysis.hopf_velocity(law, 2.0, 1e6, kmax * 1.001))
+    assert hopf_velocity(law, 2.0, 1e6, kmax * (1 - 1e-9)) >= 0
+    assert math.isnan(hopf_velocity(law, 2.0, 1e6, kmax * 1.001))
 
 
 @pytest.mark.parametrize("law", ["I", "II"])
 def test_general_forms_reduce_to_printed_at_theta_M_1(law):
     k = np.geomspace(100, 6e4, 25)
-    general = analysis.hopf_velocity(law, 2.0, 1e6, k)
-    printed = analysis.hopf_velocity_printed(law, 2.0, 1e6, k)
+    general = hopf_velocity(law, 2.0, 1e6, k)
+    printed = printed_hopf(law, 2.0, 1e6, k)
     assert np.allclose(general, printed, rtol=1e-12)
 
 
@@ -73,13 +82,11 @@ def test_general_hopf_forms_match_dimensional_trace_zero(law, theta_m, theta_M):
     p = FrictionParameters(tau=2.0, alpha=1e6, theta_m=theta_m, theta_M=theta_M)
     k = 3500.0
     numeric = _dimensional_trace_zero(law, p, k)
-    general = analysis.hopf_velocity(
-        law, p.tau, p.alpha, k, load=p.load, beta=p.beta, theta_m=theta_m, theta_M=theta_M
-    )
+    general = get_law(law).hopf_velocity_si(p, k)
     assert general == pytest.approx(numeric, rel=1e-6)
     if (theta_m, theta_M) == (0.0, 2.0):
         # the printed (17)/(25) are off by about a factor 2 here (SPEC section 4)
-        printed = analysis.hopf_velocity_printed(law, p.tau, p.alpha, k, theta_M=theta_M)
+        printed = printed_hopf(law, p.tau, p.alpha, k, theta_M=theta_M)
         assert abs(printed / numeric - 1) > 0.5
 
 
@@ -89,7 +96,7 @@ def test_lyapunov_coefficient_model_II_corrected():
     assert a1 == pytest.approx(102.55, abs=0.01)
     printed = nd.alpha / 8 * (3 / nd.tau - 1)
     assert printed == pytest.approx(88.27, abs=0.01)
-    assert analysis.lyapunov_coefficient_numeric(MODEL_II, nd.tau, nd.alpha) == pytest.approx(
+    assert lyapunov_coefficient_numeric(MODEL_II, nd.tau, nd.alpha) == pytest.approx(
         a1, rel=1e-6
     )
 
@@ -98,39 +105,59 @@ def test_lyapunov_coefficient_model_II_corrected():
 def test_lyapunov_numeric_equals_corrected_form_and_is_positive(tau, alpha):
     if not MODEL_II.hopf_velocity(tau, alpha) > 0:
         pytest.skip("no Hopf point")
-    a1 = analysis.lyapunov_coefficient_numeric(MODEL_II, tau, alpha)
+    a1 = lyapunov_coefficient_numeric(MODEL_II, tau, alpha)
     assert a1 == pytest.approx(3 * alpha / 8 * (1 + 1 / tau), rel=1e-5)
     assert a1 > 0
 
 
 def test_lyapunov_model_I_vanishes_at_leading_order():
     nd = MODEL_I.dimensionless(PAPER_PARAMETERS, 3500.0)
-    a1 = analysis.lyapunov_coefficient_numeric(MODEL_I, nd.tau, nd.alpha)
+    a1 = lyapunov_coefficient_numeric(MODEL_I, nd.tau, nd.alpha)
     assert abs(a1) < 1e-6 * nd.alpha
 
 
 def test_t_star_is_the_logistic_midpoint():
     tau, theta0 = 2.0, 0.1
-    ts = analysis.t_star(tau, theta0)
+    ts = MODEL_II.t_star(tau, theta0)
     # logistic healing theta' = theta (1 - theta)/tau passes 1/2 at t*
     theta = 1.0 / (1.0 + (1 - theta0) / theta0 * math.exp(-ts / tau))
     assert theta == pytest.approx(0.5, abs=1e-12)
     # general bounds
-    ts2 = analysis.t_star(tau, 0.4, theta_m=0.2, theta_M=1.2)
+    ts2 = MODEL_I.t_star(tau, 0.4, theta_m=0.2, theta_M=1.2)
     assert ts2 == pytest.approx(tau / 1.0 * math.log((1.2 - 0.4) / (0.4 - 0.2)))
 
 
 def test_unstable_cycle_amplitude_estimate():
     nd = MODEL_II.dimensionless(PAPER_PARAMETERS, 3500.0)
     vh = MODEL_II.hopf_velocity(nd.tau, nd.alpha)
-    r = analysis.unstable_cycle_radius(MODEL_II, nd.tau, nd.alpha, vh + 2e-5)
+    r = unstable_cycle_radius(MODEL_II, nd.tau, nd.alpha, vh + 2e-5)
     assert r == pytest.approx(0.0018977, rel=1e-4)
-    assert math.isnan(analysis.unstable_cycle_radius(MODEL_II, nd.tau, nd.alpha, vh - 2e-5))
+    assert math.isnan(unstable_cycle_radius(MODEL_II, nd.tau, nd.alpha, vh - 2e-5))
 
 
 def test_steady_state_theta_dimensional():
     V = 0.2e-6
-    th1 = analysis.steady_state_theta("I", 2.0, 1e6, V)
+    p = FrictionParameters(tau=2.0, alpha=1e6)
+    th1 = MODEL_I.steady_state_theta(p, V)
     assert th1 == pytest.approx(1 - 1e6 * 2.0 * V)
-    th2 = analysis.steady_state_theta("II", 2.0, 1e6, V)
+    th2 = MODEL_II.steady_state_theta(p, V)
     assert th2 == pytest.approx(1 / (1 + 1e6 * 2.0 * V))
+    # theta_M != 1: the product alpha tau V Delta^(p - 1) sets the state (module docstring)
+    q = FrictionParameters(tau=2.0, alpha=1e6, theta_m=0.2, theta_M=1.7)
+    th = MODEL_II.steady_state_theta(q, V)
+    phi = th - q.theta_m
+    assert (q.theta_M - th) / q.tau == pytest.approx(q.alpha * phi * V, rel=1e-12)
+
+
+@pytest.mark.parametrize("law", ["I", "II"])
+def test_k_max_closed_form_against_the_numerical_default(law):
+    from calib.laws.healing_melting import HealingMeltingLaw
+
+    p = FrictionParameters(tau=0.7, alpha=3e6, theta_M=1.4)
+    closed = get_law(law).k_max(p)
+    assert closed > 0
+    numeric = HealingMeltingLaw.k_max(get_law(law), p)
+    assert numeric == pytest.approx(closed, rel=1e-9)
+    # steady sliding stable at every k: both say 0
+    stable = FrictionParameters(tau=0.7, alpha=3e5)
+    assert get_law(law).k_max(stable) == 0.0 == HealingMeltingLaw.k_max(get_law(law), stable)

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.models import MODEL_I, MODEL_II
-from calib.simulate.emulator import LOG_S1, LOG_TAU, load_emulator, nd_from_coordinates
-from calib.simulate.transitions import critical_velocity_up
+from calib.laws import MODEL_I, MODEL_II
+from calib.analysis.emulator import LOG_S1, LOG_TAU, load_emulator, nd_from_coordinates
+from calib.analysis.transitions import critical_velocity_up
 
 
 @pytest.mark.parametrize("law", [MODEL_II, MODEL_I], ids=lambda law: law.name)
 def test_emulator_error_off_grid(law):
     rng = np.random.default_rng(7)
-    emu = load_emulator(law.name)
+    emu = load_emulator(law)
     # random points between grid nodes, in the region the fits use most
     lt = rng.uniform(-2.5, 0.5, 8)
     ls = rng.uniform(-1.5, 1.0, 8)
@@ -30,7 +30,7 @@ def test_emulator_error_off_grid(law):
 
 
 def test_model_I_has_no_hysteresis_anywhere_on_the_table():
-    h = load_emulator("I").h
+    h = load_emulator(MODEL_I).h
     assert np.nanmax(np.abs(h)) < 1e-4
     # the fast method found a value at (nearly) every node
     assert np.count_nonzero(np.isfinite(h)) >= 0.98 * h.size
@@ -39,8 +39,8 @@ def test_model_I_has_no_hysteresis_anywhere_on_the_table():
 def test_model_II_is_hysteretic_on_the_table():
     """V_c(up) > V_H for model II (subcritical Hopf). At the corner tau~ = 100,
     s - 1 = 0.03 the return-map search misses the cycle and falls back to V_H
-    (h = 0): a known limitation close to k_max, see calib.simulate.transitions."""
-    emu = load_emulator("II")
+    (h = 0): a known limitation close to k_max, see calib.analysis.transitions."""
+    emu = load_emulator(MODEL_II)
     h = emu.h
     assert np.all(np.isfinite(h)) and np.all(h >= 0)
     zero = np.argwhere(h == 0)
@@ -48,7 +48,7 @@ def test_model_II_is_hysteretic_on_the_table():
 
 
 def test_outside_the_table_is_reported():
-    emu = load_emulator("II")
+    emu = load_emulator(MODEL_II)
     nd = nd_from_coordinates(MODEL_II, LOG_TAU[-1] + 1.0, LOG_S1[0] + 0.3)
     _, inside = emu.critical_velocity_up(np.array([nd.tau]), np.array([nd.alpha]))
     assert not inside[0]
@@ -57,9 +57,9 @@ def test_outside_the_table_is_reported():
 def test_compiled_bspline_equals_scipy_map_coordinates():
     from scipy.ndimage import map_coordinates
 
-    from calib.simulate.kernel import bspline2d
+    from calib.analysis.interpolate import bspline2d
 
-    emu = load_emulator("II")
+    emu = load_emulator(MODEL_II)
     rng = np.random.default_rng(3)
     nx, ny = emu.coefficients.shape
     i = rng.uniform(0, nx - 1, 500)

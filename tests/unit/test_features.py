@@ -1,5 +1,5 @@
 """calib.features: noise estimate, drops, and V_c / stop-start spikes recovered from
-synthetic traces (calib.simulate.protocols.simulate plus seeded noise)."""
+synthetic traces (calib.simulation.protocols.simulate plus seeded noise)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 
 from calib.errors import InputError
 from calib.features import estimate_noise, extract_features, find_drops
-from calib.models import PAPER_PARAMETERS
-from calib.simulate.phase import phase_point
-from calib.simulate.protocols import DriveHistory, simulate, stop_start
+from calib.laws import PAPER_PARAMETERS
+from calib.analysis.phase import phase_point
+from calib.simulation.protocols import DriveHistory, simulate, stop_start
 
 K = 3500.0
 

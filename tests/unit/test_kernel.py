@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from calib.models import MODEL_I, MODEL_II, PAPER_PARAMETERS, Dimensionless
-from calib.simulate import kernel
-from calib.simulate.integrate import Orbit
-from calib.simulate.protocols import DriveHistory, simulate
+from calib.laws import MODEL_I, MODEL_II, PAPER_PARAMETERS, Dimensionless
+from calib.simulation import kernel
+from calib.simulation.integrate import Orbit
+from calib.simulation.protocols import DriveHistory, simulate
 
 ND_II = MODEL_II.dimensionless(PAPER_PARAMETERS, 3500.0)
 ND_I = MODEL_I.dimensionless(PAPER_PARAMETERS, 3500.0)
@@ -178,7 +178,7 @@ def test_small_mass_converges_to_overdamped():
 
 
 def test_theta_zero_trap_of_model_I_warns():
-    from calib.simulate.protocols import TrapWarning
+    from calib.simulation.protocols import TrapWarning
 
     params = PAPER_PARAMETERS
     sc = MODEL_I.scales(params, 3500.0)

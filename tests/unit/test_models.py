@@ -1,4 +1,5 @@
-"""Friction laws: parameters, dimensionless reduction (eqs. 6, 18), closed forms."""
+"""Friction laws of the healing-melting family: parameters, dimensionless reduction
+(eqs. 6, 18), closed forms, against the family's numerical defaults."""
 
 from __future__ import annotations
 
@@ -10,17 +11,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from calib.errors import InputError
-from calib.models import (
-    LAWS,
+from calib.laws import (
     MODEL_I,
     MODEL_II,
     PAPER_PARAMETERS,
-    FrictionLaw,
     FrictionParameters,
+    HealingMeltingLaw,
     get_law,
 )
 
-LAW_LIST = list(LAWS.values())
+LAW_LIST = [MODEL_I, MODEL_II]
+
+
+def state_rate(law, theta, v, tau, alpha):
+    """theta~' of the family (eqs. 3, 4 in tilde units), written out independently here."""
+    return theta * ((1.0 - theta) / tau - alpha * theta**law.exponent * v)
 
 
 def test_paper_dimensionless_numbers():
@@ -74,7 +79,7 @@ def test_get_law_names():
     assert get_law("I") is MODEL_I
     assert get_law("model II") is MODEL_II
     assert get_law("2") is MODEL_II
-    with pytest.raises(InputError, match="unknown model 'III'"):
+    with pytest.raises(InputError, match="unknown friction law 'III'"):
         get_law("III")
 
 
@@ -84,16 +89,17 @@ def test_steady_state_closed_form_solves_rate_equation(law, V):
     tau, alpha = 0.2, 12.0
     th = law.steady_state(tau, alpha, V)
     if th > 0:
-        assert law.state_rate(th, V, tau, alpha) == pytest.approx(0.0, abs=1e-12)
-    # the generic numerical root agrees with the closed form (eqs. 10, 21)
-    assert FrictionLaw.steady_state(law, tau, alpha, V) == pytest.approx(th, abs=1e-12)
+        assert state_rate(law, th, V, tau, alpha) == pytest.approx(0.0, abs=1e-12)
+    # the family's numerical root agrees with the closed form (eqs. 10, 21)
+    c = alpha * tau * V
+    assert HealingMeltingLaw.steady_state_product(law, c) == pytest.approx(th, abs=1e-12)
 
 
 def _sliding_field(law, tau, alpha, V):
     def field(x):
         u, th = x
         v = -u - th
-        return np.array([-u - th - V, law.state_rate(th, v, tau, alpha)])
+        return np.array([-u - th - V, state_rate(law, th, v, tau, alpha)])
 
     return field
 
@@ -118,10 +124,10 @@ def test_hopf_point_is_zero_of_trace(law, tau, alpha):
     (a, _), (_, d) = law.jacobian(tau, alpha, vh)
     assert a + d == pytest.approx(0.0, abs=1e-10)
     # the generic numerical locator (used for new laws) finds the closed form
-    assert FrictionLaw.hopf_velocity(law, tau, alpha) == pytest.approx(vh, rel=1e-9)
+    assert HealingMeltingLaw.hopf_velocity(law, tau, alpha) == pytest.approx(vh, rel=1e-9)
     lam = law.eigenvalues(tau, alpha, vh)
     assert abs(lam[0].real) < 1e-10 and lam[0].imag != 0
-    assert FrictionLaw.hopf_period(law, tau, alpha) == pytest.approx(
+    assert HealingMeltingLaw.hopf_period(law, tau, alpha) == pytest.approx(
         law.hopf_period(tau, alpha), rel=1e-9
     )
 

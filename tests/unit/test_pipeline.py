@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from calib import fit, pipeline
-from calib.fit import FitSettings, PriorSpec
+from calib import fitting, pipeline
+from calib.fitting import FitSettings
+from calib.laws import PriorSpec
 from calib.pipeline import FitPipeline, PipelineError, ValidationPipeline, load_pipeline
 
 PIPELINES = Path(__file__).resolve().parents[2] / "pipelines"
@@ -41,10 +42,12 @@ fit = ["II"]
 dist = "log-uniform"
 low = "10 ms"
 high = "1 min"
-[priors.alpha]
+[priors.load]
 dist = "normal"
-mu = "1 1/um"
-sigma = "0.2 1/um"
+mu = "100 mN"
+sigma = "20 mN"
+[fixed]
+theta_M = 1.2
 [sampler]
 walkers = 16
 max_steps = 500
@@ -66,11 +69,21 @@ dir = "out"
     s = p.settings
     assert s.models == ("II",)
     assert s.priors["tau"] == PriorSpec("log-uniform", low=pytest.approx(0.01), high=60.0)
-    assert s.priors["alpha"].mu == pytest.approx(1e6) and s.priors["alpha"].sigma == 2e5
+    assert s.priors["load"].mu == pytest.approx(0.1) and s.priors["load"].sigma == 0.02
+    assert s.fixed == {"theta_M": 1.2}
     assert (s.walkers, s.max_steps, s.n_tau, s.seed) == (16, 500, 30.0, 7)
-    assert (s.workers, s.scheduler, s.progress, s.posterior) == (2, None, False, False)
+    assert (s.workers, s.scheduler, s.posterior) == (2, None, False)
     assert (s.temperatures, s.exponent) == (8, 4.0)
-    assert s.out_dir == tmp_path / "out"
+    assert p.out_dir == tmp_path / "out" and p.progress is False
+
+
+def test_a_prior_the_fit_cannot_build_is_refused_before_anything_runs(tmp_path, data_file):
+    """alpha is sampled in log10: a normal prior on it is an error of the file, not a late
+    failure after the estimators (issue: the schema must accept exactly what runs)."""
+    body = '[priors.alpha]\ndist = "normal"\nmu = "1 1/um"\nsigma = "0.2 1/um"\n'
+    path = write(tmp_path, f'kind = "fit"\n{body}[data]\nfiles = ["vc.csv"]\n')
+    with pytest.raises(PipelineError, match=r"\[priors\.alpha\]: .*only 'log-uniform'"):
+        load_pipeline(path)
 
 
 def test_empty_fit_pipeline_takes_fit_settings_defaults(tmp_path, data_file):
@@ -80,8 +93,8 @@ def test_empty_fit_pipeline_takes_fit_settings_defaults(tmp_path, data_file):
 
 def test_shipped_hexadecane_is_calib_fit_defaults():
     p = load_pipeline(PIPELINES / "hexadecane.toml", check_files=False)
-    expected = FitSettings(out_dir=(PIPELINES / "../reports/hexadecane"))
-    assert p.settings == expected
+    assert p.settings == FitSettings(models=("I", "II"))
+    assert p.out_dir.resolve() == (PIPELINES.parent / "reports/hexadecane").resolve()
     assert [f.resolve() for f in p.files] == [(PIPELINES.parent / "data/hexadecane.csv")]
 
 
@@ -98,7 +111,7 @@ def test_shipped_hexadecane_is_calib_fit_defaults():
         ("[priors.tau]\ndist = 'cauchy'", r"\[priors\.tau\] dist: expected one of"),
         ("[priors.tau]\ndist = 'normal'\nmu = 1", r"\[priors\.tau\]: dist = 'normal' needs sigma"),
         ("[priors.zeta]\ndist = 'normal'", r"\[priors\.zeta\]: unknown parameter"),
-        ("[models]\nfit = ['III']", r"\[models\] fit: expected a list"),
+        ("[models]\nfit = ['III']", r"\[models\] fit: unknown friction law 'III'"),
         ("[evidence]\nexponent = true", r"\[evidence\] exponent: expected a number"),
     ],
 )
@@ -181,6 +194,43 @@ tolerence = 1e-7
     assert "[hysteresis] tolerence: unknown key" in text
 
 
+def fake_result(truth_model: str):
+    """A FitResult as a fit of a replica would write it: model I's alpha interval misses
+    the truth, model II's covers it; the evidence favours the true model."""
+    from calib.results import (
+        BayesFactorRecord,
+        Diagnostics,
+        EvidenceEstimates,
+        FitResult,
+        Ladder,
+        ModelResult,
+        PosteriorParameter,
+        ThermodynamicEvidence,
+        ValueWithError,
+    )
+
+    def par(median, lo, hi):
+        return PosteriorParameter("", median, lo, hi, median)
+
+    def model(alpha, log_z):
+        ev = EvidenceEstimates(
+            ThermodynamicEvidence(log_z, 0.1, 0.1, 0.0), ValueWithError(log_z, 0.1), None, None,
+            Ladder([], [], []),
+        )
+        diag = Diagnostics(0.5, {}, 100, 50.0, "", "")
+        return ModelResult({"tau": par(2.1, 1.5, 2.9), "alpha": alpha}, log_z, 0.1, 1.0, 3,
+                           [], True, diag, ev)
+
+    lz = {"I": 1.0, "II": 4.0} if truth_model == "II" else {"I": 4.0, "II": 3.0}
+    models = {
+        "I": model(par(1.3e6, 1.1e6, 1.5e6), lz["I"]),
+        "II": model(par(1e6, 0.9e6, 1.1e6), lz["II"]),
+    }
+    bf = BayesFactorRecord(lz["II"] - lz["I"], 0.1, "", "II" if lz["II"] > lz["I"] else "I")
+    return FitResult("test", "", 1, "", settings={"models": ["I", "II"]}, models=models,
+                     bayes_factors={"II_vs_I": bf})
+
+
 VALIDATION = """
 kind = "validation"
 [truth.I]
@@ -204,35 +254,18 @@ def test_validation_runner_with_a_fake_fit(tmp_path, monkeypatch):
 
     calls = []
 
-    def fake_run_fit(files, settings, *, command=""):
+    def fake_run_fit(files, settings, *, out_dir, command="", progress=None):
         assert settings.posterior and settings.walkers == 8
         table = load_file(files[0])
         assert len(table.k) == 3
         truth_model = "II" if "truth_II" in Path(files[0]).name else "I"
         calls.append(truth_model)
-        out = Path(settings.out_dir)
+        out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-
-        def par(median, lo, hi):
-            return {"median": median, "q025": lo, "q975": hi, "best_fit": median}
-
-        # model I's alpha interval misses the truth; model II's covers it
-        summary = {
-            "models": {
-                m: {
-                    "parameters": {
-                        "tau": par(2.1, 1.5, 2.9),
-                        "alpha": par(1.3e6, 1.1e6, 1.5e6) if m == "I" else par(1e6, 0.9e6, 1.1e6),
-                    }
-                }
-                for m in ("I", "II")
-            },
-            "log_bayes_factor_II_vs_I": 3.0 if truth_model == "II" else -1.0,
-        }
-        (out / "summary.json").write_text(json.dumps(summary), encoding="utf-8")
+        (out / "summary.json").write_text(fake_result(truth_model).to_json(), encoding="utf-8")
         return out
 
-    monkeypatch.setattr(fit, "run_fit", fake_run_fit)
+    monkeypatch.setattr(fitting, "run_fit", fake_run_fit)
     p = load_pipeline(write(tmp_path, VALIDATION))
     written = pipeline.run_pipeline(p, out_dir=tmp_path / "val")
     assert calls == ["I", "I", "II", "II"]
@@ -244,6 +277,7 @@ def test_validation_runner_with_a_fake_fit(tmp_path, monkeypatch):
     assert result["summary"]["II"]["model_choice_rate"] == 1.0
     row = result["replicas"][0]
     assert row["estimates"]["I"]["tau"]["median"] == 2.1
+    assert row["log_bayes_factors"] == {"II_vs_I": -1.0}
     assert row["truth"]["tau"] == 2.0
     html = (tmp_path / "val" / "report.html").read_text()
     assert "data:image/png;base64," in html and "<script" not in html
@@ -254,7 +288,7 @@ def test_validation_runner_with_a_fake_fit(tmp_path, monkeypatch):
 
 
 def test_validation_rejects_stiffness_above_k_max(tmp_path, monkeypatch):
-    monkeypatch.setattr(fit, "run_fit", lambda *a, **k: pytest.fail("must not fit"))
+    monkeypatch.setattr(fitting, "run_fit", lambda *a, **k: pytest.fail("must not fit"))
     text = VALIDATION.replace('"35 kN/m"]', '"80 kN/m"]')
     p = load_pipeline(write(tmp_path, text))
     with pytest.raises(pipeline.InputError, match=r"\[design\] stiffnesses: no stick slip"):

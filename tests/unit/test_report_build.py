@@ -12,9 +12,9 @@ import pytest
 
 from calib.cli import main
 from calib.errors import CalibError
-from calib.report import build as report_build
-from calib.report import build_report
-from calib.report.example import write_example_results
+from calib.reporting import build as report_build
+from calib.reporting import build_report
+from calib.reporting.example import write_example_results
 
 MALICIOUS = "<script>alert(1)</script>"
 

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from calib.report.content import format_number, format_value_error, kass_raftery_wording
-from calib.report.markdown import markdown_escape
+from calib.reporting.content import format_number, format_value_error, kass_raftery_wording
+from calib.reporting.markdown import markdown_escape
 
 
 @pytest.mark.parametrize(

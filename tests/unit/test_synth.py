@@ -8,9 +8,9 @@ import pytest
 from calib import synth
 from calib.errors import DataError, InputError
 from calib.io import load_file
-from calib.models import PAPER_PARAMETERS
-from calib.simulate.phase import phase_point
-from calib.simulate.protocols import stop_start
+from calib.laws import PAPER_PARAMETERS
+from calib.analysis.phase import phase_point
+from calib.simulation.protocols import stop_start
 
 
 def test_parse_drive_segments_with_units_and_stops():

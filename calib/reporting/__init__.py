@@ -4,44 +4,33 @@
                       --(content.build_content)--> ReportContent (tables, figures, text)
                       --(html.render_html / markdown.render_markdown)--> report.html, report.md
 
-:func:`build_report` does all of it and writes every file atomically (:mod:`.io`);
-:func:`write_json_atomic` is how ``calib fit`` writes ``summary.json``.
-
+:func:`build_report` does all of it and writes every file atomically (:mod:`calib.atomic`).
 The heavy modules (matplotlib, corner, pandas, h5py) are imported on first use of
-:func:`build_report`, so ``from calib.report import write_json_atomic`` stays light.
+:func:`build_report`.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from calib.report.io import atomic_write_bytes, atomic_write_text, to_jsonable, write_json_atomic
-
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from calib.report.build import ReportPaths
+    from calib.reporting.build import ReportPaths
 
-__all__ = [
-    "ReportPaths",
-    "atomic_write_bytes",
-    "atomic_write_text",
-    "build_report",
-    "to_jsonable",
-    "write_json_atomic",
-]
+__all__ = ["ReportPaths", "build_report"]
 
 
 def build_report(directory: str | Path) -> ReportPaths:
     """Rebuild report.html, report.md and figures/ in ``directory`` (see :mod:`.build`)."""
-    from calib.report.build import build_report as _build
+    from calib.reporting.build import build_report as _build
 
     return _build(directory)
 
 
 def __getattr__(name: str) -> Any:
     if name == "ReportPaths":
-        from calib.report.build import ReportPaths
+        from calib.reporting.build import ReportPaths
 
         return ReportPaths
-    raise AttributeError(f"module 'calib.report' has no attribute {name!r}")
+    raise AttributeError(f"module 'calib.reporting' has no attribute {name!r}")

@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from calib.report.content import ReportContent, build_content
-from calib.report.html import render_html
-from calib.report.io import atomic_write_bytes, atomic_write_text
-from calib.report.markdown import render_markdown
-from calib.report.results import load_results
+from calib.atomic import atomic_write_bytes, atomic_write_text
+from calib.reporting.content import ReportContent, build_content
+from calib.reporting.html import render_html
+from calib.reporting.markdown import render_markdown
+from calib.reporting.results import load_results
 
 __all__ = ["FIGURE_DIR", "ReportPaths", "build_report"]
 

@@ -14,8 +14,10 @@ __all__ = [
     "DIRECTION_MARKERS",
     "DPI",
     "FIGSIZE",
+    "LAW_COLOURS",
     "MODEL_COLOURS",
     "OKABE_ITO",
+    "law_colour",
     "report_style",
 ]
 
@@ -32,7 +34,38 @@ OKABE_ITO = {
 }
 
 #: one colour per friction law, used for its curves, bands, corner plot and traces
-MODEL_COLOURS = {"I": OKABE_ITO["blue"], "II": OKABE_ITO["vermillion"]}
+#: colours of the laws, in the order they are first shown (Okabe-Ito, colour-blind safe)
+LAW_COLOURS = tuple(
+    OKABE_ITO[name]
+    for name in ("blue", "vermillion", "bluish_green", "reddish_purple", "orange", "sky_blue")
+    if name in OKABE_ITO
+)
+_assigned: dict[str, str] = {}
+
+
+def law_colour(key: str) -> str:
+    """The colour of a law: registered laws in registration order, others after them."""
+    if key not in _assigned:
+        from calib.laws import available_laws
+
+        order = list(available_laws())
+        index = order.index(key) if key in order else len(order) + len(_assigned)
+        _assigned[key] = LAW_COLOURS[index % len(LAW_COLOURS)]
+    return _assigned[key]
+
+
+class _ByLaw(dict):
+    """``MODEL_COLOURS[key]``: :func:`law_colour` as a mapping."""
+
+    def __missing__(self, key):
+        return law_colour(key)
+
+    def get(self, key, default=None):
+        return law_colour(key)
+
+
+#: one colour per friction law, used for its curves, bands, corner plot and traces
+MODEL_COLOURS = _ByLaw()
 #: measured V_c with stiffness increasing (up) and decreasing (down)
 DIRECTION_COLOURS = {"up": OKABE_ITO["black"], "down": OKABE_ITO["bluish_green"]}
 DIRECTION_MARKERS = {"up": "o", "down": "s"}

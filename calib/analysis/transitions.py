@@ -10,7 +10,7 @@
   m(V) = min_theta G(theta; V), found by bracketing from V_H and a secant /
   bisection hybrid (m jumps to "no returning orbit" for model I, where the cycle
   disappears at V_H itself). Orbits that do not stick again count as G = +1.
-* The paper's protocol (ramps with a dwell) is in :mod:`calib.simulate.protocols`
+* The paper's protocol (ramps with a dwell) is in :mod:`calib.simulation.protocols`
   and converges to these values as the dwell grows (tested).
 """
 
@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib.models import Dimensionless, FrictionLaw
-from calib.simulate import kernel as _k
+from calib.laws import Dimensionless, HealingMeltingLaw
+from calib.simulation import kernel as _k
 
 #: tolerance in V~ of the fast V_c(up) and the integrator tolerance it uses
 FAST_VC_TOL = 5e-5
@@ -141,7 +141,7 @@ def _golden(g, a, m, b, ga, gm, gb, tol):
 
 
 def critical_velocity_up(
-    law: FrictionLaw,
+    law: HealingMeltingLaw,
     nd: Dimensionless,
     *,
     tol: float = FAST_VC_TOL,
@@ -228,7 +228,7 @@ def critical_velocity_up(
 
 
 def critical_velocities(
-    law: FrictionLaw,
+    law: HealingMeltingLaw,
     nd: Dimensionless,
     *,
     tol: float = FAST_VC_TOL,
@@ -249,7 +249,7 @@ def critical_velocities(
 
 
 def critical_velocities_sweep(
-    law: FrictionLaw, nds, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
+    law: HealingMeltingLaw, nds, *, tol: float = FAST_VC_TOL, rtol: float = FAST_RTOL
 ) -> list[CriticalVelocities]:
     """:func:`critical_velocities` at a sequence of (tau~, alpha~), e.g. a phase diagram
     in order of k: each search starts from the previous point's relative loop width."""

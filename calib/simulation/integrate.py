@@ -1,7 +1,7 @@
 """Python face of the compiled kernel: run an orbit through drive segments.
 
-Everything here is dimensionless (tilde units of :mod:`calib.models`); the
-dimensional protocols in :mod:`calib.simulate.protocols` convert at the edges.
+Everything here is dimensionless (tilde units of :mod:`calib.laws.healing_melting`); the
+dimensional protocols in :mod:`calib.simulation.protocols` convert at the edges.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.errors import CalibError
-from calib.models import Dimensionless
-from calib.simulate import kernel as _k
+from calib.laws import Dimensionless
+from calib.simulation import kernel as _k
 
 #: default error control of slip phases (relative, absolute); events are located
 #: to about the same accuracy

@@ -16,7 +16,7 @@ from typing import Any
 import jinja2
 
 from calib import __version__
-from calib.report.content import ReportContent
+from calib.reporting.content import ReportContent
 
 __all__ = ["markdown_escape", "render_markdown"]
 

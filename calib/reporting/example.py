@@ -2,7 +2,7 @@
 
 The numbers are plausible in size and shape (SI units throughout) but come from no
 fit: :func:`write_example_results` writes exactly the layout that ``calib fit``
-writes (see :mod:`calib.report.results`), optionally without some parts, so that the
+writes (see :mod:`calib.reporting.results`), optionally without some parts, so that the
 report layer can be exercised on its own.
 """
 
@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from calib import __version__
-from calib.report.io import write_json_atomic
+from calib.atomic import write_json_atomic
 
 __all__ = ["write_example_results"]
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from calib.analysis import k_max as _k_max
-from calib.models import FrictionLaw, FrictionParameters, get_law
-from calib.simulate.protocols import PAPER_DV, PAPER_DWELL, ramp_critical_velocities
-from calib.simulate.transitions import FAST_VC_TOL, critical_velocities
+from calib.analysis.transitions import FAST_VC_TOL, critical_velocities
+from calib.laws import FrictionParameters, HealingMeltingLaw, get_law
+from calib.simulation.protocols import PAPER_DV, PAPER_DWELL, ramp_critical_velocities
 
 
 @dataclass(frozen=True)
@@ -78,7 +77,7 @@ class PhasePoint:
 
 
 def phase_point(
-    law: str | FrictionLaw,
+    law: str | HealingMeltingLaw,
     params: FrictionParameters,
     k: float,
     *,
@@ -111,20 +110,7 @@ def phase_point(
         from calib.errors import InputError
 
         raise InputError(f"method must be 'fast' or 'ramp', got {method!r}")
-    try:
-        kmax = float(
-            _k_max(
-                law,
-                params.tau,
-                params.alpha,
-                load=params.load,
-                beta=params.beta,
-                theta_m=params.theta_m,
-                theta_M=params.theta_M,
-            )
-        )
-    except NotImplementedError:
-        kmax = math.nan
+    kmax = float(law.k_max(params))
     period = law.hopf_period(nd.tau, nd.alpha)
     a1 = law.lyapunov_coefficient(nd.tau, nd.alpha) if vh > 0 else math.nan
     return PhasePoint(

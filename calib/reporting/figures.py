@@ -18,7 +18,7 @@ from matplotlib import ticker
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from calib.report.style import (
+from calib.reporting.style import (
     DIRECTION_COLOURS,
     DIRECTION_MARKERS,
     DPI,

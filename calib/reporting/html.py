@@ -13,9 +13,9 @@ from pathlib import Path
 import jinja2
 
 from calib import __version__
-from calib.report.content import ReportContent
+from calib.reporting.content import ReportContent
 
-__all__ = ["render_html"]
+__all__ = ["render_html", "render_template"]
 
 TEMPLATES = Path(__file__).parent / "templates"
 
@@ -35,3 +35,8 @@ def render_html(content: ReportContent) -> str:
     """The report as one HTML document (str)."""
     template = _environment().get_template("report.html.j2")
     return template.render(content=content, version=__version__)
+
+
+def render_template(template: str, **context) -> str:
+    """Any template of the report layer (e.g. the validation report), autoescaped."""
+    return _environment().get_template(template).render(version=__version__, **context)

@@ -1,6 +1,6 @@
 """What a report says, independent of how it is rendered.
 
-:func:`build_content` turns :class:`~calib.report.results.Results` into a
+:func:`build_content` turns :class:`~calib.reporting.results.Results` into a
 :class:`ReportContent`: sections of tables, figures (PNG bytes), paragraphs and
 alerts, all text plain and unescaped. The HTML and Markdown renderers walk the same
 content, so both files say the same thing; escaping is theirs to do.
@@ -19,8 +19,8 @@ from typing import Any, ClassVar
 import pandas as pd
 
 from calib import __version__
-from calib.report import figures
-from calib.report.results import MODELS, Results, finite
+from calib.reporting import figures
+from calib.reporting.results import MODELS, Results, finite
 
 __all__ = [
     "Alert",

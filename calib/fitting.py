@@ -1,0 +1,886 @@
+"""The calibration job behind ``calib fit``, pipelines and :func:`calib.fitting`.
+
+Load -> observables -> per law: least-squares estimators (closed forms, then the
+simulation) -> emcee posterior and evidence -> Bayes factors for every pair of laws
+-> :class:`calib.results.FitResult`. :func:`run_fit` writes it, stage by stage, into an
+output directory (``summary.json`` after every stage, so an interrupted run keeps
+what it finished; samples, predictive bands, the data in SI, chains) and builds the
+report.
+
+Everything here is law-agnostic: the laws, parameters, priors and units come from
+what each law and observable declares (:mod:`calib.laws`, :mod:`calib.observables`).
+Progress goes to :mod:`logging` and to an optional ``progress`` callback; nothing is
+printed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import warnings
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from calib import __version__
+from calib.errors import CalibError, CalibWarning, InputError
+from calib.laws import FrictionLaw, PriorSpec, get_law, law_classes
+from calib.problem import HeaderValue, Problem
+from calib.results import (
+    BayesFactorRecord,
+    Diagnostics,
+    EmulatorCheck,
+    EvidenceEstimates,
+    FileRecord,
+    FitResult,
+    HeaderRecord,
+    Ladder,
+    LawEstimates,
+    ModelResult,
+    PosteriorParameter,
+    StageFit,
+    StopStartEstimate,
+    ThermodynamicEvidence,
+    ValueWithError,
+    bayes_factor_key,
+)
+
+log = logging.getLogger(__name__)
+
+SUMMARY_NAME = "summary.json"
+
+
+class FitSettings(BaseModel):
+    """Everything a fit needs besides the data files (SI units).
+
+    Attributes
+    ----------
+    models : tuple of str or None
+        Friction laws to fit, by name (``calib.laws.available_laws()``); None: every
+        law that is fitted by default and can predict all the data given.
+    priors : dict of str -> PriorSpec
+        Overrides of default priors, by parameter name (applied to every law that has
+        the parameter). A header parameter given a prior is sampled.
+    fixed : dict of str -> float
+        Parameters held at a value (SI), for every law that has them.
+    walkers, max_steps, n_tau : int, int, float
+        emcee settings: walkers per ensemble, step cap, chain length in
+        autocorrelation times required for convergence.
+    temperatures, exponent : int, float
+        Thermodynamic-integration ladder beta_i = (i/(K-1))^exponent.
+    seed : int
+        Seed of every random draw (numpy Generator).
+    workers : int or None; scheduler : str or None
+        Local processes (laws in parallel; expensive likelihoods split by walkers) /
+        dask scheduler address ('local' for a LocalCluster).
+    resume : bool
+        Continue an interrupted run from its HDF5 chains.
+    posterior : bool
+        Run the Bayesian stage (posteriors, evidence); estimators only if False.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
+
+    models: tuple[str, ...] | None = None
+    priors: dict[str, PriorSpec] = Field(default_factory=dict)
+    fixed: dict[str, float] = Field(default_factory=dict)
+    walkers: int = Field(32, ge=2)
+    max_steps: int = Field(20_000, ge=2)
+    n_tau: float = Field(50.0, gt=0)
+    temperatures: int = Field(20, ge=2)
+    exponent: float = Field(5.0, gt=0)
+    seed: int = 1
+    workers: int | None = Field(None, ge=1)
+    scheduler: str | None = None
+    resume: bool = False
+    posterior: bool = True
+
+    @field_validator("models")
+    @classmethod
+    def _known_models(cls, value):
+        if value is None:
+            return None
+        if not value:
+            raise ValueError("give at least one law")
+        return tuple(get_law(v).key for v in value)
+
+    @field_validator("priors")
+    @classmethod
+    def _valid_priors(cls, value):
+        problems = [p for name, spec in value.items() for p in spec.problems(f"priors.{name}")]
+        if problems:
+            raise ValueError("; ".join(problems))
+        return value
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as JSON-compatible values (for summary.json)."""
+        out = self.model_dump()
+        out["priors"] = {k: vars(v) for k, v in self.priors.items()}
+        return out
+
+
+# ----------------------------------------------------------------------------------------
+# data -> observables
+
+
+@dataclass
+class _Data:
+    """What the files of one experiment give the fit."""
+
+    experiment: Any
+    observables: list = field(default_factory=list)
+    vc: Any = None
+    stop_tables: list = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _observables(experiment, out: Path | None) -> _Data:
+    """Observables from the loaded data sets (traces first reduced to tables)."""
+    from calib.observables import CriticalVelocities, StopStartSpikes
+
+    data = _Data(experiment, notes=list(experiment.warnings))
+    vc_tables = list(experiment.vc_tables)
+    stop_tables = list(experiment.stop_start_tables)
+    if experiment.traces:
+        extra_vc, extra_stops = _trace_features(experiment.traces, out, data.notes)
+        vc_tables += extra_vc
+        stop_tables += extra_stops
+    if vc_tables:
+        data.vc = CriticalVelocities.from_tables(vc_tables)
+        data.observables.append(data.vc)
+    for table in stop_tables:
+        data.stop_tables.append(table)
+        if table.spike_err is None:
+            data.notes.append(
+                f"{table.path}: no spike_err column, so the stop-start table is fitted by the "
+                "estimators only, not in the posterior"
+            )
+            continue
+        try:
+            data.observables.append(StopStartSpikes.from_table(table))
+        except ValueError as exc:
+            data.notes.append(f"{table.path}: {exc}; not in the posterior")
+    if not data.observables and not data.stop_tables:
+        raise CalibError("no critical-velocity or stop-start data among the files")
+    return data
+
+
+def _trace_features(traces, out: Path | None, notes: list[str]):
+    """V_c rows and stop-start rows from traces (:mod:`calib.features`), as loaded tables.
+
+    The tables are written to DIR/data/ in the formats ``calib extract`` writes, so
+    what was fitted can be inspected and refitted.
+    """
+    import tempfile
+
+    from calib.features import trace_features
+    from calib.io import load_file, write_stop_start, write_vc_table
+
+    vc, stops = [], []
+    folder = (out / "data") if out is not None else Path(tempfile.mkdtemp(prefix="calib-"))
+    folder.mkdir(parents=True, exist_ok=True)
+    for trace in traces:
+        feats = trace_features(trace)
+        notes.extend(f"{trace.path}: {n}" for n in feats.notes)
+        stem = Path(trace.path).stem
+        if feats.transitions:
+            tr = feats.transitions
+            path = folder / f"{stem}_vc.csv"
+            write_vc_table(
+                path,
+                [feats.k] * len(tr),
+                [t.Vc for t in tr],
+                [t.Vc_err for t in tr],
+                [t.direction for t in tr],
+                comments=(f"critical velocities extracted from {trace.path}",),
+            )
+            vc.append(load_file(path))
+        if feats.stop_spikes:
+            sp = feats.stop_spikes
+            path = folder / f"{stem}_stopstart.csv"
+            write_stop_start(
+                path,
+                [s.stop_time for s in sp],
+                [max(s.spike, 0.0) for s in sp],
+                None,
+                k=feats.k,
+                V=float(np.median([s.V for s in sp])),
+                comments=(f"stiction spikes extracted from {trace.path}",),
+            )
+            stops.append(load_file(path))
+        if not feats.transitions and not feats.stop_spikes:
+            notes.append(f"{trace.path}: no transition and no stop found in the trace")
+    return vc, stops
+
+
+def default_models(observables) -> tuple[str, ...]:
+    """Laws fitted by default: those marked so that can predict every observable given."""
+    names = {o.name for o in observables}
+    laws = []
+    for cls in law_classes().values():
+        law = get_law(cls.name)
+        if getattr(cls, "fit_by_default", True) and names <= law.observables:
+            laws.append(law.key)
+    if not laws:
+        raise CalibError(
+            "no friction law can predict all of: " + ", ".join(sorted(names)) + "; choose "
+            "laws with --model"
+        )
+    return tuple(laws)
+
+
+def header_values(law: FrictionLaw, experiment, notes: list[str]) -> dict[str, HeaderValue]:
+    """The law's header parameters as the files state them (SI, with errors).
+
+    A parameter the fit relies on (``warn_if_default``) that no file states gets a note
+    naming the value used, its unit and the header line that would state it.
+    """
+    from calib.units import format_quantity
+
+    meta = experiment.metadata
+    out = {}
+    for spec in law.header_parameters:
+        hv = meta.get(spec.name)
+        if hv is not None and isinstance(hv.value, float):
+            out[spec.name] = HeaderValue(float(hv.value), hv.error)
+        elif spec.warn_if_default and spec.default is not None:
+            unit = spec.display.unit if spec.display else spec.unit
+            shown = format_quantity(spec.default, unit) if unit else f"{spec.default:g}"
+            notes.append(
+                f"no '{spec.name}' in the file headers: law {law.key} uses the default "
+                f"{spec.name} = {shown}; add the line '# {spec.name} = {shown}' to a data file "
+                "to state it"
+            )
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# the job
+
+
+ProgressCallback = Callable[[str, int, int], None]
+
+
+@dataclass
+class _Run:
+    """Mutable state of one fit while it runs; frozen into a FitResult at each write."""
+
+    settings: FitSettings
+    command: str
+    out: Path | None
+    files: list[FileRecord] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    estimates: dict[str, LawEstimates] = field(default_factory=dict)
+    power_law: Any = None
+    stop_start: list[StopStartEstimate] = field(default_factory=list)
+    models: dict[str, ModelResult] = field(default_factory=dict)
+    bayes_factors: dict[str, BayesFactorRecord] = field(default_factory=dict)
+    created: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
+    laws: tuple[str, ...] = ()
+    samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    predictive: dict[str, np.ndarray] = field(default_factory=dict)
+    stop_start_curves: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def warn(self, message: str) -> None:
+        if message not in self.warnings:
+            self.warnings.append(message)
+            log.warning(message)
+            warnings.warn(message, CalibWarning, stacklevel=3)
+
+    def result(self) -> FitResult:
+        settings = self.settings.as_dict() | {"models": list(self.laws)}
+        return FitResult(
+            calib_version=__version__,
+            command=self.command,
+            seed=self.settings.seed,
+            created=self.created,
+            files=list(self.files),
+            warnings=list(self.warnings),
+            settings=settings,
+            estimates=dict(self.estimates),
+            power_law=self.power_law,
+            stop_start=list(self.stop_start),
+            models=dict(self.models),
+            bayes_factors=dict(self.bayes_factors),
+            posterior_samples=dict(self.samples),
+        )
+
+    def save(self) -> None:
+        """Write summary.json and the model curves so far (atomically)."""
+        if self.out is None:
+            return
+        from calib.atomic import atomic_write_text, write_columns
+
+        if self.predictive:
+            write_columns(self.out / "predictive.csv", self.predictive)
+        if self.stop_start_curves:
+            write_columns(self.out / "stop_start_fit.csv", self.stop_start_curves)
+        atomic_write_text(self.out / SUMMARY_NAME, self.result().to_json())
+
+
+def fit(
+    files: Iterable[str | Path],
+    settings: FitSettings | None = None,
+    *,
+    out_dir: str | Path | None = None,
+    command: str = "",
+    progress: ProgressCallback | None = None,
+) -> FitResult:
+    """Calibrate friction laws on the data files of one experiment.
+
+    Parameters
+    ----------
+    files : paths
+        Data files (V_c tables, stop-start tables, traces) of one experiment.
+    settings : FitSettings, optional
+    out_dir : path, optional
+        Where summary.json, samples, chains and data copies go as the stages finish;
+        in memory only when None.
+    command : str
+        The command line that ran the fit (recorded in the results).
+    progress : callable, optional
+        ``progress(label, done, total)`` during long stages.
+
+    Returns
+    -------
+    FitResult
+    """
+    from calib.io import load_experiment
+
+    settings = settings or FitSettings()
+    files = [Path(f) for f in files]
+    if not files:
+        raise InputError("give at least one data file")
+    experiment = load_experiment(files)
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    run = _Run(settings, command, out)
+    data = _observables(experiment, out)
+    for note in data.notes:
+        run.warn(note)
+    run.laws = settings.models or default_models(data.observables)
+    run.files = _file_records(experiment, out)
+    run.save()
+    problems = _problems(run, data)
+    with _fft_workers(settings.workers):
+        if data.vc is not None:
+            _estimate(run, data, problems)
+            run.save()
+        if data.stop_tables:
+            _estimate_stop_start(run, data, problems)
+            run.save()
+        if settings.posterior and problems:
+            _bayes(run, data, problems, progress)
+            run.save()
+        elif settings.posterior:
+            run.warn("no data for the posterior: posteriors and evidence were not computed")
+    run.save()
+    return run.result()
+
+
+def run_fit(
+    files,
+    settings: FitSettings | None = None,
+    *,
+    out_dir=None,
+    command: str = "",
+    progress: ProgressCallback | None = None,
+) -> Path:
+    """:func:`fit` into ``out_dir`` (default ``reports/<stem of the first file>``), then
+    the report; returns the output directory."""
+    files = [Path(f) for f in files]
+    out = Path(out_dir) if out_dir else default_out_dir(files)
+    fit(files, settings, out_dir=out, command=command, progress=progress)
+    log.info("writing the report")
+    from calib.reporting import build_report
+
+    try:
+        build_report(out)
+    except CalibError as exc:
+        result = FitResult.read(out / SUMMARY_NAME)
+        message = f"report not written: {exc}"
+        from calib.atomic import atomic_write_text
+
+        atomic_write_text(
+            out / SUMMARY_NAME, result.replace(warnings=[*result.warnings, message]).to_json()
+        )
+        log.warning(message)
+    return out
+
+
+def default_out_dir(files) -> Path:
+    return Path("reports") / Path(files[0]).stem
+
+
+class _fft_workers:
+    """Bound scipy.fft's threads by ``--workers`` (one thread by default)."""
+
+    def __init__(self, workers: int | None):
+        import scipy.fft
+
+        self._context = scipy.fft.set_workers(workers or 1)
+
+    def __enter__(self):
+        return self._context.__enter__()
+
+    def __exit__(self, *exc):
+        return self._context.__exit__(*exc)
+
+
+def _file_records(experiment, out: Path | None) -> list[FileRecord]:
+    """Provenance of each file, with an SI copy of tables in DIR/data/."""
+    from calib.io import write_stop_start, write_vc_table
+
+    records = []
+    if out is not None:
+        (out / "data").mkdir(exist_ok=True)
+    for i, ds in enumerate(experiment.datasets):
+        rel = Path("data") / f"data_{i}.csv"
+        copied = None
+        if out is not None and ds.info.kind == "vc_table":
+            write_vc_table(out / rel, ds.k, ds.Vc, ds.Vc_err, ds.direction)
+            copied = str(rel)
+        elif out is not None and ds.info.kind == "stop_start":
+            write_stop_start(out / rel, ds.stop_time, ds.spike, ds.spike_err, k=ds.k, V=ds.V)
+            copied = str(rel)
+        records.append(
+            FileRecord(
+                path=str(ds.path),
+                sha256=ds.sha256,
+                kind=ds.info.kind,
+                n_rows=ds.n_rows,
+                metadata={
+                    key: HeaderRecord(hv.value, hv.error, hv.raw, hv.unit)
+                    for key, hv in ds.header.items()
+                },
+                si_copy=copied,
+            )
+        )
+    return records
+
+
+def _problems(run: _Run, data: _Data) -> dict[str, Problem]:
+    """One Problem per law over every observable (built first: bad priors fail early)."""
+    problems = {}
+    for key in run.laws:
+        law = get_law(key)
+        notes: list[str] = []
+        header = header_values(law, data.experiment, notes)
+        for note in notes:
+            run.warn(note)
+        names = {s.name for s in law.specs} | {
+            s.name for o in data.observables for s in o.nuisance()
+        }
+        problems[key] = Problem(
+            law,
+            tuple(data.observables),
+            header,
+            {k: v for k, v in run.settings.priors.items() if k in names},
+            {k: v for k, v in run.settings.fixed.items() if k in names},
+        )
+    return problems
+
+
+# ----------------------------------------------------------------------------------------
+# estimators
+
+
+def _least_squares_problem(problem: Problem, stage: str) -> Problem:
+    """The problem restricted to the observables that least squares use, at ``stage``."""
+    kept = [o for o in problem.observables if o.has_closed_form or o.name != "stop_start"]
+    return problem.with_observables(kept).with_stage(stage)
+
+
+def _estimate(run: _Run, data: _Data, problems: dict[str, Problem]) -> None:
+    from calib.estimators import fit_least_squares, fit_power_law
+
+    fits = {}
+    for key, problem in problems.items():
+        analytic_p = _least_squares_problem(problem, "analytic")
+        simulation_p = _least_squares_problem(problem, "simulation")
+        log.info("law %s: closed-form fit", key)
+        analytic = fit_least_squares(analytic_p)
+        log.info("law %s: simulation-refined fit", key)
+        simulation = fit_least_squares(simulation_p, start=analytic.x)
+        # the refined fit may also sit elsewhere: try its own grid of starts too
+        alt = fit_least_squares(simulation_p, profile=False)
+        if alt.chi2 < simulation.chi2 - 1e-6:
+            simulation = fit_least_squares(simulation_p, start=alt.x)
+        check = _emulator_check(simulation_p, simulation)
+        if check is not None:
+            from dataclasses import replace
+
+            simulation = replace(simulation, emulator_check=check)
+        fits[key] = (simulation_p, simulation)
+        run.estimates[key] = LawEstimates(
+            {"analytic": analytic, "simulation": simulation},
+            {
+                name: simulation[name].value / analytic[name].value - 1.0
+                for name in simulation.parameters
+            },
+        )
+        for flag in analytic.flagged + simulation.flagged:
+            run.warn(f"law {key}: {flag}")
+    try:
+        run.power_law = fit_power_law(data.vc, fits=fits)
+    except CalibError as exc:
+        run.warn(f"power law not fitted: {exc}")
+
+
+def _emulator_check(problem: Problem, fit: StageFit) -> EmulatorCheck | None:
+    """The V_c(up) emulator against direct simulation at the refined optimum."""
+    from dataclasses import replace
+
+    from calib.estimators import _LeastSquares
+
+    vc = next((o for o in problem.observables if o.name == "critical_velocity"), None)
+    if vc is None:
+        return None
+    values = _LeastSquares(problem).values(np.array([fit.x]))
+    emu = vc.predict(problem.law, values, "simulation")[0]
+    direct = replace(vc, up_method="direct").predict(problem.law, values, "simulation")[0]
+    outside = vc.diagnostics(problem.law, values)["emulator_points_outside_table"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.abs(emu - direct) / np.where(direct > 0, direct, np.nan)
+    return EmulatorCheck(float(np.nanmax(rel)) if np.isfinite(rel).any() else None, int(outside))
+
+
+def _estimate_stop_start(run: _Run, data: _Data, problems: dict[str, Problem]) -> None:
+    """Onset and t* estimators and the simulation-based tau, per table and law."""
+    from calib.estimators import fit_stop_start_onset, fit_stop_start_simulation, tau_from_onset
+    from calib.observables import StopStartSpikes
+
+    for table in data.stop_tables:
+        log.info("stop-start: onset of the stiction spike (%s)", table.path)
+        onset, onset_err, amp, width, chi = fit_stop_start_onset(
+            table.stop_time, table.spike, table.spike_err
+        )
+        spikes = StopStartSpikes.from_table(table)
+        for key, problem in problems.items():
+            law = problem.law
+            if not law.supports("stop_start"):
+                continue
+            values = {s.name: problem.value_of(s.name) for s in law.specs if s.role == "header"}
+            fit = run.estimates.get(key)
+            if fit is not None:
+                values |= {n: e.value for n, e in fit["simulation"].parameters.items()}
+            else:
+                run.warn(
+                    f"stop-start without critical-velocity data: law {key} uses its default "
+                    "parameters for theta_ss at the stopping speed"
+                )
+            params = law.family_parameters(values)
+            tau_t = theta0 = None
+            try:
+                tau, tau_err, theta0 = tau_from_onset(onset, onset_err, law, params, spikes.V)
+                tau_t = _estimate_of(tau, tau_err)
+            except CalibError as exc:
+                run.warn(f"stop-start ({table.path}), law {key}: {exc}")
+                tau = params.tau
+            log.info("stop-start: simulation-based fit of tau, law %s", key)
+            sim, chi_sim = fit_stop_start_simulation(spikes, law, params, tau)
+            run.stop_start.append(
+                StopStartEstimate(
+                    path=str(table.path),
+                    model=key,
+                    onset_time=_estimate_of(onset, onset_err),
+                    amplitude=amp,
+                    width_ln_time=width,
+                    chi2_step=chi,
+                    tau_from_tstar=tau_t,
+                    theta_at_stop=theta0,
+                    tau_simulation=sim,
+                    chi2_simulation=chi_sim,
+                )
+            )
+            if table is data.stop_tables[0]:
+                _stop_start_curve(run, spikes, law, params.replace(tau=sim.value), key)
+
+
+def _estimate_of(value, err):
+    from calib.results import Estimate
+
+    return Estimate(float(value), float(err))
+
+
+def _stop_start_curve(run: _Run, spikes, law, params, key: str) -> None:
+    """Model spike curve of one law for the report (DIR/stop_start_fit.csv)."""
+    from calib.simulation.protocols import stop_start
+
+    t = np.geomspace(np.min(spikes.stop_time) / 2, np.max(spikes.stop_time) * 2, 60)
+    run.stop_start_curves.setdefault("stop_time [s]", t)
+    run.stop_start_curves[f"spike_{key} [N]"] = stop_start(law, params, spikes.k, spikes.V, t).spike
+
+
+# ----------------------------------------------------------------------------------------
+# posteriors and evidence
+
+
+def _bayes_problem(run: _Run, problem: Problem, fit: StageFit | None) -> Problem:
+    """The problem of the posterior: stop-start observables predicted by a surrogate on a
+    box around the refined estimate (the onset is sharp in tau, so a grid over the whole
+    prior would be too coarse)."""
+    observables = []
+    for o in problem.observables:
+        if o.name == "stop_start" and fit is not None and len(fit.x) == 2:
+            sampled = [n for n in problem.names if n in fit.coordinates]
+            if len(sampled) < problem.ndim and any(
+                c.source == "header" for c in problem.coordinates
+            ):
+                run.warn(
+                    f"law {problem.law.key}: the stop-start part of the posterior holds "
+                    + ", ".join(c.spec.name for c in problem.coordinates if c.source == "header")
+                    + " at the header values"
+                )
+            bounds = dict(zip(problem.names, problem.prior.bounds, strict=True))
+            (n0, n1), (c0, c1) = fit.coordinates, fit.x
+            box = (
+                (n0, max(c0 - 0.6, bounds[n0][0]), min(c0 + 0.6, bounds[n0][1])),
+                (n1, max(c1 - 0.3, bounds[n1][0]), min(c1 + 0.3, bounds[n1][1])),
+            )
+            held = {
+                s.name: problem.value_of(s.name) for s in problem.law.specs if s.role == "header"
+            }
+            log.info("law %s: stop-start surrogate (%s)", problem.law.key, o.path)
+            o = o.with_surrogate(problem.law, held, box, shape=(49, 25))
+        observables.append(o)
+    return problem.with_observables(observables)
+
+
+def _start_point(problem: Problem, fit: StageFit | None) -> np.ndarray:
+    values = {}
+    if fit is not None:
+        values = {name: est.value for name, est in fit.parameters.items()}
+        if fit.noise is not None:
+            values["noise"] = max(fit.noise or 0.03, 1e-3)
+    for c in problem.coordinates:
+        if c.spec.name not in values and c.source == "nuisance":
+            values[c.spec.name] = 0.03 if c.spec.name == "noise" else _middle(problem, c)
+    x0 = problem.coordinates_of(values)
+    lo, hi = problem.prior.bounds.T
+    span = np.where(np.isfinite(hi - lo), hi - lo, np.abs(x0) + 1.0)
+    return np.clip(x0, lo + 1e-6 * span, hi - 1e-6 * span)
+
+
+def _middle(problem: Problem, coordinate) -> float:
+    lo, hi = coordinate.spec.search_range
+    return math.sqrt(lo * hi) if coordinate.spec.scale == "log" else 0.5 * (lo + hi)
+
+
+def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> None:
+    from calib.bayes import bayes_factor, make_pool
+
+    rng = np.random.default_rng(run.settings.seed)
+    evidences = {}
+    children = rng.spawn(len(problems))
+    with make_pool(run.settings.workers, run.settings.scheduler) as pool:
+        pool_arg = pool if getattr(pool, "size", 1) > 1 else None
+        for (key, problem), child in zip(problems.items(), children, strict=True):
+            est = run.estimates.get(key)
+            fit = est["simulation"] if est is not None else None
+            bayes_problem = _bayes_problem(run, problem, fit)
+            outcome = _posterior_and_evidence(
+                key, bayes_problem, fit, run.settings, child, run.out, progress, pool_arg
+            )
+            run.models[key] = outcome.model
+            run.samples[key] = outcome.samples
+            run.predictive |= outcome.predictive
+            evidences[key] = outcome.evidence
+            for w in outcome.warnings:
+                run.warn(w)
+            run.save()
+    keys = list(evidences)
+    for a, b in itertools.combinations(keys, 2):
+        bf = bayes_factor(evidences[b], evidences[a], name_a=b, name_b=a)
+        run.bayes_factors[bayes_factor_key(b, a)] = BayesFactorRecord(
+            bf.log_bayes_factor, bf.error, bf.wording, bf.favoured
+        )
+
+
+@dataclass
+class _Outcome:
+    model: ModelResult
+    samples: dict[str, np.ndarray]
+    evidence: Any
+    warnings: list[str]
+    predictive: dict[str, np.ndarray]
+
+
+def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, pool) -> _Outcome:
+    """One law's posterior (emcee), evidence (thermodynamic integration, stepping stone,
+    Laplace, BIC), posterior summary, samples and predictive bands."""
+    from calib.bayes import (
+        bic_evidence,
+        laplace_evidence,
+        sample_posterior,
+        thermodynamic_integration,
+    )
+
+    notes: list[str] = []
+    x0 = _start_point(problem, fit)
+    post_rng, ev_rng = rng.spawn(2)
+    log.info("law %s: posterior (emcee, %d walkers)", key, settings.walkers)
+    post = sample_posterior(
+        problem,
+        problem.prior,
+        x0,
+        rng=post_rng,
+        nwalkers=settings.walkers,
+        max_steps=settings.max_steps,
+        n_tau=settings.n_tau,
+        backend_path=None if out is None else out / "chains.h5",
+        backend_group=f"{key}/posterior",
+        resume=settings.resume,
+        progress=progress,
+        progress_label=f"law {key} posterior",
+        pool=pool,
+        vectorize=True,
+    )
+    log.info("law %s: evidence (%d temperatures)", key, settings.temperatures)
+    # the ladder's checkpoint (all rungs' chains, ~100 MB) only serves --resume: it is
+    # removed once the evidence is done; its results go to summary.json
+    ladder_file = None if out is None else out / f"ladder_{key}.h5"
+    ev = thermodynamic_integration(
+        problem,
+        problem.prior,
+        x0,
+        rng=ev_rng,
+        n_temperatures=settings.temperatures,
+        exponent=settings.exponent,
+        nwalkers=settings.walkers,
+        max_steps=settings.max_steps,
+        n_tau=settings.n_tau,
+        backend_path=ladder_file,
+        backend_group=f"{key}/evidence",
+        resume=settings.resume,
+        progress=progress,
+        progress_label=f"law {key} evidence",
+        pool=pool,
+        vectorize=True,
+    )
+    if ladder_file is not None:
+        ladder_file.unlink(missing_ok=True)
+    lap = laplace_evidence(problem, problem.prior, x0, vectorize=True)
+    phys = _physical_samples(problem, post.samples)
+    best_i = int(np.argmax(post.log_likelihood + post.log_prior))
+    best_x = post.samples[best_i]
+    if (
+        lap.x_map is not None
+        and np.all(np.isfinite(lap.x_map))
+        and float(problem(lap.x_map)) > float(post.log_likelihood[best_i])
+    ):
+        best_x = lap.x_map
+    best = _physical_samples(problem, best_x[None, :])
+    params = {}
+    units = {c.spec.name: c.spec.unit for c in problem.coordinates}
+    for name, values in phys.items():
+        q = np.quantile(values, [0.025, 0.5, 0.975])
+        params[name] = PosteriorParameter(
+            units.get(name, ""), float(q[1]), float(q[0]), float(q[2]), float(best[name][0])
+        )
+    max_ll = float(max(np.max(post.log_likelihood), float(problem(best_x))))
+    converged = bool(post.converged and ev.converged)
+    extra = {}
+    diag = problem.diagnostics(post.samples)
+    for o in problem.observables:
+        if o.name == "stop_start" and o.surrogate is not None:
+            med = problem.physical(np.median(post.samples, axis=0)[None, :])
+            error = o.surrogate_error(problem.law, {k: float(v[0]) for k, v in med.items()})
+            extra["stop_start_surrogate_error"] = error
+            extra["stop_start_outside_box"] = diag.get("stop_start_outside_box", 0)
+            noise = float(np.median(o.spike_err)) / float(np.max(o.spike))
+            if error > noise / 3:
+                notes.append(
+                    f"law {key}: the stop-start surrogate differs from direct simulation by "
+                    f"{100 * error:.2g} % of the largest spike at the posterior median (the "
+                    f"data's noise is {100 * noise:.2g} %): its grid is too coarse there"
+                )
+    model = ModelResult(
+        parameters=params,
+        log_evidence=ev.log_evidence,
+        log_evidence_err=ev.error,
+        chi2=problem.chi2(best_x),
+        n_data=problem.n_data,
+        likelihood_parts=problem.parts,
+        converged=converged,
+        diagnostics=Diagnostics(
+            acceptance_fraction=float(post.acceptance_fraction),
+            autocorr_time=dict(zip(problem.names, map(float, post.autocorr_time), strict=True)),
+            n_steps=int(post.n_steps),
+            chain_over_tau=float(post.chain_over_tau),
+            message=post.message,
+            evidence_message=ev.message,
+            emulator_points_outside_table=int(diag.get("emulator_points_outside_table", 0)),
+            extra=extra,
+        ),
+        evidence=EvidenceEstimates(
+            thermodynamic=ThermodynamicEvidence(
+                ev.log_evidence, ev.error, ev.mc_error, ev.discretisation_error
+            ),
+            stepping_stone=ValueWithError(ev.stepping_stone, ev.stepping_stone_error),
+            laplace=lap.log_evidence,
+            bic=bic_evidence(max_ll, problem.ndim, problem.n_data),
+            ladder=Ladder(
+                list(map(float, ev.betas)),
+                list(map(float, ev.mean_log_likelihood)),
+                list(map(float, ev.mean_log_likelihood_error)),
+            ),
+        ),
+    )
+    if not converged:
+        notes.append(f"law {key}: the sampler did NOT converge ({post.message}; {ev.message})")
+    if out is not None:
+        _write_samples(out / f"samples_{key}.csv", problem, post)
+    return _Outcome(model, phys, ev, notes, _predictive(key, problem, post, fit, rng))
+
+
+def _physical_samples(problem: Problem, samples: np.ndarray) -> dict[str, np.ndarray]:
+    return {
+        c.spec.name: c.spec.from_sampled(samples[:, i]) for i, c in enumerate(problem.coordinates)
+    }
+
+
+def _write_samples(path, problem: Problem, post) -> None:
+    from calib.atomic import write_columns
+
+    cols = {}
+    for i, c in enumerate(problem.coordinates):
+        label = f"{c.spec.name} [{c.spec.unit}]" if c.spec.unit else c.spec.name
+        cols[label] = c.spec.from_sampled(post.samples[:, i])
+    cols["log_likelihood"] = post.log_likelihood
+    write_columns(path, cols)
+
+
+def _predictive(key: str, problem: Problem, post, fit, rng, n_draws: int = 300) -> dict:
+    """Posterior-predictive V_c(k) bands and the closed-form curve at the refined fit
+    (columns of predictive.csv)."""
+    vc = next((o for o in problem.observables if o.name == "critical_velocity"), None)
+    if vc is None:
+        return {}
+    k = np.geomspace(vc.k.min() / 1.5, vc.k.max() * 1.5, 60)
+    idx = rng.choice(post.samples.shape[0], size=min(n_draws, post.samples.shape[0]), replace=False)
+    values = problem.physical(post.samples[idx])
+    cols = {"k [N/m]": k}
+    for direction, up in (("up", True), ("down", False)):
+        grid = vc.at(k, up)
+        lo, mid, hi = np.quantile(
+            grid.predict(problem.law, values, "simulation"), [0.025, 0.5, 0.975], axis=0
+        )
+        cols[f"Vc_{direction}_{key}_median [m/s]"] = mid
+        cols[f"Vc_{direction}_{key}_q025 [m/s]"] = lo
+        cols[f"Vc_{direction}_{key}_q975 [m/s]"] = hi
+        if fit is not None:
+            from calib.estimators import _LeastSquares
+
+            at_fit = _LeastSquares(problem.with_observables([grid])).values(np.array([fit.x]))
+            cols[f"Vc_{direction}_{key}_analytic [m/s]"] = grid.predict(
+                problem.law, at_fit, "analytic"
+            )[0]
+    return cols

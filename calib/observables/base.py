@@ -1,0 +1,105 @@
+"""Observables: forward models of what an experiment measures, bound to its data.
+
+An :class:`Observable` knows one kind of measurement (critical velocities V_c(k),
+stop-start spike heights, friction records ...). Given a friction law and physical
+parameter values (vectorised over parameter sets) it predicts the measured numbers;
+bound to validated, read-only data it scores them with the shared likelihoods of
+:mod:`calib.likelihood`. It declares the nuisance parameters its noise model needs
+(e.g. a relative error when the file states none). A :class:`calib.problem.Problem`
+binds a law to several observables; estimators and samplers see only the Problem.
+
+A new kind of data is a new module here with one Observable subclass, plus a loader
+in :mod:`calib.io`; nothing else needs to change.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping
+from typing import ClassVar
+
+import numpy as np
+
+from calib.laws.base import FrictionLaw, ParameterSpec
+
+#: stages of prediction: closed forms where the observable has them, or the simulation
+STAGES = ("analytic", "simulation")
+
+
+class Observable(abc.ABC):
+    """A measured quantity with its data (read-only SI arrays).
+
+    Subclasses set ``name`` (one of :data:`calib.laws.base.KNOWN_OBSERVABLES`) and
+    ``label``, and implement :meth:`predict` and :meth:`log_likelihood`.
+    """
+
+    name: ClassVar[str]
+    label: ClassVar[str]
+
+    @property
+    @abc.abstractmethod
+    def n(self) -> int:
+        """Number of data points."""
+
+    @property
+    def description(self) -> str:
+        """One line naming this part of a likelihood (reports, summaries)."""
+        return self.label
+
+    def nuisance(self) -> tuple[ParameterSpec, ...]:
+        """Parameters of the noise model that are estimated beside the law's (none)."""
+        return ()
+
+    def check_law(self, law: FrictionLaw) -> None:
+        """Refuse a law that cannot predict this observable."""
+        from calib.errors import InputError
+
+        if not law.supports(self.name):
+            raise InputError(
+                f"law {law.key} cannot predict {self.label} (it predicts: "
+                + ", ".join(sorted(law.observables))
+                + ")"
+            )
+
+    @abc.abstractmethod
+    def predict(self, law: FrictionLaw, values: Mapping[str, np.ndarray], stage: str):
+        """Predicted data, shape (n_sets, n), for parameter sets ``values`` (arrays of
+        shape (n_sets,) by parameter name, SI)."""
+
+    @abc.abstractmethod
+    def log_likelihood(self, law, values, stage: str) -> np.ndarray:
+        """ln L of the data for each parameter set, shape (n_sets,)."""
+
+    @abc.abstractmethod
+    def residuals(self, law, values, stage: str) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Scaled residuals for least squares: (R, scale, stated).
+
+        R = (data - prediction)/scale, shape (n_sets, n); ``scale`` (n,) is the stated
+        error when ``stated`` is True, else the base of a noise scale estimated from the
+        residuals (the data themselves for a relative error, ones for an absolute one).
+        """
+
+    @abc.abstractmethod
+    def chi2(self, law, values, stage: str) -> float:
+        """Chi-square of one parameter set (with the noise scale it implies)."""
+
+    #: whether the 'analytic' stage is cheap closed forms (least-squares starting grids)
+    has_closed_form: ClassVar[bool] = False
+
+    @abc.abstractmethod
+    def noise_scale(self) -> tuple[np.ndarray, bool]:
+        """(scale, stated): the stated errors (stated True), or the base that an estimated
+        noise scale multiplies (the data for a relative error, ones for an absolute one)."""
+
+    def identifiability(self, law) -> list[str]:
+        """Why this observable alone cannot identify the law's parameters (none known)."""
+        return []
+
+    def flags(self, law, values, stage: str) -> list[str]:
+        """Sentences about data points the law cannot explain at ``values`` (one set)."""
+        return []
+
+    def diagnostics(self, law, values) -> dict:
+        """Facts about the prediction at parameter sets ``values`` (e.g. how many used an
+        emulator's edge), computed where they are needed, not counted as a side effect."""
+        return {}

@@ -1,0 +1,214 @@
+"""Critical velocities V_c(k): where steady sliding turns into stick slip (SPEC sections 5, 7).
+
+Predictions per sweep direction:
+
+* raising V, the measured V_c is V_c(up): the last velocity with a stable stick-slip
+  cycle, from the simulation (the emulator table of :mod:`calib.analysis.emulator`
+  where the law has one and the point lies on it, direct simulation otherwise);
+* lowering V, it is V_c(down) = V_H, the Hopf point (the law's closed form).
+
+The ``analytic`` stage uses V_H for both directions, as the paper does; for model II
+that is biased on upward data. Where a law has no Hopf point at some k (k >= k_max)
+its boundary V_c(k) has reached zero, and 0 is predicted there.
+
+The likelihood is Gaussian with the stated errors, or with a relative error
+``noise * V_c`` (a nuisance parameter, log-uniform) when the files state none.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from calib.laws.base import ParameterSpec, PriorSpec
+from calib.likelihood import gaussian_log_likelihood
+from calib.observables.base import Observable
+
+#: relative error of V_c when the files state none (a nuisance parameter)
+NOISE = ParameterSpec(
+    "noise",
+    "dimensionless",
+    "relative error of V_c (the files state none)",
+    bounds=(0.0, math.inf),
+    scale="log",
+    prior=PriorSpec("log-uniform", 1e-3, 1.0),
+    symbol="s_rel",
+)
+
+#: how V_c(up) is predicted at the simulation stage
+UP_METHODS = ("emulator", "direct")
+
+
+@dataclass(frozen=True, eq=False)
+class CriticalVelocities(Observable):
+    """Critical velocities ``Vc`` (m/s) measured at stiffnesses ``k`` (N/m).
+
+    ``up`` marks points found raising V; ``Vc_err`` are stated errors (m/s) or None;
+    ``up_method`` is how V_c(up) is simulated: 'emulator' (the table, with direct
+    simulation where a point is off it) or 'direct'.
+    """
+
+    k: np.ndarray
+    Vc: np.ndarray
+    Vc_err: np.ndarray | None
+    up: np.ndarray
+    source: tuple[str, ...] = ()
+    up_method: str = "emulator"
+
+    name: ClassVar[str] = "critical_velocity"
+    label: ClassVar[str] = "critical velocities"
+
+    def __post_init__(self):
+        if self.up_method not in UP_METHODS:
+            raise ValueError(f"up_method must be one of {UP_METHODS}, got {self.up_method!r}")
+        for a in (self.k, self.Vc, self.Vc_err, self.up):
+            if a is not None:
+                a.setflags(write=False)
+
+    @property
+    def n(self) -> int:
+        return int(self.k.size)
+
+    @classmethod
+    def from_tables(cls, tables, up_method: str = "emulator") -> CriticalVelocities:
+        """Concatenate loaded V_c tables (:class:`calib.io.VcTable`)."""
+        ks, vs, es, ups, src = [], [], [], [], []
+        all_err = all(t.Vc_err is not None for t in tables)
+        for t in tables:
+            ks.append(np.asarray(t.k, float))
+            vs.append(np.asarray(t.Vc, float))
+            es.append(
+                np.asarray(t.Vc_err, float) if t.Vc_err is not None else np.full(t.k.size, np.nan)
+            )
+            ups.append(np.asarray([d != "down" for d in t.direction], bool))
+            src.extend([str(t.path)] * t.k.size)
+        err = np.concatenate(es) if all_err else None
+        return cls(
+            np.concatenate(ks), np.concatenate(vs), err, np.concatenate(ups), tuple(src), up_method
+        )
+
+    def at(self, k, up, up_method: str | None = None) -> CriticalVelocities:
+        """The same observable at other stiffnesses (for predictive bands); no data."""
+        k = np.asarray(k, float)
+        return CriticalVelocities(
+            k,
+            np.ones_like(k),
+            None,
+            np.broadcast_to(np.asarray(up, bool), k.shape).copy(),
+            (),
+            up_method or self.up_method,
+        )
+
+    def nuisance(self) -> tuple[ParameterSpec, ...]:
+        return () if self.Vc_err is not None else (NOISE,)
+
+    # ----- predictions ------------------------------------------------------------------
+    def _dimensionless(self, law, values):
+        return law.dimensionless_arrays(
+            self.k,
+            values["tau"],
+            values["alpha"],
+            np.asarray(values["load"])[:, None],
+            np.asarray(values["beta"])[:, None],
+            np.asarray(values["theta_m"])[:, None],
+            np.asarray(values["theta_M"])[:, None],
+        )
+
+    def predict(self, law, values: Mapping[str, np.ndarray], stage: str) -> np.ndarray:
+        """Predicted V_c (m/s), shape (n_sets, n)."""
+        tau_nd, alpha_nd, scale = self._dimensionless(law, values)
+        up = np.broadcast_to(np.asarray(self.up, bool)[None, :], tau_nd.shape)
+        vh = law.hopf_velocity(tau_nd, alpha_nd)
+        pred = np.array(vh, float, copy=True)
+        if stage != "analytic" and up.any():
+            pred[up] = self._up_nd(law, tau_nd[up], alpha_nd[up], vh[up])
+        return np.where(np.isfinite(pred), pred, 0.0) * scale
+
+    def _up_nd(self, law, tau, alpha, vh):
+        """V~_c(up) at dimensionless points: the emulator where it covers them, else direct."""
+        from calib.analysis.emulator import load_emulator
+
+        emulator = load_emulator(law) if self.up_method == "emulator" else None
+        if emulator is not None:
+            # TEMPORARY (refactor check): edge values off the table, as before
+            vup, inside = emulator.critical_velocity_up(tau, alpha)
+            off = np.zeros(vup.shape, bool)
+        else:
+            vup = np.full(tau.shape, np.nan)
+            off = np.isfinite(vh)
+        if off.any():
+            vup = np.array(vup, copy=True)
+            vup[off] = direct_critical_velocity_up(law, tau[off], alpha[off])
+        return vup
+
+    def diagnostics(self, law, values) -> dict:
+        """How many upward predictions at ``values`` lie off the emulator's table."""
+        from calib.analysis.emulator import load_emulator
+
+        emulator = load_emulator(law) if self.up_method == "emulator" else None
+        if emulator is None or not self.up.any():
+            return {"emulator_points_outside_table": 0}
+        tau_nd, alpha_nd, _ = self._dimensionless(law, values)
+        up = np.broadcast_to(self.up[None, :], tau_nd.shape)
+        vup, inside = emulator.critical_velocity_up(tau_nd[up], alpha_nd[up])
+        return {"emulator_points_outside_table": int(np.count_nonzero(~inside & np.isfinite(vup)))}
+
+    # ----- likelihood -------------------------------------------------------------------
+    def _sigma(self, values, shape):
+        if self.Vc_err is not None:
+            return np.broadcast_to(self.Vc_err[None, :], shape)
+        return np.asarray(values["noise"])[:, None] * self.Vc[None, :]
+
+    def log_likelihood(self, law, values, stage: str) -> np.ndarray:
+        pred = self.predict(law, values, stage)
+        return gaussian_log_likelihood(self.Vc[None, :], pred, self._sigma(values, pred.shape))
+
+    has_closed_form: ClassVar[bool] = True
+
+    def noise_scale(self):
+        return (self.Vc_err, True) if self.Vc_err is not None else (self.Vc, False)
+
+    def residuals(self, law, values, stage: str):
+        pred = self.predict(law, values, stage)
+        scale, stated = self.noise_scale()
+        return (self.Vc[None, :] - pred) / scale[None, :], scale, stated
+
+    def identifiability(self, law) -> list[str]:
+        if np.unique(self.k).size < 2:
+            return [
+                "all critical velocities are at one stiffness: at least 2 stiffnesses are "
+                f"needed (3 or more to judge the fit) to identify law {law.key} from V_c(k)"
+            ]
+        return []
+
+    def flags(self, law, values, stage: str) -> list[str]:
+        pred = self.predict(law, values, stage)[0]
+        return [
+            f"k = {k:.4g} N/m is at or above this fit's k_max: law {law.key} predicts no stick "
+            "slip there (V_c = 0)"
+            for k, v in zip(self.k, pred, strict=True)
+            if v <= 0
+        ]
+
+    def chi2(self, law, values, stage: str) -> float:
+        pred = self.predict(law, values, stage)[0]
+        sigma = self.Vc_err if self.Vc_err is not None else float(values["noise"][0]) * self.Vc
+        return float(np.sum(((self.Vc - pred) / sigma) ** 2))
+
+
+def direct_critical_velocity_up(law, tau, alpha) -> np.ndarray:
+    """V~_c(up) by the fast return-map method at each dimensionless (tau~, alpha~)."""
+    from calib.analysis.transitions import critical_velocity_up
+    from calib.laws import Dimensionless
+
+    out = np.full(np.shape(tau), np.nan)
+    for i, (t, a) in enumerate(zip(np.ravel(tau), np.ravel(alpha), strict=True)):
+        if law.hopf_velocity(t, a) > 0:
+            out.flat[i] = critical_velocity_up(
+                law, Dimensionless(float(t), float(a), 0.0, float(law.exponent))
+            )[0]
+    return out

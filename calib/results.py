@@ -1,0 +1,484 @@
+"""Typed, versioned results: what ``calib fit`` writes and ``calib report`` reads.
+
+Every result is a frozen dataclass. :meth:`FitResult.to_json` gives the
+``summary.json`` document and :meth:`FitResult.from_json` reads it back (checking
+``schema_version``); nothing else writes or parses that layout. Results are keyed by
+law (``FrictionLaw.key``); every quantity is in SI units, and each parameter entry
+states its unit.
+
+JSON layout (schema 2)::
+
+    schema_version, calib_version, command, seed, created, files[], warnings[], settings{}
+    estimates.<law>.<stage>.<param> = {value, stderr, ci95}  (+ chi2, n_points, aic, ...)
+    estimates.<law>.shift.<param>
+    power_law, stop_start                                   (data-level estimates)
+    models.<law>.parameters.<param> = {unit, median, q025, q975, best_fit}
+    models.<law>.log_evidence, log_evidence_err, converged, evidence{}, diagnostics{}
+    bayes_factors."<A>_vs_<B>" = {log, err, wording, favoured}
+
+Floats that are not finite are written as ``null`` and read back as NaN.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from calib.atomic import to_jsonable
+from calib.errors import CalibError
+
+SCHEMA_VERSION = 2
+
+
+class ResultsError(CalibError):
+    """A results document that cannot be read (wrong schema, wrong types)."""
+
+
+# ----------------------------------------------------------------------------------------
+# a small codec: dataclasses <-> JSON-compatible objects, driven by the type hints
+
+
+def from_jsonable(tp: Any, data: Any, where: str = "summary") -> Any:
+    """Rebuild an object of type ``tp`` from :func:`to_jsonable` output (validating types)."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return data
+    if origin in (typing.Union, types.UnionType):
+        if data is None and type(None) in args:
+            return None
+        others = [a for a in args if a is not type(None)]
+        errors = []
+        for a in others:
+            try:
+                return from_jsonable(a, data, where)
+            except ResultsError as exc:
+                errors.append(str(exc))
+        raise ResultsError(errors[0] if errors else f"{where}: unexpected null")
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(data, dict):
+            raise ResultsError(f"{where}: expected an object, got {type(data).__name__}")
+        custom = getattr(tp, "_from_json", None)
+        if custom is not None:
+            return custom(data, where)
+        hints = typing.get_type_hints(tp)
+        kwargs = {}
+        for f in dataclasses.fields(tp):
+            if f.name in data:
+                kwargs[f.name] = from_jsonable(hints[f.name], data[f.name], f"{where}.{f.name}")
+            elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ResultsError(f"{where}: missing key {f.name!r}")
+        return tp(**kwargs)
+    if origin is dict:
+        if not isinstance(data, dict):
+            raise ResultsError(f"{where}: expected an object, got {type(data).__name__}")
+        vt = args[1] if args else Any
+        return {str(k): from_jsonable(vt, v, f"{where}.{k}") for k, v in data.items()}
+    if origin in (list, tuple):
+        if not isinstance(data, list):
+            raise ResultsError(f"{where}: expected a list, got {type(data).__name__}")
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(args) != len(data):
+                raise ResultsError(f"{where}: expected {len(args)} items, got {len(data)}")
+            return tuple(
+                from_jsonable(a, v, f"{where}[{i}]")
+                for i, (a, v) in enumerate(zip(args, data, strict=True))
+            )
+        vt = args[0] if args else Any
+        items = [from_jsonable(vt, v, f"{where}[{i}]") for i, v in enumerate(data)]
+        return tuple(items) if origin is tuple else items
+    if tp is float:
+        if data is None:
+            return math.nan
+        if isinstance(data, bool) or not isinstance(data, int | float):
+            raise ResultsError(f"{where}: expected a number, got {data!r}")
+        return float(data)
+    if tp is int:
+        if isinstance(data, bool) or not isinstance(data, int):
+            raise ResultsError(f"{where}: expected an integer, got {data!r}")
+        return data
+    if tp is bool:
+        if not isinstance(data, bool):
+            raise ResultsError(f"{where}: expected true or false, got {data!r}")
+        return data
+    if tp is str:
+        if not isinstance(data, str):
+            raise ResultsError(f"{where}: expected text, got {data!r}")
+        return data
+    raise ResultsError(f"{where}: unsupported type {tp!r}")
+
+
+def _nan_pair() -> tuple[float, float]:
+    return (math.nan, math.nan)
+
+
+# ----------------------------------------------------------------------------------------
+# estimators
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A value with its standard error and a 95 % interval (SI units of its parameter)."""
+
+    value: float
+    stderr: float = math.nan
+    ci95: tuple[float, float] = field(default_factory=_nan_pair)
+
+
+@dataclass(frozen=True)
+class EmulatorCheck:
+    """The V_c(up) emulator against direct simulation at a fit's optimum."""
+
+    max_relative_difference: float | None
+    points_outside_table: int
+
+
+@dataclass(frozen=True)
+class StageFit:
+    """One least-squares fit of a law's parameters (one stage of the estimators).
+
+    ``parameters`` maps each fitted parameter to its estimate; ``x`` is the optimum in
+    the fit's coordinates ``coordinates`` (log10 of log-scale parameters). ``noise`` is
+    the noise scale fitted from the residuals when the data state no errors (relative
+    for V_c tables).
+    """
+
+    stage: str
+    parameters: dict[str, Estimate]
+    noise: float | None
+    chi2: float
+    n_points: int
+    aic: float
+    bic: float
+    correlations: dict[str, float] = field(default_factory=dict)
+    flagged: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    x: tuple[float, ...] = ()
+    coordinates: tuple[str, ...] = ()
+    emulator_check: EmulatorCheck | None = None
+
+    def __getitem__(self, name: str) -> Estimate:
+        return self.parameters[name]
+
+    _SCALARS = (
+        "stage",
+        "noise",
+        "chi2",
+        "n_points",
+        "aic",
+        "bic",
+        "correlations",
+        "flagged",
+        "notes",
+        "x",
+        "coordinates",
+        "emulator_check",
+    )
+
+    def _to_json(self) -> dict:
+        out = {name: to_jsonable(est) for name, est in self.parameters.items()}
+        out.update({k: to_jsonable(getattr(self, k)) for k in self._SCALARS})
+        out["parameter_names"] = list(self.parameters)
+        return out
+
+    @classmethod
+    def _from_json(cls, data: dict, where: str) -> StageFit:
+        names = data.get("parameter_names")
+        if not isinstance(names, list):
+            raise ResultsError(f"{where}: missing key 'parameter_names'")
+        params = {n: from_jsonable(Estimate, data.get(n), f"{where}.{n}") for n in names}
+        hints = typing.get_type_hints(cls)
+        kwargs = {
+            k: from_jsonable(hints[k], data[k], f"{where}.{k}") for k in cls._SCALARS if k in data
+        }
+        return cls(parameters=params, **kwargs)
+
+
+@dataclass(frozen=True)
+class LawEstimates:
+    """The estimator stages of one law ('analytic': closed forms; 'simulation')."""
+
+    stages: dict[str, StageFit]
+    shift: dict[str, float] = field(default_factory=dict)
+
+    def __getitem__(self, stage: str) -> StageFit:
+        return self.stages[stage]
+
+    def _to_json(self) -> dict:
+        return {
+            **{k: to_jsonable(v) for k, v in self.stages.items()},
+            "shift": to_jsonable(self.shift),
+        }
+
+    @classmethod
+    def _from_json(cls, data: dict, where: str) -> LawEstimates:
+        stages = {
+            k: from_jsonable(StageFit, v, f"{where}.{k}") for k, v in data.items() if k != "shift"
+        }
+        shift = from_jsonable(dict[str, float], data.get("shift", {}), f"{where}.shift")
+        return cls(stages, shift)
+
+
+@dataclass(frozen=True)
+class PowerLaw:
+    """V_c ~ k^-gamma over a range of stiffnesses, with each law's local exponent
+    -d ln V_c/d ln k at the geometric middle of the range (from its refined fit)."""
+
+    gamma: Estimate
+    k_range: tuple[float, float]
+    n_points: int
+    local_exponents: dict[str, float | None] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StopStartEstimate:
+    """Stop-start estimators of one table: the onset tau_N of the stiction spike and tau
+    from it via t* (eq. 5) beside the simulation-based fit of tau (SI)."""
+
+    path: str
+    model: str
+    onset_time: Estimate
+    amplitude: float
+    width_ln_time: float
+    chi2_step: float
+    tau_from_tstar: Estimate | None = None
+    theta_at_stop: float | None = None
+    tau_simulation: Estimate | None = None
+    chi2_simulation: float | None = None
+
+
+# ----------------------------------------------------------------------------------------
+# posteriors and evidence
+
+
+@dataclass(frozen=True)
+class PosteriorParameter:
+    """Marginal posterior of one parameter (SI): median, 95 % interval, best fit."""
+
+    unit: str
+    median: float
+    q025: float
+    q975: float
+    best_fit: float
+
+
+@dataclass(frozen=True)
+class ValueWithError:
+    """A value with its error."""
+
+    value: float
+    err: float
+
+
+@dataclass(frozen=True)
+class ThermodynamicEvidence:
+    value: float
+    err: float
+    mc_err: float
+    discretisation_err: float
+
+
+@dataclass(frozen=True)
+class Ladder:
+    beta: list[float]
+    mean_log_likelihood: list[float]
+    err: list[float]
+
+
+@dataclass(frozen=True)
+class EvidenceEstimates:
+    """ln Z by thermodynamic integration, with stepping stone, Laplace and BIC beside it."""
+
+    thermodynamic: ThermodynamicEvidence
+    stepping_stone: ValueWithError
+    laplace: float | None
+    bic: float | None
+    ladder: Ladder
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Sampler diagnostics of one law's posterior and evidence."""
+
+    acceptance_fraction: float
+    autocorr_time: dict[str, float]
+    n_steps: int
+    chain_over_tau: float
+    message: str
+    evidence_message: str
+    emulator_points_outside_table: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class ModelResult:
+    """Posterior, evidence and diagnostics of one law."""
+
+    parameters: dict[str, PosteriorParameter]
+    log_evidence: float
+    log_evidence_err: float
+    chi2: float
+    n_data: int
+    likelihood_parts: list[str]
+    converged: bool
+    diagnostics: Diagnostics
+    evidence: EvidenceEstimates
+
+
+@dataclass(frozen=True)
+class BayesFactorRecord:
+    """ln B of law A against law B, its error and Kass & Raftery's wording."""
+
+    log: float
+    err: float
+    wording: str
+    favoured: str
+
+
+# ----------------------------------------------------------------------------------------
+# provenance
+
+
+@dataclass(frozen=True)
+class HeaderRecord:
+    value: Any
+    error: float | None
+    raw: str
+    unit: str | None
+
+
+@dataclass(frozen=True)
+class FileRecord:
+    """A data file of the run: where it was, its hash and kind, its headers."""
+
+    path: str
+    sha256: str
+    kind: str
+    n_rows: int
+    metadata: dict[str, HeaderRecord] = field(default_factory=dict)
+    si_copy: str | None = None
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Everything ``calib fit`` found (the content of ``summary.json``)."""
+
+    calib_version: str
+    command: str
+    seed: int
+    created: str
+    files: list[FileRecord] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    settings: dict[str, Any] = field(default_factory=dict)
+    estimates: dict[str, LawEstimates] = field(default_factory=dict)
+    power_law: PowerLaw | None = None
+    stop_start: list[StopStartEstimate] = field(default_factory=list)
+    models: dict[str, ModelResult] = field(default_factory=dict)
+    bayes_factors: dict[str, BayesFactorRecord] = field(default_factory=dict)
+    schema_version: int = SCHEMA_VERSION
+    #: posterior samples by law and parameter (SI); in memory only, not in summary.json
+    posterior_samples: dict[str, dict[str, Any]] = field(
+        default_factory=dict, repr=False, compare=False, metadata={"json": False}
+    )
+
+    @property
+    def laws(self) -> list[str]:
+        """Law keys of the run, in the order they were fitted."""
+        seen = list(self.settings.get("models", [])) or list(self.estimates) or list(self.models)
+        return [m for m in seen if m in self.estimates or m in self.models]
+
+    def preferred(self) -> str | None:
+        """The law with the largest evidence, or None before the Bayesian stage."""
+        if not self.models:
+            return None
+        return max(self.models, key=lambda m: self.models[m].log_evidence)
+
+    def replace(self, **changes) -> FitResult:
+        return dataclasses.replace(self, **changes)
+
+    def summary(self) -> str:
+        """The text summary ``calib fit`` prints."""
+        from calib.presentation import summary_text
+
+        return summary_text(self)
+
+    def _repr_html_(self) -> str:
+        from html import escape
+
+        return f"<pre>{escape(self.summary())}</pre>"
+
+    # ----- JSON -----------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """The JSON document (a dict of JSON-compatible values)."""
+        out = {
+            f.name: to_jsonable(getattr(self, f.name))
+            for f in dataclasses.fields(self)
+            if f.metadata.get("json", True)
+        }
+        out.update(compatibility_keys(self.bayes_factors))
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "summary.json") -> FitResult:
+        if not isinstance(data, dict):
+            raise ResultsError(f"{where}: expected a JSON object")
+        version = data.get("schema_version", 1)
+        if not isinstance(version, int) or version > SCHEMA_VERSION:
+            raise ResultsError(
+                f"{where}: schema_version {version!r} is newer than this calib reads "
+                f"({SCHEMA_VERSION}); upgrade calib"
+            )
+        if version < SCHEMA_VERSION:
+            raise ResultsError(
+                f"{where}: schema_version {version} was written by an older calib; refit with "
+                "this version (results are not migrated)"
+            )
+        known = {f.name for f in dataclasses.fields(cls) if f.metadata.get("json", True)}
+        trimmed = {k: v for k, v in data.items() if k in known}
+        return from_jsonable(cls, trimmed, where)
+
+    @classmethod
+    def from_json(cls, text: str, where: str = "summary.json") -> FitResult:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ResultsError(
+                f"{where} is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
+            ) from None
+        return cls.from_dict(data, where)
+
+    @classmethod
+    def read(cls, path: str | Path) -> FitResult:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise ResultsError(f"{str(path)!r} is not UTF-8 text: {exc}") from None
+        return cls.from_json(text, str(path))
+
+
+def bayes_factor_key(a: str, b: str) -> str:
+    """Key of ln B(a vs b) in :attr:`FitResult.bayes_factors`."""
+    return f"{a}_vs_{b}"
+
+
+def compatibility_keys(bayes_factors: dict[str, BayesFactorRecord]) -> dict[str, Any]:
+    """The schema-1 keys of the paper's comparison, kept while models I and II are fitted."""
+    record = bayes_factors.get(bayes_factor_key("II", "I"))
+    if record is None:
+        return {}
+    return {
+        "log_bayes_factor_II_vs_I": to_jsonable(record.log),
+        "log_bayes_factor_err": to_jsonable(record.err),
+        "preferred_model": record.favoured,
+        "bayes_factor_wording": record.wording,
+    }
