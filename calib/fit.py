@@ -221,9 +221,11 @@ def run_fit(files, settings: FitSettings, *, command: str = "") -> Path:
     Writes DIR/summary.json after every stage (an interrupted run keeps what it
     finished), DIR/chains.h5 (emcee HDF5 backend; ``settings.resume`` continues it),
     DIR/samples_<M>.csv, DIR/predictive.csv, DIR/data/ (the data in SI) and the
-    report (report.html, report.md, figures/).
+    report (report.html, report.md, figures/). Holds DIR's lock while it writes
+    (:mod:`calib.io.lock`): another run there raises ``OutputDirectoryInUse``.
     """
     from calib.io import load_experiment
+    from calib.io.lock import lock_output_dir
     from calib.likelihood import VcObservations
     from calib.report import write_json_atomic
 
@@ -237,56 +239,57 @@ def run_fit(files, settings: FitSettings, *, command: str = "") -> Path:
     experiment = load_experiment(files)
     out = Path(settings.out_dir) if settings.out_dir else default_out_dir(files)
     out.mkdir(parents=True, exist_ok=True)
-    notes: list[str] = list(experiment.warnings)
-    fixed = _fixed_parameters(experiment, notes)
-    vc_tables = list(experiment.vc_tables)
-    stop_tables = list(experiment.stop_start_tables)
-    if experiment.traces:
-        extra_vc, extra_stops = _trace_features(experiment.traces, out, notes)
-        vc_tables += extra_vc
-        stop_tables += extra_stops
-    if not vc_tables and not stop_tables:
-        raise CalibError("no critical-velocity or stop-start data among the files")
+    with lock_output_dir(out, command=command):  # one run per output directory
+        notes: list[str] = list(experiment.warnings)
+        fixed = _fixed_parameters(experiment, notes)
+        vc_tables = list(experiment.vc_tables)
+        stop_tables = list(experiment.stop_start_tables)
+        if experiment.traces:
+            extra_vc, extra_stops = _trace_features(experiment.traces, out, notes)
+            vc_tables += extra_vc
+            stop_tables += extra_stops
+        if not vc_tables and not stop_tables:
+            raise CalibError("no critical-velocity or stop-start data among the files")
 
-    summary: dict = {
-        "calib_version": __version__,
-        "command": command,
-        "seed": settings.seed,
-        "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        "files": [],
-        "warnings": notes,
-        "settings": _settings_dict(settings, fixed),
-        "estimates": {},
-    }
-    summary["files"] = _write_data_copies(experiment, out)
-    write_json_atomic(out / "summary.json", summary)
-
-    data = VcObservations.from_tables(vc_tables) if vc_tables else None
-    fits = {}
-    if data is not None:
-        fits = _estimate(data, fixed, settings, summary, log)
-        write_json_atomic(out / "summary.json", summary)
-    if stop_tables:
-        _estimate_stop_start(stop_tables, fits, fixed, settings, summary, out, log)
+        summary: dict = {
+            "calib_version": __version__,
+            "command": command,
+            "seed": settings.seed,
+            "created": datetime.now(UTC).isoformat(timespec="seconds"),
+            "files": [],
+            "warnings": notes,
+            "settings": _settings_dict(settings, fixed),
+            "estimates": {},
+        }
+        summary["files"] = _write_data_copies(experiment, out)
         write_json_atomic(out / "summary.json", summary)
 
-    if settings.posterior and data is not None:
-        _bayes(data, fits, fixed, settings, summary, out, log, stop_tables=stop_tables)
-        write_json_atomic(out / "summary.json", summary)
-    elif settings.posterior:
-        notes.append("no critical-velocity data: posteriors and evidence were not computed")
+        data = VcObservations.from_tables(vc_tables) if vc_tables else None
+        fits = {}
+        if data is not None:
+            fits = _estimate(data, fixed, settings, summary, log)
+            write_json_atomic(out / "summary.json", summary)
+        if stop_tables:
+            _estimate_stop_start(stop_tables, fits, fixed, settings, summary, out, log)
+            write_json_atomic(out / "summary.json", summary)
 
-    summary["warnings"] = list(dict.fromkeys(summary["warnings"]))
-    write_json_atomic(out / "summary.json", summary)
-    log("writing the report")
-    from calib.report import build_report
+        if settings.posterior and data is not None:
+            _bayes(data, fits, fixed, settings, summary, out, log, stop_tables=stop_tables)
+            write_json_atomic(out / "summary.json", summary)
+        elif settings.posterior:
+            notes.append("no critical-velocity data: posteriors and evidence were not computed")
 
-    try:
-        build_report(out)
-    except CalibError as exc:
-        summary["warnings"].append(f"report not written: {exc}")
+        summary["warnings"] = list(dict.fromkeys(summary["warnings"]))
         write_json_atomic(out / "summary.json", summary)
-    return out
+        log("writing the report")
+        from calib.report import build_report
+
+        try:
+            build_report(out)
+        except CalibError as exc:
+            summary["warnings"].append(f"report not written: {exc}")
+            write_json_atomic(out / "summary.json", summary)
+        return out
 
 
 def _settings_dict(settings: FitSettings, fixed) -> dict:

@@ -18,9 +18,15 @@ Stages, each saved in the output directory as soon as it is done:
   5. report.html / report.md with figures, summary.json, samples and chains.
 
 An interrupted run keeps the stages it finished; --resume continues the chains.
+One run at a time per output directory: a second run on a directory in use stops
+at once (exit status 2) and names the run that holds it (DIR/.calib.lock).
 
 example:  calib fit data/hexadecane.csv            (writes reports/hexadecane/)
 """
+
+
+#: what a run refused by a directory in use can do (calib.io.lock.OutputDirectoryInUse)
+IN_USE_REMEDY = "wait until that run finishes, or write elsewhere with --out DIR"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -58,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     from calib.errors import InputError
     from calib.fit import FitSettings, format_summary, run_fit
+    from calib.io.lock import OutputDirectoryInUse
 
     for name in ("walkers", "max_steps", "temperatures"):
         value = getattr(args, name)
@@ -80,7 +87,10 @@ def run(args: argparse.Namespace) -> int:
         posterior=not args.no_posterior,
     )
     command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
-    out = run_fit([Path(f) for f in args.files], settings, command=command)
+    try:
+        out = run_fit([Path(f) for f in args.files], settings, command=command)
+    except OutputDirectoryInUse as exc:
+        raise exc.with_remedy(IN_USE_REMEDY) from None
     summary = json.loads((out / "summary.json").read_text())
     print(format_summary(summary))
     print(f"\nwrote {out / 'summary.json'}")

@@ -16,6 +16,8 @@ without fitting or simulating anything. Writes, each atomically:
   DIR/figures/*.png     the figures
 
 Parts missing from a partial run are skipped and listed in the report.
+A directory in use by a running 'calib fit' or 'calib run' is refused (exit
+status 2): its run writes the report itself when it finishes.
 
 example:
   calib report reports/hexadecane
@@ -27,9 +29,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import contextlib
+    from pathlib import Path
+
+    from calib.io.lock import OutputDirectoryInUse, lock_output_dir
     from calib.report import build_report
 
-    paths = build_report(args.directory)
+    directory = Path(args.directory)
+    # the report reads chains.h5 and rewrites report.*: not while a run writes there
+    # (a missing directory goes on to build_report, which says what is wrong with it)
+    lock = (
+        lock_output_dir(directory, command=f"calib report {args.directory}")
+        if directory.is_dir()
+        else contextlib.nullcontext()
+    )
+    try:
+        with lock:
+            paths = build_report(directory)
+    except OutputDirectoryInUse as exc:
+        raise exc.with_remedy("wait until that run finishes; it writes the report itself") from None
     for path in paths.all():
         print(path)
     return 0
