@@ -20,8 +20,12 @@ def reproduction(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("paper")
     settings = replace(quick_settings(load_pipeline(PIPELINE)), out_dir=out)
-    run_paper(settings)
+    STAGES.clear()
+    run_paper(settings, progress=STAGES.append)
     return out, json.loads((out / "numbers.json").read_text())
+
+
+STAGES: list[str] = []
 
 
 def claim(numbers, start):
@@ -60,9 +64,59 @@ def test_spec_numbers(reproduction, start, value, rel):
 
 def test_paper_claims_flagged(reproduction):
     _, numbers = reproduction
-    assert claim(numbers, "V_H(I) at 440 N/m")["agrees"] is False
-    assert claim(numbers, "Fig. 6: loop narrower")["agrees"] is True
-    assert claim(numbers, "hysteresis loop widens")["agrees"] is False
+    assert claim(numbers, "V_H(I) at 440 N/m")["agrees_with_paper"] is False
+    assert claim(numbers, "V_H(I) at 440 N/m")["agrees_with_expected"] is True
+    assert claim(numbers, "Fig. 6: loop narrower")["agrees_with_paper"] is True
+    assert claim(numbers, "hysteresis loop widens")["agrees_with_paper"] is False
+
+
+# values that SPEC.md derives or measures and the paper does not print (SPEC 4, 6, 7)
+DERIVED = [
+    ("V_H(I) at 3.5 kN/m", 0.475, "§6"),
+    ("V~_H(I) at 3.5 kN/m", 0.285, "§6"),
+    ("V_H(II) = V_c(II) down", 0.3639, "§6"),
+    ("V~_c(II) up on the ramp grid", 0.238, "§6"),
+    ("V_c(II) up at 3.5 kN/m, converged", 0.3955, "§6"),
+    ("a1(II) at 3.5 kN/m, corrected", 102.55, "§4"),
+    ("a1(II) at 3.5 kN/m, printed", 88.27, "§6"),
+    ("unstable-cycle radius", 0.001898, "§4"),
+]
+
+
+@pytest.mark.parametrize(("start", "value", "section"), DERIVED)
+def test_derived_values_are_not_in_the_paper_column(reproduction, start, value, section):
+    _, numbers = reproduction
+    row = claim(numbers, start)
+    assert row["paper"] is None
+    assert row["agrees_with_paper"] is None
+    assert row["expected"] == value
+    assert row["expected_source"].startswith(f"SPEC.md {section}")
+    assert row["agrees_with_expected"] is True
+
+
+def test_every_row_says_where_its_references_come_from(reproduction):
+    _, numbers = reproduction
+    for row in numbers["claims"]:
+        assert row["paper"] is not None or row["expected"] is not None, row["quantity"]
+        for ref in ("paper", "expected"):
+            assert (row[ref] is None) == (row[f"{ref}_source"] is None), row["quantity"]
+
+
+SEED = Path("/work/shared/seed/000_7dc1c0751a8da258.txt")
+# how the paper's text spells a number it prints
+SPELLED = {7.0e4: "7 \\times 10^4", 10.0: "10 \\ \\mu"}
+
+
+@pytest.mark.skipif(not SEED.is_file(), reason="the paper's text is not on this machine")
+def test_paper_column_holds_only_printed_numbers(reproduction):
+    """Each number in the 'paper' column occurs in the paper's text (independent of SPEC)."""
+    _, numbers = reproduction
+    text = SEED.read_text()
+    printed = [r for r in numbers["claims"] if isinstance(r["paper"], float)]
+    assert len(printed) >= 8
+    for row in printed:
+        spelled = SPELLED.get(row["paper"], f"{row['paper']:g}")
+        assert spelled in text, (row["quantity"], spelled)
 
 
 def test_hysteresis_width(reproduction):
@@ -93,5 +147,25 @@ def test_report_is_self_contained(reproduction):
     start = html.index("data:image/png;base64,") + len("data:image/png;base64,")
     assert base64.b64decode(html[start : html.index('"', start)])[:8] == b"\x89PNG\r\n\x1a\n"
     assert "<script" not in html and "http://" not in html
-    assert (out / "report.md").read_text().startswith("# Batista & Carlson")
+    assert (out / "report.md").read_text().startswith("# Batista and Carlson")
     assert sum(p.stat().st_size for p in out.rglob("*") if p.is_file()) < 2_000_000
+
+
+def test_report_tables_have_the_derivation_column(reproduction):
+    out, _ = reproduction
+    html = (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    assert "<th>paper</th><th>expected (derivation)</th><th>calib</th>" in html
+    assert "| quantity | paper | expected (derivation) | calib |" in md
+    # the radius row: no paper value, the derived one with its source
+    row = next(line for line in md.splitlines() if line.startswith("| unstable-cycle radius"))
+    cells = [c.strip() for c in row.strip("|").split(" | ")]
+    assert cells[1] == "-"
+    assert cells[2] == "0.001898"
+    assert "SPEC.md §4" in cells[-1]
+
+
+def test_progress_callback_hears_every_stage(reproduction):
+    assert [line.split(" ", 1)[0] for line in STAGES[:7]] == [f"{i}/7" for i in range(1, 8)]
+    assert "Fig. 4" in STAGES[2] and "hysteresis" in STAGES[6]
+    assert STAGES[-1].startswith("drawing the figures")
