@@ -580,10 +580,14 @@ def _read_validation(
 # running
 
 
-def run_pipeline(pipeline, *, out_dir: str | Path | None = None) -> list[Path]:
+def run_pipeline(
+    pipeline, *, out_dir: str | Path | None = None, progress: Callable | None = None
+) -> list[Path]:
     """Run a loaded pipeline; returns the files and directories it wrote.
 
     ``out_dir`` (e.g. ``calib run --out``) overrides the pipeline's ``[output] dir``.
+    ``progress(message)`` is called at each stage of a validation or paper pipeline
+    (a fit pipeline reports through its ``[sampler] progress``).
     """
     from dataclasses import replace
 
@@ -599,13 +603,13 @@ def run_pipeline(pipeline, *, out_dir: str | Path | None = None) -> list[Path]:
     if isinstance(pipeline, ValidationPipeline):
         if out_dir is not None:
             pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_validation(pipeline, command=command)
+        return run_validation(pipeline, command=command, progress=progress)
     from calib.paper import PaperSettings, run_paper
 
     if isinstance(pipeline, PaperSettings):
         if out_dir is not None:
             pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_paper(pipeline)
+        return run_paper(pipeline, progress=progress, command=command)
     raise TypeError(f"not a pipeline: {pipeline!r}")
 
 
@@ -698,6 +702,16 @@ def run_validation(
 ) -> list[Path]:
     """Generate, fit and score every (true model, replica); writes validation.json and
     a small HTML report into ``pipeline.out_dir`` and returns the files written."""
+    from calib.io.lock import lock_output_dir
+
+    out = Path(pipeline.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with lock_output_dir(out, command=command):  # one run per output directory
+        return _run_validation_locked(pipeline, out, command, progress)
+
+
+def _run_validation_locked(pipeline, out: Path, command: str, progress) -> list[Path]:
+    """The body of :func:`run_validation`, run while ``out``'s lock is held."""
     from dataclasses import replace
 
     import numpy as np
@@ -706,7 +720,6 @@ def run_validation(
     from calib.io import write_vc_table
     from calib.report.io import write_json_atomic
 
-    out = Path(pipeline.out_dir)
     (out / "data").mkdir(parents=True, exist_ok=True)
     results: list[ReplicaResult] = []
     for m_index, (model, truth) in enumerate(sorted(pipeline.truths.items())):

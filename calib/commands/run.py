@@ -19,6 +19,9 @@ Paths in the file are relative to the file; quantities may carry units ("2 s",
 "1 1/um"). Every problem with the file (unknown key, wrong type, bad quantity,
 missing data file) is listed at once. See pipelines/README.md for the schema.
 
+Stage lines go to stderr as the run proceeds (--quiet: none). One run at a time per
+output directory: a second run on a directory in use stops at once (exit status 2).
+
 example:  calib run pipelines/batista_carlson_1998.toml --out /tmp/paper
 """
 
@@ -29,19 +32,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", metavar="DIR", default=None, help="output directory (overrides [output] dir)"
     )
     parser.add_argument("--check", action="store_true", help="only validate the file; run nothing")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from calib.io.lock import OutputDirectoryInUse
     from calib.pipeline import load_pipeline, run_pipeline
 
     pipeline = load_pipeline(args.pipeline)
     if args.check:
         print(f"{args.pipeline}: a valid {pipeline.kind} pipeline")
         return 0
-    written = run_pipeline(pipeline, out_dir=Path(args.out) if args.out else None)
+    try:
+        written = run_pipeline(
+            pipeline,
+            out_dir=Path(args.out) if args.out else None,
+            progress=None if args.quiet else StageLines(sys.stderr),
+        )
+    except OutputDirectoryInUse as exc:
+        raise exc.with_remedy(
+            "wait until that run finishes, or write elsewhere with --out DIR "
+            "(or the pipeline's [output] dir)"
+        ) from None
     cwd = Path.cwd()
     for path in written:
         path = Path(path)
@@ -51,3 +66,18 @@ def run(args: argparse.Namespace) -> int:
             shown = path
         print(f"wrote {shown}", file=sys.stdout)
     return 0
+
+
+class StageLines:
+    """The progress callback of ``calib run``: one line per stage on ``stream``,
+    stamped with the time since the run started, e.g. ``[  12.3 s] Fig. 4: ...``."""
+
+    def __init__(self, stream):
+        import time
+
+        self._clock = time.perf_counter
+        self._t0 = self._clock()
+        self._stream = stream
+
+    def __call__(self, message: str) -> None:
+        print(f"[{self._clock() - self._t0:7.1f} s] {message}", file=self._stream, flush=True)

@@ -169,3 +169,45 @@ def test_progress_callback_hears_every_stage(reproduction):
     assert [line.split(" ", 1)[0] for line in STAGES[:7]] == [f"{i}/7" for i in range(1, 8)]
     assert "Fig. 4" in STAGES[2] and "hysteresis" in STAGES[6]
     assert STAGES[-1].startswith("drawing the figures")
+
+
+SMALL_PIPELINE = """\
+kind = "paper"
+[traces]
+duration_I = "300 s"
+duration_II = "60 s"
+[phase_diagram]
+count = 2
+ramp_stiffnesses = ["3.5 kN/m"]
+[bifurcation_I]
+dwells = [400.0]
+v_range = [0.28, 0.29]
+dv = 0.002
+[bifurcation_II]
+stiffnesses = ["3.5 kN/m"]
+unstable_cycles = 1
+[phase_portrait]
+positions = [0.5]
+[hysteresis]
+count = 2
+tolerance = 1e-5
+"""
+
+
+def test_cli_prints_stage_lines_on_stderr(tmp_path, capsys):
+    from calib.cli import main
+
+    pipeline = tmp_path / "small_paper.toml"
+    pipeline.write_text(SMALL_PIPELINE)
+    out = tmp_path / "out"
+    assert main(["run", str(pipeline), "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    stages = [line for line in captured.err.splitlines() if line.startswith("[")]
+    assert len(stages) == 8
+    assert all(line.split("] ", 1)[1] for line in stages)
+    assert "] 1/7 " in stages[0] and "] 7/7 " in stages[6]
+    assert f"wrote {out / 'report.html'}" in captured.out.splitlines()[-1]
+    assert (out / "report.html").is_file()
+    assert not (out / ".calib.lock").exists()
+    assert main(["run", str(pipeline), "--out", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().err == ""

@@ -166,3 +166,13 @@ def test_report_refuses_a_directory_in_use(held, capsys):
     assert "it writes the report itself" in err
     assert "Traceback" not in err
     assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
+
+
+def test_paper_pipeline_refuses_a_directory_in_use(held, capsys):
+    out, proc = held
+    pipeline = ROOT / "pipelines" / "batista_carlson_1998.toml"
+    assert main(["run", str(pipeline), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"pid {proc.pid}" in err
+    assert "--out DIR" in err and "[output] dir" in err
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
