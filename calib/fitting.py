@@ -394,24 +394,32 @@ def run_fit(
     progress: ProgressCallback | None = None,
 ) -> Path:
     """:func:`fit` into ``out_dir`` (default ``reports/<stem of the first file>``), then
-    the report; returns the output directory."""
+    the report; returns the output directory.
+
+    Holds the directory's lock while it writes (:mod:`calib.io.lock`): another run there
+    raises ``OutputDirectoryInUse`` before anything is touched.
+    """
+    from calib.io.lock import lock_output_dir
+
     files = [Path(f) for f in files]
     out = Path(out_dir) if out_dir else default_out_dir(files)
-    fit(files, settings, out_dir=out, command=command, progress=progress)
-    log.info("writing the report")
-    from calib.reporting import build_report
+    out.mkdir(parents=True, exist_ok=True)
+    with lock_output_dir(out, command=command):  # one run per output directory
+        fit(files, settings, out_dir=out, command=command, progress=progress)
+        log.info("writing the report")
+        from calib.reporting import build_report
 
-    try:
-        build_report(out)
-    except CalibError as exc:
-        result = FitResult.read(out / SUMMARY_NAME)
-        message = f"report not written: {exc}"
-        from calib.atomic import atomic_write_text
+        try:
+            build_report(out)
+        except CalibError as exc:
+            result = FitResult.read(out / SUMMARY_NAME)
+            message = f"report not written: {exc}"
+            from calib.atomic import atomic_write_text
 
-        atomic_write_text(
-            out / SUMMARY_NAME, result.replace(warnings=[*result.warnings, message]).to_json()
-        )
-        log.warning(message)
+            atomic_write_text(
+                out / SUMMARY_NAME, result.replace(warnings=[*result.warnings, message]).to_json()
+            )
+            log.warning(message)
     return out
 
 

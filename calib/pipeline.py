@@ -586,8 +586,9 @@ def _read_validation(doc: ValidationDocument, path, base, problems, check_files)
 def run_pipeline(pipeline, *, out_dir: str | Path | None = None, progress=None) -> list[Path]:
     """Run a loaded pipeline; returns the files and directories it wrote.
 
-    ``out_dir`` (e.g. ``calib run --out``) overrides the pipeline's ``[output] dir``;
-    ``progress`` is passed to long stages.
+    ``out_dir`` (e.g. ``calib run --out``) overrides the pipeline's ``[output] dir``.
+    ``progress`` is passed on: ``progress(label, done, total)`` for fits, and called with
+    one line of text at each stage of a paper pipeline.
     """
     command = f"calib run {pipeline.path}"
     if isinstance(pipeline, FitPipeline):
@@ -607,7 +608,7 @@ def run_pipeline(pipeline, *, out_dir: str | Path | None = None, progress=None) 
     if isinstance(pipeline, PaperSettings):
         if out_dir is not None:
             pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_paper(pipeline)
+        return run_paper(pipeline, progress=progress, command=command)
     raise TypeError(f"not a pipeline: {pipeline!r}")
 
 
@@ -668,6 +669,17 @@ def run_validation(
     small HTML report into ``pipeline.out_dir`` and returns the files written."""
     import logging
 
+    from calib.io.lock import lock_output_dir
+
+    log = logging.getLogger(__name__)
+    out = Path(pipeline.out_dir)
+    (out / "data").mkdir(parents=True, exist_ok=True)
+    with lock_output_dir(out, command=command):  # one run per output directory
+        return _run_validation_locked(pipeline, out, command, progress, log)
+
+
+def _run_validation_locked(pipeline, out: Path, command: str, progress, log) -> list[Path]:
+    """The body of :func:`run_validation`, run while ``out``'s lock is held."""
     import numpy as np
 
     from calib.atomic import write_json_atomic
@@ -675,9 +687,6 @@ def run_validation(
     from calib.io import write_vc_table
     from calib.laws import get_law
 
-    log = logging.getLogger(__name__)
-    out = Path(pipeline.out_dir)
-    (out / "data").mkdir(parents=True, exist_ok=True)
     results: list[ReplicaResult] = []
     for m_index, (model, truth) in enumerate(sorted(pipeline.truths.items())):
         law = get_law(model)

@@ -19,9 +19,15 @@ Stages, each saved in the output directory as soon as it is done:
   5. report.html / report.md with figures, summary.json, samples and chains.
 
 An interrupted run keeps the stages it finished; --resume continues the chains.
+One run at a time per output directory: a second run on a directory in use stops
+at once (exit status 2) and names the run that holds it (DIR/.calib.lock).
 
 example:  calib fit data/hexadecane.csv            (writes reports/hexadecane/)
 """
+
+
+#: what a run refused by a directory in use can do (calib.io.lock.OutputDirectoryInUse)
+IN_USE_REMEDY = "wait until that run finishes, or write elsewhere with --out DIR"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -68,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     from calib.commands.options import fit_settings_from, parse_models, progress_reporter
     from calib.errors import InputError
     from calib.fitting import run_fit
+    from calib.io.lock import OutputDirectoryInUse
     from calib.results import FitResult
 
     missing = [f for f in args.files if not Path(f).is_file()]
@@ -85,14 +92,17 @@ def run(args: argparse.Namespace) -> int:
         posterior=not args.no_posterior,
     )
     command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
-    with progress_reporter(enabled=not args.quiet) as progress:
-        out = run_fit(
-            [Path(f) for f in args.files],
-            settings,
-            out_dir=Path(args.out) if args.out else None,
-            command=command,
-            progress=progress,
-        )
+    try:
+        with progress_reporter(enabled=not args.quiet) as progress:
+            out = run_fit(
+                [Path(f) for f in args.files],
+                settings,
+                out_dir=Path(args.out) if args.out else None,
+                command=command,
+                progress=progress,
+            )
+    except OutputDirectoryInUse as exc:
+        raise exc.with_remedy(IN_USE_REMEDY) from None
     print(FitResult.read(out / "summary.json").summary())
     print(f"\nwrote {out / 'summary.json'}")
     if (out / "report.html").exists():

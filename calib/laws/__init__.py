@@ -24,12 +24,9 @@ from calib.laws.healing_melting import (
     HealingMeltingLaw,
     Scales,
 )
-from calib.laws.model_i import ModelI
-from calib.laws.model_ii import ModelII
+from calib.laws.model_i import MODEL_I, ModelI
+from calib.laws.model_ii import MODEL_II, ModelII
 from calib.laws.registry import available_laws, get_law, law_classes
-
-MODEL_I = get_law("I")
-MODEL_II = get_law("II")
 
 __all__ = [
     "MODEL_I",

@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from calib.laws.healing_melting import FrictionParameters, HealingMeltingLaw
+from calib.laws.registry import get_law
 
 
 class ModelI(HealingMeltingLaw):
@@ -67,11 +68,16 @@ class ModelI(HealingMeltingLaw):
 
     def k_max(self, params: FrictionParameters) -> float:
         """Delta (sigma alpha - beta/tau), N/m (0 when steady sliding is stable at every k)."""
-        return max(params.delta_theta * (params.load * params.alpha - params.beta / params.tau),
-                   0.0)
+        return max(
+            params.delta_theta * (params.load * params.alpha - params.beta / params.tau), 0.0
+        )
 
     @staticmethod
     def printed_hopf_velocity(tau, alpha, k, *, load=0.1, beta=6e4, theta_M=1.0):
         """Eq. (17) exactly as printed (theta_m = 0); right only for theta_M = 1 (m/s)."""
         with np.errstate(invalid="ignore", divide="ignore"):
             return theta_M**2 / (alpha * tau) * (1 - k / ((load * alpha - beta / tau) * theta_M))
+
+
+#: the registered instance
+MODEL_I = get_law(ModelI.name)

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from calib.laws.healing_melting import FrictionParameters, HealingMeltingLaw
+from calib.laws.registry import get_law
 
 
 class ModelII(HealingMeltingLaw):
@@ -82,3 +83,7 @@ class ModelII(HealingMeltingLaw):
                 / (alpha * tau)
                 * (np.sqrt(alpha * tau * load * theta_M / (k * tau + beta)) - 1.0)
             )
+
+
+#: the registered instance
+MODEL_II = get_law(ModelII.name)

@@ -55,7 +55,7 @@ def law_colour(key: str) -> str:
 
 
 class _ByLaw(dict):
-    """``MODEL_COLOURS[key]``: :func:`law_colour` as a mapping."""
+    """``MODEL_COLOURS[key]``: :func:`law_colour` as a mapping of the laws shown so far."""
 
     def __missing__(self, key):
         return law_colour(key)
@@ -64,8 +64,9 @@ class _ByLaw(dict):
         return law_colour(key)
 
 
-#: one colour per friction law, used for its curves, bands, corner plot and traces
+#: one colour per friction law (see :func:`law_colour`)
 MODEL_COLOURS = _ByLaw()
+
 #: measured V_c with stiffness increasing (up) and decreasing (down)
 DIRECTION_COLOURS = {"up": OKABE_ITO["black"], "down": OKABE_ITO["bluish_green"]}
 DIRECTION_MARKERS = {"up": "o", "down": "s"}

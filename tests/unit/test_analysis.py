@@ -96,9 +96,7 @@ def test_lyapunov_coefficient_model_II_corrected():
     assert a1 == pytest.approx(102.55, abs=0.01)
     printed = nd.alpha / 8 * (3 / nd.tau - 1)
     assert printed == pytest.approx(88.27, abs=0.01)
-    assert lyapunov_coefficient_numeric(MODEL_II, nd.tau, nd.alpha) == pytest.approx(
-        a1, rel=1e-6
-    )
+    assert lyapunov_coefficient_numeric(MODEL_II, nd.tau, nd.alpha) == pytest.approx(a1, rel=1e-6)
 
 
 @pytest.mark.parametrize(("tau", "alpha"), [(10.0, 5.0), (0.5, 8.0), (3.0, 2.0), (0.02, 150.0)])

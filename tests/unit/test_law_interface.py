@@ -90,8 +90,12 @@ def test_specs_derive_the_sampled_coordinates():
 
 
 def test_invalid_is_vectorised_over_parameter_sets():
-    values = {"tau": np.array([1.0, 1.0]), "alpha": np.array([1e6, 1e6]),
-              "theta_m": np.zeros(2), "theta_M": np.array([1.0, -0.1])}
+    values = {
+        "tau": np.array([1.0, 1.0]),
+        "alpha": np.array([1e6, 1e6]),
+        "theta_m": np.zeros(2),
+        "theta_M": np.array([1.0, -0.1]),
+    }
     assert list(MODEL_II.invalid(values)) == [False, True]
 
 
@@ -118,8 +122,9 @@ def test_numerical_defaults_of_the_family_agree_with_closed_forms(request):
     law = get_law("numerical-p1")
     request.addfinalizer(lambda: unregister("numerical-p1"))
     tau, alpha = 0.11667, 28.571
-    assert law.hopf_velocity(tau, alpha) == pytest.approx(MODEL_II.hopf_velocity(tau, alpha),
-                                                           rel=1e-9)
+    assert law.hopf_velocity(tau, alpha) == pytest.approx(
+        MODEL_II.hopf_velocity(tau, alpha), rel=1e-9
+    )
     assert law.lyapunov_coefficient(tau, alpha) == pytest.approx(
         MODEL_II.lyapunov_coefficient(tau, alpha), rel=1e-6
     )

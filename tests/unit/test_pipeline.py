@@ -214,12 +214,16 @@ def fake_result(truth_model: str):
 
     def model(alpha, log_z):
         ev = EvidenceEstimates(
-            ThermodynamicEvidence(log_z, 0.1, 0.1, 0.0), ValueWithError(log_z, 0.1), None, None,
+            ThermodynamicEvidence(log_z, 0.1, 0.1, 0.0),
+            ValueWithError(log_z, 0.1),
+            None,
+            None,
             Ladder([], [], []),
         )
         diag = Diagnostics(0.5, {}, 100, 50.0, "", "")
-        return ModelResult({"tau": par(2.1, 1.5, 2.9), "alpha": alpha}, log_z, 0.1, 1.0, 3,
-                           [], True, diag, ev)
+        return ModelResult(
+            {"tau": par(2.1, 1.5, 2.9), "alpha": alpha}, log_z, 0.1, 1.0, 3, [], True, diag, ev
+        )
 
     lz = {"I": 1.0, "II": 4.0} if truth_model == "II" else {"I": 4.0, "II": 3.0}
     models = {
@@ -227,8 +231,15 @@ def fake_result(truth_model: str):
         "II": model(par(1e6, 0.9e6, 1.1e6), lz["II"]),
     }
     bf = BayesFactorRecord(lz["II"] - lz["I"], 0.1, "", "II" if lz["II"] > lz["I"] else "I")
-    return FitResult("test", "", 1, "", settings={"models": ["I", "II"]}, models=models,
-                     bayes_factors={"II_vs_I": bf})
+    return FitResult(
+        "test",
+        "",
+        1,
+        "",
+        settings={"models": ["I", "II"]},
+        models=models,
+        bayes_factors={"II_vs_I": bf},
+    )
 
 
 VALIDATION = """
