@@ -36,3 +36,7 @@ class DataError(CalibError, ValueError):
 
 class CalibWarning(UserWarning):
     """Something a user should know about a result (a default relied on, a failed check)."""
+
+
+class LawDefinitionError(CalibError, TypeError):
+    """A friction-law class that misses a required part (raised when it is defined)."""

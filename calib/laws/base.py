@@ -28,7 +28,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from calib.errors import CalibError, InputError
+from calib.errors import InputError, LawDefinitionError
 from calib.units import SI_UNITS
 
 SCALES = ("linear", "log")
@@ -37,10 +37,6 @@ PRIOR_DISTRIBUTIONS = ("log-uniform", "uniform", "normal", "truncated-normal")
 
 #: measured quantities an observable can predict (see :mod:`calib.observables`)
 KNOWN_OBSERVABLES = frozenset({"critical_velocity", "stop_start", "trace", "friction_record"})
-
-
-class LawDefinitionError(CalibError, TypeError):
-    """A friction-law class that misses a required part (raised when it is defined)."""
 
 
 @dataclass(frozen=True)

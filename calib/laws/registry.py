@@ -9,13 +9,8 @@ with each law's ``aliases`` ("2" and "model II" for model II).
 from __future__ import annotations
 
 import logging
-from functools import cache
-from typing import TYPE_CHECKING
 
-from calib.errors import InputError
-
-if TYPE_CHECKING:
-    from calib.laws.base import FrictionLaw
+from calib.errors import InputError, LawDefinitionError
 
 log = logging.getLogger(__name__)
 
@@ -35,8 +30,6 @@ def register(cls: type) -> None:
     A second class with a name already taken is refused, unless it is the same
     class defined again (a module imported twice, as test runners may do).
     """
-    from calib.laws.base import LawDefinitionError
-
     name = cls.name
     key = _normal(name)
     old = _CLASSES.get(key)
@@ -97,22 +90,23 @@ def available_laws() -> tuple[str, ...]:
     return tuple(law_classes())
 
 
-@cache
-def _instance(key: str, options: tuple) -> FrictionLaw:
-    return _CLASSES[key](**dict(options))
+def _instance(key: str, options: tuple) -> object:
+    """One instance per law and options: ``get_law("II") is get_law("model 2")``."""
+    cached = _INSTANCES.get((key, options))
+    if cached is None:
+        cached = _INSTANCES[(key, options)] = _CLASSES[key](**dict(options))
+    return cached
 
 
-def get_law(name, **options) -> FrictionLaw:
+def get_law(name, **options) -> object:
     """The friction law called ``name`` (an instance; a law instance is returned as is).
 
     ``options`` are passed to the law's constructor (e.g. ``states=2`` for the
     dry rate-and-state laws). A key with options, as :attr:`FrictionLaw.key` spells
     it (``"aging-2sv"``), is understood too.
     """
-    from calib.laws.base import FrictionLaw
-
-    if isinstance(name, FrictionLaw):
-        return name
+    if not isinstance(name, str) and hasattr(name, "specs"):
+        return name  # already a law
     _load_entry_points()
     text = _normal(name)
     key = _ALIASES.get(text)
