@@ -864,7 +864,7 @@ def _write_validation_report(out: Path, payload: dict, results: list[ReplicaResu
                 cells.append(("-", "-", True))
                 continue
             spec = law.spec(name)
-            label, m, lo, hi, unit = shown_interval(spec, e["median"], e["q025"], e["q975"])
+            _, m, lo, hi, unit = shown_interval(spec, e["median"], e["q025"], e["q975"])
             _, t, _, _, _ = shown_interval(spec, r.truth[name], r.truth[name], r.truth[name])
             cells.append(
                 (format_number(t), format_interval(m, lo, hi, unit), r.covered.get(name, False))

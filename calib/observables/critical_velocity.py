@@ -135,7 +135,7 @@ class CriticalVelocities(Observable):
         emulator = load_emulator(law) if self.up_method == "emulator" else None
         if emulator is not None:
             # TEMPORARY (refactor check): edge values off the table, as before
-            vup, inside = emulator.critical_velocity_up(tau, alpha)
+            vup, _ = emulator.critical_velocity_up(tau, alpha)
             off = np.zeros(vup.shape, bool)
         else:
             vup = np.full(tau.shape, np.nan)

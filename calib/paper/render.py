@@ -47,8 +47,8 @@ def write_outputs(
 ) -> list[Path]:
     """Write numbers.json, figures/*.png, report.md and report.html into the output
     directory of ``results.settings``; returns the files written, report.html last."""
-    from calib.reporting.html import render_html
     from calib.atomic import atomic_write_bytes, atomic_write_text, write_json_atomic
+    from calib.reporting.html import render_html
     from calib.reporting.markdown import render_markdown
 
     settings = results.settings

@@ -6,10 +6,10 @@ import json
 
 import pytest
 
+from calib.analysis.phase import phase_point
 from calib.cli import main
 from calib.io import load_file
 from calib.laws import PAPER_PARAMETERS
-from calib.analysis.phase import phase_point
 
 
 @pytest.fixture(scope="module")

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
+from calib.analysis.phase import phase_point
 from calib.fitting import FitSettings, run_fit
 from calib.io import write_vc_table
 from calib.laws import PAPER_PARAMETERS
-from calib.analysis.phase import phase_point
 
 
 def _table(path, law, direction, seed, noise=0.03):

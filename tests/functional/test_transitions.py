@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from calib.analysis.transitions import critical_velocities, critical_velocity_up
 from calib.laws import MODEL_I, MODEL_II, PAPER_PARAMETERS
 from calib.simulation import protocols
-from calib.analysis.transitions import critical_velocities, critical_velocity_up
 
 UM = 1e-6
 

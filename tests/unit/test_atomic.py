@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from calib.atomic import atomic_write_bytes, atomic_write_text, to_jsonable, write_json_atomic
 from calib import atomic as report_io
+from calib.atomic import atomic_write_bytes, atomic_write_text, to_jsonable, write_json_atomic
 
 
 def test_atomic_write_text_creates_and_replaces(tmp_path):

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.laws import MODEL_I, MODEL_II
 from calib.analysis.emulator import LOG_S1, LOG_TAU, load_emulator, nd_from_coordinates
 from calib.analysis.transitions import critical_velocity_up
+from calib.laws import MODEL_I, MODEL_II
 
 
 @pytest.mark.parametrize("law", [MODEL_II, MODEL_I], ids=lambda law: law.name)

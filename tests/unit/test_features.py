@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from calib.analysis.phase import phase_point
 from calib.errors import InputError
 from calib.features import estimate_noise, extract_features, find_drops
 from calib.laws import PAPER_PARAMETERS
-from calib.analysis.phase import phase_point
 from calib.simulation.protocols import DriveHistory, simulate, stop_start
 
 K = 3500.0

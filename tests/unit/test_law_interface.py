@@ -31,7 +31,7 @@ def test_the_base_cannot_be_instantiated():
 def test_steady_friction_is_sigma_theta_plus_beta_v():
     V = 0.3e-6
     F = MODEL_II.steady_friction({"tau": 2.0, "alpha": 1e6}, V)
-    assert F == pytest.approx(0.1 / (1 + 1e6 * 2.0 * V) + 6e4 * V, rel=1e-12)
+    assert pytest.approx(0.1 / (1 + 1e6 * 2.0 * V) + 6e4 * V, rel=1e-12) == F
 
 
 def test_a_law_missing_parts_fails_when_defined_naming_them():
@@ -42,7 +42,7 @@ def test_a_law_missing_parts_fails_when_defined_naming_them():
             title = "x"
             equation = "y"
 
-    with pytest.raises(LawDefinitionError, match="'title'.*'equation'"):
+    with pytest.raises(LawDefinitionError, match=r"'title'.*'equation'"):
 
         class NoTitle(HealingMeltingLaw):
             name = "no-title"
@@ -77,7 +77,7 @@ def test_parameter_sets_fill_defaults_and_list_every_problem():
     assert ps.tau == 3.0 and ps["alpha"] == 1e6 and ps.load == 0.1
     with pytest.raises(InputError, match=r"unknown parameter 'taux'.*alpha = -1"):
         MODEL_II.parameter_set(taux=1.0, alpha=-1.0)
-    with pytest.raises(InputError, match="theta_M .* must exceed theta_m"):
+    with pytest.raises(InputError, match=r"theta_M .* must exceed theta_m"):
         MODEL_II.parameter_set(theta_m=0.5, theta_M=0.4)
 
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from calib import synth
+from calib.analysis.phase import phase_point
 from calib.errors import DataError, InputError
 from calib.io import load_file
 from calib.laws import PAPER_PARAMETERS
-from calib.analysis.phase import phase_point
 from calib.simulation.protocols import stop_start
 
 
