@@ -13,8 +13,8 @@ Hessian), so modes can be ranked by the mass they hold, not only by their height
 :func:`overdispersed_starts` turns the modes into starting ensembles for K
 independent runs of :func:`~calib.bayes.sampler.sample_posterior`: each ensemble
 around one of the modes that hold mass, in a ball wider than the mode
-(``inflation`` times its Laplace standard deviations), plus a share of walkers
-drawn from the prior. Starting points overdispersed relative to the posterior are
+(``inflation`` times its Laplace standard deviations), optionally with a share of
+walkers drawn from the prior. Starting points overdispersed relative to the posterior are
 what makes split-R-hat across ensembles meaningful (Gelman & Rubin 1992).
 
 Everything works in *unit coordinates* u in [0, 1]^d of the prior box
@@ -679,7 +679,7 @@ def overdispersed_starts(
     nwalkers: int,
     rng: np.random.Generator,
     inflation: float = 3.0,
-    prior_fraction: float = 0.25,
+    prior_fraction: float = 0.0,
     min_mass_fraction: float = 0.01,
     fallback_width: float = 0.02,
     max_tries: int = 100,
@@ -690,13 +690,17 @@ def overdispersed_starts(
     Laplace mass (all modes within 10 nats of the best when a mass is missing).
     Ensemble k is centred on the (k mod m)-th of these m modes, best first: with
     two modes and two ensembles, one ensemble starts in each, so a sampler that
-    cannot cross between them shows up in R-hat. Around its mode, a share
-    ``1 - prior_fraction`` of the walkers is drawn from a Gaussian of
-    ``inflation**2`` times the mode's Laplace covariance (unit coordinates;
-    ``fallback_width`` standard deviation where there is none), reflected into the
-    box; the rest are prior draws, which give each ensemble a chance to find
-    modes the search missed. Every walker has a finite log-density (redrawn
-    otherwise).
+    cannot cross between them shows up in R-hat. Around its mode, the walkers are
+    drawn from a Gaussian of ``inflation**2`` times the mode's Laplace covariance
+    (unit coordinates; ``fallback_width`` standard deviation where there is none),
+    reflected into the box. A share ``prior_fraction`` may instead be drawn from
+    the prior. That is off by default: measured on model I and data/hexadecane.csv
+    with 2 x 32 walkers and a quarter from the prior, 4 of those walkers stayed for
+    the whole run in the secondary mode (tau 3.75 s, ln p 427 below the best) or
+    in a corner of the box (tau 0.014 s): the stretch move cannot pull a walker
+    across a valley to its ensemble. The global search is what looks for other
+    modes; the starts only need to be overdispersed around the modes it found.
+    Every walker has a finite log-density (redrawn otherwise).
 
     Parameters
     ----------

@@ -411,9 +411,8 @@ def test_two_ensembles_in_different_modes_are_caught_by_rhat(mixture):
 
 
 def test_unimodal_posterior_passes_every_check():
-    """No false alarm: the whole procedure -- mode search, overdispersed starts (a quarter
-    of the walkers from the prior), two runs, the ladder, Laplace -- on a correlated
-    Gaussian, whose ln Z is known."""
+    """No false alarm: the whole procedure -- mode search, overdispersed starts, two runs,
+    the ladder, Laplace -- on a correlated Gaussian, whose ln Z is known."""
     mean = np.array([1.0, -2.0])
     cov = np.array([[0.04, 0.018], [0.018, 0.09]])
     precision = np.linalg.inv(cov)

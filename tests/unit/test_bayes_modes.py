@@ -167,7 +167,13 @@ def test_unit_box_round_trip_and_jacobian(prior, x):
 def test_overdispersed_starts_one_ensemble_per_mode(mixture_search):
     density = PosteriorDensity(mixture_loglike, BOX)
     starts = overdispersed_starts(
-        mixture_search, density, BOX, n_ensembles=3, nwalkers=16, rng=np.random.default_rng(8)
+        mixture_search,
+        density,
+        BOX,
+        n_ensembles=3,
+        nwalkers=16,
+        rng=np.random.default_rng(8),
+        prior_fraction=0.25,
     )
     assert starts.shape == (3, 16, 2)
     assert np.all(np.isfinite(density(starts.reshape(-1, 2))))
