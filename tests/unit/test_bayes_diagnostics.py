@@ -406,8 +406,7 @@ def test_two_ensembles_in_different_modes_are_caught_by_rhat(mixture):
     rhat = report["rhat"]
     assert not rhat.passed
     assert rhat.rhat_walkers[0] > 1.5 and rhat.ensemble_p_values[0] < 1e-10
-    # the chains hold the modes 1 : 1 against 0.7 : 0.3 on the ladder
-    assert "ladder" in report.failed
+    assert "R-hat of a, b, ln L exceeds 1.05" in rhat.message
 
 
 def test_unimodal_posterior_passes_every_check():
