@@ -16,7 +16,7 @@ import numpy as np
 
 from benchmarks.common import Ratio
 from calib.bayes.evidence import thermodynamic_integration
-from calib.bayes.priors import JointPrior, Normal
+from calib.priors import JointPrior, Normal
 
 X = np.linspace(0.0, 2.0, 12)
 NOISE = 0.1

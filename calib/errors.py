@@ -40,3 +40,10 @@ class CalibWarning(UserWarning):
 
 class LawDefinitionError(CalibError, TypeError):
     """A friction-law class that misses a required part (raised when it is defined)."""
+
+
+class LikelihoodNaNError(FloatingPointError):
+    """The log-likelihood returned NaN (or +inf): a bug in the likelihood, not in the data.
+
+    An impossible parameter or a failed solve must return ``-inf``.
+    """

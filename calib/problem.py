@@ -46,7 +46,7 @@ def make_prior(spec: ParameterSpec, prior: PriorSpec | None, header: HeaderValue
     'truncated-normal' (both cut to the parameter's bounds). Without a prior, a header
     value with an error becomes N(value, error) cut to the bounds.
     """
-    from calib.bayes import LogUniform, TruncatedNormal, Uniform
+    from calib.priors import LogUniform, TruncatedNormal, Uniform
 
     where = f"prior of {spec.name}"
     if prior is None and header is not None and header.error is not None:
@@ -147,7 +147,7 @@ class Problem:
                 yield Coordinate(s.sampled_name, s, source)
 
     def _prior(self):
-        from calib.bayes import JointPrior
+        from calib.priors import JointPrior
 
         priors = [
             make_prior(c.spec, self.priors.get(c.spec.name), self.header.get(c.spec.name))

@@ -1,9 +1,9 @@
 """Physics-agnostic Bayesian machinery: priors, posterior sampling, evidence, model comparison.
 
-Everything here sees only log-densities: a :class:`~calib.bayes.priors.JointPrior`
+Everything here sees only log-densities: a :class:`~calib.priors.JointPrior`
 and a log-likelihood callable ``ln L(x)`` (``-inf`` for impossible parameters).
 
-- :mod:`calib.bayes.priors` -- proper priors (Uniform, LogUniform, Normal, TruncatedNormal)
+- :mod:`calib.priors` -- proper priors (Uniform, LogUniform, Normal, TruncatedNormal)
 - :mod:`calib.bayes.sampler` -- :func:`sample_posterior` (emcee, run to convergence, resumable)
 - :mod:`calib.bayes.evidence` -- :func:`thermodynamic_integration`, Laplace, BIC
 - :mod:`calib.bayes.compare` -- Bayes factors and their Kass & Raftery wording
@@ -20,8 +20,8 @@ from calib.bayes.evidence import (
     thermodynamic_integration,
 )
 from calib.bayes.parallel import make_pool
-from calib.bayes.priors import JointPrior, LogUniform, Normal, Prior, TruncatedNormal, Uniform
 from calib.bayes.sampler import ChainResult, LikelihoodNaNError, sample_posterior
+from calib.priors import JointPrior, LogUniform, Normal, Prior, TruncatedNormal, Uniform
 
 __all__ = [
     "BayesFactor",

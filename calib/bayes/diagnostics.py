@@ -42,7 +42,6 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy import stats
 
-from calib.bayes.modes import ModeSearchResult, UnitBox
 from calib.bayes.rhat import (
     ess_bulk,
     ess_tail,
@@ -54,6 +53,7 @@ from calib.bayes.rhat import (
 )
 from calib.bayes.sampler import ChainResult
 from calib.errors import InputError
+from calib.optimize import ModeSearchResult, UnitBox
 
 __all__ = [
     "ACCEPTANCE_FLOOR",

@@ -34,9 +34,9 @@ import numpy as np
 from scipy import optimize, special
 
 from calib.bayes.ladder import sample_ladder
-from calib.bayes.priors import JointPrior
 from calib.bayes.sampler import ChainResult, prior_draws_result, sample_posterior
 from calib.errors import InputError
+from calib.priors import JointPrior
 
 __all__ = [
     "EvidenceResult",

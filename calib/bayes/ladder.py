@@ -47,11 +47,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from calib.bayes.priors import JointPrior
 from calib.bayes.sampler import ChainResult, integrated_time, prior_chain
 from calib.bayes.target import LogPosterior, PooledVectorised, check_positive_int
 from calib.bayes.target import evaluate as evaluate_walkers
 from calib.errors import InputError
+from calib.priors import JointPrior
 
 __all__ = ["LadderResult", "burn_in", "sample_ladder"]
 

@@ -1,6 +1,6 @@
 """Affine-invariant ensemble sampling (emcee) of a (power) posterior, run to convergence.
 
-The sampler sees only log-densities: a proper :class:`~calib.bayes.priors.JointPrior`
+The sampler sees only log-densities: a proper :class:`~calib.priors.JointPrior`
 and a log-likelihood callable. The target is the power posterior
 
     ln p_beta(x) = ln prior(x) + beta * ln L(x)
@@ -27,7 +27,6 @@ import emcee
 import numpy as np
 import scipy.fft
 
-from calib.bayes.priors import JointPrior
 from calib.bayes.target import (
     LikelihoodNaNError,
     LogPosterior,
@@ -37,6 +36,7 @@ from calib.bayes.target import (
     evaluate,
 )
 from calib.errors import InputError
+from calib.priors import JointPrior
 
 __all__ = [
     "ChainResult",

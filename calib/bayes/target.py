@@ -13,17 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from calib.bayes.priors import JointPrior
+from calib.errors import LikelihoodNaNError
+from calib.priors import JointPrior
 
 #: ``progress(label, steps_done, steps_total)``: how long runs report progress
 ProgressCallback = Callable[[str, int, int], None]
-
-
-class LikelihoodNaNError(FloatingPointError):
-    """The log-likelihood returned NaN (or +inf): a bug in the likelihood, not in the data.
-
-    An impossible parameter or a failed solve must return ``-inf``.
-    """
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ import pytest
 from scipy import special, stats
 
 from calib.bayes.evidence import laplace_evidence, thermodynamic_integration
-from calib.bayes.priors import JointPrior, LogUniform, Normal
 from calib.bayes.sampler import sample_posterior
+from calib.priors import JointPrior, LogUniform, Normal
 
 X = np.linspace(0.0, 2.0, 12)
 NOISE = 0.1

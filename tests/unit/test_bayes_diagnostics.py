@@ -12,10 +12,10 @@ from scipy.special import logsumexp
 
 from calib.bayes import diagnostics as dg
 from calib.bayes.evidence import laplace_evidence, thermodynamic_integration
-from calib.bayes.modes import PosteriorDensity, UnitBox, find_modes, overdispersed_starts
-from calib.bayes.priors import JointPrior, Uniform
 from calib.bayes.sampler import sample_posterior
 from calib.errors import InputError
+from calib.optimize import PosteriorDensity, UnitBox, find_modes, overdispersed_starts
+from calib.priors import JointPrior, Uniform
 
 # ---------------------------------------------------------------------------
 # R-hat and ESS

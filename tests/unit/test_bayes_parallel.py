@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from calib.bayes.parallel import SerialPool, make_pool
-from calib.bayes.priors import JointPrior, Uniform
 from calib.bayes.sampler import sample_posterior
 from calib.errors import InputError
+from calib.priors import JointPrior, Uniform
 
 PRIOR = JointPrior(["a", "b"], [Uniform(-5.0, 5.0), Uniform(-5.0, 5.0)])
 

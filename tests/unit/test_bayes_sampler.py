@@ -6,9 +6,9 @@ import emcee
 import numpy as np
 import pytest
 
-from calib.bayes.priors import JointPrior, Normal, Uniform
 from calib.bayes.sampler import LikelihoodNaNError, integrated_time, sample_posterior
 from calib.errors import InputError
+from calib.priors import JointPrior, Normal, Uniform
 
 MEAN = np.array([1.0, -2.0])
 COV = np.array([[0.04, 0.018], [0.018, 0.09]])

@@ -34,9 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from calib.bayes.priors import JointPrior, LogUniform, Normal, TruncatedNormal
-from calib.bayes.sampler import LikelihoodNaNError
-from calib.errors import InputError
+from calib.errors import InputError, LikelihoodNaNError
+from calib.priors import JointPrior, LogUniform, Normal, TruncatedNormal
 
 __all__ = [
     "Mode",

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
-from calib.bayes.modes import PosteriorDensity, UnitBox, find_modes, overdispersed_starts
-from calib.bayes.priors import JointPrior, LogUniform, Normal, TruncatedNormal, Uniform
 from calib.bayes.sampler import LikelihoodNaNError
 from calib.errors import InputError
+from calib.optimize import PosteriorDensity, UnitBox, find_modes, overdispersed_starts
+from calib.priors import JointPrior, LogUniform, Normal, TruncatedNormal, Uniform
 
 # two well-separated round Gaussians of known weights in a 12 x 12 box
 CENTRES = np.array([[-3.0, 0.0], [3.0, 1.0]])

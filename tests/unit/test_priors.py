@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from calib.bayes.priors import JointPrior, LogUniform, Normal, TruncatedNormal, Uniform
 from calib.errors import InputError
+from calib.priors import JointPrior, LogUniform, Normal, TruncatedNormal, Uniform
 
 PRIORS = [
     Uniform(-2.0, 5.0),
