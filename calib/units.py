@@ -25,7 +25,24 @@ SI_UNITS = {
     "temperature": "K",
     "dimensionless": "",
     "mass": "kg",
+    "pressure": "Pa",
+    "pressure_per_length": "Pa/m",
 }
+
+#: unit spellings of lab exports that pint does not know, and what they mean
+UNIT_ALIASES = {
+    "mic": "um",
+    "mics": "um",
+    "micron": "um",
+    "microns": "um",
+    "micrometers": "um",
+    "mic/s": "um/s",
+    "mic/sec": "um/s",
+    "microns/s": "um/s",
+    "microns/sec": "um/s",
+}
+#: unit texts that mean "a pure number" (xlook writes '.', spreadsheets '-' or 'none')
+DIMENSIONLESS_WORDS = frozenset({"", "1", "-", ".", "none", "unitless", "dimensionless", "n/a"})
 
 _NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
 _NUMBER_RE = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
@@ -33,7 +50,7 @@ _PLUSMINUS_RE = re.compile(r"\s*(?:\+-|\+/-|±)\s*")
 # Units go to pint only if they are a plain product of unit names with small integer
 # powers: pint evaluates numbers inside unit expressions, and "10**10**10" would hang.
 _UNIT_TERM = r"[A-Za-zµμ°Ω%_]+(?:\s*(?:\^|\*\*)\s*[+-]?[0-9]{1,2})?"
-_SAFE_UNIT_RE = re.compile(rf"(?:1\s*/\s*)?{_UNIT_TERM}(?:\s*[*/.·]?\s*{_UNIT_TERM})*|1|-|")
+_SAFE_UNIT_RE = re.compile(rf"(?:1\s*/\s*)?{_UNIT_TERM}(?:\s*[*/.·]?\s*{_UNIT_TERM})*|1|-|\.|n/a|")
 
 
 def unsafe_unit_reason(unit_text: str) -> str | None:
@@ -68,9 +85,9 @@ def registry():
 def _unit(unit_text: str):
     ureg = registry()
     text = unit_text.strip()
-    if text in ("", "1", "-", "dimensionless"):
+    if text.lower() in DIMENSIONLESS_WORDS:
         return ureg.dimensionless
-    return ureg.parse_units(text)
+    return ureg.parse_units(UNIT_ALIASES.get(text.lower(), text))
 
 
 def unit_factor(unit_text: str, quantity: str) -> tuple[float, float]:
@@ -205,3 +222,31 @@ def format_quantity(value: float, unit: str, digits: int = 4) -> str:
         del si
         return f"{(value - offset) / scale:.{digits}g} {unit}"
     raise InputError(f"unknown unit {unit!r}")
+
+
+def scaled_unit_factor(unit_text: str, quantity: str) -> tuple[float, float]:
+    """Like :func:`unit_factor`, but the unit may start with a number: ``"0.25 um"`` (one
+    count of a raw channel is 0.25 um) gives scale 2.5e-7 for ``"length"``."""
+    m = re.fullmatch(rf"\s*({_NUMBER})\s*(.*?)\s*", unit_text)
+    if m is None:
+        return unit_factor(unit_text, quantity)
+    number = float(m.group(1))
+    if not (math.isfinite(number) and number != 0):
+        raise InputError(f"unit {unit_text!r}: the scale {m.group(1)} must be a non-zero number")
+    scale, offset = unit_factor(m.group(2), quantity)
+    if offset:
+        raise InputError(f"unit {unit_text!r}: a scale cannot go with an offset unit")
+    return scale * number, 0.0
+
+
+def is_relative_unit(unit_text: str) -> bool:
+    """Whether ``unit_text`` is written and dimensionless (``%``, ``1``, ``ppm``): on an
+    error column it makes the error relative to the value."""
+    text = unit_text.strip()
+    if not text:
+        return False
+    try:
+        unit_factor(text, "dimensionless")
+    except InputError:
+        return False
+    return True

@@ -1,18 +1,24 @@
-"""The data layer: calib's CSV formats, loaders with clear errors, and writers.
+"""The data layer: file formats, readers with clear errors, and writers.
 
-Three kinds of file (see ``data/README.md``): a critical-velocity table
-(:class:`VcTable`), a stop-start table (:class:`StopStartTable`) and a force
-trace (:class:`Trace`). Loaders return frozen dataclasses of read-only SI arrays;
-any problem with a file raises :class:`calib.errors.DataError` listing every
-fault with its line and column.
+Four kinds of data set (see ``data/README.md``): a critical-velocity table
+(:class:`VcTable`), a stop-start table (:class:`StopStartTable`), a force trace
+(:class:`Trace`) and a friction record (:class:`FrictionRecord`: velocity steps and
+slide-hold-slide tests). Files are read by the reader of their format
+(:mod:`calib.io.readers`: calib's CSV, lab text exports, xlook binary; more can be
+registered). Readers return frozen dataclasses of read-only SI arrays; any problem
+with a file raises :class:`calib.errors.DataError` listing every fault with its line
+and column. :mod:`calib.io.segments` finds the velocity steps and holds of a record.
 """
 
 from __future__ import annotations
 
+from calib.io.columns import ColumnRef, parse_column_mapping
 from calib.io.datasets import (
+    ColumnSource,
     DataSet,
     Experiment,
     FileInfo,
+    FrictionRecord,
     HeaderValue,
     StopStartTable,
     Trace,
@@ -20,21 +26,30 @@ from calib.io.datasets import (
 )
 from calib.io.formats import KINDS
 from calib.io.loaders import load_experiment, load_file, load_files, merge_metadata
+from calib.io.segments import LoadPointHistory, LoadPointSegment, detect_segments, record_segments
 from calib.io.writers import write_stop_start, write_trace, write_vc_table
 
 __all__ = [
     "KINDS",
+    "ColumnRef",
+    "ColumnSource",
     "DataSet",
     "Experiment",
     "FileInfo",
+    "FrictionRecord",
     "HeaderValue",
+    "LoadPointHistory",
+    "LoadPointSegment",
     "StopStartTable",
     "Trace",
     "VcTable",
+    "detect_segments",
     "load_experiment",
     "load_file",
     "load_files",
     "merge_metadata",
+    "parse_column_mapping",
+    "record_segments",
     "write_stop_start",
     "write_trace",
     "write_vc_table",

@@ -1,4 +1,4 @@
-"""The validated, read-only data sets that loaders return.
+"""The validated, read-only data sets that readers return.
 
 All arrays are SI float64 (text columns: numpy arrays of ``str``) and read-only
 (``arr.flags.writeable`` is False); a data set is a frozen dataclass, so what a
@@ -31,7 +31,7 @@ class HeaderValue:
     unit : str or None
         The SI unit of ``value`` and ``error`` (``""`` for a pure number, ``None`` for text).
     line : int
-        1-based line number in the file.
+        1-based line number in the file (0 for a value read from a binary file's header).
     """
 
     key: str
@@ -47,6 +47,39 @@ class HeaderValue:
 
 
 @dataclass(frozen=True)
+class ColumnSource:
+    """Where one field of a data set came from, and in which unit it was read.
+
+    Attributes
+    ----------
+    field : str
+        The canonical name of the field (``"Vc"``, ``"load_point_displacement"``...).
+    column : str or None
+        The column (or binary channel) as written in the file; ``None`` when the field
+        does not come from a column (from the header, derived, or a default).
+    position : int or None
+        1-based column (channel) number, ``None`` as for ``column``.
+    unit : str
+        The unit the numbers were read in (``""`` for a pure number or a text field).
+    unit_assumed : bool
+        True when the file gives no unit and ``unit`` is the default calib assumed.
+    how : str
+        ``"column"``, ``"mapped"`` (by a ``columns=`` mapping), ``"header"``,
+        ``"derived"`` or ``"default"``.
+    note : str
+        How a derived or default field was obtained, or what the mapping said.
+    """
+
+    field: str
+    column: str | None
+    position: int | None
+    unit: str
+    unit_assumed: bool = False
+    how: str = "column"
+    note: str = ""
+
+
+@dataclass(frozen=True)
 class FileInfo:
     """Where a data set came from and what was recognised in the file.
 
@@ -57,7 +90,7 @@ class FileInfo:
     sha256 : str
         Hex digest of the file's bytes.
     kind : str
-        ``"vc_table"``, ``"stop_start"`` or ``"trace"``.
+        ``"vc_table"``, ``"stop_start"``, ``"trace"`` or ``"friction_record"``.
     n_rows : int
         Number of data rows.
     header : Mapping[str, HeaderValue]
@@ -72,6 +105,10 @@ class FileInfo:
         ``","``, ``";"`` or a tab.
     warnings : tuple of str
         Things that were accepted but deserve a look (e.g. a column without a unit).
+    format : str
+        Name of the reader that read the file (see :mod:`calib.io.readers`).
+    column_sources : Mapping[str, ColumnSource]
+        Field -> where it came from and the unit assumed, for every field of the data set.
     """
 
     path: str
@@ -84,6 +121,8 @@ class FileInfo:
     column_names: tuple[str, ...]
     delimiter: str
     warnings: tuple[str, ...]
+    format: str = "calib-csv"
+    column_sources: Mapping[str, ColumnSource] = field(default_factory=dict)
 
 
 class _DataSet:
@@ -150,6 +189,12 @@ class VcTable(_DataSet):
         Per-row lubricant, for files that hold several series.
     temperature : ndarray or None
         Per-row temperature, K.
+    Vc_lo, Vc_hi : ndarray or None
+        The bracket of an interval-censored V_c, m/s: the transition lies in
+        (``Vc_lo``, ``Vc_hi``] (``0 <= Vc_lo < Vc_hi``). From a stepped trace these are
+        the two drive velocities on either side of the change. Both or neither; when
+        the file has no ``Vc`` column, ``Vc`` is the bracket's midpoint and ``Vc_err``
+        its uniform error (Vc_hi - Vc_lo)/sqrt(12).
     """
 
     kind: ClassVar[str] = "vc_table"
@@ -157,6 +202,8 @@ class VcTable(_DataSet):
         "k",
         "Vc",
         "Vc_err",
+        "Vc_lo",
+        "Vc_hi",
         "direction",
         "lubricant",
         "temperature",
@@ -169,6 +216,13 @@ class VcTable(_DataSet):
     direction: np.ndarray
     lubricant: np.ndarray | None = None
     temperature: np.ndarray | None = None
+    Vc_lo: np.ndarray | None = None
+    Vc_hi: np.ndarray | None = None
+
+    @property
+    def censored(self) -> bool:
+        """Whether the rows carry a bracket (Vc_lo, Vc_hi]."""
+        return self.Vc_lo is not None
 
     def select(self, direction: str) -> np.ndarray:
         """Boolean mask of the rows measured in ``direction`` (``"up"`` or ``"down"``)."""
@@ -186,7 +240,10 @@ class StopStartTable(_DataSet):
     stop_time : ndarray
         How long the drive was stopped, s (> 0).
     spike : ndarray
-        Spike height above the steady sliding force, N (>= 0).
+        Spike height above the steady sliding force, N. A spike is the difference of
+        two noisy forces, so values a little below 0 are measurements (the loader
+        warns about values more than 3 spike_err below 0, or below 0 at all when
+        there is no spike_err).
     spike_err : ndarray or None
         One-sigma error of ``spike``, N (> 0).
     k : ndarray
@@ -246,7 +303,70 @@ class Trace(_DataSet):
     k: float
 
 
-DataSet = VcTable | StopStartTable | Trace
+@dataclass(frozen=True)
+class FrictionRecord(_DataSet):
+    """A friction record: friction against time and load-point displacement, as rock,
+    gouge and SFA labs record velocity steps and slide-hold-slide tests.
+
+    All arrays SI and read-only, one value per sample.
+
+    Attributes
+    ----------
+    info : FileInfo
+        ``info.column_sources`` says, for every field, the column it came from and the
+        unit assumed, or how it was derived.
+    t : ndarray
+        Time, s (strictly increasing; gaps allowed).
+    load_point_displacement : ndarray
+        Load-point displacement, m. When the file gives only a velocity, the cumulative
+        trapezoid integral of it from 0 at the first sample.
+    load_point_velocity : ndarray
+        Load-point velocity, m/s. When the file gives only a displacement, the slope of
+        the piecewise-linear fit of :func:`calib.io.segments.detect_segments` (constant
+        over each segment).
+    mu : ndarray
+        Friction coefficient (shear stress over normal stress).
+    normal_stress : ndarray or None
+        Normal stress, Pa (a column, or the ``normal_stress`` header repeated).
+    layer_thickness : ndarray or None
+        Layer (gouge) thickness, m.
+    shear_stress : ndarray or None
+        Shear stress, Pa, when the file gives it.
+    """
+
+    kind: ClassVar[str] = "friction_record"
+    _fields: ClassVar[tuple[str, ...]] = (
+        "t",
+        "load_point_displacement",
+        "load_point_velocity",
+        "mu",
+        "shear_stress",
+        "normal_stress",
+        "layer_thickness",
+    )
+
+    info: FileInfo = field(repr=False)
+    t: np.ndarray
+    load_point_displacement: np.ndarray
+    load_point_velocity: np.ndarray
+    mu: np.ndarray
+    normal_stress: np.ndarray | None = None
+    layer_thickness: np.ndarray | None = None
+    shear_stress: np.ndarray | None = None
+
+    @property
+    def k(self) -> float | None:
+        """Machine stiffness over normal stress, 1/m, from the ``k`` header (or None)."""
+        value = self.header_value("k")
+        return None if value is None else float(value)
+
+    @property
+    def sources(self) -> Mapping[str, ColumnSource]:
+        """Field -> where it came from (same as ``info.column_sources``)."""
+        return self.info.column_sources
+
+
+DataSet = VcTable | StopStartTable | Trace | FrictionRecord
 
 
 @dataclass(frozen=True)
@@ -255,7 +375,7 @@ class Experiment:
 
     Attributes
     ----------
-    vc_tables, stop_start_tables, traces : tuple
+    vc_tables, stop_start_tables, traces, friction_records : tuple
         The data sets of each kind, in the order given.
     metadata : Mapping[str, HeaderValue]
         Merged header: for each key, the value of the first file that has it. Files
@@ -270,11 +390,12 @@ class Experiment:
     traces: tuple[Trace, ...]
     metadata: Mapping[str, HeaderValue]
     warnings: tuple[str, ...]
+    friction_records: tuple[FrictionRecord, ...] = ()
 
     @property
     def datasets(self) -> tuple[DataSet, ...]:
         """Every data set, tables first."""
-        return self.vc_tables + self.stop_start_tables + self.traces
+        return self.vc_tables + self.stop_start_tables + self.traces + self.friction_records
 
     @property
     def paths(self) -> tuple[str, ...]:

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 
 from calib.errors import DataError, InputError
 from calib.io import load_file
-from calib.io.formats import COLUMNS
-from calib.units import unit_factor
+from calib.io.formats import COLUMNS, ERROR_COLUMNS
+from calib.units import is_relative_unit, unit_factor
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -108,12 +108,21 @@ def _render(header, names, units, rows, delimiter, newline="\n") -> str:
     return header.replace("\n", newline) + column_line + newline + body
 
 
+def _relative(name: str, unit: str) -> bool:
+    """An error column in a dimensionless unit ('Vc_err [%]') is relative to its value."""
+    return name in ERROR_COLUMNS and is_relative_unit(unit)
+
+
 def _expected(names, units, rows) -> dict[str, np.ndarray]:
     out = {}
     for j, (name, unit) in enumerate(zip(names, units, strict=True)):
-        scale, offset = unit_factor(unit, COLUMNS[name].quantity)
+        quantity = "dimensionless" if _relative(name, unit) else COLUMNS[name].quantity
+        scale, offset = unit_factor(unit, quantity)
         x = np.array([float(r[j]) for r in rows])
         out[name] = x * scale + offset if (scale != 1.0 or offset != 0.0) else x
+    for name, unit in zip(names, units, strict=True):
+        if _relative(name, unit):
+            out[name] = out[name] * np.abs(out[ERROR_COLUMNS[name]])
     return out
 
 
@@ -196,7 +205,8 @@ def test_random_units_raise_dataerror_or_convert_correctly(spec, data, unit):
     except DataError:
         return
     try:
-        unit_factor(unit.strip(), COLUMNS[names[j]].quantity)
+        if not _relative(names[j], unit.strip()):
+            unit_factor(unit.strip(), COLUMNS[names[j]].quantity)
     except InputError:
         pytest.fail(f"unit {unit!r} of {names[j]} was accepted but is not a valid unit")
     units[j] = unit.strip()

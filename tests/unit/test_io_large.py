@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from calib.errors import DataError
-from calib.io import load_file, loaders, write_trace
+from calib.io import load_file, write_trace
+from calib.io.readers import text as loaders
 
 
 def test_million_row_trace_round_trip(tmp_path, rng):

@@ -222,8 +222,8 @@ def test_plus_minus_spellings(tmp_path):
             id="stop-time",
         ),
         pytest.param(
-            "# k = 1 N/m\n# V = 1 m/s\nstop_time [s], spike [N]\n1, -1\n",
-            r"line 4, column 2 .*spike must be >= 0",
+            "# k = 1 N/m\n# V = 1 m/s\nstop_time [s], spike [N], spike_err [N]\n1, -1, 0\n",
+            r"line 4, column 3 .*an error must be > 0",
         ),
         pytest.param(
             "# load = 1 N\n# load = 2 N\nk,Vc\n1,1\n", "line 2: header 'load' is given twice"
@@ -321,10 +321,10 @@ def test_boolean_words_are_not_numbers(tmp_path, word):
 
 @pytest.mark.parametrize("text", [VC, STOP_START, TRACE], ids=["vc", "stop_start", "trace"])
 def test_fast_and_line_by_line_readers_agree(tmp_path, monkeypatch, text):
-    from calib.io import loaders
+    from calib.io.readers import text as engine
 
     fast = load_file(write(tmp_path, text))
-    monkeypatch.setattr(loaders._Reader, "_parse_block", lambda self, *a, **k: None)
+    monkeypatch.setattr(engine.TextReader, "_parse_block", lambda self, *a, **k: None)
     slow = load_file(write(tmp_path, text))
     assert fast.info == slow.info
     for name, arr in fast.arrays().items():

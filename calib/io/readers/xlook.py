@@ -1,0 +1,321 @@
+"""xlook binary files (Penn State rock and sediment mechanics lab).
+
+Layout (all big-endian; ``/work/shared/formats/xlook.md`` in the project notes):
+
+=========  ==============  ====================================================
+offset     size            what
+=========  ==============  ====================================================
+0          20 bytes        title, NUL-padded
+20         int32           nrec: records (rows)
+24         int32           nchan: channels in use
+28         int32           swp (informational)
+32         float32         dtime (informational)
+36         16 or 32 x 84   channel headers: name (13 bytes), units (13), gain
+                           (float32), comment (50), nelem (int32)
+after      float32         the data, channel by channel (nelem values each)
+=========  ==============  ====================================================
+
+Slots whose name starts with ``no_val`` are unused and hold no data. Nothing says
+whether there are 16 or 32 slots: the count is the one for which
+36 + 84 slots + 4 sum(nelem of the used channels) is the file size.
+
+Channels named as calib knows them (``time``, ``lp_disp``, ``shr_stress``,
+``nor_stress``, ``mu``, ...) in units calib can convert (``s``, ``um`` or ``mic``,
+``MPa``, a dimensionless ``.``) become the fields of a friction record directly.
+Raw channels (ADC counts, volts) need a ``columns=`` mapping with their scale,
+e.g. ``disp=lvdt[0.25 um]`` (one count is 0.25 um); the gain in the file is shown
+but never applied, since what it means is the lab's own convention.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import struct
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from calib.errors import DataError, InputError
+from calib.io.columns import ColumnRef
+from calib.io.datasets import ColumnSource, DataSet, HeaderValue
+from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
+from calib.io.readers import Reader
+from calib.units import SI_UNITS, scaled_unit_factor, unit_factor
+
+HEADER_BYTES = 36
+SLOT_BYTES = 84
+SLOT_COUNTS = (16, 32)
+#: channel units that mean a friction coefficient
+_MU_UNITS = frozenset({"", ".", "-", "mu", "none", "fric", "friction", "1"})
+_PRINTABLE = re.compile(rb"[\x20-\x7e]*")
+
+
+@dataclass(frozen=True)
+class XlookChannel:
+    """One used channel slot of an xlook file."""
+
+    slot: int  # 0-based slot
+    number: int  # 1-based among the used channels
+    name: str
+    units: str
+    gain: float
+    comment: str
+    nelem: int
+
+
+def _text(raw: bytes) -> str:
+    return raw.split(b"\x00", 1)[0].decode("latin-1").strip()
+
+
+def _plausible_text(raw: bytes) -> bool:
+    """NUL-padded printable text, as xlook writes names and titles."""
+    head = raw.split(b"\x00", 1)[0]
+    return _PRINTABLE.fullmatch(head) is not None
+
+
+def parse_header(head: bytes, slots: int):
+    """(title, nrec, nchan, swp, dtime, channels) for a given slot count, or None if the
+    bytes cannot hold that many slot headers."""
+    need = HEADER_BYTES + SLOT_BYTES * slots
+    if len(head) < need:
+        return None
+    title = _text(head[:20])
+    nrec, nchan, swp = struct.unpack(">iii", head[20:32])
+    (dtime,) = struct.unpack(">f", head[32:36])
+    channels = []
+    for s in range(slots):
+        off = HEADER_BYTES + SLOT_BYTES * s
+        name = _text(head[off : off + 13])
+        units = _text(head[off + 13 : off + 26])
+        (gain,) = struct.unpack(">f", head[off + 26 : off + 30])
+        comment = _text(head[off + 30 : off + 80])
+        (nelem,) = struct.unpack(">i", head[off + 80 : off + 84])
+        if name.lower().startswith("no_val") or not name:
+            continue
+        channels.append(XlookChannel(s, len(channels) + 1, name, units, gain, comment, nelem))
+    return title, nrec, nchan, swp, dtime, channels
+
+
+def expected_size(slots: int, channels) -> int:
+    return HEADER_BYTES + SLOT_BYTES * slots + 4 * sum(max(c.nelem, 0) for c in channels)
+
+
+def _looks_like_xlook(head: bytes) -> bool:
+    if len(head) < HEADER_BYTES + SLOT_BYTES * SLOT_COUNTS[0]:
+        return False
+    if not _plausible_text(head[:20]):
+        return False
+    nrec, nchan, _swp = struct.unpack(">iii", head[20:32])
+    if not (0 <= nrec < 2**31 and 0 < nchan <= 32):
+        return False
+    for s in range(min(nchan, SLOT_COUNTS[0])):
+        off = HEADER_BYTES + SLOT_BYTES * s
+        if not (
+            _plausible_text(head[off : off + 13]) and _plausible_text(head[off + 13 : off + 26])
+        ):
+            return False
+    return True
+
+
+class XlookReader(Reader):
+    """xlook binary files (16- and 32-slot layouts)."""
+
+    name = "xlook"
+    title = "xlook binary (Penn State rock mechanics lab; big-endian, 16 or 32 channel slots)"
+
+    def sniff(self, path: str, head: bytes) -> float:
+        if not _looks_like_xlook(head):
+            return 0.0
+        try:
+            size = os.path.getsize(path)
+        except OSError:
+            return 0.0
+        for slots in SLOT_COUNTS:
+            parsed = parse_header(head, slots)
+            if parsed and expected_size(slots, parsed[5]) == size:
+                return 1.0
+        # an xlook header with the wrong size: this reader explains what is wrong
+        return 0.5
+
+    def read(
+        self, path: str, data: bytes, *, columns: dict[str, ColumnRef] | None = None
+    ) -> DataSet:
+        from calib.io.readers.text import readonly
+        from calib.io.records import build_friction_record
+
+        size = len(data)
+        if not _looks_like_xlook(data):
+            raise DataError(
+                path,
+                [
+                    f"not an xlook file: {size} bytes, without a plausible 36-byte header "
+                    "(20-byte title, int32 nrec, nchan in 1..32, swp, float32 dtime) and "
+                    "16 channel headers"
+                ],
+            )
+        layouts = {}
+        for slots in SLOT_COUNTS:
+            parsed = parse_header(data, slots)
+            if parsed is not None:
+                layouts[slots] = (parsed, expected_size(slots, parsed[5]))
+        match = [s for s, (_, exp) in layouts.items() if exp == size]
+        if not match:
+            details = "; ".join(
+                f"{s} slots: {len(p[5])} channels of {sum(c.nelem for c in p[5])} values in all "
+                f"-> {exp} bytes"
+                for s, (p, exp) in layouts.items()
+            )
+            smallest = min(exp for _, exp in layouts.values())
+            why = (
+                "the file is shorter than either layout needs: truncated?"
+                if size < smallest
+                else "no layout accounts for every byte: a damaged file, or not xlook"
+            )
+            raise DataError(
+                path, [f"xlook file of {size} bytes matches neither layout ({details}); {why}"]
+            )
+        slots = match[0]
+        (title, nrec, nchan, swp, dtime, channels), _ = layouts[slots]
+        warnings: list[str] = []
+        problems: list[str] = []
+        if len(channels) != nchan:
+            warnings.append(
+                f"the header says {nchan} channels in use, {len(channels)} slots have names"
+            )
+        # the data of each channel, in file order
+        offset = HEADER_BYTES + SLOT_BYTES * slots
+        values = {}
+        for c in channels:
+            if c.nelem < 0:
+                problems.append(f"channel {c.number} '{c.name}': nelem = {c.nelem} < 0")
+                continue
+            raw = np.frombuffer(data, dtype=">f4", count=c.nelem, offset=offset)
+            values[c.number] = (raw.astype(np.float64), offset)
+            offset += 4 * c.nelem
+        mapping = dict(columns or {})
+        used: dict[str, XlookChannel] = {}
+        how: dict[str, str] = {}
+        for field, ref in mapping.items():
+            hit = [
+                c
+                for c in channels
+                if (ref.position == c.number)
+                or (ref.position is None and ref.column.strip().lower() == c.name.lower())
+            ]
+            if not hit:
+                problems.append(
+                    f"the column mapping {ref.text!r} names no channel of this file (channels: "
+                    + ", ".join(f"{c.number} '{c.name}' [{c.units}]" for c in channels)
+                    + ")"
+                )
+                continue
+            used[field], how[field] = hit[0], "mapped"
+        for c in channels:
+            if c in used.values():
+                continue
+            field = resolve_column(c.name)
+            if field is None or field not in RECORD_FIELDS or field in used:
+                warnings.append(
+                    f"channel {c.number} '{c.name}' [{c.units}] is not a field calib knows; "
+                    "ignored (map it with --columns FIELD=NAME[unit] if it is one)"
+                )
+                continue
+            used[field], how[field] = c, "column"
+        arrays: dict[str, np.ndarray] = {}
+        sources: dict[str, ColumnSource] = {}
+        lengths = {}
+        for field, c in used.items():
+            quantity = COLUMNS[field].quantity
+            ref = mapping.get(field)
+            unit = ref.unit if ref is not None and ref.unit is not None else c.units
+            try:
+                if field == "mu" and unit.strip().lower() in _MU_UNITS:
+                    scale, offset_si = 1.0, 0.0
+                elif ref is not None and ref.unit is not None:
+                    scale, offset_si = scaled_unit_factor(unit, quantity)
+                else:
+                    scale, offset_si = unit_factor(unit, quantity)
+            except InputError as exc:
+                short = {"load_point_displacement": "disp", "shear_stress": "tau"}.get(field, field)
+                problems.append(
+                    f"channel {c.number} '{c.name}' is in {c.units!r}, which calib cannot "
+                    f"read as {field} ({exc}); channels in um, MPa, s or a dimensionless mu "
+                    f"map directly, others need a scale: --columns "
+                    f"{short}={c.name}[<SI-convertible value of one unit, e.g. 0.1 "
+                    f"{SI_UNITS[quantity] or '1'}>]"
+                )
+                continue
+            if c.number not in values:
+                continue
+            x, start = values[c.number]
+            bad = np.flatnonzero(~np.isfinite(x))
+            if bad.size:
+                i = int(bad[0])
+                problems.append(
+                    f"channel {c.number} '{c.name}', record {i + 1} (byte {start + 4 * i}): "
+                    f"not a finite number ({bad.size} such value(s) in the channel)"
+                )
+                continue
+            arrays[field] = readonly(x * scale + offset_si)
+            lengths[field] = x.size
+            sources[field] = ColumnSource(
+                field,
+                c.name,
+                c.number,
+                unit,
+                False,
+                how[field],
+                f"gain {c.gain:g} in the file, not applied"
+                + (f"; by the column mapping {ref.text!r}" if ref is not None else ""),
+            )
+        if len(set(lengths.values())) > 1:
+            problems.append(
+                "the channels used hold different numbers of records: "
+                + ", ".join(f"{f} {n}" for f, n in lengths.items())
+            )
+        elif lengths and next(iter(lengths.values())) != nrec:
+            warnings.append(
+                f"the header says nrec = {nrec}, the channels hold "
+                f"{next(iter(lengths.values()))} records"
+            )
+        t = arrays.get("t")
+        if t is not None and t.size > 1 and not problems:
+            bad = np.flatnonzero(~(np.diff(t) > 0)) + 1
+            if bad.size:
+                i = int(bad[0])
+                problems.append(
+                    f"channel '{used['t'].name}', record {i + 1}: time must increase, got "
+                    f"{t[i]:.6g} s after {t[i - 1]:.6g} s ({bad.size} such record(s))"
+                )
+        if problems:
+            raise DataError(path, problems)
+        header = {
+            "title": HeaderValue("title", title, title, None, None, 0),
+            "nrec": HeaderValue("nrec", str(nrec), str(nrec), None, None, 0),
+            "swp": HeaderValue("swp", str(swp), str(swp), None, None, 0),
+            "dtime": HeaderValue("dtime", f"{dtime:g}", f"{dtime:g}", None, None, 0),
+        }
+        comments = tuple(
+            f"channel {c.number} '{c.name}' [{c.units}] gain {c.gain:g}"
+            + (f": {c.comment}" if c.comment else "")
+            for c in channels
+        )
+        n = next(iter(lengths.values()), 0)
+        info_fields = dict(
+            path=path,
+            sha256=hashlib.sha256(data).hexdigest(),
+            kind="friction_record",
+            n_rows=n,
+            header=MappingProxyType(header),
+            comments=comments,
+            columns=MappingProxyType({f: s.unit for f, s in sources.items()}),
+            column_names=tuple(c.name for c in channels),
+            delimiter="",
+            format=f"{self.name} ({slots} slots)",
+        )
+        return build_friction_record(
+            info_fields, arrays, header, sources, warnings, where="channels", path=path
+        )

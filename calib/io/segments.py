@@ -1,0 +1,755 @@
+"""Velocity steps and holds of a load-point record.
+
+A velocity-step or slide-hold-slide test drives the load point at piecewise-constant
+velocity: its displacement is piecewise linear in time (a hold has v = 0). From a
+noisy displacement record (or a velocity record, piecewise constant), this module
+finds the segments of constant velocity and fits each one.
+
+Method (all steps work on the samples themselves, with gaps in time allowed):
+
+1. **Noise.** sigma of the record from the median absolute deviation of the
+   residual of each sample from the line through its two neighbours (displacement;
+   the residual of a first difference, for a velocity), which a piecewise-linear
+   signal does not disturb except at its few corners. Real records have correlated
+   noise, so the variance used in the statistics below is the long-run variance:
+   sigma^2 times the ratio of the scatter of means of 16 samples to what white
+   noise would give (never less than 1).
+2. **Candidates.** At window half-widths h = 4, 8, 16, ... samples, the slope
+   (mean, for a velocity) of the h samples before each sample is compared with that
+   of the h samples after it; local maxima of the difference over its standard
+   error above :data:`CANDIDATE_Z` are candidate breakpoints. Short holds show at
+   small h, small velocity changes at large h.
+3. **Selection.** The exact optimal partition among the candidates minimises
+   chi^2 (sum of squared residuals of a straight line per segment, over the
+   long-run variance) + (d + 2) ln(n) per segment (BIC: slope, intercept and
+   location; d = 0 for a velocity record), with segments of at least
+   ``min_samples`` samples.
+4. **Refinement.** Each breakpoint moves to the sample that minimises the
+   squared residual of a continuous two-line (hinge) fit between its neighbouring
+   breakpoints (a jump, for a velocity record).
+5. **Fit and merge.** Each segment gets a least-squares slope (velocity) with a
+   standard error from its own residuals, inflated by (1 + rho)/(1 - rho) for their
+   lag-1 autocorrelation rho (AR(1)). Neighbours whose velocities differ by less
+   than 3 combined standard errors, or by less than ``min_relative_change`` of the
+   larger, are merged, and so are two neighbouring holds.
+
+A segment is a **hold** when its velocity is within 3 standard errors of zero or
+below ``hold_velocity`` (default: 1e-3 of the largest |velocity| of the record);
+otherwise the first segment is **initial** and the others are a **step up** or a
+**step down** from the segment before.
+
+All values SI (s, m, m/s).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from calib.errors import InputError
+
+#: a candidate breakpoint needs a change of at least this many standard errors
+CANDIDATE_Z = 4.0
+#: candidates kept per window scale
+CANDIDATES_PER_SCALE = 400
+#: samples per block mean in the long-run-variance estimate
+LONG_RUN_BLOCK = 16
+#: default shortest segment, samples
+MIN_SAMPLES = 5
+#: neighbours closer than this many combined standard errors are merged
+MERGE_Z = 3.0
+
+KINDS = ("initial", "step_up", "step_down", "hold", "transition")
+
+
+@dataclass(frozen=True)
+class LoadPointSegment:
+    """One segment of constant load-point velocity (SI).
+
+    Attributes
+    ----------
+    index : int
+        Position in the record, 0-based.
+    kind : str
+        ``"initial"`` (the first segment, when it is not a hold), ``"step_up"``,
+        ``"step_down"`` (velocity higher / lower than the segment before, not counting
+        transitions), ``"hold"``, or ``"transition"`` (a short segment between two
+        velocities: the machine's ramp from one to the other).
+    velocity : float
+        Least-squares load-point velocity over the segment, m/s.
+    velocity_err : float
+        Its standard error, m/s (AR(1)-inflated; see the module notes).
+    velocity_before : float
+        Velocity of the segment before (before its transitions), m/s (NaN for the first).
+    t_start, t_end : float
+        Time of the first and of the last sample of the segment, s.
+    displacement_start, displacement_end : float
+        The segment's fitted load-point displacement at ``t_start`` and ``t_end``, m.
+    i_start, i_end : int
+        Sample range ``[i_start, i_end)`` of the segment.
+    t_change : float
+        When the velocity began to change towards this segment's, s: the start of the
+        transition segments just before it, else ``t_start``.
+    """
+
+    index: int
+    kind: str
+    velocity: float
+    velocity_err: float
+    velocity_before: float
+    t_start: float
+    t_end: float
+    displacement_start: float
+    displacement_end: float
+    i_start: int
+    i_end: int
+    t_change: float
+
+    @property
+    def n_samples(self) -> int:
+        return self.i_end - self.i_start
+
+    @property
+    def duration(self) -> float:
+        """t_end - t_start, s."""
+        return self.t_end - self.t_start
+
+    @property
+    def is_hold(self) -> bool:
+        return self.kind == "hold"
+
+
+@dataclass(frozen=True)
+class LoadPointHistory:
+    """The segments of a load-point record and how they were found (SI).
+
+    Attributes
+    ----------
+    segments : tuple of LoadPointSegment
+        In time order; they cover every sample.
+    source : str
+        ``"displacement"`` or ``"velocity"``: what the segments were fitted to.
+    noise : float
+        Sample-to-sample noise sigma of that record (m, or m/s for a velocity).
+    long_run_factor : float
+        Long-run variance over sigma^2 (1 for white noise).
+    hold_velocity : float
+        Velocities at or below this (m/s) count as holds.
+    notes : tuple of str
+    """
+
+    segments: tuple[LoadPointSegment, ...]
+    source: str
+    noise: float
+    long_run_factor: float
+    hold_velocity: float
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """Times at which a segment starts (after the first), s."""
+        return tuple(s.t_start for s in self.segments[1:])
+
+    @property
+    def steps(self) -> tuple[LoadPointSegment, ...]:
+        """The segments that are velocity steps (up or down)."""
+        return tuple(s for s in self.segments if s.kind in ("step_up", "step_down"))
+
+    @property
+    def holds(self) -> tuple[LoadPointSegment, ...]:
+        return tuple(s for s in self.segments if s.kind == "hold")
+
+    def velocity_at(self, n: int) -> np.ndarray:
+        """The fitted velocity (m/s) at each of the ``n`` samples (piecewise constant)."""
+        out = np.empty(n)
+        for s in self.segments:
+            out[s.i_start : s.i_end] = s.velocity
+        return out
+
+    def as_dict(self) -> dict:
+        """A JSON-ready form (SI; NaN becomes None)."""
+
+        def clean(obj):
+            if isinstance(obj, float) and not math.isfinite(obj):
+                return None
+            if isinstance(obj, dict):
+                return {key: clean(v) for key, v in obj.items()}
+            if isinstance(obj, list | tuple):
+                return [clean(v) for v in obj]
+            if isinstance(obj, np.generic):
+                return clean(obj.item())
+            return obj
+
+        out = clean(asdict(self))
+        for seg, d in zip(self.segments, out["segments"], strict=True):
+            d["duration"] = seg.duration
+            d["n_samples"] = seg.n_samples
+        return out
+
+
+# ----------------------------------------------------------------------------------------
+# prefix sums and least-squares costs
+
+
+class _Sums:
+    """Prefix sums of 1, t, t^2, y, t y, y^2 (t and y centred) for O(1) segment fits."""
+
+    def __init__(self, t: np.ndarray, y: np.ndarray):
+        self.t0, self.y0 = float(t[0]), float(y[0])
+        tc = t - self.t0
+        yc = y - self.y0
+        # scale t to O(1) so that t^2 sums keep their precision
+        self.ts = float(np.max(np.abs(tc))) or 1.0
+        tc = tc / self.ts
+        self.tc, self.yc = tc, yc
+        zero = np.zeros(1)
+        self.n = np.arange(t.size + 1, dtype=float)
+        self.st = np.concatenate([zero, np.cumsum(tc)])
+        self.stt = np.concatenate([zero, np.cumsum(tc * tc)])
+        self.sy = np.concatenate([zero, np.cumsum(yc)])
+        self.sty = np.concatenate([zero, np.cumsum(tc * yc)])
+        self.syy = np.concatenate([zero, np.cumsum(yc * yc)])
+
+    def sse(self, a, b, degree: int):
+        """Sum of squared residuals of a polynomial of ``degree`` (0 or 1) fitted to
+        samples [a, b) (arrays allowed)."""
+        n = self.n[b] - self.n[a]
+        sy = self.sy[b] - self.sy[a]
+        syy = self.syy[b] - self.syy[a]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = syy - sy * sy / n
+            if degree == 1:
+                st = self.st[b] - self.st[a]
+                stt = self.stt[b] - self.stt[a]
+                sty = self.sty[b] - self.sty[a]
+                sxx = stt - st * st / n
+                sxy = sty - st * sy / n
+                out = out - np.where(sxx > 0, sxy * sxy / np.where(sxx > 0, sxx, 1.0), 0.0)
+        return np.maximum(out, 0.0)
+
+    def slope(self, a, b):
+        """Slope (in y per unscaled t) and sxx (scaled) of the line fitted to [a, b)."""
+        n = self.n[b] - self.n[a]
+        st = self.st[b] - self.st[a]
+        stt = self.stt[b] - self.stt[a]
+        sy = self.sy[b] - self.sy[a]
+        sty = self.sty[b] - self.sty[a]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sxx = stt - st * st / n
+            slope = (sty - st * sy / n) / sxx
+        return slope / self.ts, sxx * self.ts * self.ts
+
+    def mean(self, a, b):
+        n = self.n[b] - self.n[a]
+        return (self.sy[b] - self.sy[a]) / n
+
+
+def _noise(t: np.ndarray, y: np.ndarray, degree: int) -> float:
+    """Robust sample noise sigma of a piecewise-linear (degree 1) or piecewise-constant
+    (degree 0) signal."""
+    if degree == 0:
+        if y.size < 3:
+            return 0.0
+        r = np.diff(y) / math.sqrt(2.0)
+    else:
+        if y.size < 4:
+            return 0.0
+        dt0 = t[1:-1] - t[:-2]
+        dt1 = t[2:] - t[1:-1]
+        w = dt0 / (dt0 + dt1)  # weight of the right neighbour in the interpolation
+        r = y[1:-1] - ((1 - w) * y[:-2] + w * y[2:])
+        r = r / np.sqrt(1.0 + (1 - w) ** 2 + w**2)
+    return float(1.4826 * np.median(np.abs(r - np.median(r))))
+
+
+def _long_run_factor(t: np.ndarray, y: np.ndarray, degree: int, sigma: float) -> float:
+    """Variance of block means of :data:`LONG_RUN_BLOCK` samples over sigma^2/m (>= 1)."""
+    m = LONG_RUN_BLOCK
+    nb = y.size // m
+    if nb < 8 or sigma <= 0:
+        return 1.0
+    tb = t[: nb * m].reshape(nb, m).mean(axis=1)
+    yb = y[: nb * m].reshape(nb, m).mean(axis=1)
+    sigma_b = _noise(tb, yb, degree)
+    return max(1.0, m * sigma_b**2 / sigma**2)
+
+
+def _candidates(sums: _Sums, n: int, degree: int, var: float, min_samples: int) -> np.ndarray:
+    """Candidate breakpoints (sample indices) from windowed comparisons at many scales."""
+    found: list[np.ndarray] = []
+    h = max(2, min_samples // 2 + 1) if degree == 0 else max(3, min_samples // 2 + 1)
+    while 2 * h <= n:
+        i = np.arange(h, n - h + 1)
+        if degree == 1:
+            s_left, sxx_l = sums.slope(i - h, i)
+            s_right, sxx_r = sums.slope(i, i + h)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                z = np.abs(s_right - s_left) / np.sqrt(var / sxx_l + var / sxx_r)
+        else:
+            m_left = sums.mean(i - h, i)
+            m_right = sums.mean(i, i + h)
+            z = np.abs(m_right - m_left) / math.sqrt(2.0 * var / h)
+        z = np.nan_to_num(z, nan=0.0, posinf=1e300)
+        # local maxima within +-h/2, above the threshold
+        if z.size:
+            from scipy.ndimage import maximum_filter1d
+
+            peak = (z >= maximum_filter1d(z, size=max(3, h | 1), mode="nearest")) & (
+                z > CANDIDATE_Z
+            )
+            idx = np.flatnonzero(peak)
+            if idx.size > CANDIDATES_PER_SCALE:
+                idx = idx[np.argsort(z[idx])[-CANDIDATES_PER_SCALE:]]
+            found.append(i[idx])
+        h *= 2
+    if not found:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(np.concatenate(found)).astype(np.int64)
+
+
+def _select(
+    sums: _Sums, n: int, cands: np.ndarray, degree: int, var: float, min_samples: int
+) -> list[int]:
+    """Exact optimal partition among candidate breakpoints (penalised chi^2)."""
+    cands = cands[(cands >= min_samples) & (cands <= n - min_samples)]
+    pos = np.concatenate([[0], cands, [n]]).astype(np.int64)
+    penalty = (degree + 2) * math.log(max(n, 2))
+    best = np.full(pos.size, np.inf)
+    prev = np.zeros(pos.size, dtype=np.int64)
+    best[0] = 0.0
+    for j in range(1, pos.size):
+        i = np.arange(j)
+        ok = (pos[j] - pos[i] >= min_samples) & np.isfinite(best[i])
+        if not ok.any():
+            continue
+        i = i[ok]
+        cost = best[i] + sums.sse(pos[i], pos[j], degree) / var + penalty
+        k = int(np.argmin(cost))
+        best[j], prev[j] = cost[k], i[k]
+    cuts = []
+    j = pos.size - 1
+    while j > 0:
+        j = int(prev[j])
+        if j > 0:
+            cuts.append(int(pos[j]))
+    return sorted(cuts)
+
+
+def _hinge_sse(t: np.ndarray, y: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """Squared residual of the continuous two-line fit with its corner at each of
+    ``knots`` (times), over all of ``t``, ``y``."""
+    tm, ym = t.mean(), y.mean()
+    tc, yc = t - tm, y - ym
+    scale = float(np.max(np.abs(tc))) or 1.0
+    tc = tc / scale
+    c = (knots - tm) / scale
+    order = np.argsort(tc)
+    tc, yc = tc[order], yc[order]
+    n = tc.size
+    zero = np.zeros(1)
+    s1 = np.concatenate([zero, np.cumsum(tc)])
+    s2 = np.concatenate([zero, np.cumsum(tc * tc)])
+    sy = np.concatenate([zero, np.cumsum(yc)])
+    sty = np.concatenate([zero, np.cumsum(tc * yc)])
+    k = np.searchsorted(tc, c, side="left")  # samples before the corner
+    nl = k.astype(float)
+    # left part: u = t - c < 0; right part: u = t - c >= 0
+    l1 = s1[k] - c * nl
+    l2 = s2[k] - 2 * c * s1[k] + c * c * nl
+    r1 = (s1[n] - s1[k]) - c * (n - nl)
+    r2 = (s2[n] - s2[k]) - 2 * c * (s1[n] - s1[k]) + c * c * (n - nl)
+    ly = sty[k] - c * sy[k]
+    ry = (sty[n] - sty[k]) - c * (sy[n] - sy[k])
+    syy = float(np.dot(yc, yc))
+    a = np.zeros((c.size, 3, 3))
+    a[:, 0, 0] = n
+    a[:, 0, 1] = a[:, 1, 0] = l1
+    a[:, 0, 2] = a[:, 2, 0] = r1
+    a[:, 1, 1] = l2
+    a[:, 2, 2] = r2
+    rhs = np.stack([np.full(c.size, sy[n]), ly, ry], axis=1)
+    # a corner at an end degenerates to one line: keep it solvable
+    a[:, 1, 1] += 1e-300 + (l2 == 0)
+    a[:, 2, 2] += 1e-300 + (r2 == 0)
+    coef = np.linalg.solve(a, rhs[..., None])[..., 0]
+    return syy - np.einsum("ij,ij->i", coef, rhs)
+
+
+def _refine(t: np.ndarray, y: np.ndarray, cuts: list[int], degree: int, min_samples: int):
+    """Move each breakpoint to the best corner (degree 1) or jump (degree 0) between its
+    neighbours."""
+    cuts = list(cuts)
+    n = t.size
+    for _ in range(2):
+        for j in range(len(cuts)):
+            lo = cuts[j - 1] if j > 0 else 0
+            hi = cuts[j + 1] if j + 1 < len(cuts) else n
+            cand = np.arange(lo + min_samples, hi - min_samples + 1)
+            if cand.size == 0:
+                continue
+            if degree == 1:
+                # the corner lies between samples c-1 and c: try sample times and midpoints
+                sse_at = _hinge_sse(t[lo:hi], y[lo:hi], t[cand])
+                k = int(np.argmin(sse_at))
+            else:
+                seg = _Sums(t[lo:hi], y[lo:hi])
+                rel = cand - lo
+                sse_at = seg.sse(np.zeros_like(rel), rel, 0) + seg.sse(
+                    rel, np.full_like(rel, hi - lo), 0
+                )
+                k = int(np.argmin(sse_at))
+            cuts[j] = int(cand[k])
+    return cuts
+
+
+class _Scale:
+    """The long-run factor F(b): variance of the mean of b consecutive noise samples over
+    sigma^2/b, measured on the record from block means (1 for white noise)."""
+
+    def __init__(self, t: np.ndarray, y: np.ndarray, degree: int, sigma: float):
+        self.sigma = sigma
+        sizes, factors = [1.0], [1.0]
+        b = 2
+        while y.size // b >= 32 and sigma > 0:
+            nb = y.size // b
+            tb = t[: nb * b].reshape(nb, b).mean(axis=1)
+            yb = y[: nb * b].reshape(nb, b).mean(axis=1)
+            sizes.append(float(b))
+            factors.append(b * _noise(tb, yb, degree) ** 2 / sigma**2)
+            b *= 2
+        self.log_sizes = np.log(sizes)
+        self.factors = np.maximum.accumulate(np.maximum(factors, 1.0))
+
+    def __call__(self, b: float) -> float:
+        return float(np.interp(math.log(max(b, 1.0)), self.log_sizes, self.factors))
+
+
+@dataclass
+class _Seg:
+    """A segment being built: sample range [a, b) and the groups of sample ranges fitted,
+    each group with its own intercept (a jump of the sensor between groups); glitches
+    are left out of every group."""
+
+    a: int
+    b: int
+    groups: list
+    transition: bool = False
+    v: float = math.nan
+    err: float = math.nan
+    y0: float = math.nan
+    y1: float = math.nan
+    expected_err: float = math.nan  # the error the record's noise alone would give
+
+
+def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) -> _Seg:
+    """Velocity (common slope, or mean, over the groups), its standard error and the
+    fitted ends; each group has its own intercept, so a jump of the sensor cannot bias
+    the slope."""
+    resid = []
+    ranges = [r for g in seg.groups for r in g]
+    n = sum(b - a for a, b in ranges)
+    if degree == 0:
+        vals = np.concatenate([y[a:b] for a, b in ranges])
+        v = float(np.mean(vals))
+        r = vals - v
+        base = float(np.dot(r, r)) / max(n - 1, 1) / n if n > 1 else math.nan
+        resid = [r]
+        white = 1.0 / n
+    else:
+        sxx = sxy = 0.0
+        stats = []
+        for g in seg.groups:
+            tt = np.concatenate([t[a:b] for a, b in g])
+            yy = np.concatenate([y[a:b] for a, b in g])
+            tm, ym = tt.mean(), yy.mean()
+            dt = tt - tm
+            stats.append((tm, ym, dt, yy - ym))
+            sxx += float(np.dot(dt, dt))
+            sxy += float(np.dot(dt, yy - ym))
+        v = sxy / sxx if sxx > 0 else math.nan
+        for _tm, _ym, dt, dy in stats:
+            resid.append(dy - v * dt)
+        sse = sum(float(np.dot(r, r)) for r in resid)
+        dof = max(n - len(seg.groups) - 1, 1)
+        base = sse / dof / sxx if sxx > 0 else math.nan
+        tm0, ym0 = stats[0][0], stats[0][1]
+        tm1, ym1 = stats[-1][0], stats[-1][1]
+        seg.y0 = float(ym0 + v * (t[seg.groups[0][0][0]] - tm0))
+        seg.y1 = float(ym1 + v * (t[seg.groups[-1][-1][1] - 1] - tm1))
+        white = 1.0 / sxx if sxx > 0 else math.nan
+    # correlated noise: the larger of the AR(1) factor of the residuals and the record's
+    # long-run factor at a third of the segment (the scale that sets a slope)
+    num = sum(float(np.dot(r[1:], r[:-1])) for r in resid if r.size > 1)
+    den = sum(float(np.dot(r, r)) for r in resid)
+    rho = min(max(num / den, 0.0), 0.99) if den > 0 and n > 4 else 0.0
+    inflation = max((1 + rho) / (1 - rho), scale(n / 3.0))
+    seg.v = float(v)
+    seg.err = math.sqrt(base * inflation) if n > 2 and math.isfinite(base) else math.nan
+    seg.expected_err = scale.sigma * math.sqrt(white * scale(n / 3.0))
+    return seg
+
+
+def _jumps(left: _Seg, right: _Seg, t, y, v: float, sigma: float, scale: _Scale) -> bool:
+    """Whether the record jumps between ``left`` and ``right`` (a glitch between them left
+    out): the mean residuals of up to 50 samples on either side, about a common line of
+    slope ``v``, differ by more than 4 of their long-run errors."""
+    (la, lb), (ra, rb) = left.groups[-1][-1], right.groups[0][0]
+    m = min(50, lb - la, rb - ra)
+    if m < 2 or not math.isfinite(v):
+        return False
+    tl, yl = t[lb - m : lb], y[lb - m : lb]
+    tr, yr = t[ra : ra + m], y[ra : ra + m]
+    ref = t[lb - 1]
+    jump = float(np.mean(yr - v * (tr - ref)) - np.mean(yl - v * (tl - ref)))
+    err = sigma * math.sqrt(2.0 * scale(m) / m)
+    return abs(jump) > 4.0 * err
+
+
+def detect_segments(
+    t,
+    displacement=None,
+    velocity=None,
+    *,
+    min_samples: int = MIN_SAMPLES,
+    min_relative_change: float = 0.05,
+    hold_velocity: float | None = None,
+    glitch_fraction: float = 0.1,
+) -> LoadPointHistory:
+    """Segments of constant load-point velocity: velocity steps and holds.
+
+    Parameters
+    ----------
+    t : array_like
+        Time, s (strictly increasing; gaps allowed).
+    displacement : array_like, optional
+        Load-point displacement, m (piecewise linear, with noise). Preferred when given.
+    velocity : array_like, optional
+        Load-point velocity, m/s (piecewise constant, with noise), when there is no
+        displacement.
+    min_samples : int
+        Shortest segment, samples (>= 3).
+    min_relative_change : float
+        Neighbours whose velocities differ by less than this fraction of the larger are
+        one segment (default 5 %).
+    hold_velocity : float, optional
+        |velocity| (m/s) at or below which a segment is a hold (default: 1e-3 of the
+        largest |velocity|; a segment within 3 standard errors of 0 is a hold too).
+    glitch_fraction : float
+        A segment that is not a hold and slides less than this fraction of the distance
+        its longer neighbour slides is short: a **transition** (the ramp of the machine
+        between two velocities) when its velocity lies between its neighbours', else a
+        glitch of the record (a jump of the sensor), which is left out of the fits and
+        joined to its neighbours. 0 keeps every segment.
+
+    Returns
+    -------
+    LoadPointHistory
+
+    Raises
+    ------
+    InputError
+        For arrays of different lengths, non-finite values, a time that does not
+        increase, or fewer than 2 samples.
+    """
+    t = np.asarray(t, dtype=float)
+    problems = []
+    if (displacement is None) == (velocity is None):
+        raise InputError("detect_segments: give displacement or velocity (one of them)")
+    y = np.asarray(displacement if displacement is not None else velocity, dtype=float)
+    degree = 1 if displacement is not None else 0
+    what = "displacement" if degree == 1 else "velocity"
+    if t.ndim != 1 or y.shape != t.shape:
+        problems.append(f"t and {what} must be 1-D and equally long, got {t.shape}, {y.shape}")
+    elif t.size < 2:
+        problems.append(f"need at least 2 samples, got {t.size}")
+    else:
+        if not (np.isfinite(t).all() and np.isfinite(y).all()):
+            problems.append(f"t and {what} must be finite")
+        elif not (np.diff(t) > 0).all():
+            problems.append("t must increase strictly")
+    if not (isinstance(min_samples, int | np.integer) and min_samples >= 3):
+        problems.append(f"min_samples must be an integer >= 3, got {min_samples!r}")
+    if not (math.isfinite(min_relative_change) and 0 <= min_relative_change < 1):
+        problems.append(f"min_relative_change must be in [0, 1), got {min_relative_change!r}")
+    if hold_velocity is not None and not (math.isfinite(hold_velocity) and hold_velocity >= 0):
+        problems.append(f"hold_velocity must be >= 0 (m/s), got {hold_velocity!r}")
+    if not (math.isfinite(glitch_fraction) and 0 <= glitch_fraction < 1):
+        problems.append(f"glitch_fraction must be in [0, 1), got {glitch_fraction!r}")
+    if problems:
+        raise InputError("detect_segments: " + "; ".join(problems))
+    n = t.size
+    notes: list[str] = []
+    sigma = _noise(t, y, degree)
+    span = float(np.ptp(y)) or 1.0
+    floor = 1e-9 * span + 1e-300
+    scale = _Scale(t, y, degree, sigma)
+    factor = scale(LONG_RUN_BLOCK)
+    var = max(sigma * sigma * factor, floor * floor)
+    if n >= 2 * min_samples:
+        sums = _Sums(t, y)
+        cands = _candidates(sums, n, degree, var, min_samples)
+        cuts = _select(sums, n, cands, degree, var, min_samples)
+        cuts = _refine(t, y, cuts, degree, min_samples)
+    else:
+        cuts = []
+        notes.append(f"{n} samples: too few to look for steps; one segment")
+    bounds = [0, *cuts, n]
+    segs = [
+        _fit(_Seg(a, b, [[(a, b)]]), t, y, degree, scale) for a, b in itertools.pairwise(bounds)
+    ]
+    vmax = max((abs(s.v) for s in segs if math.isfinite(s.v)), default=0.0)
+    hold_v = 1e-3 * vmax if hold_velocity is None else float(hold_velocity)
+
+    def is_hold(s: _Seg) -> bool:
+        return abs(s.v) <= hold_v or (math.isfinite(s.err) and abs(s.v) <= MERGE_Z * s.err)
+
+    def distinctness(s1: _Seg, s2: _Seg) -> float:
+        """|v1 - v2| over what counts as a real change (< 1: one segment)."""
+        if is_hold(s1) and is_hold(s2):
+            return 0.0
+        e1 = s1.err if math.isfinite(s1.err) else 0.0
+        e2 = s2.err if math.isfinite(s2.err) else 0.0
+        limit = max(MERGE_Z * math.hypot(e1, e2), min_relative_change * max(abs(s1.v), abs(s2.v)))
+        diff = abs(s1.v - s2.v)
+        return diff / limit if limit > 0 else (0.0 if diff == 0 else math.inf)
+
+    def join(group: list[_Seg], skip: _Seg | None = None) -> _Seg:
+        """One segment of neighbours; with a glitch ``skip`` left out between two of them,
+        the two sides share an intercept unless the record jumps across the glitch."""
+        kept = [s for s in group if s is not skip]
+        groups = [list(g) for g in kept[0].groups]
+        for s in kept[1:]:
+            first = [list(g) for g in s.groups]
+            if skip is not None and degree == 1 and len(kept) == 2:
+                trial = _fit(_Seg(kept[0].a, s.b, groups + first), t, y, degree, scale)
+                separate = _jumps(kept[0], s, t, y, trial.v, sigma, scale)
+            else:
+                separate = False
+            if separate:
+                groups += first
+            else:
+                groups[-1] += first[0]
+                groups += first[1:]
+        return _fit(_Seg(group[0].a, group[-1].b, groups), t, y, degree, scale)
+
+    def size(s: _Seg) -> float:
+        return abs(s.v) * (t[s.b - 1] - t[s.a])
+
+    def is_short(j: int) -> bool:
+        """Slides less than glitch_fraction of its longer sliding neighbour."""
+        s = segs[j]
+        if s.transition or is_hold(s) or glitch_fraction <= 0:
+            return False
+        nbs = [segs[i] for i in (j - 1, j + 1) if 0 <= i < len(segs)]
+        ref = max((size(x) for x in nbs if not is_hold(x)), default=0.0)
+        return size(s) < glitch_fraction * ref
+
+    def is_clean(s: _Seg) -> bool:
+        """Its residuals look like the record's noise (a glitch's do not)."""
+        return math.isfinite(s.err) and s.err <= 2.0 * s.expected_err
+
+    n_glitches = 0
+    while len(segs) > 1:
+        short = [is_short(j) for j in range(len(segs))]
+        usable = [not sh or is_clean(s) for s, sh in zip(segs, short, strict=True)]
+        # 1. neighbours that are not distinct become one segment, least distinct first
+        scores = [
+            distinctness(a, b)
+            if usable[j] and usable[j + 1] and not (a.transition or b.transition)
+            else math.inf
+            for j, (a, b) in enumerate(itertools.pairwise(segs))
+        ]
+        j = int(np.argmin(scores))
+        if scores[j] < 1.0:
+            segs[j : j + 2] = [join(segs[j : j + 2])]
+            continue
+        # 2. the shortest short segment: a transition, or a glitch left out and joined
+        # to its neighbours
+        shorts = [j for j in range(len(segs)) if short[j]]
+        if not shorts:
+            break
+        j = min(shorts, key=lambda i: size(segs[i]))
+        left = segs[j - 1] if j > 0 else None
+        right = segs[j + 1] if j + 1 < len(segs) else None
+        s = segs[j]
+        if (
+            left is not None
+            and right is not None
+            and not (is_hold(left) or is_hold(right))
+            and (left.v < s.v < right.v or left.v > s.v > right.v)
+            and distinctness(left, s) >= 1.0
+            and distinctness(s, right) >= 1.0
+        ):
+            s.transition = True
+            continue
+        n_glitches += 1
+        if left is not None and right is not None and distinctness(left, right) < 1.0:
+            segs[j - 1 : j + 2] = [join([left, s, right], skip=s)]
+        elif left is None or (right is not None and abs(right.v - s.v) < abs(left.v - s.v)):
+            segs[j : j + 2] = [join([s, right], skip=s)]
+        else:
+            segs[j - 1 : j + 1] = [join([left, s], skip=s)]
+    if n_glitches:
+        notes.append(
+            f"{n_glitches} short excursion(s) of the record (sensor jumps or noise) left out "
+            "of the velocity fits and joined to their neighbours"
+        )
+
+    if degree == 0:
+        # displacement of a velocity record: its trapezoid integral from 0
+        disp = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
+    out = []
+    previous = math.nan  # velocity before, not counting transitions
+    t_change = None
+    for index, s in enumerate(segs):
+        y0, y1 = s.y0, s.y1
+        if degree == 0:
+            y0, y1 = float(disp[s.a]), float(disp[s.b - 1])
+        if is_hold(s):
+            kind = "hold"
+        elif s.transition:
+            kind = "transition"
+        elif index == 0:
+            kind = "initial"
+        else:
+            kind = "step_up" if s.v > previous else "step_down"
+        out.append(
+            LoadPointSegment(
+                index=index,
+                kind=kind,
+                velocity=float(s.v),
+                velocity_err=float(s.err),
+                velocity_before=float(previous),
+                t_start=float(t[s.a]),
+                t_end=float(t[s.b - 1]),
+                displacement_start=float(y0),
+                displacement_end=float(y1),
+                i_start=int(s.a),
+                i_end=int(s.b),
+                t_change=float(t[s.a]) if t_change is None else t_change,
+            )
+        )
+        if kind == "transition":
+            t_change = float(t[s.a]) if t_change is None else t_change
+        else:
+            previous, t_change = float(s.v), None
+    return LoadPointHistory(
+        segments=tuple(out),
+        source=what,
+        noise=sigma,
+        long_run_factor=factor,
+        hold_velocity=hold_v,
+        notes=tuple(notes),
+    )
+
+
+def record_segments(record, **kwargs) -> LoadPointHistory:
+    """:func:`detect_segments` of a :class:`calib.io.FrictionRecord`: on its displacement
+    column when the file has one, else on its velocity column."""
+    source = record.info.column_sources.get("load_point_displacement")
+    if source is not None and source.how != "derived":
+        return detect_segments(record.t, displacement=record.load_point_displacement, **kwargs)
+    return detect_segments(record.t, velocity=record.load_point_velocity, **kwargs)
