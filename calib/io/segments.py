@@ -413,7 +413,7 @@ class _Scale:
         self.sigma = sigma
         sizes, factors = [1.0], [1.0]
         b = 2
-        while y.size // b >= 32 and sigma > 0:
+        while y.size // b >= 64 and sigma > 0:
             nb = y.size // b
             tb = t[: nb * b].reshape(nb, b).mean(axis=1)
             yb = y[: nb * b].reshape(nb, b).mean(axis=1)
@@ -425,6 +425,10 @@ class _Scale:
 
     def __call__(self, b: float) -> float:
         return float(np.interp(math.log(max(b, 1.0)), self.log_sizes, self.factors))
+
+    def variance(self, b: float) -> float:
+        """Long-run variance at scale b: b times the variance of a mean of b samples."""
+        return self.sigma**2 * self(b)
 
 
 @dataclass
@@ -455,7 +459,7 @@ def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) ->
         vals = np.concatenate([y[a:b] for a, b in ranges])
         v = float(np.mean(vals))
         r = vals - v
-        base = float(np.dot(r, r)) / max(n - 1, 1) / n if n > 1 else math.nan
+        var_res = float(np.dot(r, r)) / max(n - 1, 1) if n > 1 else math.nan
         resid = [r]
         white = 1.0 / n
     else:
@@ -473,22 +477,23 @@ def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) ->
         for _tm, _ym, dt, dy in stats:
             resid.append(dy - v * dt)
         sse = sum(float(np.dot(r, r)) for r in resid)
-        dof = max(n - len(seg.groups) - 1, 1)
-        base = sse / dof / sxx if sxx > 0 else math.nan
+        var_res = sse / max(n - len(seg.groups) - 1, 1)
         tm0, ym0 = stats[0][0], stats[0][1]
         tm1, ym1 = stats[-1][0], stats[-1][1]
         seg.y0 = float(ym0 + v * (t[seg.groups[0][0][0]] - tm0))
         seg.y1 = float(ym1 + v * (t[seg.groups[-1][-1][1] - 1] - tm1))
         white = 1.0 / sxx if sxx > 0 else math.nan
-    # correlated noise: the larger of the AR(1) factor of the residuals and the record's
-    # long-run factor at a third of the segment (the scale that sets a slope)
+    # correlated noise: the long-run variance is the larger of the residuals' variance
+    # times their AR(1) factor and the record's long-run variance at a third of the
+    # segment (the scale that sets a slope)
     num = sum(float(np.dot(r[1:], r[:-1])) for r in resid if r.size > 1)
     den = sum(float(np.dot(r, r)) for r in resid)
     rho = min(max(num / den, 0.0), 0.99) if den > 0 and n > 4 else 0.0
-    inflation = max((1 + rho) / (1 - rho), scale(n / 3.0))
+    record = scale.variance(n / 3.0)
     seg.v = float(v)
-    seg.err = math.sqrt(base * inflation) if n > 2 and math.isfinite(base) else math.nan
-    seg.expected_err = scale.sigma * math.sqrt(white * scale(n / 3.0))
+    if n > 2 and math.isfinite(var_res) and math.isfinite(white):
+        seg.err = math.sqrt(white * max(var_res * (1 + rho) / (1 - rho), record))
+    seg.expected_err = math.sqrt(white * record) if math.isfinite(white) else math.nan
     return seg
 
 
@@ -538,8 +543,8 @@ def detect_segments(
         |velocity| (m/s) at or below which a segment is a hold (default: 1e-3 of the
         largest |velocity|; a segment within 3 standard errors of 0 is a hold too).
     glitch_fraction : float
-        A segment that is not a hold and slides less than this fraction of the distance
-        its longer neighbour slides is short: a **transition** (the ramp of the machine
+        A segment that is not a hold, and lasts and slides less than this fraction of
+        what a sliding neighbour does, is short: a **transition** (the ramp of the machine
         between two velocities) when its velocity lies between its neighbours', else a
         glitch of the record (a jump of the sensor), which is left out of the fits and
         joined to its neighbours. 0 keeps every segment.
@@ -600,11 +605,21 @@ def detect_segments(
     segs = [
         _fit(_Seg(a, b, [[(a, b)]]), t, y, degree, scale) for a, b in itertools.pairwise(bounds)
     ]
-    vmax = max((abs(s.v) for s in segs if math.isfinite(s.v)), default=0.0)
+
+    def is_clean(s: _Seg) -> bool:
+        """Its residuals look like the record's noise (a glitch's do not)."""
+        return math.isfinite(s.err) and s.err <= 2.0 * s.expected_err
+
+    # the largest velocity of the record, from segments that are not glitches
+    trusted = [abs(s.v) for s in segs if math.isfinite(s.v) and is_clean(s)]
+    vmax = max(trusted or [abs(s.v) for s in segs if math.isfinite(s.v)] or [0.0])
     hold_v = 1e-3 * vmax if hold_velocity is None else float(hold_velocity)
 
     def is_hold(s: _Seg) -> bool:
-        return abs(s.v) <= hold_v or (math.isfinite(s.err) and abs(s.v) <= MERGE_Z * s.err)
+        if abs(s.v) <= hold_v:
+            return True
+        # within 3 standard errors of 0, when the error can be trusted
+        return is_clean(s) and abs(s.v) <= MERGE_Z * s.err
 
     def distinctness(s1: _Seg, s2: _Seg) -> float:
         """|v1 - v2| over what counts as a real change (< 1: one segment)."""
@@ -635,21 +650,28 @@ def detect_segments(
                 groups += first[1:]
         return _fit(_Seg(group[0].a, group[-1].b, groups), t, y, degree, scale)
 
-    def size(s: _Seg) -> float:
-        return abs(s.v) * (t[s.b - 1] - t[s.a])
+    def extent(s: _Seg) -> tuple[float, float]:
+        """(duration, distance slid) of a segment."""
+        duration = float(t[s.b - 1] - t[s.a])
+        return duration, abs(s.v) * duration
 
     def is_short(j: int) -> bool:
-        """Slides less than glitch_fraction of its longer sliding neighbour."""
+        """Lasts less than glitch_fraction of a sliding neighbour, and slides less than
+        glitch_fraction of what it slides (velocity-step protocols keep either the time
+        or the distance of their steps comparable)."""
         s = segs[j]
         if s.transition or is_hold(s) or glitch_fraction <= 0:
             return False
-        nbs = [segs[i] for i in (j - 1, j + 1) if 0 <= i < len(segs)]
-        ref = max((size(x) for x in nbs if not is_hold(x)), default=0.0)
-        return size(s) < glitch_fraction * ref
-
-    def is_clean(s: _Seg) -> bool:
-        """Its residuals look like the record's noise (a glitch's do not)."""
-        return math.isfinite(s.err) and s.err <= 2.0 * s.expected_err
+        duration, distance = extent(s)
+        for i in (j - 1, j + 1):
+            if 0 <= i < len(segs) and not is_hold(segs[i]):
+                nb_duration, nb_distance = extent(segs[i])
+                if (
+                    duration < glitch_fraction * nb_duration
+                    and distance < glitch_fraction * nb_distance
+                ):
+                    return True
+        return False
 
     n_glitches = 0
     while len(segs) > 1:
@@ -671,7 +693,7 @@ def detect_segments(
         shorts = [j for j in range(len(segs)) if short[j]]
         if not shorts:
             break
-        j = min(shorts, key=lambda i: size(segs[i]))
+        j = min(shorts, key=lambda i: extent(segs[i])[1])
         left = segs[j - 1] if j > 0 else None
         right = segs[j + 1] if j + 1 < len(segs) else None
         s = segs[j]
