@@ -12,6 +12,7 @@ message on stderr; ``--debug`` shows the traceback as well.
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
 import sys
 import traceback
@@ -41,6 +42,44 @@ examples:
 Physical options take SI numbers or quantities with units ("3.5 kN/m", "2 s", "1 1/um").
 Run 'calib COMMAND --help' for the options of one command.
 """
+
+
+def option_strings(parser: argparse.ArgumentParser) -> list[str]:
+    """Every long option of ``parser`` (``--tau``, ``--json``...)."""
+    return [s for a in parser._actions for s in a.option_strings if s.startswith("--")]
+
+
+def suggest_option(word: str, parser: argparse.ArgumentParser) -> str | None:
+    """The option of ``parser`` that a mistyped ``word`` most likely means."""
+    flag = word.split("=", 1)[0]
+    close = difflib.get_close_matches(flag, option_strings(parser), n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
+def chosen_parser(parser: argparse.ArgumentParser, args: argparse.Namespace):
+    """The (sub)command parser that ``args`` were parsed by: the deepest subcommand."""
+    while True:
+        sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+        name = None if sub is None else getattr(args, sub.dest, None)
+        if name is None or name not in sub.choices:
+            return parser
+        parser = sub.choices[name]
+
+
+def unrecognized(parser: argparse.ArgumentParser, extras: list[str]) -> str:
+    """'unrecognized arguments: --tua 2 (did you mean --tau?)'."""
+    hints = []
+    for word in extras:
+        if word.startswith("-") and len(word) > 1:
+            hint = suggest_option(word, parser)
+            if hint:
+                hints.append(f"{word.split('=', 1)[0]} -> {hint}")
+    message = f"unrecognized arguments: {' '.join(extras)}"
+    if len(hints) == 1:
+        message += f" (did you mean {hints[0].split(' -> ')[1]}?)"
+    elif hints:
+        message += f" (did you mean: {', '.join(hints)}?)"
+    return message + f"; see '{parser.prog} --help'"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -76,7 +115,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``calib`` console script; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    # unknown options are reported by the subcommand they were given to, with its usage
+    # and a did-you-mean (argparse alone reports them with the top-level usage)
+    args, extras = parser.parse_known_args(argv)
+    if extras:
+        chosen_parser(parser, args).error(unrecognized(chosen_parser(parser, args), extras))
     if args.command is None:
         parser.print_help()
         return 2

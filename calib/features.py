@@ -18,10 +18,12 @@ second half (the settled part),
 Drops are found by a hysteresis (zig-zag) peak detector on the lightly smoothed
 force (Savitzky-Golay, order 2, 7 samples, only when the noise is resolved).
 
-From a stepped drive, V_c(up) is the velocity of a segment that is steady after a
-stick-slip segment at a lower velocity (the first V, going up, at which the block
-no longer resticks: the paper's ramp definition, SPEC section 5), with an error of
-half the velocity step; V_c(down) likewise going down. From stops, the stiction
+From a stepped drive, a transition is interval-censored: V_c(up) (the first V,
+going up, at which the block no longer resticks: the paper's ramp definition, SPEC
+section 5) lies in the bracket (V_lo, V_hi] between a stick-slip segment at V_lo and
+the steady segment after it at V_hi; V_c(down) likewise going down (steady at
+V_hi, stick slip at V_lo). The point estimate is the bracket's midpoint with the
+error of a uniform distribution over it, (V_hi - V_lo)/sqrt(12). From stops, the stiction
 spike is the peak force after restart (up to the first drop) minus the mean force
 over the second half of the steady segment before the stop.
 
@@ -103,7 +105,12 @@ class Segment:
 
 @dataclass(frozen=True)
 class Transition:
-    """A transition between two adjacent segments: V_c in a direction (SI)."""
+    """A transition between two adjacent segments: V_c in a direction (SI, m/s, s).
+
+    The transition is interval-censored: V_c lies in (``Vc_lo``, ``Vc_hi``], the drive
+    velocities of the two segments. ``Vc`` is the bracket's midpoint and ``Vc_err`` the
+    standard deviation of a uniform distribution over it, (Vc_hi - Vc_lo)/sqrt(12).
+    """
 
     direction: str
     Vc: float
@@ -112,6 +119,8 @@ class Transition:
     V_after: float
     t: float
     segment: int
+    Vc_lo: float = math.nan
+    Vc_hi: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -352,9 +361,18 @@ def extract_features(
             direction = "down"
         else:
             continue
+        lo, hi = min(before.V, after.V), max(before.V, after.V)
         transitions.append(
             Transition(
-                direction, after.V, 0.5 * step, before.V, after.V, after.t_start, after.index
+                direction,
+                0.5 * (lo + hi),
+                step / math.sqrt(12.0),
+                before.V,
+                after.V,
+                after.t_start,
+                after.index,
+                Vc_lo=lo,
+                Vc_hi=hi,
             )
         )
 

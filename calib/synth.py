@@ -266,8 +266,10 @@ class SyntheticVcTable:
 
 @dataclass(frozen=True)
 class SyntheticStopStart:
-    """A synthetic stop-start table (SI): ``spike`` = ``spike_true`` + ``noise`` z,
-    clipped at 0 (a spike height is >= 0); ``spike_err`` = ``noise`` (None if 0)."""
+    """A synthetic stop-start table (SI): ``spike`` = ``spike_true`` + ``noise`` z, not
+    clipped (a measured spike is the difference of two noisy forces, so it may fall a
+    little below 0, and a clipped noise would bias the small spikes and break the
+    Gaussian likelihood); ``spike_err`` = ``noise`` (None if 0)."""
 
     model: str
     params: FrictionParameters
@@ -284,7 +286,7 @@ class SyntheticStopStart:
     def header(self) -> dict[str, str]:
         out = parameter_header(self.model, self.params)
         out["noise"] = (
-            f"additive Gaussian on spike, sigma = {self.noise * 1e3:.6g} mN, clipped at 0 "
+            f"additive Gaussian on spike, sigma = {self.noise * 1e3:.6g} mN, not clipped "
             "(spike_err = sigma)"
             if self.noise
             else "none"
@@ -447,7 +449,7 @@ def synth_stop_start(
     result = stop_start(law, params, float(k), float(V), stop_times)
     rng = np.random.default_rng(seed)
     true = np.asarray(result.spike, float)
-    observed = np.maximum(true + noise * rng.standard_normal(true.size), 0.0)
+    observed = true + noise * rng.standard_normal(true.size)
     return SyntheticStopStart(
         model=law.name,
         params=params,
@@ -461,6 +463,20 @@ def synth_stop_start(
         noise=float(noise),
         seed=seed,
     )
+
+
+def sample_times(n: int, dt: float) -> np.ndarray:
+    """``n`` sample times ``i dt``, s, each the float nearest to the exact decimal
+    multiple of ``dt`` as written (``repr``): 3 x 0.1 gives 0.3, not the
+    0.30000000000000004 of ``3 * 0.1``, so the times are written as they were meant."""
+    from fractions import Fraction
+
+    step = Fraction(repr(float(dt)))
+    p, q = step.numerator, step.denominator
+    if n * p < 2**53 and q < 2**53:
+        # exact integers, one correctly rounded division each
+        return (np.arange(n, dtype=np.int64) * p).astype(np.float64) / float(q)
+    return np.arange(n) * dt
 
 
 def default_sample_interval(total_time: float, max_rows: int = 10_000) -> float:
@@ -528,7 +544,7 @@ def synth_trace(
     law = get_law(model)
     seed = resolve_seed(seed)
     n = math.floor(drive.total_time / dt * (1 + 1e-12)) + 1
-    times = np.arange(n) * dt
+    times = sample_times(n, dt)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         traj = simulate(law, params, float(k), drive, start=start, sample_times=times)

@@ -1,12 +1,26 @@
-"""``calib extract``: features of a force trace, as tables that ``calib fit`` reads."""
+"""``calib extract``: features of a force trace (tables that ``calib fit`` reads), or the
+velocity steps and holds of a friction record."""
 
 from __future__ import annotations
 
 import argparse
 
-SUMMARY = "features of a force trace: segments, V_c, stop-start spikes, as tables fit reads"
+SUMMARY = (
+    "segments of a force trace (V_c, stop-start spikes, as tables fit reads) or of a "
+    "friction record (velocity steps, holds)"
+)
 DESCRIPTION = """\
-Cut a force trace into segments of constant drive velocity (V = 0: a stop) and
+FRICTION RECORDS (velocity steps, slide-hold-slide): find the segments of constant
+load-point velocity from the load-point displacement (piecewise linear; or from a
+velocity column, piecewise constant) and list each one: index, kind (initial,
+step_up, step_down, hold, or transition: the machine's short ramp between two
+velocities), velocity with its standard error, start and end time, start and end
+load-point displacement. The detection is robust to noise, to correlated noise
+(errors from the record's long-run variance) and to sampling gaps; short
+excursions of the record (sensor jumps) are left out of the fits. See
+calib.io.segments for the method.
+
+FORCE TRACES: cut a force trace into segments of constant drive velocity (V = 0: a stop) and
 judge each moving segment stick slip or steady against the trace's noise level
 (estimated from the residual of F around a running median): stick slip if, over
 the segment's second half, the force range exceeds 10 noise sigmas and the force
@@ -14,25 +28,38 @@ shows repeated drops that do not die out.
 
 Per segment: kind, mean and peak force, spike amplitude (mean peak-to-trough drop)
 and period (mean time between drops) of the stick-slip cycle.
-From a stepped drive: V_c(up) = the velocity of a steady segment that follows a
-stick-slip segment at a lower velocity (error: half the step); V_c(down) likewise
-going down. From stops: the stiction spike after each stop (peak force after the
-restart minus the mean steady force before the stop).
+From a stepped drive, a transition is interval-censored: V_c(up) lies in the
+bracket (V_lo, V_hi] between a stick-slip segment at V_lo and the steady segment
+after it at V_hi (V_c(down) likewise going down). Printed and written: both ends
+of the bracket, and as point estimate its midpoint with the error of a uniform
+distribution over it, (V_hi - V_lo)/sqrt(12). From stops: the stiction spike
+after each stop (peak force after the restart minus the mean steady force before
+the stop).
 
 With --out-dir, write DIR/<trace>_vc.csv (one row per transition, at the trace's
-k) and DIR/<trace>_stopstart.csv, in the formats 'calib fit' reads; their headers
-carry the trace's load, beta, theta_M, theta_m, lubricant and temperature.
+k, with Vc, Vc_err, Vc_lo and Vc_hi) and DIR/<trace>_stopstart.csv, in the
+formats 'calib fit' reads; their headers carry the trace's load, beta, theta_M,
+theta_m, lubricant and temperature.
 
 examples:
   calib extract data/hexadecane_trace.csv
   calib extract data/hexadecane_trace.csv --out-dir out/ --json
+  calib extract record.txt --json
+  calib extract run.txt --columns 't=Time,disp=LVDT[mm],mu=Friction'
 """
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("trace", metavar="TRACE", help="a force trace (CSV, kind trace)")
-    parser.add_argument("--out-dir", metavar="DIR", help="write the V_c and stop-start tables here")
+    from calib.commands.options import add_columns_option
+
+    parser.add_argument(
+        "trace", metavar="FILE", help="a force trace (kind trace) or a friction record"
+    )
+    parser.add_argument(
+        "--out-dir", metavar="DIR", help="write the V_c and stop-start tables here (traces)"
+    )
     parser.add_argument("--json", action="store_true", help="print the features as JSON (SI)")
+    add_columns_option(parser)
 
 
 #: header keys of the trace carried over to the tables
@@ -72,12 +99,21 @@ def _tables(features, trace, out_dir) -> list[str]:
                 [x.Vc for x in tr],
                 [x.Vc_err for x in tr],
                 [x.direction for x in tr],
+                Vc_lo=[x.Vc_lo for x in tr],
+                Vc_hi=[x.Vc_hi for x in tr],
                 header={
                     **header,
-                    "method": "first steady (up) / stick-slip (down) segment of a "
-                    "stepped drive; Vc_err = half the velocity step",
+                    "method": "interval-censored transition of a stepped drive: V_c in "
+                    "(Vc_lo, Vc_hi], the stick-slip and the steady drive velocities; Vc = "
+                    "the midpoint, Vc_err = (Vc_hi - Vc_lo)/sqrt(12) (uniform)",
                 },
-                units={"k": "N/m", "Vc": "um/s", "Vc_err": "um/s"},
+                units={
+                    "k": "N/m",
+                    "Vc": "um/s",
+                    "Vc_err": "um/s",
+                    "Vc_lo": "um/s",
+                    "Vc_hi": "um/s",
+                },
                 comments=comments,
             )
             written.append(str(path))
@@ -130,8 +166,9 @@ def _summary(features, path: str) -> str:
         lines.append("transitions:")
         for x in features.transitions:
             lines.append(
-                f"  V_c({x.direction}) = {x.Vc * 1e6:.4g} +- {x.Vc_err * 1e6:.2g} um/s "
-                f"(from {x.V_before * 1e6:.4g} to {x.V_after * 1e6:.4g} um/s at t = {x.t:g} s)"
+                f"  V_c({x.direction}) in ({x.Vc_lo * 1e6:.4g}, {x.Vc_hi * 1e6:.4g}] um/s: "
+                f"{x.Vc * 1e6:.4g} +- {x.Vc_err * 1e6:.2g} um/s (midpoint, uniform error; "
+                f"from {x.V_before * 1e6:.4g} to {x.V_after * 1e6:.4g} um/s at t = {x.t:g} s)"
             )
     else:
         lines.append("transitions: none (no stick-slip/steady change between adjacent steps)")
@@ -147,17 +184,83 @@ def _summary(features, path: str) -> str:
     return "\n".join(lines)
 
 
+def _with_error(value: float, error: float, scale: float) -> str:
+    """``'2.00004 +- 0.00011'``: the value to the error's second significant digit."""
+    import math
+
+    v, e = value * scale, error * scale
+    if not math.isfinite(e) or e <= 0:
+        return f"{v:.6g}"
+    decimals = max(0, 1 - math.floor(math.log10(e)))
+    return f"{v:.{decimals}f} +- {e:.{decimals}f}"
+
+
+def _record_summary(history, record, path: str) -> str:
+    src = record.info.column_sources.get(
+        "load_point_displacement" if history.source == "displacement" else "load_point_velocity"
+    )
+    where = f" (column {src.position} '{src.column}')" if src and src.column else ""
+    unit = "um" if history.source == "displacement" else "um/s"
+    lines = [
+        f"{path}: friction record, {record.n_rows} samples, t from {record.t[0]:g} to "
+        f"{record.t[-1]:g} s; segments of the load-point {history.source}{where}; noise "
+        f"sigma {history.noise * 1e6:.3g} {unit} (long-run factor {history.long_run_factor:.3g})",
+        f"{'#':>3} {'kind':<10} {'velocity [um/s]':>24} {'t_start [s]':>12} {'t_end [s]':>12} "
+        f"{'disp_start [um]':>15} {'disp_end [um]':>14}",
+    ]
+    for s in history.segments:
+        lines.append(
+            f"{s.index:3d} {s.kind:<10} {_with_error(s.velocity, s.velocity_err, 1e6):>24} "
+            f"{s.t_start:12.8g} {s.t_end:12.8g} {s.displacement_start * 1e6:15.6g} "
+            f"{s.displacement_end * 1e6:14.6g}"
+        )
+    steps = history.steps
+    if steps:
+        lines.append("velocity steps:")
+        for s in steps:
+            began = f", the change began at t = {s.t_change:g} s" if s.t_change != s.t_start else ""
+            lines.append(
+                f"  {s.velocity_before * 1e6:.4g} -> {s.velocity * 1e6:.4g} um/s at t = "
+                f"{s.t_start:g} s (segment {s.index}{began})"
+            )
+    if history.holds:
+        lines.append(
+            "holds: "
+            + ", ".join(f"{s.duration:.4g} s at t = {s.t_start:g} s" for s in history.holds)
+        )
+    for note in history.notes:
+        lines.append(f"note: {note}")
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from calib.commands.options import parse_columns_option
     from calib.errors import DataError
     from calib.features import trace_features
-    from calib.io import load_file
+    from calib.io import load_file, record_segments
 
-    trace = load_file(args.trace)
+    trace = load_file(args.trace, columns=parse_columns_option(args.columns), format=args.format)
+    if trace.kind == "friction_record":
+        if args.out_dir:
+            raise DataError(
+                args.trace, ["--out-dir writes the tables of a force trace; this is a record"]
+            )
+        history = record_segments(trace)
+        if args.json:
+            payload = {"path": args.trace, "kind": trace.kind, **history.as_dict()}
+            print(json.dumps(payload, indent=1, allow_nan=False))
+        else:
+            print(_record_summary(history, trace, args.trace))
+        return 0
     if trace.kind != "trace":
         raise DataError(
-            args.trace, [f"is a {trace.kind}, not a force trace (expected t, F and V columns)"]
+            args.trace,
+            [
+                f"is a {trace.kind}, not a force trace (expected t, F and V columns) or a "
+                "friction record"
+            ],
         )
     features = trace_features(trace)
     written = _tables(features, trace, args.out_dir) if args.out_dir else []

@@ -20,6 +20,15 @@ is the last velocity with a stable stick-slip cycle: model I has none above V_H
   --method ramp   the paper's protocol: steps of 0.001 in dimensionless V with a
                   dwell of 400 dimensionless time units, state carried over.
 
+Columns: k; V_H (Hopf point); Vc_up, Vc_down; period (of the small oscillations
+at the Hopf point, s); a1, the first Lyapunov coefficient of the Hopf
+bifurcation (dimensionless, in the paper's normal-form coordinates (w, z) of
+eqs. A4-A8, r' = r (gamma + a1 r^2)): a1 > 0 means subcritical (an unstable
+cycle surrounds the stable steady state just above V_H, hence hysteresis),
+a1 < 0 supercritical. Model II's is (3 alpha~/8)(1 + 1/tau~), positive always
+(the paper's printed (alpha~/8)(3/tau~ - 1) has a sign error); model I's is 0
+at leading order. Bare numbers are SI (a note on stderr says which unit).
+
 example:  calib phase --model II --k "3.5 kN/m,35 kN/m" --json
 """
 

@@ -11,7 +11,9 @@ DESCRIPTION = """\
 Simulate the slider block (eq. 1, overdamped unless --mass is given) with friction
 law I or II under a drive history and write the force trace in the trace format
 that 'calib inspect' and 'calib extract' read (t in s, F in mN, V in um/s). The
-header records the model, every parameter, k, the start and this command.
+header records the model, every parameter, k, the start and this command. Times
+are exact decimal multiples of --dt; F is written to 12 significant digits (the
+integrator's relative tolerance is 1e-9), V as given.
 
 --drive SPEC is either comma-separated segments 'velocity:duration' with units,
 e.g. "0.2 um/s:300 s,0:60 s,0.4 um/s:300 s" (a velocity 0 is a stop), or @FILE,
@@ -122,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
             header=header,
             units={"t": "s", "F": "mN", "V": "um/s", "k": "N/m"},
             comments=["SYNTHETIC DATA (not measured): simulated by calib from the model below"],
+            # the integrator's relative tolerance is 1e-9: digits beyond 12 are its noise
+            digits={"F": 12},
         )
         print(f"wrote {args.out}")
     if args.plot:

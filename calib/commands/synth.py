@@ -12,11 +12,16 @@ Make a synthetic data set from model I or II with known parameters, in the file
 formats that 'calib fit' and 'calib inspect' read. KIND is one of
 
   vc_table     V_c(up) and/or V_c(down) at each stiffness (calib phase, fast method),
-               with relative Gaussian noise on V_c and a Vc_err column
+               with relative Gaussian noise on V_c and a Vc_err column:
+               --noise 3% (or the plain fraction 0.03)
   stop_start   stiction spikes after stops of given durations at one k and V
-               (the stop-start protocol), with additive Gaussian noise on the spike
+               (the stop-start protocol), with additive Gaussian noise on the spike,
+               not clipped (a measured spike may fall below 0): --noise "0.5 mN"
   trace        a force trace F(t) under a drive history (steps), with additive force
-               noise and an optional slow linear drift
+               noise and an optional slow linear drift: --noise "0.05 mN"
+
+Relative noise is written with % or as a plain fraction, and only for V_c tables;
+an absolute noise needs its unit (a bare number there is an error).
 
 Noise comes from numpy.random.default_rng(--seed): the same seed gives the same
 file. Without --seed a fresh seed is drawn and recorded. Every file's header says
@@ -85,7 +90,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="N stiffnesses log-spaced from LO to HI (instead of --k)",
     )
     _record(p, "--direction", choices=["up", "down", "both"], default="up", help="sweep")
-    _tail(p, noise_help="relative Gaussian noise on V_c (default 0.03)")
+    _tail(p, noise_help="relative Gaussian noise on V_c: '3%%' or 0.03 (default 3%%)")
 
     p = sub.add_parser(
         "stop_start",
@@ -109,7 +114,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar=("LO", "HI", "N"),
         help="N stop durations log-spaced from LO to HI (instead of --stop-times)",
     )
-    _tail(p, noise_help="additive Gaussian noise on the spike, a force (default 0)")
+    _tail(
+        p,
+        noise_help="additive Gaussian noise on the spike, a force with its unit, e.g. "
+        "'0.5 mN' (default 0)",
+    )
 
     p = sub.add_parser(
         "trace",
@@ -128,7 +137,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _record(p, "--dt", metavar="DT", help="sample interval (default: <= 10000 samples)")
     _record(p, "--drift", metavar="RATE", help="linear drift of the force, N/s (default 0)")
     _record(p, "--start", choices=["rest", "steady"], default="rest", help="initial state")
-    _tail(p, mass=True, noise_help="additive Gaussian force noise (default 0)")
+    _tail(
+        p,
+        mass=True,
+        noise_help="additive Gaussian force noise with its unit, e.g. '0.05 mN' (default 0)",
+    )
 
 
 def command_line(words: list[str], args: argparse.Namespace) -> str:
@@ -156,12 +169,12 @@ def command_line(words: list[str], args: argparse.Namespace) -> str:
 def _log_range(values, quantity: str, name: str) -> list[float]:
     import numpy as np
 
+    from calib.commands.options import parse_option_quantity
     from calib.errors import InputError
-    from calib.units import parse_quantity
 
     lo_text, hi_text, n_text = values
-    lo = parse_quantity(lo_text, quantity, name=f"{name} LO")
-    hi = parse_quantity(hi_text, quantity, name=f"{name} HI")
+    lo = parse_option_quantity(lo_text, quantity, f"{name} LO")
+    hi = parse_option_quantity(hi_text, quantity, f"{name} HI")
     try:
         n = int(n_text)
     except ValueError:
@@ -172,23 +185,52 @@ def _log_range(values, quantity: str, name: str) -> list[float]:
 
 
 def _list_of(values, quantity: str, name: str) -> list[float]:
-    from calib.errors import InputError
-    from calib.units import parse_quantity
+    from calib.commands.options import parse_quantity_list
 
-    out = []
-    for value in values:
-        for part in value.split(","):
-            if part.strip():
-                out.append(parse_quantity(part, quantity, name=name))
-    if not out:
-        raise InputError(f"{name}: give at least one value")
-    return out
+    return parse_quantity_list(values, quantity, name)
 
 
 def _quantity(text, quantity: str, name: str, default: float = 0.0) -> float:
+    from calib.commands.options import parse_option_quantity
+
+    return default if text is None else parse_option_quantity(text, quantity, name)
+
+
+def _relative_noise(text, default: float) -> float:
+    """A relative noise: '3%' or a plain fraction '0.03'; a unit is an error."""
+    from calib.commands.options import is_bare_number
+    from calib.errors import InputError
     from calib.units import parse_quantity
 
-    return default if text is None else parse_quantity(text, quantity, name=name)
+    if text is None:
+        return default
+    if not (is_bare_number(text) or str(text).strip().endswith("%")):
+        raise InputError(
+            f"--noise {text!r}: the noise of a V_c table is relative to V_c; write it as a "
+            "percentage ('3%') or a plain fraction (0.03)"
+        )
+    return parse_quantity(str(text).replace("%", " %"), "dimensionless", name="--noise")
+
+
+def _absolute_noise(text, quantity: str, example: str) -> float:
+    """An absolute noise: a quantity with its unit; a bare number or a % is an error."""
+    from calib.commands.options import is_bare_number
+    from calib.errors import InputError
+    from calib.units import parse_quantity
+
+    if text is None:
+        return 0.0
+    if is_bare_number(text) and float(text) != 0:
+        raise InputError(
+            f"--noise {text!r}: this noise is absolute and needs its unit, e.g. "
+            f"--noise '{example}' (a bare number could be read as N or as a fraction)"
+        )
+    if str(text).strip().endswith("%"):
+        raise InputError(
+            f"--noise {text!r}: this noise is absolute, not relative; give it with its "
+            f"unit, e.g. --noise '{example}'"
+        )
+    return parse_quantity(text, quantity, name="--noise")
 
 
 def _rate(text) -> float:
@@ -228,7 +270,7 @@ def run(args: argparse.Namespace) -> int:
             ks = parse_stiffnesses(args.k)
         else:
             ks = _log_range(args.k_range, "stiffness", "--k-range")
-        noise = 0.03 if args.noise is None else _quantity(args.noise, "dimensionless", "--noise")
+        noise = _relative_noise(args.noise, 0.03)
         result = synth.synth_vc_table(
             args.model, params, ks, direction=args.direction, noise=noise, seed=args.seed
         )
@@ -256,7 +298,7 @@ def run(args: argparse.Namespace) -> int:
             stops = _list_of(args.stop_times, "time", "--stop-times")
         else:
             stops = _log_range(args.stop_range, "time", "--stop-range")
-        noise = _quantity(args.noise, "force", "--noise")
+        noise = _absolute_noise(args.noise, "force", "0.5 mN")
         result = synth.synth_stop_start(
             args.model, params, k, V, stops, noise=noise, seed=args.seed
         )
@@ -279,7 +321,7 @@ def run(args: argparse.Namespace) -> int:
             k,
             drive,
             dt=dt,
-            noise=_quantity(args.noise, "force", "--noise"),
+            noise=_absolute_noise(args.noise, "force", "0.05 mN"),
             drift=_rate(args.drift),
             start=args.start,
             seed=args.seed,

@@ -1,9 +1,15 @@
-"""Write the three data formats (the inverse of :mod:`calib.io.loaders`).
+"""Write calib's table formats (the inverse of :mod:`calib.io.loaders`).
 
-Values are given in SI and written in the unit asked for (SI by default) with
-enough digits to read back to the same float (exactly so in SI units). Every
-file is written atomically: to a temporary file in the same folder, then
-``os.replace``; a reader never sees half a file.
+Values are given in SI and written in the unit asked for (SI by default). Each
+value is written as the shortest decimal that reads back to the same SI float: in
+SI units that is Python's ``repr``; in another unit, the shortest of 15, 16 or 17
+significant digits that, read and converted back, gives the same float (17 when
+no decimal does, the conversion itself rounding). So a value that is a short
+decimal in its unit is written short (``0.3``, not ``0.30000000000000004``), and
+nothing is lost. A column may instead be written to a given number of significant
+digits (``digits=``), for values whose own precision is lower (a simulation
+computed to a tolerance). Every file is written atomically: to a temporary file in
+the same folder, then ``os.replace``; a reader never sees half a file.
 """
 
 from __future__ import annotations
@@ -119,15 +125,25 @@ def _text_column(name: str, values, n: int, delimiter: str, allowed=None) -> lis
     return out
 
 
-def _format(arr: np.ndarray, scale: float, offset: float) -> list[str]:
-    if scale != 1.0 or offset != 0.0:
-        arr = (arr - offset) / scale
-    return list(map(repr, arr.tolist()))
+def _format(arr: np.ndarray, scale: float, offset: float, digits: int | None = None) -> list[str]:
+    """Cells for SI values ``arr`` written in a unit (``si = scale * cell + offset``)."""
+    if scale == 1.0 and offset == 0.0 and digits is None:
+        return list(map(repr, arr.tolist()))
+    values = ((arr - offset) / scale).tolist()
+    if digits is not None:
+        return [f"{x:.{digits}g}" for x in values]
+    out = [f"{x:.15g}" for x in values]
+    target = arr.tolist()
+    for i, (cell, si) in enumerate(zip(out, target, strict=True)):
+        if float(cell) * scale + offset != si:
+            longer = f"{values[i]:.16g}"
+            out[i] = longer if float(longer) * scale + offset == si else repr(values[i])
+    return out
 
 
 def _write_atomic(path: str | PathLike, header: list[str], names: list[str], columns, delimiter):
     """Write header lines, the column line and the rows; ``columns`` are (kind, data) pairs,
-    numeric as (array, scale, offset), text as a list of str."""
+    numeric as (array, scale, offset, digits), text as a list of str."""
     target = Path(path)
     n = len(columns[0][1][0]) if columns[0][0] == "num" else len(columns[0][1])
     with atomic_open(target, "w", encoding="utf-8", newline="\n") as f:
@@ -138,8 +154,8 @@ def _write_atomic(path: str | PathLike, header: list[str], names: list[str], col
             cells = []
             for what, data in columns:
                 if what == "num":
-                    arr, scale, offset = data
-                    cells.append(_format(arr[start:stop], scale, offset))
+                    arr, scale, offset, digits = data
+                    cells.append(_format(arr[start:stop], scale, offset, digits))
                 else:
                     cells.append(data[start:stop])
             f.write("\n".join(map(delimiter.join, zip(*cells, strict=True))) + "\n")
@@ -178,10 +194,13 @@ def write_vc_table(
     *,
     lubricant=None,
     temperature=None,
+    Vc_lo=None,
+    Vc_hi=None,
     header: Mapping[str, str | float] | None = None,
     units: Mapping[str, str] | None = None,
     comments: Iterable[str] = (),
     delimiter: str = ",",
+    digits: Mapping[str, int] | None = None,
 ) -> Path:
     """Write a critical-velocity table.
 
@@ -201,6 +220,9 @@ def write_vc_table(
         Per-row lubricant (a column); for one lubricant put it in ``header`` instead.
     temperature : array_like, optional
         Per-row temperature, K.
+    Vc_lo, Vc_hi : array_like, optional
+        The bracket (Vc_lo, Vc_hi] of an interval-censored V_c, m/s (both or neither;
+        0 <= Vc_lo < Vc_hi, and Vc inside).
     header : mapping, optional
         Header key -> value text as it should appear (``{"load": "100 +- 5 mN"}``), or an
         SI number.
@@ -210,6 +232,9 @@ def write_vc_table(
         Free-text comment lines.
     delimiter : str
         ``","`` (default), ``";"`` or a tab.
+    digits : mapping, optional
+        Column name -> significant digits to write it with (default: the shortest that
+        reads back to the same SI float).
 
     Returns
     -------
@@ -228,6 +253,19 @@ def write_vc_table(
     cols = {"k": k_col, "Vc": _column("Vc", Vc, n, units)}
     if Vc_err is not None:
         cols["Vc_err"] = _column("Vc_err", Vc_err, n, units)
+    if (Vc_lo is None) != (Vc_hi is None):
+        raise InputError("Vc_lo, Vc_hi: give both ends of the bracket, or neither")
+    if Vc_lo is not None:
+        cols["Vc_lo"] = _column("Vc_lo", Vc_lo, n, units)
+        cols["Vc_hi"] = _column("Vc_hi", Vc_hi, n, units)
+        lo, hi, vc = cols["Vc_lo"][0], cols["Vc_hi"][0], cols["Vc"][0]
+        bad = np.flatnonzero(~((lo < hi) & (vc > lo) & (vc <= hi)))
+        if bad.size:
+            i = int(bad[0])
+            raise InputError(
+                f"Vc_lo, Vc_hi: row {i} needs Vc_lo < Vc <= Vc_hi, got "
+                f"({lo[i]!r}, {vc[i]!r}, {hi[i]!r}) m/s"
+            )
     if temperature is not None:
         cols["temperature"] = _column("temperature", temperature, n, units)
     text = {}
@@ -236,7 +274,7 @@ def write_vc_table(
     if lubricant is not None:
         text["lubricant"] = _text_column("lubricant", lubricant, n, delimiter)
     head = _header_lines("vc_table", header, {}, comments)
-    return _write_table(path, head, cols, text, delimiter)
+    return _write_table(path, head, cols, text, delimiter, digits)
 
 
 def write_stop_start(
@@ -253,6 +291,7 @@ def write_stop_start(
     units: Mapping[str, str] | None = None,
     comments: Iterable[str] = (),
     delimiter: str = ",",
+    digits: Mapping[str, int] | None = None,
 ) -> Path:
     """Write a stop-start table.
 
@@ -262,14 +301,15 @@ def write_stop_start(
     stop_time : array_like
         How long the drive was stopped, s (> 0).
     spike : array_like
-        Spike height above the steady sliding force, N (>= 0).
+        Spike height above the steady sliding force, N (finite; a measured spike may be
+        a little below 0).
     spike_err : array_like, optional
         One-sigma error of spike, N (> 0).
     k : float or array_like
         Spring stiffness, N/m: a number goes in the header, an array becomes a column.
     V : float or array_like
         Sliding velocity, m/s: header (number) or column (array).
-    lubricant, temperature, header, units, comments, delimiter
+    lubricant, temperature, header, units, comments, delimiter, digits
         As for :func:`write_vc_table`.
 
     Returns
@@ -296,7 +336,7 @@ def write_stop_start(
     if lubricant is not None:
         text["lubricant"] = _text_column("lubricant", lubricant, n, delimiter)
     head = _header_lines("stop_start", header, extra, comments)
-    return _write_table(path, head, cols, text, delimiter)
+    return _write_table(path, head, cols, text, delimiter, digits)
 
 
 def write_trace(
@@ -310,6 +350,7 @@ def write_trace(
     units: Mapping[str, str] | None = None,
     comments: Iterable[str] = (),
     delimiter: str = ",",
+    digits: Mapping[str, int] | None = None,
 ) -> Path:
     """Write a force trace.
 
@@ -324,7 +365,7 @@ def write_trace(
         Drive velocity at each time, m/s (>= 0).
     k : float
         Spring stiffness, N/m (> 0); written in the header.
-    header, units, comments, delimiter
+    header, units, comments, delimiter, digits
         As for :func:`write_vc_table`.
 
     Returns
@@ -357,7 +398,7 @@ def write_trace(
     if k_text is None:
         raise InputError(f"k: a trace takes one stiffness (a number, N/m), got {k!r}")
     head = _header_lines("trace", header, {"k": k_text}, comments)
-    return _write_table(path, head, cols, {}, delimiter)
+    return _write_table(path, head, cols, {}, delimiter, digits)
 
 
 def _check_delimiter(delimiter: str) -> None:
@@ -365,11 +406,22 @@ def _check_delimiter(delimiter: str) -> None:
         raise InputError(f"delimiter: {delimiter!r}; expected ',', ';' or a tab")
 
 
-def _write_table(path, head, cols, text, delimiter) -> Path:
+def _check_digits(digits: Mapping[str, int] | None) -> dict[str, int]:
+    digits = dict(digits or {})
+    for name, d in digits.items():
+        if name not in COLUMNS or COLUMNS[name].is_text:
+            raise InputError(f"digits: {name!r} is not a numeric column of calib's formats")
+        if isinstance(d, bool) or not isinstance(d, int) or not 1 <= d <= 17:
+            raise InputError(f"digits: {name} = {d!r}; expected an integer from 1 to 17")
+    return digits
+
+
+def _write_table(path, head, cols, text, delimiter, digits=None) -> Path:
+    digits = _check_digits(digits)
     names, columns = [], []
     for name, (arr, unit, scale, offset) in cols.items():
         names.append(f"{name} [{unit}]")
-        columns.append(("num", (arr, scale, offset)))
+        columns.append(("num", (arr, scale, offset, digits.get(name))))
     for name, values in text.items():
         names.append(name)
         columns.append(("text", values))

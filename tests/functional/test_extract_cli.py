@@ -42,11 +42,16 @@ def test_extract_writes_tables_that_load(trace_file, tmp_path, capsys):
     capsys.readouterr()
     assert main(["extract", str(trace_file), "--out-dir", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "V_c(up) = 0.4 +- 0.02 um/s" in out and "stop-start spikes:" in out
+    assert "V_c(up) in (0.36, 0.4] um/s: 0.38 +- 0.012 um/s" in out
+    assert "stop-start spikes:" in out
     vc = load_file(tmp_path / "run_vc.csv")
     assert vc.k.tolist() == [3500.0] and list(vc.direction) == ["up"]
-    assert abs(vc.Vc[0] - phase_point("II", PAPER_PARAMETERS, 3500.0).Vc_up) <= 0.04e-6
-    assert vc.Vc_err[0] == pytest.approx(0.02e-6)
+    # the table carries the bracket that was measured, and the truth lies in it
+    vc_up = phase_point("II", PAPER_PARAMETERS, 3500.0).Vc_up
+    assert vc.censored and vc.Vc_lo[0] < vc_up <= vc.Vc_hi[0]
+    assert (vc.Vc_lo[0], vc.Vc_hi[0]) == pytest.approx((0.36e-6, 0.40e-6), rel=1e-12)
+    assert vc.Vc[0] == pytest.approx(0.38e-6, rel=1e-12)
+    assert vc.Vc_err[0] == pytest.approx(0.04e-6 / 12**0.5, rel=1e-12)
     assert vc.header_value("lubricant") == "hexadecane"
     assert vc.header_value("load") == pytest.approx(0.1)
     ss = load_file(tmp_path / "run_stopstart.csv")

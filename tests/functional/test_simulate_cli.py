@@ -34,8 +34,14 @@ def test_trace_file_matches_the_simulation_and_records_the_run(tmp_path, capsys)
     trace = load_file(out)
     drive = DriveHistory((200.0, 30.0, 100.0), (3e-7, 0.0, 3e-7))
     ref = simulate("I", PAPER_PARAMETERS, 3500.0, drive, sample_times=np.arange(661) * 0.5)
-    np.testing.assert_allclose(trace.F, ref.F, rtol=1e-12, atol=1e-18)
+    # F is written to 12 significant digits (the integrator's tolerance is 1e-9): a
+    # relative rounding of at most 5e-12
+    np.testing.assert_allclose(trace.F, ref.F, rtol=5e-12, atol=1e-18)
     np.testing.assert_allclose(trace.V, ref.drive_velocity, rtol=1e-14)
+    # times are the exact decimal multiples of dt, written as such
+    np.testing.assert_array_equal(trace.t, [float(f"{0.5 * i:.1f}") for i in range(661)])
+    body = [line for line in out.read_text().splitlines() if not line.startswith("#")][1:]
+    assert all(len(row.split(",")[1]) <= 14 for row in body)  # no 0.30000000000000004
     assert trace.k == 3500.0
     assert trace.header_value("source") == "synthetic (calib simulate)"
     assert trace.header_value("model") == "I" and trace.header_value("start") == "rest"

@@ -91,7 +91,8 @@ def test_stop_start_and_trace_kinds(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        (["synth", "vc_table", "--k", "80 kN/m,1e5", "--seed", "0"], "k_max"),
+        (["synth", "vc_table", "--k", "80 kN/m,100 kN/m", "--seed", "0"], "k_max"),
+        (["synth", "vc_table", "--k", "80 kN/m,1e5", "--seed", "0"], "item '1e5' has no unit"),
         (["synth", "vc_table", "--seed", "0"], "--k or --k-range"),
         (["synth", "vc_table", "--k-range", "1 N/m", "2 N/m", "x"], "N must be an integer"),
         (["synth", "trace", "--k", "3500", "--drive", "0.3 um/s"], "velocity:duration"),

@@ -47,8 +47,11 @@ def test_staircase_vc_up_within_one_step_of_phase_point(noise):
     assert kinds == ["stick_slip"] * 3 + ["steady"] * 2
     (up,) = features.transitions
     vc_up = phase_point("II", PAPER_PARAMETERS, K).Vc_up
-    assert up.direction == "up" and abs(up.Vc - vc_up) <= 0.02e-6
-    assert up.Vc == pytest.approx(0.40e-6) and up.Vc_err == pytest.approx(0.01e-6)
+    # interval-censored: the truth lies in the bracket (stick-slip V, steady V]
+    assert up.direction == "up" and up.Vc_lo < vc_up <= up.Vc_hi
+    assert (up.Vc_lo, up.Vc_hi) == pytest.approx((0.38e-6, 0.40e-6))
+    # point estimate: the midpoint, with the uniform distribution's error
+    assert up.Vc == pytest.approx(0.39e-6) and up.Vc_err == pytest.approx(0.02e-6 / 12**0.5)
     if noise:
         assert features.noise == pytest.approx(noise, rel=0.25)
     stick = features.segments[0]
@@ -66,7 +69,8 @@ def test_staircase_down_finds_vc_down_within_one_step_of_the_hopf_point():
     assert [s.kind for s in features.segments][2:] == ["stick_slip"] * 3
     downs = features.transitions_in("down")
     vh = phase_point("II", PAPER_PARAMETERS, K).Vc_down
-    assert len(downs) == 1 and abs(downs[0].Vc - vh) <= 0.02e-6 + 1e-12
+    assert len(downs) == 1 and downs[0].Vc_lo < vh <= downs[0].Vc_hi
+    assert downs[0].Vc == pytest.approx(0.5 * (downs[0].Vc_lo + downs[0].Vc_hi))
 
 
 def test_stop_start_spikes_within_noise_of_the_protocol():

@@ -113,7 +113,24 @@ def test_stop_start_round_trip_matches_the_protocol(tmp_path):
     assert loaded.k[0] == 3500.0 and loaded.V[0] == pytest.approx(5e-7, rel=1e-15)
     noisy = synth.synth_stop_start("II", PAPER_PARAMETERS, 3500.0, 5e-7, stops, noise=1e-4, seed=2)
     z = np.random.default_rng(2).standard_normal(3)
-    np.testing.assert_allclose(noisy.spike, np.maximum(ref.spike + 1e-4 * z, 0), rtol=1e-14)
+    np.testing.assert_allclose(noisy.spike, ref.spike + 1e-4 * z, rtol=1e-14)
+
+
+def test_stop_start_noise_is_not_clipped_and_negative_spikes_load(tmp_path):
+    # short stops have small spikes: Gaussian noise about them must stay Gaussian, not be
+    # clipped at 0 (which would bias the small spikes)
+    stops = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    ref = stop_start("II", PAPER_PARAMETERS, 3500.0, 5e-7, stops)
+    assert np.all(ref.spike < 0.4e-3)  # below the noise sigma of 1 mN
+    noisy = synth.synth_stop_start("II", PAPER_PARAMETERS, 3500.0, 5e-7, stops, noise=1e-3, seed=4)
+    z = np.random.default_rng(4).standard_normal(len(stops))
+    np.testing.assert_allclose(noisy.spike, ref.spike + 1e-3 * z, rtol=1e-13, atol=1e-18)
+    assert (noisy.spike < 0).sum() >= 2
+    assert "not clipped" in noisy.header()["noise"]
+    loaded = load_file(synth.write(tmp_path / "ss.csv", noisy, command="test"))
+    np.testing.assert_allclose(loaded.spike, noisy.spike, rtol=1e-14)
+    # within 3 sigma of 0: a measurement, no warning
+    assert not any("spike" in w for w in loaded.warnings)
 
 
 def test_trace_round_trip_noise_and_drift(tmp_path):

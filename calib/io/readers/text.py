@@ -49,7 +49,6 @@ from calib.io.formats import (
     ERROR_COLUMNS,
     EXAMPLES,
     FROM_HEADER,
-    HEADER_EXAMPLES,
     HEADER_NONNEGATIVE,
     HEADER_POSITIVE,
     HEADER_SYNONYMS,
@@ -298,8 +297,7 @@ def unknown_header_warning(key: str, raw: str, lineno: int, kind: str | None) ->
     where = f"line {lineno}: header '{key}'" if lineno else f"header '{key}'"
     text = f"{where} = {raw!r} is not a key calib knows; kept as text"
     if hint:
-        example = HEADER_EXAMPLES.get(hint)
-        text += f" (did you mean '{hint}'? write '# {hint} = {example or raw}')"
+        text += f" (did you mean '{hint}'? write '# {hint} = {raw}')"
     return text
 
 
@@ -471,7 +469,7 @@ class TextReader:
 
         values, lines = self._rows(columns)
         n = len(lines)
-        if n == 0:
+        if n == 0 and not self.problems:
             self.problems.add(
                 f"header only: no data rows after the column line (line {self.column_lineno})"
             )
@@ -490,7 +488,8 @@ class TextReader:
         if sep == ":" and key not in known_header_keys("friction_record"):
             # '# Note: ...' is a comment; '# T: 17 degC' probably meant a header
             self.comments.append(stripped[1:].strip())
-            hint = suggest(key, known_header_keys("friction_record") - {"kind"}, HEADER_SYNONYMS)
+            physical = set(header_quantities(None)) | set(header_quantities("friction_record"))
+            hint = suggest(key, physical | {"lubricant"}, HEADER_SYNONYMS)
             if hint:
                 self.warnings.append(
                     f"line {lineno}: '{stripped}' is kept as a comment: '{key}' is not a key "
@@ -663,7 +662,8 @@ class TextReader:
                 self.problems.add(
                     f"line {self.column_lineno}: missing required column '{name}' (a {kind} "
                     f"needs {', '.join(REQUIRED[kind])}; found {', '.join(self.entries)}; "
-                    f"e.g. '{EXAMPLES[kind]}')"
+                    f"e.g. '{EXAMPLES[kind]}'; or map a column to it with --columns "
+                    f"{name}=NAME[unit])"
                 )
         seen: dict[str, _Column] = {}
         for col in columns:

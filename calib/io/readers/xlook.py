@@ -163,16 +163,27 @@ class XlookReader(Reader):
                 layouts[slots] = (parsed, expected_size(slots, parsed[5]))
         match = [s for s, (_, exp) in layouts.items() if exp == size]
         if not match:
+            plausible = {
+                s: v
+                for s, v in layouts.items()
+                if all(
+                    0 <= c.nelem <= size // 4 and _plausible_text(c.name.encode("latin-1"))
+                    for c in v[0][5]
+                )
+            } or layouts
             details = "; ".join(
-                f"{s} slots: {len(p[5])} channels of {sum(c.nelem for c in p[5])} values in all "
-                f"-> {exp} bytes"
+                f"{s} slots: {len(p[5])} channels of {sum(c.nelem for c in p[5])} values "
+                f"need {exp} bytes"
+                if s in plausible
+                else f"{s} slots: the channel headers do not parse"
                 for s, (p, exp) in layouts.items()
             )
-            smallest = min(exp for _, exp in layouts.values())
+            near, (_, exp) = min(plausible.items(), key=lambda kv: abs(kv[1][1] - size))
             why = (
-                "the file is shorter than either layout needs: truncated?"
-                if size < smallest
-                else "no layout accounts for every byte: a damaged file, or not xlook"
+                f"closest is the {near}-slot layout, {exp - size} bytes short: a truncated file?"
+                if size < exp
+                else f"closest is the {near}-slot layout, with {size - exp} bytes too many: a "
+                "damaged file, or not xlook"
             )
             raise DataError(
                 path, [f"xlook file of {size} bytes matches neither layout ({details}); {why}"]
@@ -240,12 +251,14 @@ class XlookReader(Reader):
                     scale, offset_si = unit_factor(unit, quantity)
             except InputError as exc:
                 short = {"load_point_displacement": "disp", "shear_stress": "tau"}.get(field, field)
+                typical = {"length": "um", "pressure": "MPa", "time": "s", "velocity": "um/s"}
+                example = f"0.1 {typical.get(quantity, SI_UNITS[quantity])}".strip()
                 problems.append(
                     f"channel {c.number} '{c.name}' is in {c.units!r}, which calib cannot "
                     f"read as {field} ({exc}); channels in um, MPa, s or a dimensionless mu "
-                    f"map directly, others need a scale: --columns "
-                    f"{short}={c.name}[<SI-convertible value of one unit, e.g. 0.1 "
-                    f"{SI_UNITS[quantity] or '1'}>]"
+                    f"map directly, others need their scale in a column mapping: one "
+                    f"{c.units or 'count'} is how much? e.g. --columns "
+                    f"'{short}={c.name}[{example}]' if one {c.units or 'count'} is {example}"
                 )
                 continue
             if c.number not in values:
@@ -316,6 +329,13 @@ class XlookReader(Reader):
             delimiter="",
             format=f"{self.name} ({slots} slots)",
         )
+        listing = ", ".join(f"{c.number} '{c.name}' [{c.units}]" for c in channels)
         return build_friction_record(
-            info_fields, arrays, header, sources, warnings, where="channels", path=path
+            info_fields,
+            arrays,
+            header,
+            sources,
+            warnings,
+            where=f"xlook channels ({listing})",
+            path=path,
         )
