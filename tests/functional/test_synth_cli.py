@@ -129,12 +129,15 @@ def _regenerate_line(name: str) -> list[str]:
     raise AssertionError(f"no command for {name} in data/regenerate.sh")
 
 
-def test_shipped_hexadecane_table_regenerates_exactly(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize(
+    "name", ["hexadecane.csv", "hexadecane_stopstart.csv", "hexadecane_trace.csv"]
+)
+def test_shipped_files_regenerate_exactly(name, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "data").mkdir()
-    assert main(_regenerate_line("hexadecane.csv")) == 0
-    made = (tmp_path / "data" / "hexadecane.csv").read_text().splitlines()
-    shipped = (DATA / "hexadecane.csv").read_text().splitlines()
+    assert main(_regenerate_line(name)) == 0
+    made = (tmp_path / "data" / name).read_text().splitlines()
+    shipped = (DATA / name).read_text().splitlines()
     n_head = sum(line.startswith("#") for line in shipped) + 1
     assert made[:n_head] == shipped[:n_head]  # header, command and column line
     assert len(made) == len(shipped)
