@@ -36,18 +36,21 @@ class ColumnRef:
         scale (``"0.25 um"``); ``None`` keeps the file's unit.
     position : int or None
         1-based column position, when the column is given as ``#N``.
+    key : str
+        The field as the user wrote it (``"disp"``), for messages.
     """
 
     field: str
     column: str
     unit: str | None = None
     position: int | None = None
+    key: str = ""
 
     @property
     def text(self) -> str:
-        """The entry as it would be written on the command line."""
+        """The entry as the user wrote it on the command line."""
         unit = "" if self.unit is None else f"[{self.unit}]"
-        return f"{self.field}={self.column}{unit}"
+        return f"{self.key or self.field}={self.column}{unit}"
 
     def matches(self, written: str, name: str, index: int) -> bool:
         """Whether column ``index`` (0-based), written ``written`` with name part ``name``,
@@ -133,7 +136,9 @@ def parse_column_mapping(
             problems.append(f"{text!r}: field {field!r} is mapped twice")
             continue
         pos = _POSITION_RE.fullmatch(column)
-        out[field] = ColumnRef(field, column, unit, int(pos.group(1)) if pos else None)
+        out[field] = ColumnRef(
+            field, column, unit, int(pos.group(1)) if pos else None, key=key.strip()
+        )
         if pos and int(pos.group(1)) < 1:
             problems.append(f"{text!r}: column positions start at #1")
     if problems:

@@ -676,7 +676,9 @@ def detect_segments(
     n_glitches = 0
     while len(segs) > 1:
         short = [is_short(j) for j in range(len(segs))]
-        usable = [not sh or is_clean(s) for s, sh in zip(segs, short, strict=True)]
+        # a short segment's own error is too uncertain to merge it by velocity: short
+        # ones go to step 2, where they become transitions or are left out
+        usable = [not sh for sh in short]
         # 1. neighbours that are not distinct become one segment, least distinct first
         scores = [
             distinctness(a, b)

@@ -84,3 +84,44 @@ def test_extract_errors(tmp_path, capsys):
     assert main(["extract", str(vc)]) == 2
     err = capsys.readouterr().err
     assert "not a force trace" in err and "Traceback" not in err
+
+
+def test_extract_a_friction_record(capsys):
+    from pathlib import Path
+
+    sepiolite = Path(__file__).resolve().parents[2] / "data" / "velstep3_TR2_exp013_sepiolite.txt"
+    assert main(["extract", str(sepiolite)]) == 0
+    out = capsys.readouterr().out
+    assert "friction record, 16466 samples" in out
+    assert "0.2 -> 2 um/s at t = 21322.4 s (segment 2, the change began at t = 21319.8 s)" in out
+    assert main(["extract", str(sepiolite), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    kinds = [s["kind"] for s in obj["segments"]]
+    assert kinds == ["initial", "transition", "step_up"]
+    step = obj["segments"][2]
+    assert step["velocity"] == pytest.approx(2.0e-6, rel=1e-3)
+    assert step["velocity_before"] == pytest.approx(0.2e-6, rel=1e-3)
+    for key in ("velocity_err", "t_start", "t_end", "displacement_start", "displacement_end"):
+        assert key in step
+    assert step["displacement_end"] == pytest.approx(7998.58e-6, rel=1e-4)
+
+
+def test_extract_a_slide_hold_slide_record(tmp_path, capsys):
+    import numpy as np
+
+    rng = np.random.default_rng(7)
+    t = np.arange(0, 120, 0.05)
+    v = np.where((t >= 30) & (t < 40), 0.0, np.where((t >= 70) & (t < 100), 0.0, 10.0))
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    x += rng.normal(0, 0.2, t.size)
+    mu = 0.6 + rng.normal(0, 1e-3, t.size)
+    path = tmp_path / "shs.txt"
+    rows = "".join(f"{a:.2f}\t{b:.4f}\t{c:.5f}\n" for a, b, c in zip(t, x, mu, strict=True))
+    path.write_text("Time (s)\tLP_Disp (um)\tmu\n" + rows)
+    assert main(["extract", str(path), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    kinds = [s["kind"] for s in obj["segments"]]
+    assert kinds == ["initial", "hold", "step_up", "hold", "step_up"]
+    holds = [s for s in obj["segments"] if s["kind"] == "hold"]
+    assert [h["t_start"] for h in holds] == pytest.approx([30, 70], abs=0.1)
+    assert [h["duration"] for h in holds] == pytest.approx([10, 30], abs=0.2)

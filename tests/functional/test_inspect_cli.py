@@ -147,3 +147,51 @@ def test_inspect_text_several_files(files, capsys):
     assert "force trace (trace), 2 rows" in out
     assert "from the header" in out  # k and V of the stop-start table
     assert out.index("stop-start") < out.index("force trace")
+
+
+def test_inspect_a_lab_record_says_format_fields_units_and_derived(capsys):
+    from pathlib import Path
+
+    basalt = Path(__file__).resolve().parents[2] / "data" / "velstep4_BRAVA_expb819_basalt.txt"
+    assert main(["inspect", str(basalt)]) == 0
+    out = capsys.readouterr().out
+    assert "friction record" in out and "format: delimited" in out
+    assert "t                       <- column 1 'Time(s)' [s]" in out
+    assert "load_point_displacement <- column 2 'Displ(microns)' [microns]" in out
+    assert "normal_stress           <- column 4 'Normal_stress(MPa)' [MPa]" in out
+    assert "load_point_velocity     <- derived: slope of the piecewise-linear fit" in out
+    assert "0.0085036 .. 0.00921039 m" in out  # displacement in SI
+
+
+def test_inspect_says_assumed_units_and_defaults(tmp_path, capsys):
+    path = tmp_path / "r.txt"
+    path.write_text("Time\tDispl (um)\tFriction\n0\t0\t0.5\n1\t1\t0.6\n2\t2\t0.6\n")
+    vc = tmp_path / "vc.csv"
+    vc.write_text("k [N/m], Vc [m/s]\n1, 1\n")
+    assert main(["inspect", str(path), str(vc)]) == 0
+    out = capsys.readouterr().out
+    assert "column 1 'Time' [s] (assumed: no unit in the file)" in out
+    assert "direction <- default: no direction column: 'up'" in out
+    assert "from the header text" not in out
+
+
+def test_inspect_columns_option_and_json_sources(tmp_path, capsys):
+    path = tmp_path / "r.txt"
+    path.write_text("Zeit\tLVDT\tReibung\n0\t0\t0.5\n1\t0.001\t0.6\n2\t0.002\t0.6\n")
+    assert main(["inspect", str(path)]) == 2
+    assert "--columns" in capsys.readouterr().err
+    argv = ["inspect", "--json", str(path), "--columns", "t=Zeit[s],disp=LVDT[mm],mu=Reibung"]
+    assert main(argv) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["kind"] == "friction_record" and obj["format"] == "delimited"
+    assert obj["sources"]["load_point_displacement"] == {
+        "column": "LVDT",
+        "position": 2,
+        "unit": "mm",
+        "unit_assumed": False,
+        "how": "mapped",
+        "note": "by the column mapping 'disp=LVDT[mm]'",
+    }
+    assert obj["data"]["load_point_displacement"] == pytest.approx([0.0, 1e-6, 2e-6])
+    assert main(["inspect", str(path), "--columns", "dsip=LVDT"]) == 2
+    assert "did you mean disp?" in capsys.readouterr().err

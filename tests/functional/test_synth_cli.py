@@ -155,3 +155,29 @@ def test_shipped_files_are_synthetic_and_say_how_they_were_made():
         assert data.header_value("temperature") == pytest.approx(290.15)
         assert data.header_value("model") == "II"
     assert (DATA / "hexadecane_trace.csv").stat().st_size < 2_000_000
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["vc_table", "--k", "3 kN/m", "--noise", "0.2 um/s"], "relative to V_c; write it as"),
+        (["stop_start", "--noise", "0.02"], "absolute and needs its unit"),
+        (["stop_start", "--noise", "2%"], "absolute, not relative"),
+        (["trace", "--noise", "0.05"], "absolute and needs its unit"),
+    ],
+)
+def test_noise_must_say_whether_it_is_relative_or_absolute(argv, match, capsys):
+    extra = {
+        "stop_start": ["--k", "3 kN/m", "--V", "0.5 um/s", "--stop-times", "1 s"],
+        "trace": ["--k", "3 kN/m", "--drive", "0.3 um/s:10 s"],
+    }.get(argv[0], [])
+    assert main(["synth", *argv, *extra, "--seed", "1"]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_relative_noise_as_a_percentage_equals_the_fraction(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    common = ["synth", "vc_table", "--k", "3 kN/m,10 kN/m", "--seed", "4"]
+    assert main([*common, "--noise", "3%", "--out", str(a)]) == 0
+    assert main([*common, "--noise", "0.03", "--out", str(b)]) == 0
+    np.testing.assert_array_equal(load_file(a).Vc, load_file(b).Vc)

@@ -37,3 +37,37 @@ def test_python_dash_m_calib_runs():
 def test_no_command_prints_help_and_exits_2(capsys):
     assert main([]) == 2
     assert "commands" in capsys.readouterr().out
+
+
+def test_unknown_option_gets_the_subcommand_usage_and_a_suggestion(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["phase", "--model", "II", "--k", "3000", "--tua", "2"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "usage: calib phase" in err and "usage: calib [" not in err
+    assert "unrecognized arguments: --tua 2 (did you mean --tau?)" in err
+    with pytest.raises(SystemExit):
+        main(["synth", "vc_table", "--k", "3000", "--nosie", "3%"])
+    err = capsys.readouterr().err
+    assert "usage: calib synth vc_table" in err and "did you mean --noise?" in err
+
+
+def test_phase_help_explains_a1(capsys):
+    with pytest.raises(SystemExit):
+        main(["phase", "--help"])
+    out = capsys.readouterr().out
+    assert "first Lyapunov coefficient" in out and "a1 > 0 means subcritical" in out
+
+
+def test_lists_mixing_bare_numbers_and_units_are_errors(capsys):
+    assert main(["phase", "--model", "II", "--k", "3,5 kN/m"]) == 2
+    err = capsys.readouterr().err
+    assert "item '3' has no unit while '5 kN/m' has one" in err
+    assert "did you mean 3.5 kN/m?" in err
+
+
+def test_a_bare_number_is_si_and_the_unit_assumed_is_said(capsys):
+    assert main(["phase", "--model", "II", "--k", "3000", "--tau", "2 s"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.strip() == "calib: note: --k 3000 has no unit; taken as SI (N/m)"
+    assert "3000" in captured.out

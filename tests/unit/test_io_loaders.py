@@ -338,3 +338,121 @@ def test_boolean_words_in_a_column_of_zeros_and_ones(tmp_path):
     assert problems == ["line 4, column 3 'V [um/s]': 'tRuE' is not a number"]
     d = load_file(write(tmp_path, text.replace("tRuE", "1")))
     assert d.V.tolist() == [0.0, 1e-6, 1e-6]
+
+
+# -- input friction (issue 14, section 3) ---------------------------------------------------
+
+
+def test_units_in_parentheses_and_space_separated_columns(tmp_path):
+    d = load_file(write(tmp_path, "k (mN/um)  Vc (nm/s)\n1  300\n2  250\n"))
+    np.testing.assert_allclose(d.k, [1000.0, 2000.0], rtol=1e-15)
+    np.testing.assert_allclose(d.Vc, [3e-7, 2.5e-7], rtol=1e-15)
+    assert d.info.delimiter == "whitespace"
+    d = load_file(write(tmp_path, "k (kN/m), Vc (um/s)\n1, 0.3\n"))
+    assert d.k.tolist() == [1000.0]
+
+
+def test_header_with_a_colon(tmp_path):
+    d = load_file(write(tmp_path, "# load: 100 mN\n# Note: a comment\nk [N/m], Vc [m/s]\n1, 1\n"))
+    assert d.header["load"].value == pytest.approx(0.1) and d.header["load"].unit == "N"
+    assert d.info.comments == ("Note: a comment",)
+    assert "Note" not in d.header
+
+
+def test_unknown_column_suggests_the_known_one(tmp_path):
+    d = load_file(write(tmp_path, "k [N/m], Vc [nm/s], dVc [nm/s]\n700, 400, 20\n"))
+    assert d.Vc_err is None
+    assert any(
+        "column 3 'dVc [nm/s]' is not a column calib knows; ignored (did you mean Vc_err?" in w
+        and "--columns Vc_err=dVc" in w
+        for w in d.warnings
+    )
+
+
+def test_relative_error_column(tmp_path):
+    d = load_file(write(tmp_path, "k [N/m], Vc [um/s], Vc_err [%]\n700, 0.4, 5\n3500, 0.3, 2\n"))
+    np.testing.assert_allclose(d.Vc_err, [0.05 * 4e-7, 0.02 * 3e-7], rtol=1e-14)
+    assert "relative" in d.info.column_sources["Vc_err"].note
+
+
+def test_unknown_header_kept_as_text_says_so_and_degrees_celsius_convert(tmp_path):
+    d = load_file(write(tmp_path, "# T = 17 °C\n# temperature = 17 °C\nk [N/m], Vc [m/s]\n1, 1\n"))
+    assert d.header["T"].is_text and d.header["T"].value == "17 °C"
+    assert d.header["temperature"].value == pytest.approx(290.15)
+    (warning,) = [w for w in d.warnings if "'T'" in w]
+    assert "kept as text" in warning and "did you mean 'temperature'?" in warning
+    # provenance keys calib writes are not warned about
+    d = load_file(write(tmp_path, "# seed = 3\n# model = II\nk [N/m], Vc [m/s]\n1, 1\n"))
+    assert d.warnings == ()
+
+
+def test_decimal_comma_is_reported_once_with_every_other_problem(tmp_path):
+    text = "k [kN/m];Vc [um/s];Vc_err [um/s]\n1;0,30;0,01\n2;0,25;0,01\nx;0,2;-1\n"
+    problems = problems_of(tmp_path, text)
+    decimal = [p for p in problems if "decimal" in p]
+    assert decimal == [
+        "line 2, column 2 'Vc [um/s]': '0,30' has a decimal comma: the decimal mark must be "
+        "'.' (5 cells like this in the file; write '0.30')"
+    ]
+    assert "line 4, column 1 'k [kN/m]': 'x' is not a number" in problems
+    assert any(p.startswith("line 4, column 3") for p in problems)
+    assert len(problems) == 3
+
+
+def test_direction_default_is_said_to_be_a_default(tmp_path):
+    d = load_file(write(tmp_path, "k [N/m], Vc [m/s]\n1, 1\n2, 1\n"))
+    source = d.info.column_sources["direction"]
+    assert source.how == "default" and "no direction column" in source.note
+
+
+def test_kind_message_says_how_to_write_columns(tmp_path):
+    (problem,) = problems_of(tmp_path, "stiffness [kN/m], speed [um/s]\n1, 0.3\n")
+    assert "write each column as 'name [unit]' or 'name (unit)'" in problem
+    assert "'stiffness' -> k?" in problem and "--columns" in problem
+
+
+# -- stop-start spikes and V_c brackets (issue 13) -------------------------------------------
+
+
+def test_negative_spikes_are_measurements(tmp_path):
+    text = "# k = 1 N/m\n# V = 1 m/s\nstop_time [s], spike [mN], spike_err [mN]\n"
+    d = load_file(write(tmp_path, text + "1, -0.12, 0.2\n2, 0.5, 0.2\n"))
+    assert d.spike.tolist() == pytest.approx([-1.2e-4, 5e-4])
+    assert d.warnings == ()  # within 3 spike_err of 0
+    d = load_file(write(tmp_path, text + "1, -0.7, 0.2\n2, 0.5, 0.2\n"))
+    (warning,) = d.warnings
+    assert "1 spike(s) more than 3 spike_err below 0 (line 4)" in warning
+    # without spike_err there is no noise to judge by: any negative spike is warned about
+    d = load_file(
+        write(tmp_path, "# k = 1 N/m\n# V = 1 m/s\nstop_time [s], spike [mN]\n1, -0.01\n")
+    )
+    assert any("below 0" in w for w in d.warnings)
+
+
+def test_vc_bracket_columns(tmp_path):
+    text = "k [N/m], Vc_lo [um/s], Vc_hi [um/s], Vc [um/s]\n3500, 0.36, 0.40, 0.38\n"
+    d = load_file(write(tmp_path, text))
+    assert d.censored
+    assert (d.Vc_lo[0], d.Vc_hi[0], d.Vc[0]) == pytest.approx((3.6e-7, 4e-7, 3.8e-7))
+    # without Vc: the midpoint, and the uniform error over the bracket
+    d = load_file(write(tmp_path, "k [N/m], Vc_lo [um/s], Vc_hi [um/s]\n3500, 0.36, 0.40\n"))
+    assert d.Vc[0] == pytest.approx(3.8e-7) and d.Vc_err[0] == pytest.approx(4e-8 / 12**0.5)
+    assert d.info.column_sources["Vc"].how == "derived"
+    assert load_file(write(tmp_path, "k [N/m], Vc [m/s]\n1, 1\n")).Vc_lo is None
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("k [N/m], Vc_lo [um/s], Vc_hi [um/s]\n1, 0.4, 0.4\n", "line 2.*Vc_lo < Vc_hi"),
+        (
+            "k [N/m], Vc_lo [um/s], Vc_hi [um/s], Vc [um/s]\n1, 0.3, 0.4, 0.41\n",
+            r"line 2.*Vc = 0.41 um/s lies outside its bracket \(0.3 um/s, 0.4 um/s\]",
+        ),
+        ("k [N/m], Vc [um/s], Vc_lo [um/s]\n1, 0.4, 0.3\n", "needs both Vc_lo and Vc_hi"),
+        ("k [N/m], Vc_lo [um/s], Vc_hi [um/s]\n1, -0.1, 0.4\n", "Vc_lo must be >= 0"),
+    ],
+)
+def test_vc_bracket_errors(tmp_path, text, match):
+    problems = problems_of(tmp_path, text)
+    assert any(__import__("re").search(match, p) for p in problems), problems

@@ -148,3 +148,56 @@ def test_writer_rejects_header_value_the_loader_could_not_read(tmp_path):
     with pytest.raises(InputError, match="would read back as a 'key = value' header"):
         write_vc_table(tmp_path / "x.csv", [1], [1], comments=["seed = 3"])
     write_vc_table(tmp_path / "x.csv", [1], [1], comments=["made with seed = 3"])
+
+
+def test_values_are_written_as_the_shortest_decimal_that_reads_back(tmp_path):
+    # 0.3 um/s is 3e-7 m/s; (3e-7)/1e-6 = 0.29999999999999993 in floats, but '0.3' reads
+    # back to the same SI float, so that is what is written
+    path = write_vc_table(
+        tmp_path / "v.csv", [300.0], [3e-7], [1.2e-8], units={"Vc": "um/s", "Vc_err": "um/s"}
+    )
+    row = path.read_text().splitlines()[-1]
+    assert row == "300.0,0.3,0.012"
+    d = load_file(path)
+    assert d.Vc[0] == 3e-7 and d.Vc_err[0] == 1.2e-8
+
+
+def test_digits_write_a_column_to_its_precision(tmp_path):
+    path = write_trace(
+        tmp_path / "t.csv",
+        [0.0, 0.1],
+        [1 / 3 * 1e-3, 2 / 3 * 1e-3],
+        [0.0, 0.0],
+        k=1.0,
+        units={"F": "mN"},
+        digits={"F": 6},
+    )
+    rows = path.read_text().splitlines()[-2:]
+    assert rows == ["0.0,0.333333,0.0", "0.1,0.666667,0.0"]
+    with pytest.raises(InputError, match="digits: F = 0"):
+        write_trace(tmp_path / "u.csv", [0.0], [0.0], [0.0], k=1.0, digits={"F": 0})
+
+
+def test_vc_bracket_round_trip(tmp_path):
+    path = write_vc_table(
+        tmp_path / "b.csv",
+        [3500.0],
+        [3.8e-7],
+        [4e-8 / 12**0.5],
+        Vc_lo=[3.6e-7],
+        Vc_hi=[4e-7],
+        units={"Vc": "um/s", "Vc_err": "um/s", "Vc_lo": "um/s", "Vc_hi": "um/s"},
+    )
+    d = load_file(path)
+    assert (d.Vc_lo[0], d.Vc_hi[0]) == (3.6e-7, 4e-7)
+    with pytest.raises(InputError, match="both ends of the bracket"):
+        write_vc_table(tmp_path / "c.csv", [1.0], [1.0], Vc_lo=[0.5])
+    with pytest.raises(InputError, match="needs Vc_lo < Vc <= Vc_hi"):
+        write_vc_table(tmp_path / "c.csv", [1.0], [1.0], Vc_lo=[0.5], Vc_hi=[0.9])
+
+
+def test_negative_spikes_are_written(tmp_path):
+    path = write_stop_start(
+        tmp_path / "s.csv", [1.0, 2.0], [-1e-4, 2e-3], [2e-4, 2e-4], k=1.0, V=1e-6
+    )
+    assert load_file(path).spike.tolist() == [-1e-4, 2e-3]

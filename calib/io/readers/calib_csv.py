@@ -6,11 +6,16 @@ records written with calib's column names (``data/README.md``).
 
 from __future__ import annotations
 
+import re
+
 from calib.io.columns import ColumnRef
 from calib.io.datasets import DataSet
 from calib.io.formats import COLUMN_ALIASES, RECORD_FIELDS
 from calib.io.readers import Reader
 from calib.io.readers.text import TextReader, column_line_names, decode_head
+
+
+_KIND_RE = re.compile(r"^\s*#\s*kind\s*=", re.MULTILINE)
 
 
 class CalibCsvReader(Reader):
@@ -23,11 +28,8 @@ class CalibCsvReader(Reader):
         text = decode_head(head)
         if text is None:
             return 0.0
-        if any(line.lstrip().startswith("#") and "kind" in line for line in text.splitlines()[:50]):
-            for line in text.splitlines()[:200]:
-                stripped = line.strip().lstrip("#").strip()
-                if stripped.replace(" ", "").startswith("kind="):
-                    return 0.9
+        if _KIND_RE.search(text):
+            return 0.9
         names = column_line_names(text, lenient=False)
         canonical = [COLUMN_ALIASES.get(n.lower()) for n in names]
         if any(c is not None and c not in RECORD_FIELDS for c in canonical):

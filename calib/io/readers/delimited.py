@@ -35,6 +35,8 @@ class DelimitedTextReader(Reader):
         ]
         if lab:
             return 0.85
+        if names and not any(n.lower() in COLUMN_ALIASES for n in names):
+            return 0.5  # no name calib knows: a lab export that needs a column mapping
         return 0.1
 
     def read(

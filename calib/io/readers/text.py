@@ -244,11 +244,13 @@ def _looks_like_data(line: str) -> bool:
     cells = [c for c in cells if c]
     if not cells:
         return False
-    numbers = sum(1 for c in cells if _is_number(c) or _DECIMAL_COMMA_RE.fullmatch(c))
     if delimiter == ",":
-        # decimal commas split numbers into several cells: still numbers
         numbers = sum(1 for c in cells if _is_number(c))
-    return numbers >= max(1, (len(cells) + 1) // 2)
+    else:  # a decimal comma is still a number here (and an error later, said once)
+        numbers = sum(1 for c in cells if _is_number(c) or _DECIMAL_COMMA_RE.fullmatch(c))
+    if len(cells) == 1:
+        return numbers == 1
+    return numbers >= max(2, math.ceil(0.75 * len(cells)))
 
 
 def parse_header_value(key: str, raw: str, lineno: int, quantity: str | None):

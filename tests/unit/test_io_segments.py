@@ -1,0 +1,181 @@
+"""Step detection: breakpoints and velocities of piecewise-linear load-point records with
+white and correlated noise, gaps, slide-hold-slide, velocity records, glitches, the two
+real records, and the coverage of the velocity errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from calib.errors import InputError
+from calib.io import detect_segments, load_file, record_segments
+
+DATA = Path(__file__).resolve().parents[2] / "data"
+
+
+def piecewise(t, breaks, velocities):
+    """Exact load-point displacement (m) of piecewise-constant velocities (m/s)."""
+    edges = np.concatenate([[t[0]], breaks, [np.inf]])
+    x = np.zeros_like(t)
+    start = 0.0
+    for a, b, v in zip(edges[:-1], edges[1:], velocities, strict=True):
+        inside = (t >= a) & (t < b)
+        x[inside] = start + v * (t[inside] - a)
+        if np.isfinite(b):
+            start += v * (b - a)
+    return x
+
+
+def ar1(rng, n, sigma, rho):
+    z = rng.standard_normal(n) * sigma * np.sqrt(1 - rho**2)
+    e = np.empty(n)
+    e[0] = rng.standard_normal() * sigma
+    for i in range(1, n):
+        e[i] = rho * e[i - 1] + z[i]
+    return e
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.7])
+@pytest.mark.parametrize("gaps", [False, True])
+def test_velocity_steps_with_noise(rng, rho, gaps):
+    n = 4000
+    t = np.sort(rng.uniform(0, 400, n)) if gaps else np.linspace(0, 400, n)
+    breaks, vs = [100.0, 200.0, 300.0], [1e-6, 1e-5, 1e-6, 3e-6]
+    x = piecewise(t, breaks, vs) + ar1(rng, n, 2e-7, rho)
+    h = detect_segments(t, displacement=x)
+    assert [s.kind for s in h.segments] == ["initial", "step_up", "step_down", "step_up"]
+    spacing = np.max(np.diff(t))
+    for s, b in zip(h.segments[1:], breaks, strict=True):
+        assert abs(s.t_start - b) <= 2 * spacing
+    for s, v in zip(h.segments, vs, strict=True):
+        assert abs(s.velocity - v) < 4 * s.velocity_err
+        assert s.velocity_err < 0.01 * v
+    assert h.segments[1].velocity_before == pytest.approx(h.segments[0].velocity)
+    assert sum(s.n_samples for s in h.segments) == n
+
+
+def test_slide_hold_slide(rng):
+    # slides at 10 um/s, holds of 3, 10, 30 and 100 s, sampled at 100 Hz
+    t = np.arange(0, 400, 0.01)
+    breaks = [50, 53, 103, 113, 163, 193, 243, 343]
+    vs = [1e-5, 0, 1e-5, 0, 1e-5, 0, 1e-5, 0, 1e-5]
+    x = piecewise(t, breaks, vs) + ar1(rng, t.size, 2e-7, 0.5)
+    h = detect_segments(t, displacement=x)
+    kinds = [s.kind for s in h.segments]
+    assert kinds == ["initial"] + ["hold", "step_up"] * 4
+    holds = h.holds
+    assert [round(s.t_end - s.t_start) for s in holds] == [3, 10, 30, 100]
+    for s in holds:
+        assert abs(s.velocity) < 3 * s.velocity_err + 1e-9
+    for s in h.steps:
+        assert s.velocity == pytest.approx(1e-5, rel=1e-3) and s.velocity_before < 1e-8
+
+
+def test_velocity_record(rng):
+    t = np.arange(0, 90, 0.1)
+    v = np.where(t < 30, 1e-6, np.where(t < 60, 0.0, 3e-6))
+    h = detect_segments(t, velocity=v + rng.normal(0, 2e-7, t.size))
+    assert [s.kind for s in h.segments] == ["initial", "hold", "step_up"]
+    assert [s.t_start for s in h.segments] == pytest.approx([0, 30, 60], abs=0.11)
+    for s, true in zip(h.segments, [1e-6, 0, 3e-6], strict=True):
+        assert abs(s.velocity - true) < 4 * s.velocity_err
+    # displacement ends: the trapezoid integral of the record
+    assert h.segments[-1].displacement_end == pytest.approx(30e-6 + 90e-6, rel=0.02)
+
+
+def test_noise_free_record_is_exact():
+    t = np.arange(0, 100, 0.1)
+    x = piecewise(t, [50.0], [1e-6, 1e-5])
+    h = detect_segments(t, displacement=x)
+    assert [s.kind for s in h.segments] == ["initial", "step_up"]
+    assert h.segments[1].t_start == pytest.approx(50.0)
+    assert [s.velocity for s in h.segments] == pytest.approx([1e-6, 1e-5], rel=1e-9)
+
+
+def test_a_ramp_between_two_velocities_is_a_transition(rng):
+    # the machine takes 3 s to go from 1 to 10 um/s
+    t = np.arange(0, 300, 0.1)
+    x = np.where(t < 100, 1e-6 * t, 0.0)
+    ramp = (t >= 100) & (t < 103)
+    x[ramp] = 1e-4 + 1e-6 * (t[ramp] - 100) + 1.5e-6 * (t[ramp] - 100) ** 2
+    after = t >= 103
+    x[after] = 1e-4 + 3e-6 + 13.5e-6 + 1e-5 * (t[after] - 103)
+    h = detect_segments(t, displacement=x + rng.normal(0, 1e-7, t.size))
+    steps = h.steps
+    assert len(steps) == 1 and steps[0].velocity == pytest.approx(1e-5, rel=1e-3)
+    assert steps[0].velocity_before == pytest.approx(1e-6, rel=1e-3)
+    assert 99.5 < steps[0].t_change < 101 and 101 < steps[0].t_start < 104
+    assert "transition" in [s.kind for s in h.segments]
+
+
+def test_sensor_jumps_are_left_out(rng):
+    t = np.arange(0, 100, 0.01)
+    x = piecewise(t, [50.0], [3e-6, 1e-5]) + rng.normal(0, 1.5e-7, t.size)
+    jump = (t >= 70.0) & (t < 70.04)
+    x[jump] += np.linspace(0.3e-6, 1.5e-6, jump.sum())
+    x[t >= 70.04] += 1.5e-6  # a lasting jump of 1.5 um
+    h = detect_segments(t, displacement=x)
+    assert [s.kind for s in h.segments] == ["initial", "step_up"]
+    assert h.segments[1].velocity == pytest.approx(1e-5, rel=5e-4)
+    assert any("left out" in note for note in h.notes)
+
+
+def test_velocity_errors_cover_the_truth(rng):
+    # 95 % intervals over replicas, white and AR(1) noise
+    for rho in (0.0, 0.8):
+        inside = []
+        for _ in range(60):
+            t = np.linspace(0, 300, 3000)
+            x = piecewise(t, [150.0], [1e-6, 3e-6]) + ar1(rng, t.size, 2e-7, rho)
+            h = detect_segments(t, displacement=x)
+            assert len(h.segments) == 2
+            inside += [
+                abs(s.velocity - v) < 1.96 * s.velocity_err
+                for s, v in zip(h.segments, [1e-6, 3e-6], strict=True)
+            ]
+        assert 0.85 <= np.mean(inside) <= 1.0, (rho, np.mean(inside))
+
+
+@pytest.mark.parametrize(
+    ("name", "before", "after", "t_step"),
+    [
+        ("velstep3_TR2_exp013_sepiolite.txt", 0.2e-6, 2.0e-6, 21322.0),
+        ("velstep4_BRAVA_expb819_basalt.txt", 3.0e-6, 10.0e-6, 11677.0),
+    ],
+)
+def test_the_real_records_have_one_step(name, before, after, t_step):
+    record = load_file(DATA / name)
+    h = record_segments(record)
+    (step,) = h.steps
+    assert step.kind == "step_up"
+    assert step.velocity_before == pytest.approx(before, rel=2e-3)
+    assert step.velocity == pytest.approx(after, rel=2e-3)
+    assert abs(step.t_change - t_step) < 3.0 and abs(step.t_start - t_step) < 3.0
+    assert h.segments[0].kind == "initial" and h.segments[-1] is step
+    assert not h.holds
+
+
+def test_as_dict_is_json_ready():
+    import json
+
+    t = np.arange(0, 10, 0.1)
+    h = detect_segments(t, displacement=piecewise(t, [5.0], [1e-6, 2e-6]))
+    payload = json.loads(json.dumps(h.as_dict(), allow_nan=False))
+    assert [s["kind"] for s in payload["segments"]] == ["initial", "step_up"]
+    assert payload["segments"][0]["velocity_before"] is None
+    assert payload["source"] == "displacement"
+
+
+def test_input_errors():
+    with pytest.raises(InputError, match="one of them"):
+        detect_segments([0, 1, 2])
+    with pytest.raises(InputError, match="equally long"):
+        detect_segments([0, 1, 2], displacement=[0, 1])
+    with pytest.raises(InputError, match="increase strictly"):
+        detect_segments([0, 1, 1], displacement=[0, 1, 2])
+    with pytest.raises(InputError, match="finite"):
+        detect_segments([0, 1, 2], velocity=[0, np.nan, 2])
+    with pytest.raises(InputError, match="min_samples"):
+        detect_segments([0, 1, 2], displacement=[0, 1, 2], min_samples=1)
