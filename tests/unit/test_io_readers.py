@@ -78,7 +78,7 @@ def test_format_forces_a_reader(tmp_path):
 def test_register_checks_its_argument(kv_reader):
     with pytest.raises(InputError, match="already registered"):
         register(KeyValueReader())
-    with pytest.raises(InputError, match="expected a calib.io.readers.Reader"):
+    with pytest.raises(InputError, match=r"expected a calib\.io\.readers\.Reader"):
         register(object())
 
 

@@ -14,7 +14,6 @@ from calib.io.formats import COLUMN_ALIASES, RECORD_FIELDS
 from calib.io.readers import Reader
 from calib.io.readers.text import TextReader, column_line_names, decode_head
 
-
 _KIND_RE = re.compile(r"^\s*#\s*kind\s*=", re.MULTILINE)
 
 
