@@ -65,3 +65,15 @@ def test_experiment_reports_every_bad_file(tmp_path):
 def test_experiment_needs_a_file():
     with pytest.raises(DataError, match="paths is empty"):
         load_experiment([])
+
+
+def test_friction_records_join_an_experiment(tmp_path):
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parents[2] / "data"
+    exp = load_experiment(
+        [data / "velstep3_TR2_exp013_sepiolite.txt", data / "velstep4_BRAVA_expb819_basalt.txt"]
+    )
+    assert len(exp.friction_records) == 2 and exp.vc_tables == ()
+    assert [d.kind for d in exp.datasets] == ["friction_record", "friction_record"]
+    assert exp.warnings == ()

@@ -239,3 +239,16 @@ def test_mapping_errors(tmp_path):
 def test_record_errors_name_the_fault(tmp_path, text, match):
     problems = problems_of(write(tmp_path, text))
     assert any(__import__("re").search(match, p) for p in problems), problems
+
+
+def test_spreadsheet_quirks_trailing_delimiters_and_matlab_percent(tmp_path):
+    text = "% Time (s)\tDispl (um)\tFriction\t\n0\t0\t0.5\t\n1\t1\t0.6\t\n2\t2\t0.6\t\n"
+    d = load_file(write(tmp_path, text))
+    np.testing.assert_allclose(d.load_point_displacement, [0, 1e-6, 2e-6], rtol=1e-15)
+    d = load_file(write(tmp_path, "k [N/m],Vc [m/s],\n1,2,\n3,4,\n", "v.csv"))
+    assert d.k.tolist() == [1.0, 3.0]
+    problems = problems_of(write(tmp_path, "k [N/m],Vc [m/s]\n1,2,\n3,4,5\n", "w.csv"))
+    assert problems == [
+        "line 3: 3 cells, expected 2 (k [N/m],Vc [m/s]); a decimal comma? the decimal mark "
+        "must be '.'"
+    ]

@@ -568,7 +568,14 @@ class TextReader:
         return HeaderValue("k", raw, value, error, "1/m", lineno), None, warning
 
     def _columns(self, column_line: str) -> list[_Column]:
+        if self.lenient and column_line.startswith("%"):
+            column_line = column_line.lstrip("%").strip()  # MATLAB writes '% Time ...'
         entries = split_entries(column_line, self.delimiter)
+        # a delimiter at the end of every line (spreadsheet exports) is not a column
+        self.trailing = 0
+        while len(entries) > 1 and entries[-1] == "" and self.delimiter != WHITESPACE:
+            entries.pop()
+            self.trailing += 1
         where = f"line {self.column_lineno}"
         columns: list[_Column] = []
         mapped: dict[str, _Column] = {}
@@ -844,6 +851,13 @@ class TextReader:
                 )
         except Exception:
             return None
+        if df.shape[1] > self.n_cells:
+            # empty cells after the last column (delimiters at the ends of the lines)
+            extra = df.iloc[:, self.n_cells :].astype(object)
+            empty = extra.isna() | extra.map(lambda v: str(v).strip(_CELL_WS) == "")
+            if not empty.all().all():
+                return None
+            df = df.iloc[:, : self.n_cells]
         if df.shape[1] != self.n_cells or df.shape[0] == 0:
             return None
         out: dict[int, np.ndarray] = {}
@@ -887,6 +901,8 @@ class TextReader:
                 self.skipped_comments += 1
                 continue
             cells = split_cells(line, delimiter)
+            if len(cells) > n_cells and not "".join(cells[n_cells:]).strip(_CELL_WS):
+                cells = cells[:n_cells]  # delimiters at the end of the line (spreadsheets)
             if len(cells) != n_cells:
                 shown = "  ".join(self.entries) if delimiter == WHITESPACE else None
                 message = (
