@@ -51,3 +51,27 @@ def test_bad_quantities_name_the_value(text, quantity, match):
 def test_unit_expressions_that_would_make_pint_evaluate_numbers_are_refused():
     with pytest.raises(InputError, match="malformed unit"):
         parse_quantity("1 m*10**10**10", "length", name="opt")
+
+
+def test_lab_unit_spellings():
+    from calib.units import unit_factor
+
+    assert unit_factor("microns", "length") == (1e-6, 0.0)
+    assert unit_factor("mic", "length") == (1e-6, 0.0)  # xlook
+    assert unit_factor("µm/s", "velocity")[0] == pytest.approx(1e-6)
+    assert unit_factor("sec", "time") == (1.0, 0.0)
+    assert unit_factor("MPa", "pressure") == (1e6, 0.0)
+    assert unit_factor("°C", "temperature") == (1.0, 273.15)
+    for word in (".", "-", "none", ""):
+        assert unit_factor(word, "dimensionless") == (1.0, 0.0)
+
+
+def test_scaled_units_and_relative_units():
+    from calib.units import is_relative_unit, scaled_unit_factor
+
+    assert scaled_unit_factor("0.25 um", "length")[0] == pytest.approx(2.5e-7)
+    assert scaled_unit_factor("um", "length") == (1e-6, 0.0)
+    with pytest.raises(InputError, match="non-zero"):
+        scaled_unit_factor("0 um", "length")
+    assert is_relative_unit("%") and is_relative_unit("ppm") and is_relative_unit("1")
+    assert not is_relative_unit("") and not is_relative_unit("um/s")
