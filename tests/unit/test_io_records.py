@@ -252,3 +252,13 @@ def test_spreadsheet_quirks_trailing_delimiters_and_matlab_percent(tmp_path):
         "line 3: 3 cells, expected 2 (k [N/m],Vc [m/s]); a decimal comma? the decimal mark "
         "must be '.'"
     ]
+
+
+def test_a_file_without_column_line_is_read_by_position(tmp_path):
+    path = write(tmp_path, "0\t0\t0.5\n1\t1\t0.6\n2\t2\t0.6\n3\t3\t0.6\n")
+    (problem,) = problems_of(path)
+    assert "no column line: this line holds numbers" in problem
+    assert "t=#1[s],disp=#2[um],mu=#3" in problem
+    d = load_file(path, columns="t=#1[s],disp=#2[um],mu=#3")
+    assert d.n_rows == 4
+    np.testing.assert_allclose(d.load_point_displacement, [0, 1e-6, 2e-6, 3e-6], rtol=1e-15)

@@ -396,18 +396,21 @@ class TextReader:
         offset of the first data line, number of the first data line)."""
         lines = []  # (lineno, stripped, offset after the line) of the lines before the data
         pos, lineno = 0, 0
+        self.first_text_offset = None  # where the first non-# line starts
         while pos < len(text):
             end = text.find("\n", pos)
             end = len(text) if end < 0 else end
             lineno += 1
             line = text[pos:end].rstrip("\r")
-            pos = end + 1
+            start, pos = pos, end + 1
             stripped = line.strip()
             if not stripped:
                 continue
             if stripped.startswith("#"):
                 self._header_line(stripped, lineno)
                 continue
+            if self.first_text_offset is None:
+                self.first_text_offset = start
             lines.append((lineno, stripped, pos))
             if not self.lenient or _looks_like_data(stripped) or len(lines) > _PREAMBLE_LINES:
                 break
@@ -458,8 +461,21 @@ class TextReader:
             raise DataError(self.path, self.problems.messages())
         self.column_lineno = lineno
         self.data_start = min(pos, len(text))  # char offset of the first data line
-        self.data_start_byte = self.bom + len(text[: self.data_start].encode("utf-8"))
         self.delimiter = detect_delimiter(column_line)
+        self.headerless = False
+        if self.mapping and all(
+            _is_number(c.strip(_CELL_WS)) for c in split_cells(column_line, self.delimiter) if c
+        ):
+            # no column line at all: the columns are named by position (#1, #2, ...) in
+            # the mapping, and the data start at this line
+            self.headerless = True
+            n = len([c for c in split_cells(column_line, self.delimiter)])
+            column_line = self.delimiter.join(f"#{j + 1}" for j in range(n))
+            if self.delimiter == WHITESPACE:
+                column_line = " ".join(f"#{j + 1}" for j in range(n))
+            self.data_start = self.first_text_offset
+            self.data_first_line = lineno
+        self.data_start_byte = self.bom + len(text[: self.data_start].encode("utf-8"))
         columns = self._columns(column_line)
         kind = self._kind(columns)
         self._parse_headers(kind)
@@ -638,6 +654,15 @@ class TextReader:
         names = [c.name for c in columns if c.name is not None]
         explicit = self.header.get("kind")
         kind = explicit.value if explicit is not None else guess_kind(names)
+        if kind is None and all(_is_number(e.strip()) for e in self.entries if e.strip()):
+            self.fatal = True
+            self.problems.add(
+                f"line {self.column_lineno}: no column line: this line holds numbers "
+                f"({', '.join(self.entries)}); add a line naming the columns (e.g. "
+                f"'{EXAMPLES['friction_record']}'), or name them by position with --columns, "
+                "e.g. 't=#1[s],disp=#2[um],mu=#3'"
+            )
+            return None
         if kind is None:
             self.fatal = True
             hints = []
