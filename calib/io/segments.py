@@ -246,6 +246,26 @@ class _Sums:
         n = self.n[b] - self.n[a]
         return (self.sy[b] - self.sy[a]) / n
 
+    def window_slopes(self, h: int):
+        """Slope and sxx of the lines fitted to the h samples before and after each
+        sample i = h .. n - h (slices, not gathers: this runs over the whole record)."""
+        n = self.n.size - 1
+
+        def fit(a0, a1, b0, b1):
+            cnt = self.n[b0:b1] - self.n[a0:a1]
+            st = self.st[b0:b1] - self.st[a0:a1]
+            stt = self.stt[b0:b1] - self.stt[a0:a1]
+            sy = self.sy[b0:b1] - self.sy[a0:a1]
+            sty = self.sty[b0:b1] - self.sty[a0:a1]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                sxx = stt - st * st / cnt
+                slope = (sty - st * sy / cnt) / sxx
+            return slope / self.ts, sxx * self.ts * self.ts
+
+        left = fit(0, n - 2 * h + 1, h, n - h + 1)  # samples [i - h, i)
+        right = fit(h, n - h + 1, 2 * h, n + 1)  # samples [i, i + h)
+        return left, right
+
 
 def _noise(t: np.ndarray, y: np.ndarray, degree: int) -> float:
     """Robust sample noise sigma of a piecewise-linear (degree 1) or piecewise-constant
@@ -284,8 +304,7 @@ def _candidates(sums: _Sums, n: int, degree: int, var: float, min_samples: int) 
     while 2 * h <= n:
         i = np.arange(h, n - h + 1)
         if degree == 1:
-            s_left, sxx_l = sums.slope(i - h, i)
-            s_right, sxx_r = sums.slope(i, i + h)
+            (s_left, sxx_l), (s_right, sxx_r) = sums.window_slopes(h)
             with np.errstate(invalid="ignore", divide="ignore"):
                 z = np.abs(s_right - s_left) / np.sqrt(var / sxx_l + var / sxx_r)
         else:
@@ -391,7 +410,13 @@ def _refine(t: np.ndarray, y: np.ndarray, cuts: list[int], degree: int, min_samp
             if cand.size == 0:
                 continue
             if degree == 1:
-                # the corner lies between samples c-1 and c: try sample times and midpoints
+                # the corner at a sample time: a coarse pass over the window, then every
+                # sample near the best coarse one
+                stride = max(1, cand.size // 2000)
+                coarse = cand[::stride]
+                best = int(coarse[np.argmin(_hinge_sse(t[lo:hi], y[lo:hi], t[coarse]))])
+                if stride > 1:
+                    cand = cand[(cand >= best - 2 * stride) & (cand <= best + 2 * stride)]
                 sse_at = _hinge_sse(t[lo:hi], y[lo:hi], t[cand])
                 k = int(np.argmin(sse_at))
             else:
