@@ -125,8 +125,9 @@ class Transition:
 
 @dataclass(frozen=True)
 class StopSpike:
-    """The stiction spike after one stop (SI): ``spike = peak_force - steady_force``
-    (clipped at 0)."""
+    """The stiction spike after one stop (SI): ``spike = peak_force - steady_force``, not
+    clipped (after a short stop it is a difference of two noisy forces, which may be a
+    little below 0)."""
 
     stop_time: float
     V: float
@@ -400,7 +401,7 @@ def extract_features(
             StopSpike(
                 stop_time=seg.duration,
                 V=after.V,
-                spike=max(peak - before.mean_force, 0.0),
+                spike=peak - before.mean_force,
                 steady_force=before.mean_force,
                 peak_force=peak,
                 t_restart=after.t_start,
