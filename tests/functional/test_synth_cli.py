@@ -91,7 +91,8 @@ def test_stop_start_and_trace_kinds(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("argv", "match"),
     [
-        (["synth", "vc_table", "--k", "80 kN/m,1e5", "--seed", "0"], "k_max"),
+        (["synth", "vc_table", "--k", "80 kN/m,100 kN/m", "--seed", "0"], "k_max"),
+        (["synth", "vc_table", "--k", "80 kN/m,1e5", "--seed", "0"], "item '1e5' has no unit"),
         (["synth", "vc_table", "--seed", "0"], "--k or --k-range"),
         (["synth", "vc_table", "--k-range", "1 N/m", "2 N/m", "x"], "N must be an integer"),
         (["synth", "trace", "--k", "3500", "--drive", "0.3 um/s"], "velocity:duration"),
@@ -128,12 +129,15 @@ def _regenerate_line(name: str) -> list[str]:
     raise AssertionError(f"no command for {name} in data/regenerate.sh")
 
 
-def test_shipped_hexadecane_table_regenerates_exactly(tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize(
+    "name", ["hexadecane.csv", "hexadecane_stopstart.csv", "hexadecane_trace.csv"]
+)
+def test_shipped_files_regenerate_exactly(name, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "data").mkdir()
-    assert main(_regenerate_line("hexadecane.csv")) == 0
-    made = (tmp_path / "data" / "hexadecane.csv").read_text().splitlines()
-    shipped = (DATA / "hexadecane.csv").read_text().splitlines()
+    assert main(_regenerate_line(name)) == 0
+    made = (tmp_path / "data" / name).read_text().splitlines()
+    shipped = (DATA / name).read_text().splitlines()
     n_head = sum(line.startswith("#") for line in shipped) + 1
     assert made[:n_head] == shipped[:n_head]  # header, command and column line
     assert len(made) == len(shipped)
@@ -151,3 +155,29 @@ def test_shipped_files_are_synthetic_and_say_how_they_were_made():
         assert data.header_value("temperature") == pytest.approx(290.15)
         assert data.header_value("model") == "II"
     assert (DATA / "hexadecane_trace.csv").stat().st_size < 2_000_000
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["vc_table", "--k", "3 kN/m", "--noise", "0.2 um/s"], "relative to V_c; write it as"),
+        (["stop_start", "--noise", "0.02"], "absolute and needs its unit"),
+        (["stop_start", "--noise", "2%"], "absolute, not relative"),
+        (["trace", "--noise", "0.05"], "absolute and needs its unit"),
+    ],
+)
+def test_noise_must_say_whether_it_is_relative_or_absolute(argv, match, capsys):
+    extra = {
+        "stop_start": ["--k", "3 kN/m", "--V", "0.5 um/s", "--stop-times", "1 s"],
+        "trace": ["--k", "3 kN/m", "--drive", "0.3 um/s:10 s"],
+    }.get(argv[0], [])
+    assert main(["synth", *argv, *extra, "--seed", "1"]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_relative_noise_as_a_percentage_equals_the_fraction(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    common = ["synth", "vc_table", "--k", "3 kN/m,10 kN/m", "--seed", "4"]
+    assert main([*common, "--noise", "3%", "--out", str(a)]) == 0
+    assert main([*common, "--noise", "0.03", "--out", str(b)]) == 0
+    np.testing.assert_array_equal(load_file(a).Vc, load_file(b).Vc)
