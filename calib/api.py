@@ -1,12 +1,15 @@
 """The Python interface, for notebooks and scripts (the command line is a thin layer on it).
 
-import calib
-data = calib.load("data/hexadecane.csv")          # a validated data set (SI)
-result = calib.fit(["data/hexadecane.csv"], models=["I", "II"], out_dir="out")
-print(result.summary())                            # the text the CLI prints
-result.models["II"].parameters["tau"].median       # typed results, SI units
-calib.report(result, "out")                        # report.html, report.md, figures/
-trace = calib.simulate("II", {"tau": 2.0}, k=3500.0, drive=[(0.4e-6, 600.0)])
+Example (the README tour runs the same)::
+
+    import calib
+    data = calib.load("data/hexadecane.csv")          # a validated data set (SI)
+    result = calib.fit("data/hexadecane.csv", out_dir="out")  # every law that predicts it
+    print(result.summary())                            # the text the CLI prints
+    law = result.preferred()                           # the law with the largest evidence
+    result.models[law].parameters["tau"].median        # typed results, SI units
+    calib.report(result, "out")                        # report.html, report.md, figures/
+    trace = calib.simulate(law, {"tau": 2.0}, k=3500.0, drive=[(0.4e-6, 600.0)])
 """
 
 from __future__ import annotations

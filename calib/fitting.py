@@ -393,8 +393,8 @@ def run_fit(
     command: str = "",
     progress: ProgressCallback | None = None,
 ) -> Path:
-    """:func:`fit` into ``out_dir`` (default ``reports/<stem of the first file>``), then
-    the report; returns the output directory.
+    """:func:`fit` into ``out_dir`` (default ``reports/<stem of the first file>``);
+    returns the output directory. (:func:`calib.jobs.fit_and_report` adds the report.)
 
     Holds the directory's lock while it writes (:mod:`calib.io.lock`): another run there
     raises ``OutputDirectoryInUse`` before anything is touched.
@@ -406,20 +406,6 @@ def run_fit(
     out.mkdir(parents=True, exist_ok=True)
     with lock_output_dir(out, command=command):  # one run per output directory
         fit(files, settings, out_dir=out, command=command, progress=progress)
-        log.info("writing the report")
-        from calib.reporting import build_report
-
-        try:
-            build_report(out)
-        except CalibError as exc:
-            result = FitResult.read(out / SUMMARY_NAME)
-            message = f"report not written: {exc}"
-            from calib.atomic import atomic_write_text
-
-            atomic_write_text(
-                out / SUMMARY_NAME, result.replace(warnings=[*result.warnings, message]).to_json()
-            )
-            log.warning(message)
     return out
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -34,9 +34,8 @@ __all__ = [
     "FitPipeline",
     "PipelineError",
     "ValidationPipeline",
+    "fit_replicas",
     "load_pipeline",
-    "run_pipeline",
-    "run_validation",
 ]
 
 
@@ -580,39 +579,6 @@ def _read_validation(doc: ValidationDocument, path, base, problems, check_files)
 
 
 # ----------------------------------------------------------------------------------------
-# running
-
-
-def run_pipeline(pipeline, *, out_dir: str | Path | None = None, progress=None) -> list[Path]:
-    """Run a loaded pipeline; returns the files and directories it wrote.
-
-    ``out_dir`` (e.g. ``calib run --out``) overrides the pipeline's ``[output] dir``.
-    ``progress`` is passed on: ``progress(label, done, total)`` for fits, and called with
-    one line of text at each stage of a paper pipeline.
-    """
-    command = f"calib run {pipeline.path}"
-    if isinstance(pipeline, FitPipeline):
-        from calib.fitting import run_fit
-
-        out = Path(out_dir) if out_dir is not None else pipeline.out_dir
-        written = run_fit(
-            list(pipeline.files), pipeline.settings, out_dir=out, command=command, progress=progress
-        )
-        return [Path(written)]
-    if isinstance(pipeline, ValidationPipeline):
-        if out_dir is not None:
-            pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_validation(pipeline, command=command, progress=progress)
-    from calib.paper import PaperSettings, run_paper
-
-    if isinstance(pipeline, PaperSettings):
-        if out_dir is not None:
-            pipeline = replace(pipeline, out_dir=Path(out_dir))
-        return run_paper(pipeline, progress=progress, command=command)
-    raise TypeError(f"not a pipeline: {pipeline!r}")
-
-
-# ----------------------------------------------------------------------------------------
 # synthetic validation
 
 
@@ -662,31 +628,23 @@ def synthetic_vc_table(law, truth: dict[str, float], stiffnesses, noise: float, 
     return ks, observed, noise * np.abs(observed), vc_true
 
 
-def run_validation(
+def fit_replicas(
     pipeline: ValidationPipeline, *, command: str = "", progress: Callable | None = None
-) -> list[Path]:
-    """Generate, fit and score every (true law, replica); writes validation.json and a
-    small HTML report into ``pipeline.out_dir`` and returns the files written."""
+) -> list[ReplicaResult]:
+    """Generate, fit and score every (true law, replica) into ``pipeline.out_dir`` (data/,
+    fits/); the caller holds the directory's lock and writes the report
+    (:func:`calib.jobs.run_validation`)."""
     import logging
 
-    from calib.io.lock import lock_output_dir
-
-    log = logging.getLogger(__name__)
-    out = Path(pipeline.out_dir)
-    (out / "data").mkdir(parents=True, exist_ok=True)
-    with lock_output_dir(out, command=command):  # one run per output directory
-        return _run_validation_locked(pipeline, out, command, progress, log)
-
-
-def _run_validation_locked(pipeline, out: Path, command: str, progress, log) -> list[Path]:
-    """The body of :func:`run_validation`, run while ``out``'s lock is held."""
     import numpy as np
 
-    from calib.atomic import write_json_atomic
     from calib.fitting import run_fit
     from calib.io import write_vc_table
     from calib.laws import get_law
 
+    log = logging.getLogger(__name__)
+    out = Path(pipeline.out_dir)
+    (out / "data").mkdir(parents=True, exist_ok=True)
     results: list[ReplicaResult] = []
     for m_index, (model, truth) in enumerate(sorted(pipeline.truths.items())):
         law = get_law(model)
@@ -731,10 +689,7 @@ def _run_validation_locked(pipeline, out: Path, command: str, progress, log) -> 
                 )
             )
             results.append(_score(law, replica, table, fit_dir, truth))
-    payload = validation_payload(pipeline, results)
-    written = [write_json_atomic(out / "validation.json", payload)]
-    written.append(_write_validation_report(out, payload, results))
-    return written
+    return results
 
 
 def _score(law, replica, table, fit_dir, truth) -> ReplicaResult:
@@ -809,97 +764,6 @@ def validation_payload(pipeline: ValidationPipeline, results: list[ReplicaResult
             for r in results
         ],
     }
-
-
-def _write_validation_report(out: Path, payload: dict, results: list[ReplicaResult]) -> Path:
-    """report.html of a validation run: coverage, model choice, estimates / truth."""
-    import base64
-
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    from calib.atomic import atomic_write_text
-    from calib.laws import get_law
-    from calib.presentation import format_interval, format_number, shown_interval
-    from calib.reporting.figures import to_png
-    from calib.reporting.html import render_template
-    from calib.reporting.style import law_colour, report_style
-
-    names = sorted({n for r in results for n in r.truth})
-    with report_style():
-        fig = Figure(figsize=(3.5 * max(len(names), 1), 3.4), layout="constrained")
-        axes = np.atleast_1d(fig.subplots(1, max(len(names), 1), sharey=True))
-        for ax, name in zip(axes, names, strict=False):
-            for i, r in enumerate(results):
-                e = r.estimates.get(r.true_model, {}).get(name)
-                if e is None or name not in r.truth:
-                    continue
-                t = r.truth[name]
-                ax.errorbar(
-                    i,
-                    e["median"] / t,
-                    yerr=[[(e["median"] - e["q025"]) / t], [(e["q975"] - e["median"]) / t]],
-                    fmt="o",
-                    color=law_colour(r.true_model),
-                    label=f"truth: law {r.true_model}",
-                )
-            ax.axhline(1.0, color="black", lw=0.8)
-            ax.set_title(f"{name}: estimate / truth")
-            ax.set_xlabel("replica")
-            ax.set_xticks(np.arange(len(results)))
-            handles, labels = ax.get_legend_handles_labels()
-            unique = dict(zip(labels, handles, strict=True))
-            if unique:
-                ax.legend(unique.values(), unique.keys())
-        png = to_png(fig, dpi=100)
-
-    rows = []
-    for r in results:
-        law = get_law(r.true_model)
-        own = r.estimates.get(r.true_model, {})
-        cells = []
-        for name in names:
-            e = own.get(name)
-            if e is None or name not in r.truth:
-                cells.append(("-", "-", True))
-                continue
-            spec = law.spec(name)
-            _, m, lo, hi, unit = shown_interval(spec, e["median"], e["q025"], e["q975"])
-            _, t, _, _, _ = shown_interval(spec, r.truth[name], r.truth[name], r.truth[name])
-            cells.append(
-                (format_number(t), format_interval(m, lo, hi, unit), r.covered.get(name, False))
-            )
-        rows.append(
-            {
-                "true_model": r.true_model,
-                "replica": r.replica,
-                "cells": cells,
-                "bayes": ", ".join(
-                    f"{k}: {format_number(v, 3)}" for k, v in r.log_bayes_factors.items()
-                )
-                or "-",
-                "picked": r.picked or "-",
-                "pick_ok": bool(r.correct_model),
-            }
-        )
-    design = payload["design"]
-    html = render_template(
-        "validation.html.j2",
-        name=Path(payload["pipeline"]).stem,
-        replicas=design["replicas"],
-        n_k=len(design["stiffnesses"]),
-        k_lo=format_number(min(design["stiffnesses"])),
-        k_hi=format_number(max(design["stiffnesses"])),
-        noise_pct=f"{100 * design['noise']:g}",
-        settings=f"walkers {payload['fit_settings']['walkers']}, "
-        f"{payload['fit_settings']['temperatures']} temperatures",
-        names=names,
-        summary=payload["summary"],
-        fmt=lambda x: "-" if x is None else f"{x:.0%}",
-        figure=base64.b64encode(png).decode("ascii"),
-        rows=rows,
-    )
-    return atomic_write_text(out / "report.html", html)
 
 
 # ----------------------------------------------------------------------------------------

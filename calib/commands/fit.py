@@ -73,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
 
     from calib.commands.options import fit_settings_from, parse_models, progress_reporter
     from calib.errors import InputError
-    from calib.fitting import run_fit
     from calib.io.lock import OutputDirectoryInUse
+    from calib.jobs import fit_and_report
     from calib.results import FitResult
 
     missing = [f for f in args.files if not Path(f).is_file()]
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
     try:
         with progress_reporter(enabled=not args.quiet) as progress:
-            out = run_fit(
+            out = fit_and_report(
                 [Path(f) for f in args.files],
                 settings,
                 out_dir=Path(args.out) if args.out else None,

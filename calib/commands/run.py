@@ -40,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from calib.io.lock import OutputDirectoryInUse
-    from calib.pipeline import load_pipeline, run_pipeline
+    from calib.jobs import run_pipeline
+    from calib.pipeline import load_pipeline
 
     pipeline = load_pipeline(args.pipeline)
     if args.check:

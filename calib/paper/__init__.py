@@ -27,17 +27,14 @@ The modules, in the order of the data:
     render    numbers.json, report.html, report.md, figures/ (the report layer's
               renderers and atomic writes)
 
-:func:`run_paper` does all of it while holding the output directory's lock
-(:mod:`calib.io.lock`).
+:func:`calib.paper.run.run_paper` does all of it while holding the output directory's
+lock (:mod:`calib.io.lock`). This package face holds only the computing layer (settings,
+compute): rendering sits in the report layer above it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from pathlib import Path
-
 from calib.paper.compute import PaperResults, compute, stick_slip_cycle, unstable_cycle
-from calib.paper.render import write_outputs
 from calib.paper.settings import PaperSettings, quick_settings, read_paper_settings
 
 __all__ = [
@@ -46,42 +43,6 @@ __all__ = [
     "compute",
     "quick_settings",
     "read_paper_settings",
-    "run_paper",
     "stick_slip_cycle",
     "unstable_cycle",
-    "write_outputs",
 ]
-
-
-def run_paper(
-    settings: PaperSettings,
-    *,
-    progress: Callable[[str], None] | None = None,
-    command: str = "",
-) -> list[Path]:
-    """Compute and write the paper reproduction into ``settings.out_dir``.
-
-    Parameters
-    ----------
-    settings : PaperSettings
-    progress : callable, optional
-        Called with one line of text at each stage (the CLI prints them).
-    command : str
-        The command line, shown to another run refused by the directory's lock.
-
-    Returns
-    -------
-    list of pathlib.Path
-        The files written, report.html last.
-
-    Raises
-    ------
-    calib.io.lock.OutputDirectoryInUse
-        Before anything is computed or written, when another run holds the directory.
-    """
-    from calib.io.lock import lock_output_dir
-
-    out = Path(settings.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with lock_output_dir(out, command=command):
-        return write_outputs(compute(settings, progress=progress), progress=progress)

@@ -222,8 +222,8 @@ def _common_claims(results: PaperResults) -> list[Claim]:
             "t~",
             ref.fast[I].nd_hopf_period,
             paper=Reference(9.6, PERIODS + ": 'approximately 9.6'", 5e-3),
-            note=f"2 pi sqrt(alpha~ tau~ - 1) = {ref.fast['I'].nd_hopf_period:.5g}; "
-            f"{ref.fast['I'].hopf_period:.4g} s at 3.5 kN/m",
+            note=f"2 pi sqrt(alpha~ tau~ - 1) = {ref.fast[I].nd_hopf_period:.5g}; "
+            f"{ref.fast[I].hopf_period:.4g} s at 3.5 kN/m",
         ),
         Claim(
             "period at Hopf, model II at 700 N/m",

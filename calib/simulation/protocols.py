@@ -135,7 +135,7 @@ class Trajectory:
     nd_v: np.ndarray
     nd_theta: np.ndarray
     events: tuple = field(repr=False)
-    law: str = "II"
+    law: str = ""
     params: FrictionParameters | None = None
     k: float = math.nan
     warnings: tuple[str, ...] = ()

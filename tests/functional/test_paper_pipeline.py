@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from calib.paper import quick_settings, run_paper
+from calib.paper import quick_settings
+from calib.paper.run import run_paper
 from calib.pipeline import load_pipeline
 
 PIPELINE = Path(__file__).resolve().parents[2] / "pipelines" / "batista_carlson_1998.toml"

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from calib import fitting, pipeline
+from calib import fitting, jobs, pipeline
 from calib.fitting import FitSettings
 from calib.laws import PriorSpec
 from calib.pipeline import FitPipeline, PipelineError, ValidationPipeline, load_pipeline
@@ -278,7 +278,7 @@ def test_validation_runner_with_a_fake_fit(tmp_path, monkeypatch):
 
     monkeypatch.setattr(fitting, "run_fit", fake_run_fit)
     p = load_pipeline(write(tmp_path, VALIDATION))
-    written = pipeline.run_pipeline(p, out_dir=tmp_path / "val")
+    written = jobs.run_pipeline(p, out_dir=tmp_path / "val")
     assert calls == ["I", "I", "II", "II"]
     result = json.loads((tmp_path / "val" / "validation.json").read_text())
     assert {Path(w).name for w in written} == {"validation.json", "report.html"}
@@ -294,7 +294,7 @@ def test_validation_runner_with_a_fake_fit(tmp_path, monkeypatch):
     assert "data:image/png;base64," in html and "<script" not in html
     # the synthetic tables are seeded: a second run writes the same data
     first = (tmp_path / "val" / "data" / "truth_II_replica_01.csv").read_text()
-    pipeline.run_pipeline(p, out_dir=tmp_path / "val2")
+    jobs.run_pipeline(p, out_dir=tmp_path / "val2")
     assert (tmp_path / "val2" / "data" / "truth_II_replica_01.csv").read_text() == first
 
 
@@ -303,7 +303,7 @@ def test_validation_rejects_stiffness_above_k_max(tmp_path, monkeypatch):
     text = VALIDATION.replace('"35 kN/m"]', '"80 kN/m"]')
     p = load_pipeline(write(tmp_path, text))
     with pytest.raises(pipeline.InputError, match=r"\[design\] stiffnesses: no stick slip"):
-        pipeline.run_pipeline(p, out_dir=tmp_path / "val")
+        jobs.run_pipeline(p, out_dir=tmp_path / "val")
 
 
 def test_validation_log_range_design(tmp_path):
