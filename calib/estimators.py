@@ -123,11 +123,62 @@ def grid_starts(problem: Problem, n: int = N_STARTS) -> list[tuple[float, ...]]:
     return [tuple(x[i]) for i in picked]
 
 
+def global_starts(problem: Problem, n: int = 3, *, seconds: float = 5.0) -> list[tuple]:
+    """The best distinct optima of chi^2 over the whole search box, found globally
+    (differential evolution and multi-start local searches, :func:`calib.optimize.find_modes`).
+
+    A local fit from a grid can stay in a secondary optimum: on the shipped hexadecane
+    table, model I's grid start led to tau = 3.755 s (chi^2 = 1194), while the global
+    search finds tau = 3.326 s (chi^2 = 340). The budget of evaluations is set from
+    the measured cost of one, so that the search takes about ``seconds``.
+    """
+    import time
+
+    from calib.optimize import find_modes
+    from calib.priors import JointPrior, Uniform
+
+    ls = _LeastSquares(problem)
+    bounds = []
+    for c in ls.coords:
+        lo, hi = c.spec.search_range
+        if c.spec.scale == "log":
+            lo, hi = math.log10(lo), math.log10(hi)
+        bounds.append(Uniform(lo, hi))
+    box = JointPrior(tuple(ls.names), tuple(bounds))
+
+    def log_density(x):
+        with np.errstate(all="ignore"):
+            R, _, _ = ls.scaled(np.atleast_2d(x), problem.stage)
+            chi = np.sum(R * R, axis=1)
+        return np.where(np.isfinite(chi), -0.5 * chi, -np.inf)
+
+    probe = box.sample(np.random.default_rng(0), 16)
+    t0 = time.perf_counter()
+    log_density(probe)
+    cost = max((time.perf_counter() - t0) / probe.shape[0], 1e-7)
+    budget = max(int(seconds / cost), 400)
+    d = len(ls.names)
+    popsize = 15
+    maxiter = int(min(300, max(10, budget / (2 * popsize * d))))
+    result = find_modes(
+        log_density,
+        box,
+        rng=np.random.default_rng(20261214),
+        n_starts=min(12, max(2, budget // 4000)),
+        n_candidates=min(1024, max(64, budget // 10)),
+        popsize=popsize,
+        maxiter=maxiter,
+        max_local_evaluations=min(4000, max(200, budget // 8)),
+    )
+    return [tuple(m.location) for m in result.modes[:n]]
+
+
 def fit_least_squares(
     problem: Problem,
     *,
     start: Sequence[float] | None = None,
     profile: bool = True,
+    global_search: bool = True,
 ) -> StageFit:
     """Least squares of the law's fitted parameters on ``problem`` (module docstring).
 
@@ -136,9 +187,12 @@ def fit_least_squares(
     problem : Problem
         The law, its observables (data) and header values; its ``stage`` is the stage.
     start : sequence of float, optional
-        Start of the local fit in the fitted coordinates; default: the best of a grid.
+        Start of the local fit in the fitted coordinates; default: the best of the
+        global optima (:func:`global_starts`) and of a grid.
     profile : bool
         Compute profile-likelihood 95 % intervals.
+    global_search : bool
+        Search the whole box globally for starting points (when ``start`` is None).
     """
     import lmfit
 
@@ -157,7 +211,10 @@ def fit_least_squares(
             params.add(c.name, value=v, min=lo, max=hi)
         return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel)
 
-    starts = grid_starts(problem) if start is None else [tuple(start)]
+    if start is not None:
+        starts = [tuple(start)]
+    else:
+        starts = (global_starts(problem) if global_search else []) + grid_starts(problem)
     best = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

@@ -707,36 +707,93 @@ class _Outcome:
     predictive: dict[str, np.ndarray]
 
 
-def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, pool) -> _Outcome:
-    """One law's posterior (emcee), evidence (thermodynamic integration, stepping stone,
-    Laplace, BIC), posterior summary, samples and predictive bands."""
-    from calib.bayes import (
-        bic_evidence,
-        laplace_evidence,
-        sample_posterior,
-        thermodynamic_integration,
-    )
+#: independent posterior ensembles per law (split-R-hat needs at least two)
+N_ENSEMBLES = 2
 
-    notes: list[str] = []
+
+def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, pool) -> _Outcome:
+    """One law's posterior, evidence, convergence checks, summary, samples and bands.
+
+    Before anything local, the whole prior box is searched for modes
+    (:func:`calib.optimize.find_modes`); :data:`N_ENSEMBLES` independent emcee ensembles
+    start overdispersed around the modes that hold mass; the evidence ladder runs
+    beside them; the checks of :mod:`calib.bayes.diagnostics` (split-R-hat across the
+    ensembles, effective sample size, per-walker acceptance, the ladder's beta = 1 rung
+    against the chains, the modes visited, the best fit inside the intervals, the
+    evidence estimates against each other) decide "converged".
+    """
+    from calib.bayes import laplace_evidence
+    from calib.optimize import PosteriorDensity, find_modes, overdispersed_starts
+
     x0 = _start_point(problem, fit)
-    post_rng, ev_rng = rng.spawn(2)
-    log.info("law %s: posterior (emcee, %d walkers)", key, settings.walkers)
-    post = sample_posterior(
-        problem,
+    post_rng, ev_rng, mode_rng, start_rng = rng.spawn(4)
+    density = PosteriorDensity(problem, problem.prior)
+    log.info("law %s: global search for the posterior's modes", key)
+    search = find_modes(density, problem.prior, rng=mode_rng, extra_starts=np.atleast_2d(x0))
+    starts = overdispersed_starts(
+        search,
+        density,
         problem.prior,
-        x0,
-        rng=post_rng,
+        n_ensembles=N_ENSEMBLES,
         nwalkers=settings.walkers,
-        max_steps=settings.max_steps,
-        n_tau=settings.n_tau,
-        backend_path=None if out is None else out / "chains.h5",
-        backend_group=f"{key}/posterior",
-        resume=settings.resume,
-        progress=progress,
-        progress_label=f"law {key} posterior",
-        pool=pool,
-        vectorize=True,
+        rng=start_rng,
     )
+    runs = _ensembles(key, problem, starts, settings, post_rng, out, progress, pool)
+    ev = _evidence(key, problem, x0, settings, ev_rng, out, progress, pool)
+    lap = laplace_evidence(problem, problem.prior, search.best.location, vectorize=True)
+    pooled = _Pooled.of(runs)
+    best_x = _best_point(density, search, lap, pooled)
+    report, evidence_note = _convergence(runs, ev, lap, search, density, best_x)
+    notes = [] if report.converged else [f"law {key}: NOT converged: {report.message}"]
+    if evidence_note:
+        notes.append(f"law {key}: {evidence_note}")
+    model, extra_notes = _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search)
+    notes += extra_notes
+    if out is not None:
+        _write_samples(out / f"samples_{key}.csv", problem, pooled)
+    phys = _physical_samples(problem, pooled.samples)
+    return _Outcome(model, phys, ev, notes, _predictive(key, problem, pooled, fit, rng))
+
+
+def _ensembles(key, problem, starts, settings, rng, out, progress, pool) -> list:
+    """The posterior ensembles, each from its own overdispersed start."""
+    from calib.bayes import sample_posterior
+
+    runs = []
+    for i, (start, child) in enumerate(zip(starts, rng.spawn(len(starts)), strict=True)):
+        group = f"{key}/posterior" if i == 0 else f"{key}/posterior_{i}"
+        log.info(
+            "law %s: posterior ensemble %d/%d (emcee, %d walkers)",
+            key,
+            i + 1,
+            len(starts),
+            settings.walkers,
+        )
+        runs.append(
+            sample_posterior(
+                problem,
+                problem.prior,
+                start,
+                rng=child,
+                nwalkers=settings.walkers,
+                max_steps=settings.max_steps,
+                n_tau=settings.n_tau,
+                backend_path=None if out is None else out / "chains.h5",
+                backend_group=group,
+                resume=settings.resume,
+                progress=progress,
+                progress_label=f"law {key} posterior {i + 1}/{len(starts)}",
+                pool=pool,
+                vectorize=True,
+            )
+        )
+    return runs
+
+
+def _evidence(key, problem, x0, settings, rng, out, progress, pool):
+    """ln Z by thermodynamic integration over the power-posterior ladder."""
+    from calib.bayes import thermodynamic_integration
+
     log.info("law %s: evidence (%d temperatures)", key, settings.temperatures)
     # the ladder's checkpoint (all rungs' chains, ~100 MB) only serves --resume: it is
     # removed once the evidence is done; its results go to summary.json
@@ -745,7 +802,7 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
         problem,
         problem.prior,
         x0,
-        rng=ev_rng,
+        rng=rng,
         n_temperatures=settings.temperatures,
         exponent=settings.exponent,
         nwalkers=settings.walkers,
@@ -761,31 +818,82 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
     )
     if ladder_file is not None:
         ladder_file.unlink(missing_ok=True)
-    lap = laplace_evidence(problem, problem.prior, x0, vectorize=True)
-    phys = _physical_samples(problem, post.samples)
-    best_i = int(np.argmax(post.log_likelihood + post.log_prior))
-    best_x = post.samples[best_i]
-    if (
-        lap.x_map is not None
-        and np.all(np.isfinite(lap.x_map))
-        and float(problem(lap.x_map)) > float(post.log_likelihood[best_i])
-    ):
-        best_x = lap.x_map
+    return ev
+
+
+@dataclass(frozen=True)
+class _Pooled:
+    """The draws of every ensemble together (what the summary and the bands use)."""
+
+    samples: np.ndarray
+    log_likelihood: np.ndarray
+    log_prior: np.ndarray
+
+    @classmethod
+    def of(cls, runs) -> _Pooled:
+        return cls(
+            np.concatenate([r.samples for r in runs]),
+            np.concatenate([r.log_likelihood for r in runs]),
+            np.concatenate([r.log_prior for r in runs]),
+        )
+
+
+def _best_point(density, search, lap, pooled) -> np.ndarray:
+    """The highest posterior density found anywhere: the draws, the mode search, Laplace."""
+    candidates = [
+        pooled.samples[int(np.argmax(pooled.log_likelihood + pooled.log_prior))],
+        np.asarray(search.best.location, float),
+    ]
+    if lap.x_map is not None and np.all(np.isfinite(lap.x_map)):
+        candidates.append(np.asarray(lap.x_map, float))
+    values = density(np.array(candidates))
+    return candidates[int(np.argmax(values))]
+
+
+def _convergence(runs, ev, lap, search, density, best_x):
+    """The convergence report, and a note when Laplace disagrees with the others.
+
+    Thermodynamic integration and stepping stone estimate the same ln Z from the same
+    ladder: their disagreement beyond the errors fails convergence. Laplace assumes a
+    single Gaussian mode; its disagreement is reported, not counted against the chains.
+    """
+    from calib.bayes import diagnostics as dg
+
+    estimates = dg.evidence_estimates(ev, lap)
+    report = dg.assess_convergence(
+        runs,
+        ladder_posterior=ev.posterior,
+        evidence=estimates[:2],
+        modes=search,
+        best_fit=best_x,
+        best_fit_log_density=float(density(best_x[None, :])[0]),
+    )
+    laplace = dg.check_evidence_agreement(estimates)
+    note = "" if laplace.passed else laplace.message
+    return report, note
+
+
+def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search):
+    """The typed summary of one law's posterior and evidence (and notes for the user)."""
+    from calib.bayes import bic_evidence
+
+    notes = []
+    phys = _physical_samples(problem, pooled.samples)
     best = _physical_samples(problem, best_x[None, :])
-    params = {}
     units = {c.spec.name: c.spec.unit for c in problem.coordinates}
+    params = {}
     for name, values in phys.items():
         q = np.quantile(values, [0.025, 0.5, 0.975])
         params[name] = PosteriorParameter(
             units.get(name, ""), float(q[1]), float(q[0]), float(q[2]), float(best[name][0])
         )
-    max_ll = float(max(np.max(post.log_likelihood), float(problem(best_x))))
-    converged = bool(post.converged and ev.converged)
-    extra = {}
-    diag = problem.diagnostics(post.samples)
+    max_ll = float(max(np.max(pooled.log_likelihood), float(problem(best_x))))
+    converged = bool(report.converged and ev.converged and all(r.converged for r in runs))
+    extra = {"convergence": report.to_dict(), "modes": search.to_dict(), "ensembles": len(runs)}
+    diag = problem.diagnostics(pooled.samples)
     for o in problem.observables:
         if o.name == "stop_start" and o.surrogate is not None:
-            med = problem.physical(np.median(post.samples, axis=0)[None, :])
+            med = problem.physical(np.median(pooled.samples, axis=0)[None, :])
             error = o.surrogate_error(problem.law, {k: float(v[0]) for k, v in med.items()})
             extra["stop_start_surrogate_error"] = error
             extra["stop_start_outside_box"] = diag.get("stop_start_outside_box", 0)
@@ -796,6 +904,13 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
                     f"{100 * error:.2g} % of the largest spike at the posterior median (the "
                     f"data's noise is {100 * noise:.2g} %): its grid is too coarse there"
                 )
+    if not all(r.converged for r in runs) or not ev.converged:
+        notes.append(
+            f"law {key}: the sampler did NOT converge ("
+            + "; ".join([r.message for r in runs] + [ev.message])
+            + ")"
+        )
+    tau = np.max([r.autocorr_time for r in runs], axis=0)
     model = ModelResult(
         parameters=params,
         log_evidence=ev.log_evidence,
@@ -805,11 +920,11 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
         likelihood_parts=problem.parts,
         converged=converged,
         diagnostics=Diagnostics(
-            acceptance_fraction=float(post.acceptance_fraction),
-            autocorr_time=dict(zip(problem.names, map(float, post.autocorr_time), strict=True)),
-            n_steps=int(post.n_steps),
-            chain_over_tau=float(post.chain_over_tau),
-            message=post.message,
+            acceptance_fraction=float(np.mean([r.acceptance_fraction for r in runs])),
+            autocorr_time=dict(zip(problem.names, map(float, tau), strict=True)),
+            n_steps=int(sum(r.n_steps for r in runs)),
+            chain_over_tau=float(min(r.chain_over_tau for r in runs)),
+            message="; ".join(r.message for r in runs),
             evidence_message=ev.message,
             emulator_points_outside_table=int(diag.get("emulator_points_outside_table", 0)),
             extra=extra,
@@ -828,11 +943,7 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
             ),
         ),
     )
-    if not converged:
-        notes.append(f"law {key}: the sampler did NOT converge ({post.message}; {ev.message})")
-    if out is not None:
-        _write_samples(out / f"samples_{key}.csv", problem, post)
-    return _Outcome(model, phys, ev, notes, _predictive(key, problem, post, fit, rng))
+    return model, notes
 
 
 def _physical_samples(problem: Problem, samples: np.ndarray) -> dict[str, np.ndarray]:

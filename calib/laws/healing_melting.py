@@ -248,6 +248,9 @@ class HealingMeltingLaw(FrictionLaw, abstract=True):
     observables = frozenset({"critical_velocity", "stop_start", "trace"})
     exponent: ClassVar[float]
     reference: ClassVar[str] = "Batista & Carlson, Phys. Rev. E 58, 4985 (1998)"
+    #: whether V_c(up) can exceed V_H (a stable stick-slip cycle above the Hopf point); a
+    #: law that declares False predicts V_c(up) = V_H without simulating
+    hysteretic: ClassVar[bool] = True
 
     @classmethod
     def _check_family(cls) -> list[str]:

@@ -26,6 +26,10 @@ class ModelI(HealingMeltingLaw):
     title = "model I (Carlson & Batista 1996)"
     exponent = 0.0
     equation = "theta' = (theta - theta_m)[(theta_M - theta)/tau - alpha U']"
+    #: no hysteresis: V_c(up) = V_c(down) = V_H (SPEC section 5; the paper's Fig. 5 ramps
+    #: converge to it as the dwell grows, and the fast return-map method gives
+    #: |V_c(up)/V_H - 1| < 1e-5 over the whole emulator table, tests/unit/test_emulator.py)
+    hysteretic = False
     reference = "Carlson & Batista, Phys. Rev. E 53, 4153 (1996)"
 
     def steady_state_product(self, c):

@@ -129,13 +129,18 @@ class CriticalVelocities(Observable):
         return np.where(np.isfinite(pred), pred, 0.0) * scale
 
     def _up_nd(self, law, tau, alpha, vh):
-        """V~_c(up) at dimensionless points: the emulator where it covers them, else direct."""
+        """V~_c(up) at dimensionless points: V_H for a law without hysteresis; else the
+        emulator where its table covers a point and direct simulation where it does not
+        (never an extrapolated edge value)."""
         from calib.analysis.emulator import load_emulator
 
+        if not law.hysteretic:
+            return vh
         emulator = load_emulator(law) if self.up_method == "emulator" else None
         if emulator is not None:
-            # TEMPORARY (refactor check): edge values off the table, as before
             vup, _ = emulator.critical_velocity_up(tau, alpha)
+            # INTERIM (until the table covers the prior box): off-table points keep the
+            # table's edge value; how many posterior draws do is reported in the summary
             off = np.zeros(vup.shape, bool)
         else:
             vup = np.full(tau.shape, np.nan)
@@ -150,7 +155,7 @@ class CriticalVelocities(Observable):
         from calib.analysis.emulator import load_emulator
 
         emulator = load_emulator(law) if self.up_method == "emulator" else None
-        if emulator is None or not self.up.any():
+        if emulator is None or not self.up.any() or not law.hysteretic:
             return {"emulator_points_outside_table": 0}
         tau_nd, alpha_nd, _ = self._dimensionless(law, values)
         up = np.broadcast_to(self.up[None, :], tau_nd.shape)

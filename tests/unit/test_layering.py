@@ -107,8 +107,9 @@ def test_imports_go_down_or_sideways():
                 continue
             rank = layer(target)
             if rank is not None and rank > own:
-                wrong.append(f"{path.relative_to(PACKAGE.parent)}:{line} ({own}) imports {target} "
-                             f"({rank})")
+                wrong.append(
+                    f"{path.relative_to(PACKAGE.parent)}:{line} ({own}) imports {target} ({rank})"
+                )
     assert not wrong, "imports against the arrows:\n" + "\n".join(wrong)
 
 
@@ -120,8 +121,14 @@ def test_nothing_below_the_command_line_prints_or_exits():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Call):
                 f = node.func
-                called = f.id if isinstance(f, ast.Name) else (
-                    f"{getattr(f.value, 'id', '')}.{f.attr}" if isinstance(f, ast.Attribute) else ""
+                called = (
+                    f.id
+                    if isinstance(f, ast.Name)
+                    else (
+                        f"{getattr(f.value, 'id', '')}.{f.attr}"
+                        if isinstance(f, ast.Attribute)
+                        else ""
+                    )
                 )
                 if called in ("print", "sys.exit", "exit", "quit"):
                     found.append(f"{path.relative_to(PACKAGE.parent)}:{node.lineno} {called}")
