@@ -973,7 +973,10 @@ def _predictive(key: str, problem: Problem, post, fit, rng, n_draws: int = 300) 
     idx = rng.choice(post.samples.shape[0], size=min(n_draws, post.samples.shape[0]), replace=False)
     values = problem.physical(post.samples[idx])
     cols = {"k [N/m]": k}
-    for direction, up in (("up", True), ("down", False)):
+    # V_c(down) is the closed-form Hopf point (cheap); V_c(up) may need the simulation,
+    # so its band is drawn where the data have upward sweeps
+    directions = [("up", True)] if vc.up.any() else []
+    for direction, up in [*directions, ("down", False)]:
         grid = vc.at(k, up)
         lo, mid, hi = np.quantile(
             grid.predict(problem.law, values, "simulation"), [0.025, 0.5, 0.975], axis=0

@@ -381,7 +381,10 @@ class HealingMeltingLaw(FrictionLaw, abstract=True):
         U' = -U - theta - V, so that spring force f = -U (eqs. 8, 12-13, 19, 22).
         Vectorised over ``V``.
         """
-        th = self.steady_state(tau, alpha, V)
+        return self.jacobian_at_state(tau, alpha, self.steady_state(tau, alpha, V), V)
+
+    def jacobian_at_state(self, tau, alpha, th, V):
+        """The Jacobian of :meth:`jacobian` at a given steady state ``th`` of drive ``V``."""
         p = self.exponent
         dth_df = alpha * th ** (p + 1.0)  # d theta'/dU = -d theta'/df
         melt_slope = alpha * p * th ** (p - 1.0) * V if p != 0 else 0.0
@@ -398,13 +401,41 @@ class HealingMeltingLaw(FrictionLaw, abstract=True):
     def hopf_velocity(self, tau, alpha):
         """V~_H where Tr J = 0 (vectorised); NaN where steady sliding is always stable.
 
-        Numerical by default (:func:`trace_zero`); laws with a closed form override it.
+        Numerical by default, for any exponent: the steady state is parametrised by
+        theta instead of V (V = (1 - theta)/(alpha tau theta^p), from 1 - theta =
+        alpha tau V theta^p), so Tr J is explicit in theta; V_H is where it first turns
+        positive as theta rises from 0 (V falls from infinity), found on a grid in ln theta
+        and refined by bisection, all vectorised. Laws with a closed form override it
+        (:func:`trace_zero`, a scan in V, is the independent check used in the tests).
         """
         tau, alpha = np.broadcast_arrays(np.asarray(tau, float), np.asarray(alpha, float))
-        out = np.array(
-            [trace_zero(self, t, a) for t, a in zip(tau.ravel(), alpha.ravel(), strict=True)]
-        )
-        out = out.reshape(tau.shape)
+        shape = tau.shape
+        t, a = tau.reshape(-1, 1), alpha.reshape(-1, 1)
+        p = float(self.exponent)
+
+        def trace(th):
+            v = (1.0 - th) / (a * t * th**p)
+            (j11, _), (_, j22) = self.jacobian_at_state(t, a, th, v)
+            return j11 + j22
+
+        grid = np.geomspace(1e-12, 1.0 - 1e-12, 600)[None, :]
+        with np.errstate(all="ignore"):
+            g = trace(grid)
+        up = (g[:, :-1] <= 0) & (g[:, 1:] > 0)
+        has = up.any(axis=1)
+        first = np.argmax(up, axis=1)
+        rows = np.arange(t.shape[0])
+        lo = grid[0, first].reshape(-1, 1)
+        hi = grid[0, first + 1].reshape(-1, 1)
+        with np.errstate(all="ignore"):
+            for _ in range(80):
+                mid = np.sqrt(lo * hi)
+                gm = trace(mid)
+                lo = np.where(gm <= 0, mid, lo)
+                hi = np.where(gm <= 0, hi, mid)
+            th = 0.5 * (lo + hi)
+            v = ((1.0 - th) / (a * t * th**p))[:, 0]
+        out = np.where(has & (v > 0), v, np.nan)[rows].reshape(shape)
         return out[()] if out.ndim == 0 else out
 
     def hopf_period(self, tau: float, alpha: float) -> float:
