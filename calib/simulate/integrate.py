@@ -53,7 +53,8 @@ class SegmentResult:
     status: int
     events: Events
     samples: np.ndarray | None  # (n, 4): f, v, theta, stuck at the requested times
-    steps: int
+    steps: int  # slip steps, accepted and rejected
+    stiff_steps: int = 0  # of those, steps of the Rosenbrock method (stiff slip)
 
     @property
     def escaped(self) -> bool:
@@ -81,6 +82,9 @@ class Orbit:
         Whether the block starts stuck; default: stuck if f~ <= theta~ and u = 0.
     rtol, atol : float
         Error control of slip phases.
+    allow_stiff : bool
+        Let stiff slip phases switch to the Rosenbrock step (kernel docstring);
+        False keeps the explicit Dormand-Prince pair throughout.
     """
 
     def __init__(
@@ -94,12 +98,14 @@ class Orbit:
         stuck: bool | None = None,
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
+        allow_stiff: bool = True,
     ):
         if not 0.0 <= theta <= 1.0:
             raise ValueError(f"theta~ must lie in [0, 1], got {theta!r}")
         self.nd = nd
         self.rtol = float(rtol)
         self.atol = float(atol)
+        self.allow_stiff = bool(allow_stiff)
         if nd.mass == 0.0:
             u = 0.0
         self.state = _k.new_state(float(f), float(theta), float(u), float(t), stuck)
@@ -126,6 +132,7 @@ class Orbit:
         """An independent copy of this orbit."""
         other = Orbit.__new__(Orbit)
         other.nd, other.rtol, other.atol = self.nd, self.rtol, self.atol
+        other.allow_stiff = self.allow_stiff
         other.state = self.state.copy()
         other._counters = np.zeros_like(self._counters)
         return other
@@ -179,6 +186,7 @@ class Orbit:
             int(max_steps),
             bool(stop_on_decay),
             int(stop_after_peaks),
+            self.allow_stiff,
         )
         if status in (_k.STATUS_STEP_FAILURE, _k.STATUS_MAX_STEPS):
             what = "step size underflow" if status == _k.STATUS_STEP_FAILURE else "step cap"
@@ -200,4 +208,5 @@ class Orbit:
             ),
             samples=None if sample_times is None else samples,
             steps=int(c[_k.N_STEPS]),
+            stiff_steps=int(c[_k.N_STIFF_STEPS]),
         )

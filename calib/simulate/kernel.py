@@ -12,8 +12,23 @@ along the logistic curve, so a stick phase costs one safeguarded Newton solve
 for the slip-onset time, however long it lasts. Slip phases are integrated by
 the Dormand-Prince 5(4) pair with error control; the switch to stick (v = 0
 crossed downwards) and force maxima (f' = 0 crossed downwards) are located by
-an Illinois iteration on the step size of a single DP step from the start of
+an Illinois iteration on the step size of a single step from the start of
 the step, so event states are as accurate as the integration.
+
+Stiff slip (overdamped block): where healing is fast (tau~ << 1, the term
+(1 - theta)/tau~ near theta = 1) or the orbit sits near a stable steady state for
+a long time, an explicit step is limited by stability, not accuracy: h |lambda|
+<= ~3.3 for the Jacobian's decaying eigenvalues lambda, and the error control
+then takes millions of steps that all stay at that limit. There the kernel
+switches to the L-stable Rosenbrock method RODAS4 (order 4, embedded order 3,
+6 stages, analytic 2x2 Jacobian; Hairer & Wanner, Solving ODEs II, 2nd ed.,
+Sect. IV.7), with the same error control, clamping and event location. The
+switch is made per step from the exact eigenvalues of the Jacobian at the step
+start: to RODAS4 when the proposed step h has h |lambda| > STIFF_ON for a
+decaying eigenvalue (past the explicit pair's stability interval, so DP could not
+take that step anyway), back to DP when h |lambda| < STIFF_OFF. Where no step
+reaches that limit -- the paper's parameters -- the results are those of the
+explicit pair alone, bit for bit.
 
 A fixed-step RK4 integrator of the same equations (:func:`rk4_advance`), the
 paper's scheme, is kept for reproduction and as the benchmark baseline.
@@ -42,9 +57,16 @@ STATUS_MAX_STEPS = -2
 # state vector layout (float64 array, updated in place)
 T, F, TH, U, STUCK, H = 0, 1, 2, 3, 4, 5
 STATE_SIZE = 6
-# counters layout (int64 array, updated in place)
-N_EVENTS, N_STICKS, N_SLIPS, N_STEPS, N_REJECTED, N_SAMPLES = 0, 1, 2, 3, 4, 5
-COUNTER_SIZE = 6
+# counters layout (int64 array, updated in place); N_STIFF_STEPS counts the steps
+# (accepted and rejected) taken by the Rosenbrock method, included in N_STEPS
+N_EVENTS, N_STICKS, N_SLIPS, N_STEPS, N_REJECTED, N_SAMPLES, N_STIFF_STEPS = 0, 1, 2, 3, 4, 5, 6
+COUNTER_SIZE = 7
+
+#: switch to the Rosenbrock step when h |lambda| exceeds STIFF_ON for a decaying
+#: eigenvalue lambda of the slip Jacobian (Dormand-Prince is stable on the negative
+#: real axis up to h |lambda| = 3.31), back to Dormand-Prince below STIFF_OFF
+STIFF_ON = 3.0
+STIFF_OFF = 1.0
 
 # Dormand-Prince 5(4) coefficients
 _A21 = 1.0 / 5.0
@@ -66,6 +88,37 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (
     -17253.0 / 339200.0,
     22.0 / 525.0,
     -1.0 / 40.0,
+)
+
+# RODAS4 (Hairer & Wanner, Solving ODEs II, Sect. IV.7; the coefficient set of their code
+# rodas.f, METH = 1), for the autonomous system y' = F(y) with W = I - h gamma J:
+#   W K_i = h gamma [F(y0 + sum_j a_ij K_j) + sum_j (c_ij/h) K_j],  i = 1..6
+#   y1 = y0 + sum_j a_5j K_j + K_5 + K_6 (stiffly accurate), error estimate K_6
+_RG = 0.25
+_RA21 = 1.544
+_RA31, _RA32 = 0.9466785280815826, 0.2557011698983284
+_RA41, _RA42, _RA43 = 3.314825187068521, 2.896124015972201, 0.9986419139977817
+_RA51, _RA52, _RA53, _RA54 = (
+    1.221224509226641,
+    6.019134481288629,
+    12.53708332932087,
+    -0.6878860361058950,
+)
+_RC21 = -5.6688
+_RC31, _RC32 = -2.430093356833875, -0.2063599157091915
+_RC41, _RC42, _RC43 = -0.1073529058151375, -9.594562251023355, -20.47028614809616
+_RC51, _RC52, _RC53, _RC54 = (
+    7.496443313967647,
+    -10.24680431464352,
+    -33.99990352819905,
+    11.70890893206160,
+)
+_RC61, _RC62, _RC63, _RC64, _RC65 = (
+    8.083246795921522,
+    -7.981132988064893,
+    -31.52159432874371,
+    16.31930543123136,
+    -6.058818238834054,
 )
 
 
@@ -154,6 +207,124 @@ def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
     return f5, t5, u5, ef, et, eu, k7f, k7t, k7u
 
 
+@njit(cache=True, inline="always")
+def _slip_jacobian(f, th, tau, alpha, p):
+    """Jacobian of (f', theta') of the sliding overdamped block, v = f - theta > 0.
+
+    f' = V - v and theta' = theta (1 - theta)/tau - alpha theta^(1+p) v, so
+    d theta'/d theta = (1 - 2 theta)/tau - (1 + p) alpha theta^p v + alpha theta^(1+p).
+    """
+    v = f - th
+    if v < 0.0:
+        v = 0.0
+    mf = _melt_factor(th, p)
+    j21 = -alpha * th * mf
+    j22 = (1.0 - 2.0 * th) / tau - (1.0 + p) * alpha * mf * v + alpha * th * mf
+    return -1.0, 1.0, j21, j22
+
+
+@njit(cache=True, inline="always")
+def _decay_rate(j11, j12, j21, j22):
+    """Largest |lambda| over the eigenvalues of a 2x2 Jacobian with Re lambda < 0 (else 0).
+
+    Growing modes do not limit an explicit step's stability (accuracy does), so only
+    decaying ones count as stiffness.
+    """
+    tr = j11 + j22
+    det = j11 * j22 - j12 * j21
+    disc = 0.25 * tr * tr - det
+    if disc >= 0.0:
+        r = math.sqrt(disc)
+        lo = 0.5 * tr - r  # the smaller real eigenvalue
+        return -lo if lo < 0.0 else 0.0
+    # complex pair 0.5 tr +- i sqrt(-disc), |lambda| = sqrt(det)
+    return math.sqrt(det) if tr < 0.0 else 0.0
+
+
+@njit(cache=True)
+def _ros_step(f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
+    """One RODAS4 step of the overdamped slip equations with the Jacobian at the start.
+
+    Returns the new (f, theta), the error estimate (K_6) and F at the new point
+    (for the next step), and False if I - h gamma J is numerically singular.
+    """
+    hg = h * _RG
+    w11, w12 = 1.0 - hg * j11, -hg * j12
+    w21, w22 = -hg * j21, 1.0 - hg * j22
+    det = w11 * w22 - w12 * w21
+    if not abs(det) > 1e-12 * (abs(w11 * w22) + abs(w12 * w21)):
+        return f, th, math.inf, math.inf, k1f, k1t, False
+    s = hg / det  # K = h gamma W^-1 r
+    ih = 1.0 / h
+    # stage 1
+    r1, r2 = k1f, k1t
+    a1 = s * (w22 * r1 - w12 * r2)
+    b1 = s * (w11 * r2 - w21 * r1)
+    # stage 2
+    r1, r2, _ = _rates(f + _RA21 * a1, th + _RA21 * b1, 0.0, V, tau, alpha, p, 0.0)
+    r1 += ih * _RC21 * a1
+    r2 += ih * _RC21 * b1
+    a2 = s * (w22 * r1 - w12 * r2)
+    b2 = s * (w11 * r2 - w21 * r1)
+    # stage 3
+    r1, r2, _ = _rates(
+        f + _RA31 * a1 + _RA32 * a2, th + _RA31 * b1 + _RA32 * b2, 0.0, V, tau, alpha, p, 0.0
+    )
+    r1 += ih * (_RC31 * a1 + _RC32 * a2)
+    r2 += ih * (_RC31 * b1 + _RC32 * b2)
+    a3 = s * (w22 * r1 - w12 * r2)
+    b3 = s * (w11 * r2 - w21 * r1)
+    # stage 4
+    r1, r2, _ = _rates(
+        f + _RA41 * a1 + _RA42 * a2 + _RA43 * a3,
+        th + _RA41 * b1 + _RA42 * b2 + _RA43 * b3,
+        0.0,
+        V,
+        tau,
+        alpha,
+        p,
+        0.0,
+    )
+    r1 += ih * (_RC41 * a1 + _RC42 * a2 + _RC43 * a3)
+    r2 += ih * (_RC41 * b1 + _RC42 * b2 + _RC43 * b3)
+    a4 = s * (w22 * r1 - w12 * r2)
+    b4 = s * (w11 * r2 - w21 * r1)
+    # stage 5
+    f5 = f + _RA51 * a1 + _RA52 * a2 + _RA53 * a3 + _RA54 * a4
+    t5 = th + _RA51 * b1 + _RA52 * b2 + _RA53 * b3 + _RA54 * b4
+    r1, r2, _ = _rates(f5, t5, 0.0, V, tau, alpha, p, 0.0)
+    r1 += ih * (_RC51 * a1 + _RC52 * a2 + _RC53 * a3 + _RC54 * a4)
+    r2 += ih * (_RC51 * b1 + _RC52 * b2 + _RC53 * b3 + _RC54 * b4)
+    a5 = s * (w22 * r1 - w12 * r2)
+    b5 = s * (w11 * r2 - w21 * r1)
+    # stage 6
+    f6 = f5 + a5
+    t6 = t5 + b5
+    r1, r2, _ = _rates(f6, t6, 0.0, V, tau, alpha, p, 0.0)
+    r1 += ih * (_RC61 * a1 + _RC62 * a2 + _RC63 * a3 + _RC64 * a4 + _RC65 * a5)
+    r2 += ih * (_RC61 * b1 + _RC62 * b2 + _RC63 * b3 + _RC64 * b4 + _RC65 * b5)
+    a6 = s * (w22 * r1 - w12 * r2)
+    b6 = s * (w11 * r2 - w21 * r1)
+    f1 = f6 + a6
+    t1 = t6 + b6
+    k7f, k7t, _ = _rates(f1, t1, 0.0, V, tau, alpha, p, 0.0)
+    return f1, t1, a6, b6, k7f, k7t, True
+
+
+@njit(cache=True)
+def _step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, stiff, j11, j12, j21, j22):
+    """One step of the explicit pair or, if ``stiff`` (overdamped only), of RODAS4.
+
+    Same returns as :func:`_dp_step`; a singular Rosenbrock matrix gives an infinite error.
+    """
+    if stiff:
+        f1, t1, ef, et, k7f, k7t, _ = _ros_step(
+            f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p
+        )
+        return f1, t1, 0.0, ef, et, 0.0, k7f, k7t, 0.0
+    return _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m)
+
+
 @njit(cache=True)
 def logistic_theta(theta0, s, tau):
     """theta~ after healing at rest for time s from theta0: theta' = theta (1 - theta)/tau."""
@@ -222,11 +393,14 @@ def stick_duration(f0, theta0, V, tau):
 
 
 @njit(cache=True)
-def _locate(f, th, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m):
+def _locate(
+    f, th, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+):
     """Step size h* in (0, h_hi] at which an event function crosses zero (Illinois).
 
     kind 0: slip speed v (stick event); kind 1: V - v (force maximum).
-    g_lo is the value at h = 0 (> 0) and g_hi at h_hi (<= 0).
+    g_lo is the value at h = 0 (> 0) and g_hi at h_hi (<= 0). Each trial is one
+    step of the method (``stiff``: RODAS4 with the Jacobian j) from the step start.
     """
     a, b = 0.0, h_hi
     ga, gb = g_lo, g_hi
@@ -236,7 +410,9 @@ def _locate(f, th, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m
         x = (a * gb - b * ga) / (gb - ga)
         if not (a < x < b):
             x = 0.5 * (a + b)
-        f5, t5, u5, _, _, _, _, _, _ = _dp_step(f, th, u, k1f, k1t, k1u, x, V, tau, alpha, p, m)
+        f5, t5, u5, _, _, _, _, _, _ = _step(
+            f, th, u, k1f, k1t, k1u, x, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+        )
         v = _slip_speed(f5, t5, u5, m)
         gx = v if kind == 0 else V - v
         if gx > 0.0:
@@ -274,6 +450,7 @@ def advance(
     max_steps,
     stop_on_decay,
     stop_after_peaks=0,
+    allow_stiff=True,
 ):
     """Integrate at constant drive V~ from ``state`` up to time ``t_end``.
 
@@ -293,8 +470,9 @@ def advance(
     events : float64[n_max, 4]
         Rows (t, type, f, theta) of stick, slip and force-maximum events; once full,
         further events are counted but not stored.
-    counters : int64[6]
-        Events stored, sticks, slips, steps, rejected steps, samples written.
+    counters : int64[7]
+        Events stored, sticks, slips, steps, rejected steps, samples written, and of
+        the steps those taken by the Rosenbrock method.
     window_start : float
         Force maxima and stick/slip counts in ``counters`` include all events, but
         ``events`` stores events only at t >= window_start.
@@ -310,6 +488,9 @@ def advance(
     stop_after_peaks : int
         Return STATUS_STOPPED at the force maximum that makes this many in this call
         (0: never); the state is then exactly at that maximum.
+    allow_stiff : bool
+        Let stiff slip phases of the overdamped block switch to RODAS4 (module
+        docstring); False keeps the explicit pair throughout (for comparisons).
 
     Returns
     -------
@@ -374,6 +555,11 @@ def advance(
         # ---- slip phase -----------------------------------------------------------
         k1f, k1t, k1u = _rates(f, th, u, V, tau, alpha, p, m)
         last_peak = math.inf
+        # stiffness is judged from the Jacobian at each step start (overdamped only)
+        stiff = False
+        j11, j12, j21, j22 = 0.0, 0.0, 0.0, 0.0
+        decay = 0.0
+        fresh = False  # the Jacobian belongs to the current start point
         while True:
             if steps >= max_steps:
                 status = STATUS_MAX_STEPS
@@ -383,6 +569,13 @@ def advance(
             t_target = t_end
             if j < n_samples and sample_times[j] < t_target:
                 t_target = sample_times[j]
+            if allow_stiff and m == 0.0:
+                if not fresh:
+                    j11, j12, j21, j22 = _slip_jacobian(f, th, tau, alpha, p)
+                    decay = _decay_rate(j11, j12, j21, j22)
+                    fresh = True
+                # hysteresis between the two thresholds keeps the method from flickering
+                stiff = h * decay >= STIFF_OFF if stiff else h * decay > STIFF_ON
             h_try = h
             hit_target = False
             if t + h_try >= t_target:
@@ -392,8 +585,10 @@ def advance(
                 hit_target = True
                 h_try = 0.0
             if h_try > 0.0:
-                f5, t5, u5, ef, et, eu, k7f, k7t, k7u = _dp_step(
-                    f, th, u, k1f, k1t, k1u, h_try, V, tau, alpha, p, m
+                if stiff:
+                    counters[N_STIFF_STEPS] += 1
+                f5, t5, u5, ef, et, eu, k7f, k7t, k7u = _step(
+                    f, th, u, k1f, k1t, k1u, h_try, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                 )
                 sf = atol + rtol * max(abs(f), abs(f5))
                 st = atol + rtol * max(abs(th), abs(t5))
@@ -404,6 +599,8 @@ def advance(
                 else:
                     err = err / 2.0
                 err = math.sqrt(err)
+                # exponent of the step-size update: 1/(order of the error estimate + 1)
+                q = 0.25 if stiff else 0.2
                 # theta cannot leave [0, 1]. Near the healed fixed point theta = 1 an
                 # explicit step at its stability limit (stiff healing, tau~ << 1) overshoots
                 # by about the error tolerance: that is clamped; a real overshoot is rejected
@@ -413,7 +610,7 @@ def advance(
                     t5 = 0.0
                 if not (err <= 1.0) or t5 < 0.0 or t5 > 1.0:
                     counters[N_REJECTED] += 1
-                    factor = 0.2 if not err < 1e300 else max(0.2, 0.9 * err**-0.2)
+                    factor = 0.2 if not err < 1e300 else max(0.2, 0.9 * err**-q)
                     h = h_try * factor
                     if h < 1e-14 * (1.0 + abs(t)):
                         status = STATUS_STEP_FAILURE
@@ -423,14 +620,36 @@ def advance(
                 v1 = _slip_speed(f5, t5, u5, m)
                 if v1 < 0.0 and v0 > 0.0:
                     # stick event inside this step
-                    hs = _locate(f, th, u, k1f, k1t, k1u, h_try, v0, v1, 0, V, tau, alpha, p, m)
-                    f5, t5, u5, _, _, _, _, _, _ = _dp_step(
-                        f, th, u, k1f, k1t, k1u, hs, V, tau, alpha, p, m
+                    hs = _locate(
+                        f,
+                        th,
+                        u,
+                        k1f,
+                        k1t,
+                        k1u,
+                        h_try,
+                        v0,
+                        v1,
+                        0,
+                        V,
+                        tau,
+                        alpha,
+                        p,
+                        m,
+                        stiff,
+                        j11,
+                        j12,
+                        j21,
+                        j22,
+                    )
+                    f5, t5, u5, _, _, _, _, _, _ = _step(
+                        f, th, u, k1f, k1t, k1u, hs, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                     )
                     t = t + hs
                     th = min(max(t5, 0.0), 1.0)
                     f = th if m == 0.0 else f5
                     u = 0.0
+                    fresh = False
                     if m > 0.0 and f > th:
                         # the spring still pulls harder than static friction holds: no stick
                         k1f, k1t, k1u = _rates(f, th, u, V, tau, alpha, p, m)
@@ -449,10 +668,29 @@ def advance(
                     break
                 if V - v0 > 0.0 and V - v1 <= 0.0 and (t + h_try >= window_start or stop_on_decay):
                     hp = _locate(
-                        f, th, u, k1f, k1t, k1u, h_try, V - v0, V - v1, 1, V, tau, alpha, p, m
+                        f,
+                        th,
+                        u,
+                        k1f,
+                        k1t,
+                        k1u,
+                        h_try,
+                        V - v0,
+                        V - v1,
+                        1,
+                        V,
+                        tau,
+                        alpha,
+                        p,
+                        m,
+                        stiff,
+                        j11,
+                        j12,
+                        j21,
+                        j22,
                     )
-                    fp, tp, _, _, _, _, _, _, _ = _dp_step(
-                        f, th, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m
+                    fp, tp, up, _, _, _, _, _, _ = _step(
+                        f, th, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                     )
                     if t + hp >= window_start:
                         k = counters[N_EVENTS]
@@ -464,9 +702,6 @@ def advance(
                         counters[N_EVENTS] = k + 1
                     peaks_here += 1
                     if stop_after_peaks > 0 and peaks_here >= stop_after_peaks:
-                        fp, tp, up, _, _, _, _, _, _ = _dp_step(
-                            f, th, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m
-                        )
                         t = t + hp
                         f, th, u = fp, tp, up
                         status = STATUS_STOPPED
@@ -480,13 +715,14 @@ def advance(
                 t = t_target if hit_target else t + h_try
                 f, th, u = f5, t5, u5
                 k1f, k1t, k1u = k7f, k7t, k7u
+                fresh = False
                 if th < 1e-200:
                     th = 0.0  # theta = 0 is invariant; avoid crawling through subnormals
                     if stop_on_decay:
                         # model I's melted trap: the film can never heal, the block never sticks
                         status = STATUS_ESCAPED
                         break
-                grow = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-0.2))
+                grow = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-q))
                 if not hit_target:
                     h = h_try * grow
                 else:
@@ -556,13 +792,14 @@ def new_state(f: float, theta: float, u: float = 0.0, t: float = 0.0, stuck: boo
 
 
 @njit(cache=True)
-def return_map(theta_stick, V, tau, alpha, p, rtol, atol, t_max):
+def return_map(theta_stick, V, tau, alpha, p, rtol, atol, t_max, allow_stiff=True):
     """Stick-to-stick return map of the overdamped block (the Poincare map of stick slip).
 
     Starting stuck at f = theta = ``theta_stick`` (a stick onset), heal and load in
     closed form, slip, and integrate until the next stick onset. Returns
-    (theta at the next stick onset, time taken, status), with NaN for theta when
-    the orbit does not stick again (it spirals into steady sliding, or t_max passed).
+    (theta at the next stick onset, time taken, status, steps), with NaN for theta
+    when the orbit does not stick again (it spirals into steady sliding, or t_max
+    passed); steps counts the slip steps, accepted and rejected.
     """
     state = np.empty(STATE_SIZE)
     state[T] = 0.0
@@ -593,10 +830,13 @@ def return_map(theta_stick, V, tau, alpha, p, rtol, atol, t_max):
         1,
         10_000_000,
         True,
+        0,
+        allow_stiff,
     )
+    steps = counters[N_STEPS]
     if status == STATUS_STOPPED:
-        return state[TH], state[T], status
-    return math.nan, state[T], status
+        return state[TH], state[T], status, steps
+    return math.nan, state[T], status, steps
 
 
 @njit(cache=True, inline="always")

@@ -10,6 +10,10 @@
   m(V) = min_theta G(theta; V), found by bracketing from V_H and a secant /
   bisection hybrid (m jumps to "no returning orbit" for model I, where the cycle
   disappears at V_H itself). Orbits that do not stick again count as G = +1.
+* No Hopf point (k >= k_max for models I and II): steady sliding is stable at every
+  V, and neither model has a stable stick-slip cycle there either (the return-map
+  scan over the whole stick window finds none: tests/functional/test_phase_box.py).
+  The answer is then immediate: no V_c at all, ``stable_at_all_velocities``.
 * The paper's protocol (ramps with a dwell) is in :mod:`calib.simulate.protocols`
   and converges to these values as the dwell grows (tested).
 """
@@ -35,8 +39,10 @@ GOLDEN_TOL = 1e-6
 class CriticalVelocities:
     """Dimensionless transition velocities at one (tau~, alpha~).
 
-    ``up`` is NaN when no stick slip exists at any V (k >= k_max for models I
-    and II); ``tolerance`` is the accuracy in V~ that the method aims at.
+    ``up`` and ``down`` are NaN when no stick slip exists at any V (no Hopf point:
+    k >= k_max for models I and II); ``stable_at_all_velocities`` says so.
+    ``tolerance`` is the accuracy in V~ that the method aims at; ``evaluations``
+    and ``steps`` count the return-map evaluations and their integration steps.
     """
 
     hopf: float
@@ -45,6 +51,8 @@ class CriticalVelocities:
     method: str
     tolerance: float
     evaluations: int = 0
+    steps: int = 0
+    stable_at_all_velocities: bool = False
 
 
 def stick_window(V: float, tau: float) -> tuple[float, float]:
@@ -62,6 +70,7 @@ class _ReturnMap:
         self.rtol = rtol
         self.atol = rtol * 1e-3
         self.evaluations = 0
+        self.steps = 0
         # a generous cap: many periods of small oscillation (2 pi sqrt(tau) .. )
         self.t_max = 2000.0 * (1.0 + nd.tau + 1.0 / max(nd.alpha, 1e-12))
 
@@ -70,9 +79,10 @@ class _ReturnMap:
         nd = self.nd
         # loading from theta_m to theta_M takes up to 1/V: allow several of those
         t_max = self.t_max + 20.0 / max(V, 1e-300)
-        th, _, _ = _k.return_map(
+        th, _, _, steps = _k.return_map(
             theta, V, nd.tau, nd.alpha, float(nd.exponent), self.rtol, self.atol, t_max
         )
+        self.steps += int(steps)
         return th
 
     def margin(self, V: float, guess: float | None = None) -> tuple[float, float]:
@@ -150,33 +160,45 @@ def critical_velocity_up(
 ) -> tuple[float, int]:
     """V~_c(up): the largest V~ with a stable stick-slip cycle (overdamped block).
 
-    Returns (V~_c(up), number of return-map evaluations). NaN when stick slip
-    does not exist (no Hopf point and no cycle at small V). ``hint`` is a guess of
-    V~_c(up)/V~_H - 1 (e.g. from a neighbouring stiffness); it only changes where
-    the bracket search starts, never the result beyond ``tol``.
+    Returns (V~_c(up), number of return-map evaluations). NaN, at once and with no
+    evaluation, where the closed form has no Hopf point (steady sliding is stable at
+    every V: k >= k_max for models I and II); see :func:`critical_velocities` for
+    the flag that says so. ``hint`` is a guess of V~_c(up)/V~_H - 1 (e.g. from a
+    neighbouring stiffness); it only changes where the bracket search starts, never
+    the result beyond ``tol``.
     """
+    up, pmap = _critical_velocity_up(law, nd, tol=tol, rtol=rtol, hint=hint)
+    return up, 0 if pmap is None else pmap.evaluations
+
+
+def _critical_velocity_up(law, nd, *, tol, rtol, hint):
+    """(V~_c(up), the return map used, or None when there is no Hopf point)."""
     if nd.mass != 0.0:
         raise NotImplementedError("the fast V_c(up) method is for the overdamped block (M = 0)")
-    pmap = _ReturnMap(nd, rtol)
     vh = law.hopf_velocity(nd.tau, nd.alpha)
-    v_ceiling = 1.0 / (4.0 * nd.tau)  # above it the block can never stick
     if not vh > 0:
-        vh = math.nan
+        # Steady sliding is stable at every V. Searching the stick window for a cycle
+        # anyway (as calib once did, halving V from 1/(4 tau~) down to 1e-4 of it) found
+        # none anywhere and cost seconds to minutes per point, each orbit relaxing to
+        # steady sliding until the time cap.
+        return math.nan, None
+    pmap = _ReturnMap(nd, rtol)
+    v_ceiling = 1.0 / (4.0 * nd.tau)  # above it the block can never stick
     # lower end: a velocity with a stable stick-slip cycle
-    v_lo = (vh if not math.isnan(vh) else v_ceiling) * (1.0 - 1e-3)
+    v_lo = vh * (1.0 - 1e-3)
     m_lo, x_lo = pmap.margin(v_lo)
     shrink = 0
     while not m_lo < 0:
-        # no cycle just below V_H (or, without a Hopf point, below the ceiling): look
-        # lower, down to 1e-4 of the start; below that there is no stick slip to find
+        # no cycle just below V_H: look lower, down to 1e-4 of it; below that there
+        # is no stick slip to find
         v_lo *= 0.5
         shrink += 1
         if shrink > 13:
-            return math.nan, pmap.evaluations
+            return math.nan, pmap
         m_lo, x_lo = pmap.margin(v_lo)
     # upper end: geometric steps until the cycle is gone
     step = 0.02 * v_lo
-    if hint is not None and hint > 0 and not math.isnan(vh) and v_lo > 0.5 * vh:
+    if hint is not None and hint > 0 and v_lo > 0.5 * vh:
         v_try = vh * (1.0 + 0.9 * hint)
         m_try, x_try = pmap.margin(v_try, x_lo)
         if m_try < 0:
@@ -191,7 +213,7 @@ def critical_velocity_up(
         m_hi, guess = pmap.margin(v_hi, x_lo)
         step *= 2.0
         if v_hi >= v_ceiling and m_hi < 0:
-            return v_ceiling, pmap.evaluations
+            return v_ceiling, pmap
     # refine: Illinois regula falsi where both margins are real numbers (model II's
     # fold), bisection where the upper one is "no returning orbit" (model I)
     w_lo, w_hi = m_lo, m_hi  # margins used in the secant, halved when one end sticks
@@ -222,9 +244,9 @@ def critical_velocity_up(
     # the first velocity known to have no stable cycle: "no longer resticks". Below V_H
     # steady sliding is unstable, so V_c(up) >= V_H whatever the search found (it can
     # miss cycles whose stick onsets crowd the window edge, within ~0.1 % of k_max)
-    if not math.isnan(vh) and v_hi < vh:
+    if v_hi < vh:
         v_hi = vh
-    return v_hi, pmap.evaluations
+    return v_hi, pmap
 
 
 def critical_velocities(
@@ -235,16 +257,22 @@ def critical_velocities(
     rtol: float = FAST_RTOL,
     hint: float | None = None,
 ) -> CriticalVelocities:
-    """V~_H, V~_c(up) (fast return-map method) and V~_c(down) = V~_H."""
+    """V~_H, V~_c(up) (fast return-map method) and V~_c(down) = V~_H.
+
+    Without a Hopf point all three are NaN and ``stable_at_all_velocities`` is True,
+    found from the closed form alone.
+    """
     vh = law.hopf_velocity(nd.tau, nd.alpha)
-    up, n = critical_velocity_up(law, nd, tol=tol, rtol=rtol, hint=hint)
+    up, pmap = _critical_velocity_up(law, nd, tol=tol, rtol=rtol, hint=hint)
     return CriticalVelocities(
         hopf=vh,
         up=up,
         down=vh if vh > 0 else math.nan,
         method="fast",
         tolerance=tol,
-        evaluations=n,
+        evaluations=0 if pmap is None else pmap.evaluations,
+        steps=0 if pmap is None else pmap.steps,
+        stable_at_all_velocities=pmap is None,
     )
 
 
