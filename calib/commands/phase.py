@@ -14,6 +14,9 @@ V_c(down) (lowering V, perturbed steady sliding starts to grow) is the Hopf poin
 V_H of the linearised dynamics. V_c(up) (raising V, the block no longer resticks)
 is the last velocity with a stable stick-slip cycle: model I has none above V_H
 (no hysteresis); model II keeps one above V_H (hysteresis, subcritical Hopf).
+At k >= k_max there is no Hopf point: steady sliding is stable at every V, there
+is no stick slip, and the answer (JSON: "stable_at_all_velocities": true) is
+immediate.
 
   --method fast   V_c(down) = V_H exactly; V_c(up) on the stick-to-stick return map
                   to a stated tolerance (default 5e-5 in dimensionless V).
@@ -62,12 +65,16 @@ def run(args: argparse.Namespace) -> int:
     )
     print(header)
     for p in points:
+        if p.stable_at_all_velocities:
+            print(f"{p.k:12.5g}   -- steady sliding stable at every V (k >= k_max) --")
+            continue
         print(
             f"{p.k:12.5g} {p.V_H * 1e6:11.5g} {p.Vc_up * 1e6:13.5g} {p.Vc_down * 1e6:15.5g} "
             f"{p.hopf_period:11.4g} {p.a1:9.4g}"
         )
     tol = points[0].tolerance * 1e6
     print(f"k_max = {points[0].k_max:.5g} N/m; tolerance of V_c(up): {tol:.2g} um/s")
-    if any(p.V_H != p.V_H for p in points):
-        print("(nan: steady sliding is stable at every V at this stiffness, k >= k_max)")
+    for p in points:
+        if p.stable_at_all_velocities:
+            print(p.message)
     return 0

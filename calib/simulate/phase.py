@@ -19,7 +19,8 @@ class PhasePoint:
     ``k_max`` (N/m), ``hopf_period`` (s). ``a1`` is the first Lyapunov coefficient in
     the paper's dimensionless normal-form coordinates (it has no SI form without a
     choice of coordinates). ``nd_*`` are the dimensionless values; NaN where
-    steady sliding is stable at every V (k >= k_max).
+    steady sliding is stable at every V (k >= k_max), and then
+    ``stable_at_all_velocities`` is True and :attr:`message` says so in words.
     """
 
     model: str
@@ -39,11 +40,29 @@ class PhasePoint:
     nd_Vc_down: float
     nd_hopf_period: float
     dwell: float | None = None
+    stable_at_all_velocities: bool = False
 
     @property
     def hysteresis(self) -> float:
         """Vc_up - Vc_down, m/s."""
         return self.Vc_up - self.Vc_down
+
+    @property
+    def message(self) -> str:
+        """One sentence on what the point means where there are no transitions ('' otherwise)."""
+        if not self.stable_at_all_velocities:
+            return ""
+        if math.isfinite(self.k_max):
+            why = f", since k >= k_max = {self.k_max:.5g} N/m"
+            if self.k_max <= 0:
+                why += " (k_max <= 0: no stiffness gives stick slip with these parameters)"
+        else:
+            why = " (the closed form has no Hopf point)"
+        return (
+            f"model {self.model}: steady sliding is stable at every drive velocity at "
+            f"k = {self.k:.5g} N/m{why}; there is no Hopf point and no stick slip, so "
+            "V_H, V_c(up) and V_c(down) do not exist"
+        )
 
     def as_dict(self) -> dict:
         """The JSON form of ``calib phase --json`` (SI; NaN becomes None)."""
@@ -62,6 +81,7 @@ class PhasePoint:
             "hopf_period": clean(self.hopf_period),
             "method": self.method,
             "tolerance": self.tolerance,
+            "stable_at_all_velocities": self.stable_at_all_velocities,
             "dimensionless": {
                 "tau": self.nd_tau,
                 "alpha": self.nd_alpha,
@@ -74,6 +94,8 @@ class PhasePoint:
         }
         if self.dwell is not None:
             out["dwell"] = self.dwell
+        if self.stable_at_all_velocities:
+            out["message"] = self.message
         return out
 
 
@@ -91,7 +113,9 @@ def phase_point(
 
     ``method='fast'``: V_c(down) = V_H exactly and V_c(up) from the return map to
     ``tol`` in V~. ``method='ramp'``: the paper's protocol (steps ``dv`` in V~,
-    ``dwell`` in t~); the tolerance is then one step.
+    ``dwell`` in t~); the tolerance is then one step. Where the closed form has no
+    Hopf point (k >= k_max) either method answers at once that steady sliding is
+    stable at every V (``stable_at_all_velocities``), with no integration.
     """
     law = get_law(law)
     if params.mass != 0.0:
@@ -145,6 +169,7 @@ def phase_point(
         nd_Vc_down=down,
         nd_hopf_period=period,
         dwell=dwell * sc.time if method == "ramp" else None,
+        stable_at_all_velocities=not vh > 0,
     )
 
 
