@@ -9,8 +9,13 @@ block velocity u, drive V (constant within one call):
 
 Stick phases (v = 0) are solved in closed form: f rises linearly and theta heals
 along the logistic curve, so a stick phase costs one safeguarded Newton solve
-for the slip-onset time, however long it lasts. Slip phases are integrated by
-the Dormand-Prince 5(4) pair with error control; the switch to stick (v = 0
+for the slip-onset time, however long it lasts. Slip phases are integrated in
+(f, ln theta): (ln theta)' = (1 - theta)/tau - alpha theta^p v is smooth however
+deep the film melts (model I at alpha~ >> 1/tau~ reaches theta ~ 1e-600, below
+the smallest double, and heals back in a time tau~ |ln theta|), and an error in
+ln theta is a relative error in theta, so that healing time is as accurate as
+the tolerance. They are integrated by the Dormand-Prince 5(4) pair with error
+control; the switch to stick (v = 0
 crossed downwards) and force maxima (f' = 0 crossed downwards) are located by
 an Illinois iteration on the step size of a single step from the start of
 the step, so event states are as accurate as the integration.
@@ -27,8 +32,8 @@ switch is made per step from the exact eigenvalues of the Jacobian at the step
 start: to RODAS4 when the proposed step h has h |lambda| > STIFF_ON for a
 decaying eigenvalue (past the explicit pair's stability interval, so DP could not
 take that step anyway), back to DP when h |lambda| < STIFF_OFF. Where no step
-reaches that limit -- the paper's parameters -- the results are those of the
-explicit pair alone, bit for bit.
+reaches that limit -- the paper's parameters -- the explicit pair alone runs.
+The block with mass (m > 0) always uses the explicit pair.
 
 A fixed-step RK4 integrator of the same equations (:func:`rk4_advance`), the
 paper's scheme, is kept for reproduction and as the benchmark baseline.
@@ -54,9 +59,10 @@ STATUS_ESCAPED = 2  # two force maxima in one slip phase, the second lower: spir
 STATUS_STEP_FAILURE = -1
 STATUS_MAX_STEPS = -2
 
-# state vector layout (float64 array, updated in place)
-T, F, TH, U, STUCK, H = 0, 1, 2, 3, 4, 5
-STATE_SIZE = 6
+# state vector layout (float64 array, updated in place); LOG_TH = ln theta, which
+# carries the state when theta underflows (deep melting) and is ignored otherwise
+T, F, TH, U, STUCK, H, LOG_TH = 0, 1, 2, 3, 4, 5, 6
+STATE_SIZE = 7
 # counters layout (int64 array, updated in place); N_STIFF_STEPS counts the steps
 # (accepted and rejected) taken by the Rosenbrock method, included in N_STEPS
 N_EVENTS, N_STICKS, N_SLIPS, N_STEPS, N_REJECTED, N_SAMPLES, N_STIFF_STEPS = 0, 1, 2, 3, 4, 5, 6
@@ -132,8 +138,8 @@ def _melt_factor(theta, p):
 
 
 @njit(cache=True, inline="always")
-def _rates(f, th, u, V, tau, alpha, p, m):
-    """(f', theta', u') while sliding."""
+def _theta_rates(f, th, u, V, tau, alpha, p, m):
+    """(f', theta', u') while sliding, in theta itself (the paper's RK4 scheme)."""
     if m > 0.0:
         v = u if u > 0.0 else 0.0
         du = (f - th - u) / m
@@ -147,19 +153,35 @@ def _rates(f, th, u, V, tau, alpha, p, m):
 
 
 @njit(cache=True, inline="always")
-def _slip_speed(f, th, u, m):
-    return u if m > 0.0 else f - th
+def _rates(f, lt, u, V, tau, alpha, p, m):
+    """(f', (ln theta)', u') while sliding; lt = ln theta (-inf: theta = 0)."""
+    th = math.exp(lt)
+    if m > 0.0:
+        v = u if u > 0.0 else 0.0
+        du = (f - th - u) / m
+    else:
+        v = f - th
+        if v < 0.0:
+            v = 0.0
+        du = 0.0
+    dlt = (1.0 - th) / tau - alpha * _melt_factor(th, p) * v
+    return V - v, dlt, du
+
+
+@njit(cache=True, inline="always")
+def _slip_speed(f, lt, u, m):
+    return u if m > 0.0 else f - math.exp(lt)
 
 
 @njit(cache=True)
-def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
+def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
     """One Dormand-Prince step: new state, error estimate and the FSAL derivative."""
     k2f, k2t, k2u = _rates(
-        f + h * _A21 * k1f, th + h * _A21 * k1t, u + h * _A21 * k1u, V, tau, alpha, p, m
+        f + h * _A21 * k1f, lt + h * _A21 * k1t, u + h * _A21 * k1u, V, tau, alpha, p, m
     )
     k3f, k3t, k3u = _rates(
         f + h * (_A31 * k1f + _A32 * k2f),
-        th + h * (_A31 * k1t + _A32 * k2t),
+        lt + h * (_A31 * k1t + _A32 * k2t),
         u + h * (_A31 * k1u + _A32 * k2u),
         V,
         tau,
@@ -169,7 +191,7 @@ def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
     )
     k4f, k4t, k4u = _rates(
         f + h * (_A41 * k1f + _A42 * k2f + _A43 * k3f),
-        th + h * (_A41 * k1t + _A42 * k2t + _A43 * k3t),
+        lt + h * (_A41 * k1t + _A42 * k2t + _A43 * k3t),
         u + h * (_A41 * k1u + _A42 * k2u + _A43 * k3u),
         V,
         tau,
@@ -179,7 +201,7 @@ def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
     )
     k5f, k5t, k5u = _rates(
         f + h * (_A51 * k1f + _A52 * k2f + _A53 * k3f + _A54 * k4f),
-        th + h * (_A51 * k1t + _A52 * k2t + _A53 * k3t + _A54 * k4t),
+        lt + h * (_A51 * k1t + _A52 * k2t + _A53 * k3t + _A54 * k4t),
         u + h * (_A51 * k1u + _A52 * k2u + _A53 * k3u + _A54 * k4u),
         V,
         tau,
@@ -189,7 +211,7 @@ def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
     )
     k6f, k6t, k6u = _rates(
         f + h * (_A61 * k1f + _A62 * k2f + _A63 * k3f + _A64 * k4f + _A65 * k5f),
-        th + h * (_A61 * k1t + _A62 * k2t + _A63 * k3t + _A64 * k4t + _A65 * k5t),
+        lt + h * (_A61 * k1t + _A62 * k2t + _A63 * k3t + _A64 * k4t + _A65 * k5t),
         u + h * (_A61 * k1u + _A62 * k2u + _A63 * k3u + _A64 * k4u + _A65 * k5u),
         V,
         tau,
@@ -198,7 +220,7 @@ def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
         m,
     )
     f5 = f + h * (_B1 * k1f + _B3 * k3f + _B4 * k4f + _B5 * k5f + _B6 * k6f)
-    t5 = th + h * (_B1 * k1t + _B3 * k3t + _B4 * k4t + _B5 * k5t + _B6 * k6t)
+    t5 = lt + h * (_B1 * k1t + _B3 * k3t + _B4 * k4t + _B5 * k5t + _B6 * k6t)
     u5 = u + h * (_B1 * k1u + _B3 * k3u + _B4 * k4u + _B5 * k5u + _B6 * k6u)
     k7f, k7t, k7u = _rates(f5, t5, u5, V, tau, alpha, p, m)
     ef = h * (_E1 * k1f + _E3 * k3f + _E4 * k4f + _E5 * k5f + _E6 * k6f + _E7 * k7f)
@@ -208,19 +230,19 @@ def _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
 
 
 @njit(cache=True, inline="always")
-def _slip_jacobian(f, th, tau, alpha, p):
-    """Jacobian of (f', theta') of the sliding overdamped block, v = f - theta > 0.
+def _slip_jacobian(f, lt, tau, alpha, p):
+    """Jacobian of (f', (ln theta)') of the sliding overdamped block, v = f - theta > 0.
 
-    f' = V - v and theta' = theta (1 - theta)/tau - alpha theta^(1+p) v, so
-    d theta'/d theta = (1 - 2 theta)/tau - (1 + p) alpha theta^p v + alpha theta^(1+p).
+    With theta = exp(lt): f' = V - v and (ln theta)' = (1 - theta)/tau - alpha theta^p v,
+    so d(ln theta)'/d(ln theta) = -theta/tau - p alpha theta^p v + alpha theta^(1+p).
     """
+    th = math.exp(lt)
     v = f - th
     if v < 0.0:
         v = 0.0
     mf = _melt_factor(th, p)
-    j21 = -alpha * th * mf
-    j22 = (1.0 - 2.0 * th) / tau - (1.0 + p) * alpha * mf * v + alpha * th * mf
-    return -1.0, 1.0, j21, j22
+    j22 = -th / tau - p * alpha * mf * v + alpha * th * mf
+    return -1.0, th, -alpha * mf, j22
 
 
 @njit(cache=True, inline="always")
@@ -242,10 +264,10 @@ def _decay_rate(j11, j12, j21, j22):
 
 
 @njit(cache=True)
-def _ros_step(f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
+def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
     """One RODAS4 step of the overdamped slip equations with the Jacobian at the start.
 
-    Returns the new (f, theta), the error estimate (K_6) and F at the new point
+    Returns the new (f, ln theta), the error estimate (K_6) and F at the new point
     (for the next step), and False if I - h gamma J is numerically singular.
     """
     hg = h * _RG
@@ -253,31 +275,31 @@ def _ros_step(f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
     w21, w22 = -hg * j21, 1.0 - hg * j22
     det = w11 * w22 - w12 * w21
     if not abs(det) > 1e-12 * (abs(w11 * w22) + abs(w12 * w21)):
-        return f, th, math.inf, math.inf, k1f, k1t, False
-    s = hg / det  # K = h gamma W^-1 r
+        return f, lt, math.inf, math.inf, k1f, k1t, False
+    sc = hg / det  # K = h gamma W^-1 r
     ih = 1.0 / h
     # stage 1
     r1, r2 = k1f, k1t
-    a1 = s * (w22 * r1 - w12 * r2)
-    b1 = s * (w11 * r2 - w21 * r1)
+    a1 = sc * (w22 * r1 - w12 * r2)
+    b1 = sc * (w11 * r2 - w21 * r1)
     # stage 2
-    r1, r2, _ = _rates(f + _RA21 * a1, th + _RA21 * b1, 0.0, V, tau, alpha, p, 0.0)
+    r1, r2, _ = _rates(f + _RA21 * a1, lt + _RA21 * b1, 0.0, V, tau, alpha, p, 0.0)
     r1 += ih * _RC21 * a1
     r2 += ih * _RC21 * b1
-    a2 = s * (w22 * r1 - w12 * r2)
-    b2 = s * (w11 * r2 - w21 * r1)
+    a2 = sc * (w22 * r1 - w12 * r2)
+    b2 = sc * (w11 * r2 - w21 * r1)
     # stage 3
     r1, r2, _ = _rates(
-        f + _RA31 * a1 + _RA32 * a2, th + _RA31 * b1 + _RA32 * b2, 0.0, V, tau, alpha, p, 0.0
+        f + _RA31 * a1 + _RA32 * a2, lt + _RA31 * b1 + _RA32 * b2, 0.0, V, tau, alpha, p, 0.0
     )
     r1 += ih * (_RC31 * a1 + _RC32 * a2)
     r2 += ih * (_RC31 * b1 + _RC32 * b2)
-    a3 = s * (w22 * r1 - w12 * r2)
-    b3 = s * (w11 * r2 - w21 * r1)
+    a3 = sc * (w22 * r1 - w12 * r2)
+    b3 = sc * (w11 * r2 - w21 * r1)
     # stage 4
     r1, r2, _ = _rates(
         f + _RA41 * a1 + _RA42 * a2 + _RA43 * a3,
-        th + _RA41 * b1 + _RA42 * b2 + _RA43 * b3,
+        lt + _RA41 * b1 + _RA42 * b2 + _RA43 * b3,
         0.0,
         V,
         tau,
@@ -287,24 +309,24 @@ def _ros_step(f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
     )
     r1 += ih * (_RC41 * a1 + _RC42 * a2 + _RC43 * a3)
     r2 += ih * (_RC41 * b1 + _RC42 * b2 + _RC43 * b3)
-    a4 = s * (w22 * r1 - w12 * r2)
-    b4 = s * (w11 * r2 - w21 * r1)
+    a4 = sc * (w22 * r1 - w12 * r2)
+    b4 = sc * (w11 * r2 - w21 * r1)
     # stage 5
     f5 = f + _RA51 * a1 + _RA52 * a2 + _RA53 * a3 + _RA54 * a4
-    t5 = th + _RA51 * b1 + _RA52 * b2 + _RA53 * b3 + _RA54 * b4
+    t5 = lt + _RA51 * b1 + _RA52 * b2 + _RA53 * b3 + _RA54 * b4
     r1, r2, _ = _rates(f5, t5, 0.0, V, tau, alpha, p, 0.0)
     r1 += ih * (_RC51 * a1 + _RC52 * a2 + _RC53 * a3 + _RC54 * a4)
     r2 += ih * (_RC51 * b1 + _RC52 * b2 + _RC53 * b3 + _RC54 * b4)
-    a5 = s * (w22 * r1 - w12 * r2)
-    b5 = s * (w11 * r2 - w21 * r1)
+    a5 = sc * (w22 * r1 - w12 * r2)
+    b5 = sc * (w11 * r2 - w21 * r1)
     # stage 6
     f6 = f5 + a5
     t6 = t5 + b5
     r1, r2, _ = _rates(f6, t6, 0.0, V, tau, alpha, p, 0.0)
     r1 += ih * (_RC61 * a1 + _RC62 * a2 + _RC63 * a3 + _RC64 * a4 + _RC65 * a5)
     r2 += ih * (_RC61 * b1 + _RC62 * b2 + _RC63 * b3 + _RC64 * b4 + _RC65 * b5)
-    a6 = s * (w22 * r1 - w12 * r2)
-    b6 = s * (w11 * r2 - w21 * r1)
+    a6 = sc * (w22 * r1 - w12 * r2)
+    b6 = sc * (w11 * r2 - w21 * r1)
     f1 = f6 + a6
     t1 = t6 + b6
     k7f, k7t, _ = _rates(f1, t1, 0.0, V, tau, alpha, p, 0.0)
@@ -312,17 +334,17 @@ def _ros_step(f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
 
 
 @njit(cache=True)
-def _step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, stiff, j11, j12, j21, j22):
+def _step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, stiff, j11, j12, j21, j22):
     """One step of the explicit pair or, if ``stiff`` (overdamped only), of RODAS4.
 
     Same returns as :func:`_dp_step`; a singular Rosenbrock matrix gives an infinite error.
     """
     if stiff:
         f1, t1, ef, et, k7f, k7t, _ = _ros_step(
-            f, th, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p
+            f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p
         )
         return f1, t1, 0.0, ef, et, 0.0, k7f, k7t, 0.0
-    return _dp_step(f, th, u, k1f, k1t, k1u, h, V, tau, alpha, p, m)
+    return _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m)
 
 
 @njit(cache=True)
@@ -392,9 +414,23 @@ def stick_duration(f0, theta0, V, tau):
     return s
 
 
+@njit(cache=True, inline="always")
+def _melted_for_good(th, v, V, tau, alpha, p):
+    """True when a sliding film can never heal again, so the block never resticks.
+
+    theta = 0 is invariant for either law. For model I (p = 0) at V >= 1/(alpha tau)
+    (theta_ss = 0, SPEC section 7) sliding at v >= V: then d(v - V)/dt =
+    -(v - V) - theta' and (ln theta)' = (1 - theta)/tau - alpha v <= 0 keep v >= V
+    and theta falling for ever.
+    """
+    if th == 0.0:
+        return True
+    return p == 0.0 and alpha * tau * V >= 1.0 and v >= V
+
+
 @njit(cache=True)
 def _locate(
-    f, th, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+    f, lt, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
 ):
     """Step size h* in (0, h_hi] at which an event function crosses zero (Illinois).
 
@@ -411,7 +447,7 @@ def _locate(
         if not (a < x < b):
             x = 0.5 * (a + b)
         f5, t5, u5, _, _, _, _, _, _ = _step(
-            f, th, u, k1f, k1t, k1u, x, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+            f, lt, u, k1f, k1t, k1u, x, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
         )
         v = _slip_speed(f5, t5, u5, m)
         gx = v if kind == 0 else V - v
@@ -456,8 +492,9 @@ def advance(
 
     Parameters
     ----------
-    state : float64[6]
-        [t, f, theta, u, stuck, h] -- updated in place; h is the step size to try next.
+    state : float64[7]
+        [t, f, theta, u, stuck, h, ln theta] -- updated in place; h is the step size to
+        try next; ln theta is used only where theta < 1e-300 (it may have underflowed).
     V, tau, alpha, p, m : float
         Drive, parameters and law exponent (dimensionless).
     t_end : float
@@ -483,8 +520,9 @@ def advance(
     stop_on_decay : bool
         Return STATUS_ESCAPED when a slip phase shows two force maxima with the second
         lower: the orbit spirals into steady sliding (in the plane, between cycles the
-        amplitude changes monotonically) and will not stick again; likewise when theta
-        reaches the invariant theta = 0 (model I's melted trap).
+        amplitude changes monotonically) and will not stick again; likewise when the
+        film can never heal again (theta = 0, or model I's melted trap, see
+        :func:`_melted_for_good`).
     stop_after_peaks : int
         Return STATUS_STOPPED at the force maximum that makes this many in this call
         (0: never); the state is then exactly at that maximum.
@@ -503,6 +541,9 @@ def advance(
     u = state[U]
     stuck = state[STUCK] > 0.5
     h = state[H]
+    # slip phases integrate lt = ln theta; theta itself underflows in deep melting
+    # (model I at large alpha~ reaches theta ~ 1e-600), so lt is kept in the state
+    lt = state[LOG_TH] if th < 1e-300 else math.log(th)
     if not h > 0.0:
         h = 1e-3 * min(1.0, tau)
     n_samples = sample_times.shape[0]
@@ -534,6 +575,7 @@ def advance(
                 j += 1
             counters[N_SAMPLES] = j
             th = logistic_theta(th, t_next - t, tau)
+            lt = math.log(th) if th > 0.0 else -math.inf
             f = f + V * (t_next - t)
             t = t_next
             if t_next < t_end or dur == 0.0:
@@ -552,8 +594,8 @@ def advance(
                     counters[N_EVENTS] = k + 1
             continue
 
-        # ---- slip phase -----------------------------------------------------------
-        k1f, k1t, k1u = _rates(f, th, u, V, tau, alpha, p, m)
+        # ---- slip phase, in (f, ln theta, u) ------------------------------------------
+        k1f, k1t, k1u = _rates(f, lt, u, V, tau, alpha, p, m)
         last_peak = math.inf
         # stiffness is judged from the Jacobian at each step start (overdamped only)
         stiff = False
@@ -571,7 +613,7 @@ def advance(
                 t_target = sample_times[j]
             if allow_stiff and m == 0.0:
                 if not fresh:
-                    j11, j12, j21, j22 = _slip_jacobian(f, th, tau, alpha, p)
+                    j11, j12, j21, j22 = _slip_jacobian(f, lt, tau, alpha, p)
                     decay = _decay_rate(j11, j12, j21, j22)
                     fresh = True
                 # hysteresis between the two thresholds keeps the method from flickering
@@ -587,12 +629,14 @@ def advance(
             if h_try > 0.0:
                 if stiff:
                     counters[N_STIFF_STEPS] += 1
-                f5, t5, u5, ef, et, eu, k7f, k7t, k7u = _step(
-                    f, th, u, k1f, k1t, k1u, h_try, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+                f5, l5, u5, ef, el, eu, k7f, k7t, k7u = _step(
+                    f, lt, u, k1f, k1t, k1u, h_try, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                 )
                 sf = atol + rtol * max(abs(f), abs(f5))
-                st = atol + rtol * max(abs(th), abs(t5))
-                err = (ef / sf) ** 2 + (et / st) ** 2
+                # an error in ln theta is a relative error in theta; rtol |ln theta| far
+                # below theta ~ 1/e keeps the healing time tau |ln theta| as accurate
+                sl = atol + rtol * max(1.0, abs(lt), abs(l5))
+                err = (ef / sf) ** 2 + (el / sl) ** 2
                 if m > 0.0:
                     su = atol + rtol * max(abs(u), abs(u5))
                     err = (err + (eu / su) ** 2) / 3.0
@@ -601,14 +645,12 @@ def advance(
                 err = math.sqrt(err)
                 # exponent of the step-size update: 1/(order of the error estimate + 1)
                 q = 0.25 if stiff else 0.2
-                # theta cannot leave [0, 1]. Near the healed fixed point theta = 1 an
-                # explicit step at its stability limit (stiff healing, tau~ << 1) overshoots
-                # by about the error tolerance: that is clamped; a real overshoot is rejected
-                if 1.0 < t5 <= 1.0 + 10.0 * st:
-                    t5 = 1.0
-                elif -10.0 * atol <= t5 < 0.0:
-                    t5 = 0.0
-                if not (err <= 1.0) or t5 < 0.0 or t5 > 1.0:
+                # theta cannot exceed 1. Near the healed fixed point an explicit step at
+                # its stability limit overshoots by about the error tolerance: that is
+                # clamped; a real overshoot is rejected
+                if 0.0 < l5 <= 10.0 * sl:
+                    l5 = 0.0
+                if not (err <= 1.0) or l5 > 0.0:
                     counters[N_REJECTED] += 1
                     factor = 0.2 if not err < 1e300 else max(0.2, 0.9 * err**-q)
                     h = h_try * factor
@@ -616,13 +658,13 @@ def advance(
                         status = STATUS_STEP_FAILURE
                         break
                     continue
-                v0 = _slip_speed(f, th, u, m)
-                v1 = _slip_speed(f5, t5, u5, m)
+                v0 = _slip_speed(f, lt, u, m)
+                v1 = _slip_speed(f5, l5, u5, m)
                 if v1 < 0.0 and v0 > 0.0:
                     # stick event inside this step
                     hs = _locate(
                         f,
-                        th,
+                        lt,
                         u,
                         k1f,
                         k1t,
@@ -642,17 +684,18 @@ def advance(
                         j21,
                         j22,
                     )
-                    f5, t5, u5, _, _, _, _, _, _ = _step(
-                        f, th, u, k1f, k1t, k1u, hs, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+                    f5, l5, u5, _, _, _, _, _, _ = _step(
+                        f, lt, u, k1f, k1t, k1u, hs, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                     )
                     t = t + hs
-                    th = min(max(t5, 0.0), 1.0)
+                    th = min(math.exp(l5), 1.0)
+                    lt = math.log(th) if th > 0.0 else -math.inf
                     f = th if m == 0.0 else f5
                     u = 0.0
                     fresh = False
                     if m > 0.0 and f > th:
                         # the spring still pulls harder than static friction holds: no stick
-                        k1f, k1t, k1u = _rates(f, th, u, V, tau, alpha, p, m)
+                        k1f, k1t, k1u = _rates(f, lt, u, V, tau, alpha, p, m)
                         continue
                     stuck = True
                     counters[N_STICKS] += 1
@@ -669,7 +712,7 @@ def advance(
                 if V - v0 > 0.0 and V - v1 <= 0.0 and (t + h_try >= window_start or stop_on_decay):
                     hp = _locate(
                         f,
-                        th,
+                        lt,
                         u,
                         k1f,
                         k1t,
@@ -689,8 +732,8 @@ def advance(
                         j21,
                         j22,
                     )
-                    fp, tp, up, _, _, _, _, _, _ = _step(
-                        f, th, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+                    fp, lp, up, _, _, _, _, _, _ = _step(
+                        f, lt, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                     )
                     if t + hp >= window_start:
                         k = counters[N_EVENTS]
@@ -698,30 +741,30 @@ def advance(
                             events[k, 0] = t + hp
                             events[k, 1] = PEAK_EVENT
                             events[k, 2] = fp
-                            events[k, 3] = tp
+                            events[k, 3] = math.exp(lp)
                         counters[N_EVENTS] = k + 1
                     peaks_here += 1
                     if stop_after_peaks > 0 and peaks_here >= stop_after_peaks:
                         t = t + hp
-                        f, th, u = fp, tp, up
+                        f, lt, u = fp, lp, up
+                        th = math.exp(lt)
                         status = STATUS_STOPPED
                         break
                     if stop_on_decay and fp < last_peak and last_peak < math.inf:
                         t = t + h_try
-                        f, th, u = f5, t5, u5
+                        f, lt, u = f5, l5, u5
+                        th = math.exp(lt)
                         status = STATUS_ESCAPED
                         break
                     last_peak = fp
                 t = t_target if hit_target else t + h_try
-                f, th, u = f5, t5, u5
+                f, lt, u = f5, l5, u5
+                th = math.exp(lt)
                 k1f, k1t, k1u = k7f, k7t, k7u
                 fresh = False
-                if th < 1e-200:
-                    th = 0.0  # theta = 0 is invariant; avoid crawling through subnormals
-                    if stop_on_decay:
-                        # model I's melted trap: the film can never heal, the block never sticks
-                        status = STATUS_ESCAPED
-                        break
+                if stop_on_decay and _melted_for_good(th, v1, V, tau, alpha, p):
+                    status = STATUS_ESCAPED
+                    break
                 grow = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-q))
                 if not hit_target:
                     h = h_try * grow
@@ -731,7 +774,7 @@ def advance(
                 j = counters[N_SAMPLES]
                 while j < n_samples and sample_times[j] <= t:
                     samples[j, 0] = f
-                    samples[j, 1] = max(_slip_speed(f, th, u, m), 0.0)
+                    samples[j, 1] = max(_slip_speed(f, lt, u, m), 0.0)
                     samples[j, 2] = th
                     samples[j, 3] = 0.0
                     j += 1
@@ -751,6 +794,7 @@ def advance(
     state[U] = u
     state[STUCK] = 1.0 if stuck else 0.0
     state[H] = h
+    state[LOG_TH] = lt
     return status
 
 
@@ -766,10 +810,14 @@ def rk4_advance(f, th, V, tau, alpha, p, h, n_steps, window_from):
     n_onsets = 0
     was_stuck = f - th <= 0.0
     for i in range(n_steps):
-        k1f, k1t, _ = _rates(f, th, 0.0, V, tau, alpha, p, 0.0)
-        k2f, k2t, _ = _rates(f + 0.5 * h * k1f, th + 0.5 * h * k1t, 0.0, V, tau, alpha, p, 0.0)
-        k3f, k3t, _ = _rates(f + 0.5 * h * k2f, th + 0.5 * h * k2t, 0.0, V, tau, alpha, p, 0.0)
-        k4f, k4t, _ = _rates(f + h * k3f, th + h * k3t, 0.0, V, tau, alpha, p, 0.0)
+        k1f, k1t, _ = _theta_rates(f, th, 0.0, V, tau, alpha, p, 0.0)
+        k2f, k2t, _ = _theta_rates(
+            f + 0.5 * h * k1f, th + 0.5 * h * k1t, 0.0, V, tau, alpha, p, 0.0
+        )
+        k3f, k3t, _ = _theta_rates(
+            f + 0.5 * h * k2f, th + 0.5 * h * k2t, 0.0, V, tau, alpha, p, 0.0
+        )
+        k4f, k4t, _ = _theta_rates(f + h * k3f, th + h * k3t, 0.0, V, tau, alpha, p, 0.0)
         f += h * (k1f + 2.0 * k2f + 2.0 * k3f + k4f) / 6.0
         th += h * (k1t + 2.0 * k2t + 2.0 * k3t + k4t) / 6.0
         if i >= window_from:
@@ -788,7 +836,8 @@ def new_state(f: float, theta: float, u: float = 0.0, t: float = 0.0, stuck: boo
     """A kernel state vector; ``stuck`` defaults to f <= theta with u = 0."""
     if stuck is None:
         stuck = u <= 0.0 and f <= theta
-    return np.array([t, f, theta, u, 1.0 if stuck else 0.0, 0.0])
+    log_theta = math.log(theta) if theta > 0.0 else -math.inf
+    return np.array([t, f, theta, u, 1.0 if stuck else 0.0, 0.0, log_theta])
 
 
 @njit(cache=True)
@@ -808,6 +857,7 @@ def return_map(theta_stick, V, tau, alpha, p, rtol, atol, t_max, allow_stiff=Tru
     state[U] = 0.0
     state[STUCK] = 1.0
     state[H] = 0.0
+    state[LOG_TH] = math.log(theta_stick) if theta_stick > 0.0 else -math.inf
     events = np.empty((1, 4))
     counters = np.zeros(COUNTER_SIZE, dtype=np.int64)
     no_times = np.empty(0)
