@@ -415,15 +415,15 @@ def stick_duration(f0, theta0, V, tau):
 
 
 @njit(cache=True, inline="always")
-def _melted_for_good(th, v, V, tau, alpha, p):
+def _melted_for_good(lt, v, V, tau, alpha, p):
     """True when a sliding film can never heal again, so the block never resticks.
 
-    theta = 0 is invariant for either law. For model I (p = 0) at V >= 1/(alpha tau)
-    (theta_ss = 0, SPEC section 7) sliding at v >= V: then d(v - V)/dt =
-    -(v - V) - theta' and (ln theta)' = (1 - theta)/tau - alpha v <= 0 keep v >= V
-    and theta falling for ever.
+    theta = 0 exactly (lt = ln theta = -inf; not a theta that merely underflows) is
+    invariant for either law. For model I (p = 0) at V >= 1/(alpha tau) (theta_ss = 0,
+    SPEC section 7) sliding at v >= V: then d(v - V)/dt = -(v - V) - theta' and
+    (ln theta)' = (1 - theta)/tau - alpha v <= 0 keep v >= V and theta falling for ever.
     """
-    if th == 0.0:
+    if lt == -math.inf:
         return True
     return p == 0.0 and alpha * tau * V >= 1.0 and v >= V
 
@@ -762,7 +762,7 @@ def advance(
                 th = math.exp(lt)
                 k1f, k1t, k1u = k7f, k7t, k7u
                 fresh = False
-                if stop_on_decay and _melted_for_good(th, v1, V, tau, alpha, p):
+                if stop_on_decay and _melted_for_good(lt, v1, V, tau, alpha, p):
                     status = STATUS_ESCAPED
                     break
                 grow = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-q))
