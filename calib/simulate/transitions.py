@@ -109,7 +109,12 @@ class _ReturnMap:
         return self._scan(g, a, b, V)
 
     def _scan(self, g, a, b, V=None):
-        xs = np.linspace(a, b, 17)
+        # Near V_c(up) the stable cycle's stick onset sits just inside the window's
+        # upper edge, in a well of G a few 1e-3 of the window wide: a uniform scan
+        # steps over it (and found V_c(up) low by ~5e-5 relative at tau~ = 0.06,
+        # alpha~ = 26.7, against the paper's ramps), so points also crowd both edges.
+        edge = (b - a) * np.geomspace(1e-6, 0.05, 8)
+        xs = np.unique(np.concatenate([np.linspace(a, b, 17), a + edge, b - edge]))
         gs = np.array([g(x) for x in xs])
         i = int(np.argmin(gs))
         ia, ib = max(i - 1, 0), min(i + 1, xs.size - 1)
