@@ -11,8 +11,8 @@ Stick phases (v = 0) are solved in closed form: f rises linearly and theta heals
 along the logistic curve, so a stick phase costs one safeguarded Newton solve
 for the slip-onset time, however long it lasts. Slip phases are integrated in
 (f, ln theta): (ln theta)' = (1 - theta)/tau - alpha theta^p v is smooth however
-deep the film melts (model I at alpha~ >> 1/tau~ reaches theta ~ 1e-600, below
-the smallest double, and heals back in a time tau~ |ln theta|), and an error in
+deep the film melts (model I at tau~ = 6e-4, alpha~ = 5000 reaches ln theta = -2829,
+far below the smallest double, and heals back in a time ~ tau~ |ln theta|), and an error in
 ln theta is a relative error in theta, so that healing time is as accurate as
 the tolerance. They are integrated by the Dormand-Prince 5(4) pair with error
 control; the switch to stick (v = 0
@@ -542,7 +542,7 @@ def advance(
     stuck = state[STUCK] > 0.5
     h = state[H]
     # slip phases integrate lt = ln theta; theta itself underflows in deep melting
-    # (model I at large alpha~ reaches theta ~ 1e-600), so lt is kept in the state
+    # (model I at large alpha~ reaches ln theta ~ -2800), so lt is kept in the state
     lt = state[LOG_TH] if th < 1e-300 else math.log(th)
     if not h > 0.0:
         h = 1e-3 * min(1.0, tau)

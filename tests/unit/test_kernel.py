@@ -189,3 +189,186 @@ def test_theta_zero_trap_of_model_I_warns():
             MODEL_I, params, 3500.0, DriveHistory.constant(1.2 * v_trap, 50.0), start="steady"
         )
     assert tr.warnings
+
+
+# ---- stiff slip (RODAS4) and slip in ln theta ---------------------------------------------
+# The box corner tau = 0.01 s, alpha = 1e4 1/m at k = 3 kN/m, 80 mN, 5e4 N s/m (issue 14)
+ND_STIFF = Dimensionless(6e-4, 0.08 * 1e4 / 3000.0, 0.0, 1.0)
+
+
+def _slip_rhs_theta(t, y, V, tau, alpha, p):
+    """Sliding overdamped block in (f, theta), for scipy references."""
+    f, th = y
+    v = f - th
+    return [V - v, th * ((1.0 - th) / tau - alpha * th**p * v)]
+
+
+def test_slip_jacobian_matches_finite_differences():
+    for f, theta, p in [(0.9, 0.8, 1.0), (0.5, 0.3, 0.0), (1.2, 1e-3, 1.0)]:
+        lt = math.log(theta)
+        jac = np.array(kernel._slip_jacobian(f, lt, 0.1167, 28.57, p)).reshape(2, 2)
+        numeric = np.empty((2, 2))
+        for j, (df, dl) in enumerate([(1e-6, 0.0), (0.0, 1e-6)]):
+            hi = kernel._rates(f + df, lt + dl, 0.0, 0.2, 0.1167, 28.57, p, 0.0)[:2]
+            lo = kernel._rates(f - df, lt - dl, 0.0, 0.2, 0.1167, 28.57, p, 0.0)[:2]
+            numeric[:, j] = (np.array(hi) - np.array(lo)) / 2e-6
+        assert np.allclose(jac, numeric, rtol=1e-6, atol=1e-8)
+
+
+def _fixed_step_rodas(f, theta, V, nd, duration, n):
+    lt = math.log(theta)
+    h = duration / n
+    p = nd.exponent
+    for _ in range(n):
+        k1f, k1t, _ = kernel._rates(f, lt, 0.0, V, nd.tau, nd.alpha, p, 0.0)
+        jac = kernel._slip_jacobian(f, lt, nd.tau, nd.alpha, p)
+        f, lt, _, _, _, _, ok = kernel._ros_step(f, lt, k1f, k1t, *jac, h, V, nd.tau, nd.alpha, p)
+        assert ok
+    return f, math.exp(lt)
+
+
+def test_rodas4_step_has_order_four_and_an_order_three_error_estimate():
+    """The coefficients as transcribed: global error ~ h^4, local error estimate ~ h^4."""
+    f0, th0, V, T = 0.95, 0.8, 0.2, 0.4  # sliding throughout (v > 0)
+    ref = solve_ivp(
+        _slip_rhs_theta,
+        (0, T),
+        [f0, th0],
+        args=(V, ND_II.tau, ND_II.alpha, 1.0),
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-15,
+    ).y[:, -1]
+    errors = []
+    for n in (20, 40, 80):
+        f, th = _fixed_step_rodas(f0, th0, V, ND_II, T, n)
+        errors.append(math.hypot(f - ref[0], th - ref[1]))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all((orders > 3.6) & (orders < 4.5)), orders
+    # local error estimate K_6 of one step: O(h^4)
+    lt = math.log(th0)
+    k1f, k1t, _ = kernel._rates(f0, lt, 0.0, V, ND_II.tau, ND_II.alpha, 1.0, 0.0)
+    jac = kernel._slip_jacobian(f0, lt, ND_II.tau, ND_II.alpha, 1.0)
+    est = []
+    for h in (0.02, 0.01, 0.005):
+        _, _, ef, el, _, _, _ = kernel._ros_step(
+            f0, lt, k1f, k1t, *jac, h, V, ND_II.tau, ND_II.alpha, 1.0
+        )
+        est.append(math.hypot(ef, el))
+    est_orders = np.log2(np.array(est[:-1]) / np.array(est[1:]))
+    assert np.all((est_orders > 3.5) & (est_orders < 4.5)), est_orders
+
+
+def test_stiff_relaxation_to_steady_sliding_is_cheap_and_exact():
+    """tau~ = 6e-4: the explicit pair alone needs ~500 steps per unit time at its stability
+    limit; the shipped kernel switches to RODAS4 and lands on the closed-form steady state."""
+    V, f0, th0 = 41.7, 1.5, 0.5  # sliding (v = 1) and staying so
+    times = np.array([1e-3, 1e-2, 0.1, 1.0, 5.0])
+    ref = solve_ivp(
+        _slip_rhs_theta,
+        (0, 5.0),
+        [f0, th0],
+        args=(V, ND_STIFF.tau, ND_STIFF.alpha, 1.0),
+        method="Radau",
+        rtol=1e-11,
+        atol=1e-13,
+        t_eval=times,
+    ).y
+    orbit = Orbit(ND_STIFF, f0, th0, rtol=1e-9, atol=1e-12)
+    res = orbit.run(V, 5.0, sample_times=times)
+    assert np.all(res.samples[:, 3] == 0.0)  # sliding at every sample
+    assert np.allclose(res.samples[:, 0], ref[0], rtol=1e-8, atol=0)
+    assert np.allclose(res.samples[:, 2], ref[1], rtol=1e-8, atol=0)
+    assert res.stiff_steps > 0
+    long = Orbit(ND_STIFF, f0, th0, rtol=1e-9, atol=1e-12)
+    long_steps = long.run(V, 1e4).steps
+    explicit = Orbit(ND_STIFF, f0, th0, rtol=1e-9, atol=1e-12, allow_stiff=False)
+    explicit_steps = explicit.run(V, 100.0).steps  # 1 % of the span
+    assert long_steps < 1000 < 100 * long_steps < explicit_steps
+    theta_ss = MODEL_II.steady_state(ND_STIFF.tau, ND_STIFF.alpha, V)  # eq. (21)
+    assert long.theta == pytest.approx(theta_ss, rel=1e-9)
+    assert long.f == pytest.approx(theta_ss + V, rel=1e-9)
+
+
+def test_stick_slip_stop_restart_with_stiff_healing_agrees_with_the_explicit_pair():
+    """tau~ = 6e-4 from rest: stick, slip, stiff relaxation to steady sliding, stop, restart.
+    The shipped kernel (RODAS4 where stiff) and the explicit pair alone agree."""
+    V = 0.5
+    out, stiff = {}, {}
+    for allow_stiff in (True, False):
+        orbit = Orbit(ND_STIFF, 0.0, 1.0, rtol=1e-10, atol=1e-13, allow_stiff=allow_stiff)
+        samples = []
+        n_stiff = 0
+        for drive, duration in ((V, 20.0), (0.0, 3.0), (V, 20.0)):
+            times = orbit.t + np.array([0.01, 0.1, 1.0, 2.0, 3.0])
+            res = orbit.run(drive, duration, sample_times=times)
+            samples.append(res.samples)
+            n_stiff += res.stiff_steps
+            if drive == V and orbit.t < 21.0:
+                assert res.events.n_slips == 1  # loaded from rest, then slipped
+        out[allow_stiff] = np.concatenate(samples)
+        stiff[allow_stiff] = n_stiff
+    assert stiff[True] > 0 and stiff[False] == 0
+    assert np.allclose(out[True], out[False], rtol=1e-8, atol=1e-12)
+
+
+def _model_I_melt_reference(nd, V, t_end):
+    """First stick from rest by scipy in (f, ln theta): (t, theta, min ln theta)."""
+
+    def rhs(t, y):
+        th = math.exp(min(y[1], 0.0))
+        v = y[0] - th
+        return [V - v, (1.0 - th) / nd.tau - nd.alpha * v]
+
+    def stick(t, y):
+        return y[0] - math.exp(min(y[1], 0.0))
+
+    stick.terminal, stick.direction = True, -1
+    t_slip = 1.0 / V  # from rest (f = 0, theta = 1) the spring reaches theta = 1 at t = 1/V
+    sol = solve_ivp(
+        rhs, (t_slip, t_end), [1.0, 0.0], method="LSODA", rtol=1e-12, atol=1e-14, events=stick
+    )
+    return sol.t_events[0][0], math.exp(sol.y_events[0][0][1]), sol.y[1].min()
+
+
+@pytest.mark.parametrize("alpha", [2666.7, 5000.0])
+def test_deep_melting_of_model_I_matches_a_log_theta_reference(alpha):
+    """alpha~ >> 1/tau~: the film melts to ln theta = -682 (alpha~ = 2667) or -2829 (5000,
+    no double holds that theta) and heals back. Integrated in theta with an absolute
+    tolerance the first stick at alpha~ = 2667 came at t~ = 4.4 (explicit) or 5.9
+    (Rosenbrock) and drifted with atol; the reference integrates (f, ln theta) with scipy."""
+    nd = Dimensionless(6e-4, alpha, 0.0, 0.0)
+    V = 0.9 * MODEL_I.hopf_velocity(nd.tau, nd.alpha)
+    t_ref, theta_ref, deepest = _model_I_melt_reference(nd, V, 60.0)
+    assert deepest < -600
+    for atol in (1e-12, 1e-20):
+        res = Orbit(nd, 0.0, 1.0, rtol=1e-10, atol=atol).run(V, t_ref + 1.0)
+        first = res.events.of(kernel.STICK_EVENT)[0]
+        assert res.events.t[first] == pytest.approx(t_ref, abs=1e-6)
+        assert res.events.theta[first] == pytest.approx(theta_ref, abs=1e-7)
+
+
+def test_ln_theta_carries_the_state_where_theta_underflows():
+    nd = Dimensionless(6e-4, 5000.0, 0.0, 0.0)
+    V = 0.9 * MODEL_I.hopf_velocity(nd.tau, nd.alpha)
+    whole = Orbit(nd, 0.0, 1.0).run(V, 30.0)
+    t_whole = whole.events.t[whole.events.of(kernel.STICK_EVENT)[0]]
+    orbit = Orbit(nd, 0.0, 1.0)
+    underflowed = 0
+    sticks = []
+    for _ in range(30):  # 30 segments of 1
+        res = orbit.run(V, 1.0)
+        sticks.extend(res.events.t[res.events.of(kernel.STICK_EVENT)])
+        underflowed += orbit.theta == 0.0 and not orbit.stuck
+    assert underflowed > 5  # segments that ended with theta below the smallest double
+    assert sticks[0] == pytest.approx(t_whole, abs=1e-8)
+
+
+def test_return_map_escapes_model_I_melted_trap_at_once():
+    """Above V = 1/(alpha tau) model I never heals once it slides at v >= V."""
+    nd = ND_I
+    v_trap = MODEL_I.trap_velocity(nd.tau, nd.alpha)
+    theta, _, status, steps = kernel.return_map(
+        0.5, 1.01 * v_trap, nd.tau, nd.alpha, 0.0, 1e-7, 1e-10, 1e6
+    )
+    assert math.isnan(theta) and status == kernel.STATUS_ESCAPED and steps < 1000
