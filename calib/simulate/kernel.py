@@ -428,14 +428,80 @@ def _melted_for_good(lt, v, V, tau, alpha, p):
     return p == 0.0 and alpha * tau * V >= 1.0 and v >= V
 
 
+@njit(cache=True, inline="always")
+def _slip_acceleration(lt, kf, kt, ku, m):
+    """v' from the rates (f', (ln theta)', u'): u' with mass, f' - theta (ln theta)' without."""
+    return ku if m > 0.0 else kf - math.exp(lt) * kt
+
+
+@njit(cache=True)
+def _stick_inside(
+    f,
+    lt,
+    u,
+    k1f,
+    k1t,
+    k1u,
+    h,
+    f5,
+    l5,
+    u5,
+    k7f,
+    k7t,
+    k7u,
+    V,
+    tau,
+    alpha,
+    p,
+    m,
+    stiff,
+    j11,
+    j12,
+    j21,
+    j22,
+):
+    """Step size in (0, h] at which a step from v > 0 first reaches v = 0, or -1 if none.
+
+    Besides v < 0 at the step's end, v can dip below zero and back within one step (an
+    orbit grazing the stick line, as near V_c(up)): with v' < 0 at the start and > 0 at
+    the end the minimum of v is located and, if v <= 0 there, the stick before it.
+    """
+    v0 = _slip_speed(f, lt, u, m)
+    if not v0 > 0.0:
+        return -1.0
+    v1 = _slip_speed(f5, l5, u5, m)
+    if v1 < 0.0:
+        return _locate(
+            f, lt, u, k1f, k1t, k1u, h, v0, v1, 0, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+        )
+    dv0 = _slip_acceleration(lt, k1f, k1t, k1u, m)
+    dv1 = _slip_acceleration(l5, k7f, k7t, k7u, m)
+    if not (dv0 < 0.0 < dv1):
+        return -1.0
+    hm = _locate(
+        f, lt, u, k1f, k1t, k1u, h, -dv0, -dv1, 2, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+    )
+    fm, lm, um, _, _, _, _, _, _ = _step(
+        f, lt, u, k1f, k1t, k1u, hm, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+    )
+    vm = _slip_speed(fm, lm, um, m)
+    if vm > 0.0:
+        return -1.0
+    if vm == 0.0:
+        return hm
+    return _locate(
+        f, lt, u, k1f, k1t, k1u, hm, v0, vm, 0, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+    )
+
+
 @njit(cache=True)
 def _locate(
     f, lt, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
 ):
     """Step size h* in (0, h_hi] at which an event function crosses zero (Illinois).
 
-    kind 0: slip speed v (stick event); kind 1: V - v (force maximum).
-    g_lo is the value at h = 0 (> 0) and g_hi at h_hi (<= 0). Each trial is one
+    kind 0: slip speed v (stick event); kind 1: V - v (force maximum); kind 2: -v'
+    (a minimum of v). g_lo is the value at h = 0 (> 0) and g_hi at h_hi (<= 0). Each trial is one
     step of the method (``stiff``: RODAS4 with the Jacobian j) from the step start.
     """
     a, b = 0.0, h_hi
@@ -449,8 +515,12 @@ def _locate(
         f5, t5, u5, _, _, _, _, _, _ = _step(
             f, lt, u, k1f, k1t, k1u, x, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
         )
-        v = _slip_speed(f5, t5, u5, m)
-        gx = v if kind == 0 else V - v
+        if kind == 2:
+            kf, kt, ku = _rates(f5, t5, u5, V, tau, alpha, p, m)
+            gx = -_slip_acceleration(t5, kf, kt, ku, m)
+        else:
+            v = _slip_speed(f5, t5, u5, m)
+            gx = v if kind == 0 else V - v
         if gx > 0.0:
             a, ga = x, gx
             if side == -1:
@@ -660,30 +730,33 @@ def advance(
                     continue
                 v0 = _slip_speed(f, lt, u, m)
                 v1 = _slip_speed(f5, l5, u5, m)
-                if v1 < 0.0 and v0 > 0.0:
+                hs = _stick_inside(
+                    f,
+                    lt,
+                    u,
+                    k1f,
+                    k1t,
+                    k1u,
+                    h_try,
+                    f5,
+                    l5,
+                    u5,
+                    k7f,
+                    k7t,
+                    k7u,
+                    V,
+                    tau,
+                    alpha,
+                    p,
+                    m,
+                    stiff,
+                    j11,
+                    j12,
+                    j21,
+                    j22,
+                )
+                if hs > 0.0:
                     # stick event inside this step
-                    hs = _locate(
-                        f,
-                        lt,
-                        u,
-                        k1f,
-                        k1t,
-                        k1u,
-                        h_try,
-                        v0,
-                        v1,
-                        0,
-                        V,
-                        tau,
-                        alpha,
-                        p,
-                        m,
-                        stiff,
-                        j11,
-                        j12,
-                        j21,
-                        j22,
-                    )
                     f5, l5, u5, _, _, _, _, _, _ = _step(
                         f, lt, u, k1f, k1t, k1u, hs, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
                     )
