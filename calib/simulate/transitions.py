@@ -97,24 +97,42 @@ class _ReturnMap:
 
         eps = 1e-9
         a, b = lo + eps, hi - eps
-        if guess is not None and a < guess < b:
-            # warm start: golden-section search on a small bracket around the guess
+        if guess is not None and math.isfinite(guess):
+            # warm start: golden-section search on a small bracket around the last
+            # minimum. The well drifts with V and the window shrinks, so a guess at or
+            # past the window's edge is moved inside rather than dropped. A negative
+            # minimum proves a stable cycle; a positive one may be the wrong local
+            # minimum, so it is checked by a scan that also crowds the guess
             w = 0.05 * (b - a)
-            xa, xb = max(a, guess - w), min(b, guess + w)
-            xm = guess
-            ga, gm, gb = g(xa), g(guess), g(xb)
-            if not (gm <= ga and gm <= gb):
-                return self._scan(g, a, b, V)
-            return _golden(g, xa, xm, xb, ga, gm, gb, tol=GOLDEN_TOL)
-        return self._scan(g, a, b, V)
+            inset = 1e-7 * (b - a)  # wells can hug the edge to ~1e-6 of the window
+            xm = min(max(guess, a + inset), b - inset)
+            xa, xb = max(a, xm - w), min(b, xm + w)
+            ga, gm, gb = g(xa), g(xm), g(xb)
+            warm = (gm, xm)
+            if gm <= ga and gm <= gb and gm < 1.0:  # (1.0 at all three: nothing returned)
+                warm = _golden(g, xa, xm, xb, ga, gm, gb, tol=GOLDEN_TOL)
+                if warm[0] < 0:
+                    return warm
+            scanned = self._scan(g, a, b, around=xm)
+            return scanned if scanned[0] <= warm[0] else warm
+        return self._scan(g, a, b)
 
-    def _scan(self, g, a, b, V=None):
-        # Near V_c(up) the stable cycle's stick onset sits just inside the window's
-        # upper edge, in a well of G a few 1e-3 of the window wide: a uniform scan
-        # steps over it (and found V_c(up) low by ~5e-5 relative at tau~ = 0.06,
-        # alpha~ = 26.7, against the paper's ramps), so points also crowd both edges.
-        edge = (b - a) * np.geomspace(1e-6, 0.05, 8)
-        xs = np.unique(np.concatenate([np.linspace(a, b, 17), a + edge, b - edge]))
+    def _scan(self, g, a, b, around=None):
+        # Near V_c(up) the stable cycle's stick onset sits near the window's upper
+        # edge, in a well of G a few 1e-3 of the window wide that drifts inwards as V
+        # grows: a uniform scan steps over it (and found V_c(up) low by ~5e-5 relative
+        # at tau~ = 0.06, alpha~ = 26.7, against the paper's ramps), so points also
+        # crowd both edges and the last minimum
+        width = b - a
+        parts = [
+            np.linspace(a, b, 13),
+            a + width * np.geomspace(1e-6, 0.05, 4),
+            b - width * np.geomspace(1e-6, 0.05, 8),
+        ]
+        if around is not None:
+            step = width * np.geomspace(1e-6, 0.05, 7)
+            parts += [around - step, around + step]
+        xs = np.unique(np.clip(np.concatenate(parts), a, b))
         gs = np.array([g(x) for x in xs])
         i = int(np.argmin(gs))
         ia, ib = max(i - 1, 0), min(i + 1, xs.size - 1)
