@@ -372,3 +372,45 @@ def test_return_map_escapes_model_I_melted_trap_at_once():
         0.5, 1.01 * v_trap, nd.tau, nd.alpha, 0.0, 1e-7, 1e-10, 1e6
     )
     assert math.isnan(theta) and status == kernel.STATUS_ESCAPED and steps < 1000
+
+
+def test_a_stick_inside_one_step_is_not_stepped_over():
+    """Near V_c(up) the slip speed grazes zero. Started just below the stick window's top
+    (emulator node log tau~ = 0.5, log(s - 1) = -1), the orbit sticks after one force
+    maximum; at the fast method's rtol 1e-7 the kernel once stepped over that stick and
+    came back 1.4e-3 lower, 600 time units later. Reference: scipy with events."""
+    from calib.simulate.emulator import nd_from_coordinates
+    from calib.simulate.transitions import stick_window
+
+    nd = nd_from_coordinates(MODEL_II, 0.5, -1.0)
+    V = 1.004111 * MODEL_II.hopf_velocity(nd.tau, nd.alpha)
+    lo, hi = stick_window(V, nd.tau)
+    theta0 = hi - 1e-6 * (hi - lo)
+    # scipy: the stick phase in closed form (logistic healing until f = theta), then slip
+    t_slip = kernel.stick_duration(theta0, theta0, V, nd.tau)
+    th_slip = kernel.logistic_theta(theta0, t_slip, nd.tau)
+
+    def to_stick(t, y, *args):
+        return y[0] - y[1]
+
+    to_stick.terminal, to_stick.direction = True, -1
+    sol = solve_ivp(
+        _slip_rhs_theta,
+        (0.0, 100.0),
+        [th_slip + 1e-12, th_slip],
+        args=(V, nd.tau, nd.alpha, 1.0),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-15,
+        events=to_stick,
+        max_step=0.01,
+    )
+    t_ref = t_slip + sol.t_events[0][0]
+    theta_ref = sol.y_events[0][0][1]
+    for rtol in (1e-7, 1e-10):
+        theta, t, status, _ = kernel.return_map(
+            theta0, V, nd.tau, nd.alpha, 1.0, rtol, 1e-3 * rtol, 1e4
+        )
+        assert status == kernel.STATUS_STOPPED
+        assert t == pytest.approx(t_ref, abs=1e-3)
+        assert theta == pytest.approx(theta_ref, abs=2e-5)
