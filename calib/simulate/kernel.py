@@ -18,7 +18,9 @@ the tolerance. They are integrated by the Dormand-Prince 5(4) pair with error
 control; the switch to stick (v = 0
 crossed downwards) and force maxima (f' = 0 crossed downwards) are located by
 an Illinois iteration on the step size of a single step from the start of
-the step, so event states are as accurate as the integration.
+the step, so event states are as accurate as the integration. A stick that a step
+would step over (v dips below zero and back within the step, an orbit grazing the
+stick line, as near V_c(up)) is found from the minimum of v, located the same way.
 
 Stiff slip (overdamped block): where healing is fast (tau~ << 1, the term
 (1 - theta)/tau~ near theta = 1) or the orbit sits near a stable steady state for
