@@ -232,13 +232,12 @@ def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
 
 
 @njit(cache=True, inline="always")
-def _slip_jacobian(f, lt, tau, alpha, p):
+def _slip_jacobian(f, th, tau, alpha, p):
     """Jacobian of (f', (ln theta)') of the sliding overdamped block, v = f - theta > 0.
 
-    With theta = exp(lt): f' = V - v and (ln theta)' = (1 - theta)/tau - alpha theta^p v,
-    so d(ln theta)'/d(ln theta) = -theta/tau - p alpha theta^p v + alpha theta^(1+p).
+    f' = V - v and (ln theta)' = (1 - theta)/tau - alpha theta^p v, so
+    d(ln theta)'/d(ln theta) = -theta/tau - p alpha theta^p v + alpha theta^(1+p).
     """
-    th = math.exp(lt)
     v = f - th
     if v < 0.0:
         v = 0.0
@@ -431,15 +430,16 @@ def _melted_for_good(lt, v, V, tau, alpha, p):
 
 
 @njit(cache=True, inline="always")
-def _slip_acceleration(lt, kf, kt, ku, m):
+def _slip_acceleration(th, kf, kt, ku, m):
     """v' from the rates (f', (ln theta)', u'): u' with mass, f' - theta (ln theta)' without."""
-    return ku if m > 0.0 else kf - math.exp(lt) * kt
+    return ku if m > 0.0 else kf - th * kt
 
 
 @njit(cache=True)
 def _stick_inside(
     f,
     lt,
+    th,
     u,
     k1f,
     k1t,
@@ -447,6 +447,7 @@ def _stick_inside(
     h,
     f5,
     l5,
+    th5,
     u5,
     k7f,
     k7t,
@@ -468,16 +469,16 @@ def _stick_inside(
     orbit grazing the stick line, as near V_c(up)): with v' < 0 at the start and > 0 at
     the end the minimum of v is located and, if v <= 0 there, the stick before it.
     """
-    v0 = _slip_speed(f, lt, u, m)
+    v0 = u if m > 0.0 else f - th
     if not v0 > 0.0:
         return -1.0
-    v1 = _slip_speed(f5, l5, u5, m)
+    v1 = u5 if m > 0.0 else f5 - th5
     if v1 < 0.0:
         return _locate(
             f, lt, u, k1f, k1t, k1u, h, v0, v1, 0, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
         )
-    dv0 = _slip_acceleration(lt, k1f, k1t, k1u, m)
-    dv1 = _slip_acceleration(l5, k7f, k7t, k7u, m)
+    dv0 = _slip_acceleration(th, k1f, k1t, k1u, m)
+    dv1 = _slip_acceleration(th5, k7f, k7t, k7u, m)
     if not (dv0 < 0.0 < dv1):
         return -1.0
     hm = _locate(
@@ -519,7 +520,7 @@ def _locate(
         )
         if kind == 2:
             kf, kt, ku = _rates(f5, t5, u5, V, tau, alpha, p, m)
-            gx = -_slip_acceleration(t5, kf, kt, ku, m)
+            gx = -_slip_acceleration(math.exp(t5), kf, kt, ku, m)
         else:
             v = _slip_speed(f5, t5, u5, m)
             gx = v if kind == 0 else V - v
@@ -673,6 +674,7 @@ def advance(
         stiff = False
         j11, j12, j21, j22 = 0.0, 0.0, 0.0, 0.0
         decay = 0.0
+        bound = 0.0
         fresh = False  # the Jacobian belongs to the current start point
         while True:
             if steps >= max_steps:
@@ -685,11 +687,17 @@ def advance(
                 t_target = sample_times[j]
             if allow_stiff and m == 0.0:
                 if not fresh:
-                    j11, j12, j21, j22 = _slip_jacobian(f, lt, tau, alpha, p)
-                    decay = _decay_rate(j11, j12, j21, j22)
+                    j11, j12, j21, j22 = _slip_jacobian(f, th, tau, alpha, p)
+                    bound = max(2.0, abs(j21) + abs(j22))  # >= |lambda| (row sums)
+                    decay = -1.0  # computed only where the bound allows stiffness
                     fresh = True
-                # hysteresis between the two thresholds keeps the method from flickering
-                stiff = h * decay >= STIFF_OFF if stiff else h * decay > STIFF_ON
+                if h * bound > (STIFF_OFF if stiff else STIFF_ON):
+                    if decay < 0.0:
+                        decay = _decay_rate(j11, j12, j21, j22)
+                    # hysteresis between the two thresholds keeps the method from flickering
+                    stiff = h * decay >= STIFF_OFF if stiff else h * decay > STIFF_ON
+                else:
+                    stiff = False
             h_try = h
             hit_target = False
             if t + h_try >= t_target:
@@ -730,11 +738,13 @@ def advance(
                         status = STATUS_STEP_FAILURE
                         break
                     continue
-                v0 = _slip_speed(f, lt, u, m)
-                v1 = _slip_speed(f5, l5, u5, m)
+                th5 = math.exp(l5)
+                v0 = f - th if m == 0.0 else u
+                v1 = f5 - th5 if m == 0.0 else u5
                 hs = _stick_inside(
                     f,
                     lt,
+                    th,
                     u,
                     k1f,
                     k1t,
@@ -742,6 +752,7 @@ def advance(
                     h_try,
                     f5,
                     l5,
+                    th5,
                     u5,
                     k7f,
                     k7t,
@@ -834,7 +845,7 @@ def advance(
                     last_peak = fp
                 t = t_target if hit_target else t + h_try
                 f, lt, u = f5, l5, u5
-                th = math.exp(lt)
+                th = th5
                 k1f, k1t, k1u = k7f, k7t, k7u
                 fresh = False
                 if stop_on_decay and _melted_for_good(lt, v1, V, tau, alpha, p):

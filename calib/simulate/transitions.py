@@ -113,11 +113,11 @@ class _ReturnMap:
                 warm = _golden(g, xa, xm, xb, ga, gm, gb, tol=GOLDEN_TOL)
                 if warm[0] < 0:
                     return warm
-            scanned = self._scan(g, a, b, around=xm)
+            scanned = self._scan(g, a, b, around=xm, uniform=False)
             return scanned if scanned[0] <= warm[0] else warm
         return self._scan(g, a, b)
 
-    def _scan(self, g, a, b, around=None):
+    def _scan(self, g, a, b, around=None, uniform=True):
         # Near V_c(up) the stable cycle's stick onset sits near the window's upper
         # edge, in a well of G a few 1e-3 of the window wide that drifts inwards as V
         # grows: a uniform scan steps over it (and found V_c(up) low by ~5e-5 relative
@@ -125,7 +125,7 @@ class _ReturnMap:
         # crowd both edges and the last minimum
         width = b - a
         parts = [
-            np.linspace(a, b, 13),
+            np.linspace(a, b, 13 if uniform else 2),
             a + width * np.geomspace(1e-6, 0.05, 4),
             b - width * np.geomspace(1e-6, 0.05, 8),
         ]
