@@ -133,7 +133,7 @@ def _relaxation(allow_stiff: bool, duration: float) -> tuple[float, int, int]:
         orbit = Orbit(nd, 0.5, 0.5, stuck=False, rtol=1e-9, atol=1e-12, allow_stiff=allow_stiff)
         result = orbit.run(V, duration)
 
-    seconds = best_time(go, 1)
+    seconds = best_time(go, 3)
     return seconds, result.steps, result.stiff_steps
 
 
@@ -172,7 +172,7 @@ def run(quick: bool) -> list[Ratio]:
             candidate_seconds=worst_overall[0],
         )
     )
-    duration = 1e3 if quick else 1e4
+    duration = 3e2 if quick else 1e4
     _relaxation(False, 1.0)  # Orbit.run is its own compiled entry point: load it first
     dp_seconds, dp_steps, _ = _relaxation(False, duration)
     ros_seconds, ros_steps, ros_stiff = _relaxation(True, duration)

@@ -75,6 +75,9 @@ COUNTER_SIZE = 7
 #: real axis up to h |lambda| = 3.31), back to Dormand-Prince below STIFF_OFF
 STIFF_ON = 3.0
 STIFF_OFF = 1.0
+#: slip phases integrate ln theta below THETA_LOG and theta above THETA_LIN
+THETA_LOG = 1e-3
+THETA_LIN = 1e-2
 
 # Dormand-Prince 5(4) coefficients
 _A21 = 1.0 / 5.0
@@ -155,7 +158,7 @@ def _theta_rates(f, th, u, V, tau, alpha, p, m):
 
 
 @njit(cache=True, inline="always")
-def _rates(f, lt, u, V, tau, alpha, p, m):
+def _log_rates(f, lt, u, V, tau, alpha, p, m):
     """(f', (ln theta)', u') while sliding; lt = ln theta (-inf: theta = 0)."""
     th = math.exp(lt)
     if m > 0.0:
@@ -166,22 +169,31 @@ def _rates(f, lt, u, V, tau, alpha, p, m):
         if v < 0.0:
             v = 0.0
         du = 0.0
-    dlt = (1.0 - th) / tau - alpha * _melt_factor(th, p) * v
-    return V - v, dlt, du
+    return V - v, (1.0 - th) / tau - alpha * _melt_factor(th, p) * v, du
 
 
 @njit(cache=True, inline="always")
-def _slip_speed(f, lt, u, m):
-    return u if m > 0.0 else f - math.exp(lt)
+def _rates(f, y, u, V, tau, alpha, p, m, lv):
+    """(f', y', u') while sliding, with y = ln theta if ``lv`` (-inf: theta = 0), else theta."""
+    if lv:
+        return _log_rates(f, y, u, V, tau, alpha, p, m)
+    return _theta_rates(f, y, u, V, tau, alpha, p, m)
+
+
+@njit(cache=True, inline="always")
+def _slip_speed(f, y, u, m, lv):
+    if m > 0.0:
+        return u
+    return f - (math.exp(y) if lv else y)
 
 
 @njit(cache=True)
-def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
-    """One Dormand-Prince step: new state, error estimate and the FSAL derivative."""
-    k2f, k2t, k2u = _rates(
+def _dp_step_theta(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
+    """One Dormand-Prince step in (f, theta, u): state, error estimate, FSAL derivative."""
+    k2f, k2t, k2u = _theta_rates(
         f + h * _A21 * k1f, lt + h * _A21 * k1t, u + h * _A21 * k1u, V, tau, alpha, p, m
     )
-    k3f, k3t, k3u = _rates(
+    k3f, k3t, k3u = _theta_rates(
         f + h * (_A31 * k1f + _A32 * k2f),
         lt + h * (_A31 * k1t + _A32 * k2t),
         u + h * (_A31 * k1u + _A32 * k2u),
@@ -191,7 +203,7 @@ def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
         p,
         m,
     )
-    k4f, k4t, k4u = _rates(
+    k4f, k4t, k4u = _theta_rates(
         f + h * (_A41 * k1f + _A42 * k2f + _A43 * k3f),
         lt + h * (_A41 * k1t + _A42 * k2t + _A43 * k3t),
         u + h * (_A41 * k1u + _A42 * k2u + _A43 * k3u),
@@ -201,7 +213,7 @@ def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
         p,
         m,
     )
-    k5f, k5t, k5u = _rates(
+    k5f, k5t, k5u = _theta_rates(
         f + h * (_A51 * k1f + _A52 * k2f + _A53 * k3f + _A54 * k4f),
         lt + h * (_A51 * k1t + _A52 * k2t + _A53 * k3t + _A54 * k4t),
         u + h * (_A51 * k1u + _A52 * k2u + _A53 * k3u + _A54 * k4u),
@@ -211,7 +223,7 @@ def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
         p,
         m,
     )
-    k6f, k6t, k6u = _rates(
+    k6f, k6t, k6u = _theta_rates(
         f + h * (_A61 * k1f + _A62 * k2f + _A63 * k3f + _A64 * k4f + _A65 * k5f),
         lt + h * (_A61 * k1t + _A62 * k2t + _A63 * k3t + _A64 * k4t + _A65 * k5t),
         u + h * (_A61 * k1u + _A62 * k2u + _A63 * k3u + _A64 * k4u + _A65 * k5u),
@@ -224,24 +236,92 @@ def _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
     f5 = f + h * (_B1 * k1f + _B3 * k3f + _B4 * k4f + _B5 * k5f + _B6 * k6f)
     t5 = lt + h * (_B1 * k1t + _B3 * k3t + _B4 * k4t + _B5 * k5t + _B6 * k6t)
     u5 = u + h * (_B1 * k1u + _B3 * k3u + _B4 * k4u + _B5 * k5u + _B6 * k6u)
-    k7f, k7t, k7u = _rates(f5, t5, u5, V, tau, alpha, p, m)
+    k7f, k7t, k7u = _theta_rates(f5, t5, u5, V, tau, alpha, p, m)
     ef = h * (_E1 * k1f + _E3 * k3f + _E4 * k4f + _E5 * k5f + _E6 * k6f + _E7 * k7f)
     et = h * (_E1 * k1t + _E3 * k3t + _E4 * k4t + _E5 * k5t + _E6 * k6t + _E7 * k7t)
     eu = h * (_E1 * k1u + _E3 * k3u + _E4 * k4u + _E5 * k5u + _E6 * k6u + _E7 * k7u)
     return f5, t5, u5, ef, et, eu, k7f, k7t, k7u
 
 
-@njit(cache=True, inline="always")
-def _slip_jacobian(f, th, tau, alpha, p):
-    """Jacobian of (f', (ln theta)') of the sliding overdamped block, v = f - theta > 0.
+@njit(cache=True)
+def _dp_step_log(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m):
+    """The same step in (f, ln theta, u) (two copies: a branch in the rates costs ~50 %)."""
+    k2f, k2t, k2u = _log_rates(
+        f + h * _A21 * k1f, lt + h * _A21 * k1t, u + h * _A21 * k1u, V, tau, alpha, p, m
+    )
+    k3f, k3t, k3u = _log_rates(
+        f + h * (_A31 * k1f + _A32 * k2f),
+        lt + h * (_A31 * k1t + _A32 * k2t),
+        u + h * (_A31 * k1u + _A32 * k2u),
+        V,
+        tau,
+        alpha,
+        p,
+        m,
+    )
+    k4f, k4t, k4u = _log_rates(
+        f + h * (_A41 * k1f + _A42 * k2f + _A43 * k3f),
+        lt + h * (_A41 * k1t + _A42 * k2t + _A43 * k3t),
+        u + h * (_A41 * k1u + _A42 * k2u + _A43 * k3u),
+        V,
+        tau,
+        alpha,
+        p,
+        m,
+    )
+    k5f, k5t, k5u = _log_rates(
+        f + h * (_A51 * k1f + _A52 * k2f + _A53 * k3f + _A54 * k4f),
+        lt + h * (_A51 * k1t + _A52 * k2t + _A53 * k3t + _A54 * k4t),
+        u + h * (_A51 * k1u + _A52 * k2u + _A53 * k3u + _A54 * k4u),
+        V,
+        tau,
+        alpha,
+        p,
+        m,
+    )
+    k6f, k6t, k6u = _log_rates(
+        f + h * (_A61 * k1f + _A62 * k2f + _A63 * k3f + _A64 * k4f + _A65 * k5f),
+        lt + h * (_A61 * k1t + _A62 * k2t + _A63 * k3t + _A64 * k4t + _A65 * k5t),
+        u + h * (_A61 * k1u + _A62 * k2u + _A63 * k3u + _A64 * k4u + _A65 * k5u),
+        V,
+        tau,
+        alpha,
+        p,
+        m,
+    )
+    f5 = f + h * (_B1 * k1f + _B3 * k3f + _B4 * k4f + _B5 * k5f + _B6 * k6f)
+    t5 = lt + h * (_B1 * k1t + _B3 * k3t + _B4 * k4t + _B5 * k5t + _B6 * k6t)
+    u5 = u + h * (_B1 * k1u + _B3 * k3u + _B4 * k4u + _B5 * k5u + _B6 * k6u)
+    k7f, k7t, k7u = _log_rates(f5, t5, u5, V, tau, alpha, p, m)
+    ef = h * (_E1 * k1f + _E3 * k3f + _E4 * k4f + _E5 * k5f + _E6 * k6f + _E7 * k7f)
+    et = h * (_E1 * k1t + _E3 * k3t + _E4 * k4t + _E5 * k5t + _E6 * k6t + _E7 * k7t)
+    eu = h * (_E1 * k1u + _E3 * k3u + _E4 * k4u + _E5 * k5u + _E6 * k6u + _E7 * k7u)
+    return f5, t5, u5, ef, et, eu, k7f, k7t, k7u
 
-    f' = V - v and (ln theta)' = (1 - theta)/tau - alpha theta^p v, so
-    d(ln theta)'/d(ln theta) = -theta/tau - p alpha theta^p v + alpha theta^(1+p).
+
+@njit(cache=True)
+def _dp_step(f, y, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, lv):
+    """One Dormand-Prince step: new state, error estimate and the FSAL derivative."""
+    if lv:
+        return _dp_step_log(f, y, u, k1f, k1t, k1u, h, V, tau, alpha, p, m)
+    return _dp_step_theta(f, y, u, k1f, k1t, k1u, h, V, tau, alpha, p, m)
+
+
+@njit(cache=True, inline="always")
+def _slip_jacobian(f, th, tau, alpha, p, lv):
+    """Jacobian of (f', y') of the sliding overdamped block, v = f - theta > 0.
+
+    f' = V - v and (ln theta)' = (1 - theta)/tau - alpha theta^p v, so with y = ln theta
+    d(ln theta)'/d(ln theta) = -theta/tau - p alpha theta^p v + alpha theta^(1+p); with
+    y = theta, d theta'/d theta = (1 - 2 theta)/tau - (1 + p) alpha theta^p v + alpha theta^(1+p).
     """
     v = f - th
     if v < 0.0:
         v = 0.0
     mf = _melt_factor(th, p)
+    if not lv:
+        j22 = (1.0 - 2.0 * th) / tau - (1.0 + p) * alpha * mf * v + alpha * th * mf
+        return -1.0, 1.0, -alpha * th * mf, j22
     j22 = -th / tau - p * alpha * mf * v + alpha * th * mf
     return -1.0, th, -alpha * mf, j22
 
@@ -265,7 +345,7 @@ def _decay_rate(j11, j12, j21, j22):
 
 
 @njit(cache=True)
-def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
+def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p, lv):
     """One RODAS4 step of the overdamped slip equations with the Jacobian at the start.
 
     Returns the new (f, ln theta), the error estimate (K_6) and F at the new point
@@ -284,14 +364,14 @@ def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
     a1 = sc * (w22 * r1 - w12 * r2)
     b1 = sc * (w11 * r2 - w21 * r1)
     # stage 2
-    r1, r2, _ = _rates(f + _RA21 * a1, lt + _RA21 * b1, 0.0, V, tau, alpha, p, 0.0)
+    r1, r2, _ = _rates(f + _RA21 * a1, lt + _RA21 * b1, 0.0, V, tau, alpha, p, 0.0, lv)
     r1 += ih * _RC21 * a1
     r2 += ih * _RC21 * b1
     a2 = sc * (w22 * r1 - w12 * r2)
     b2 = sc * (w11 * r2 - w21 * r1)
     # stage 3
     r1, r2, _ = _rates(
-        f + _RA31 * a1 + _RA32 * a2, lt + _RA31 * b1 + _RA32 * b2, 0.0, V, tau, alpha, p, 0.0
+        f + _RA31 * a1 + _RA32 * a2, lt + _RA31 * b1 + _RA32 * b2, 0.0, V, tau, alpha, p, 0.0, lv
     )
     r1 += ih * (_RC31 * a1 + _RC32 * a2)
     r2 += ih * (_RC31 * b1 + _RC32 * b2)
@@ -307,6 +387,7 @@ def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
         alpha,
         p,
         0.0,
+        lv,
     )
     r1 += ih * (_RC41 * a1 + _RC42 * a2 + _RC43 * a3)
     r2 += ih * (_RC41 * b1 + _RC42 * b2 + _RC43 * b3)
@@ -315,7 +396,7 @@ def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
     # stage 5
     f5 = f + _RA51 * a1 + _RA52 * a2 + _RA53 * a3 + _RA54 * a4
     t5 = lt + _RA51 * b1 + _RA52 * b2 + _RA53 * b3 + _RA54 * b4
-    r1, r2, _ = _rates(f5, t5, 0.0, V, tau, alpha, p, 0.0)
+    r1, r2, _ = _rates(f5, t5, 0.0, V, tau, alpha, p, 0.0, lv)
     r1 += ih * (_RC51 * a1 + _RC52 * a2 + _RC53 * a3 + _RC54 * a4)
     r2 += ih * (_RC51 * b1 + _RC52 * b2 + _RC53 * b3 + _RC54 * b4)
     a5 = sc * (w22 * r1 - w12 * r2)
@@ -323,29 +404,29 @@ def _ros_step(f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p):
     # stage 6
     f6 = f5 + a5
     t6 = t5 + b5
-    r1, r2, _ = _rates(f6, t6, 0.0, V, tau, alpha, p, 0.0)
+    r1, r2, _ = _rates(f6, t6, 0.0, V, tau, alpha, p, 0.0, lv)
     r1 += ih * (_RC61 * a1 + _RC62 * a2 + _RC63 * a3 + _RC64 * a4 + _RC65 * a5)
     r2 += ih * (_RC61 * b1 + _RC62 * b2 + _RC63 * b3 + _RC64 * b4 + _RC65 * b5)
     a6 = sc * (w22 * r1 - w12 * r2)
     b6 = sc * (w11 * r2 - w21 * r1)
     f1 = f6 + a6
     t1 = t6 + b6
-    k7f, k7t, _ = _rates(f1, t1, 0.0, V, tau, alpha, p, 0.0)
+    k7f, k7t, _ = _rates(f1, t1, 0.0, V, tau, alpha, p, 0.0, lv)
     return f1, t1, a6, b6, k7f, k7t, True
 
 
 @njit(cache=True)
-def _step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, stiff, j11, j12, j21, j22):
+def _step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, stiff, j11, j12, j21, j22, lv):
     """One step of the explicit pair or, if ``stiff`` (overdamped only), of RODAS4.
 
     Same returns as :func:`_dp_step`; a singular Rosenbrock matrix gives an infinite error.
     """
     if stiff:
         f1, t1, ef, et, k7f, k7t, _ = _ros_step(
-            f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p
+            f, lt, k1f, k1t, j11, j12, j21, j22, h, V, tau, alpha, p, lv
         )
         return f1, t1, 0.0, ef, et, 0.0, k7f, k7t, 0.0
-    return _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m)
+    return _dp_step(f, lt, u, k1f, k1t, k1u, h, V, tau, alpha, p, m, lv)
 
 
 @njit(cache=True)
@@ -416,23 +497,25 @@ def stick_duration(f0, theta0, V, tau):
 
 
 @njit(cache=True, inline="always")
-def _melted_for_good(lt, v, V, tau, alpha, p):
+def _melted_for_good(th, y, lv, v, V, tau, alpha, p):
     """True when a sliding film can never heal again, so the block never resticks.
 
-    theta = 0 exactly (lt = ln theta = -inf; not a theta that merely underflows) is
+    theta = 0 exactly (y = ln theta = -inf; not a theta that merely underflows) is
     invariant for either law. For model I (p = 0) at V >= 1/(alpha tau) (theta_ss = 0,
     SPEC section 7) sliding at v >= V: then d(v - V)/dt = -(v - V) - theta' and
     (ln theta)' = (1 - theta)/tau - alpha v <= 0 keep v >= V and theta falling for ever.
     """
-    if lt == -math.inf:
+    if (y == -math.inf) if lv else (th == 0.0):
         return True
     return p == 0.0 and alpha * tau * V >= 1.0 and v >= V
 
 
 @njit(cache=True, inline="always")
-def _slip_acceleration(th, kf, kt, ku, m):
-    """v' from the rates (f', (ln theta)', u'): u' with mass, f' - theta (ln theta)' without."""
-    return ku if m > 0.0 else kf - th * kt
+def _slip_acceleration(th, kf, kt, ku, m, lv):
+    """v' from the rates (f', y', u'): u' with mass, f' - theta' without."""
+    if m > 0.0:
+        return ku
+    return kf - th * kt if lv else kf - kt
 
 
 @njit(cache=True)
@@ -462,6 +545,7 @@ def _stick_inside(
     j12,
     j21,
     j22,
+    lv,
 ):
     """Step size in (0, h] at which a step from v > 0 first reaches v = 0, or -1 if none.
 
@@ -475,31 +559,91 @@ def _stick_inside(
     v1 = u5 if m > 0.0 else f5 - th5
     if v1 < 0.0:
         return _locate(
-            f, lt, u, k1f, k1t, k1u, h, v0, v1, 0, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+            f,
+            lt,
+            u,
+            k1f,
+            k1t,
+            k1u,
+            h,
+            v0,
+            v1,
+            0,
+            V,
+            tau,
+            alpha,
+            p,
+            m,
+            stiff,
+            j11,
+            j12,
+            j21,
+            j22,
+            lv,
         )
-    dv0 = _slip_acceleration(th, k1f, k1t, k1u, m)
-    dv1 = _slip_acceleration(th5, k7f, k7t, k7u, m)
+    dv0 = _slip_acceleration(th, k1f, k1t, k1u, m, lv)
+    dv1 = _slip_acceleration(th5, k7f, k7t, k7u, m, lv)
     if not (dv0 < 0.0 < dv1):
         return -1.0
     hm = _locate(
-        f, lt, u, k1f, k1t, k1u, h, -dv0, -dv1, 2, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+        f,
+        lt,
+        u,
+        k1f,
+        k1t,
+        k1u,
+        h,
+        -dv0,
+        -dv1,
+        2,
+        V,
+        tau,
+        alpha,
+        p,
+        m,
+        stiff,
+        j11,
+        j12,
+        j21,
+        j22,
+        lv,
     )
     fm, lm, um, _, _, _, _, _, _ = _step(
-        f, lt, u, k1f, k1t, k1u, hm, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+        f, lt, u, k1f, k1t, k1u, hm, V, tau, alpha, p, m, stiff, j11, j12, j21, j22, lv
     )
-    vm = _slip_speed(fm, lm, um, m)
+    vm = _slip_speed(fm, lm, um, m, lv)
     if vm > 0.0:
         return -1.0
     if vm == 0.0:
         return hm
     return _locate(
-        f, lt, u, k1f, k1t, k1u, hm, v0, vm, 0, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+        f, lt, u, k1f, k1t, k1u, hm, v0, vm, 0, V, tau, alpha, p, m, stiff, j11, j12, j21, j22, lv
     )
 
 
 @njit(cache=True)
 def _locate(
-    f, lt, u, k1f, k1t, k1u, h_hi, g_lo, g_hi, kind, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+    f,
+    lt,
+    u,
+    k1f,
+    k1t,
+    k1u,
+    h_hi,
+    g_lo,
+    g_hi,
+    kind,
+    V,
+    tau,
+    alpha,
+    p,
+    m,
+    stiff,
+    j11,
+    j12,
+    j21,
+    j22,
+    lv,
 ):
     """Step size h* in (0, h_hi] at which an event function crosses zero (Illinois).
 
@@ -516,13 +660,13 @@ def _locate(
         if not (a < x < b):
             x = 0.5 * (a + b)
         f5, t5, u5, _, _, _, _, _, _ = _step(
-            f, lt, u, k1f, k1t, k1u, x, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+            f, lt, u, k1f, k1t, k1u, x, V, tau, alpha, p, m, stiff, j11, j12, j21, j22, lv
         )
         if kind == 2:
-            kf, kt, ku = _rates(f5, t5, u5, V, tau, alpha, p, m)
-            gx = -_slip_acceleration(math.exp(t5), kf, kt, ku, m)
+            kf, kt, ku = _rates(f5, t5, u5, V, tau, alpha, p, m, lv)
+            gx = -_slip_acceleration(math.exp(t5) if lv else t5, kf, kt, ku, m, lv)
         else:
-            v = _slip_speed(f5, t5, u5, m)
+            v = _slip_speed(f5, t5, u5, m, lv)
             gx = v if kind == 0 else V - v
         if gx > 0.0:
             a, ga = x, gx
@@ -614,9 +758,11 @@ def advance(
     u = state[U]
     stuck = state[STUCK] > 0.5
     h = state[H]
-    # slip phases integrate lt = ln theta; theta itself underflows in deep melting
-    # (model I at large alpha~ reaches ln theta ~ -2800), so lt is kept in the state
-    lt = state[LOG_TH] if th < 1e-300 else math.log(th)
+    # ln theta carries the state where theta underflows (deep melting: model I at
+    # large alpha~ reaches ln theta ~ -2800); see the slip phase below
+    log_th = state[LOG_TH] if th < 1e-300 else (math.log(th) if th > 0.0 else -math.inf)
+    lv = False  # slip variable y: ln theta (lv) or theta
+    y = th
     if not h > 0.0:
         h = 1e-3 * min(1.0, tau)
     n_samples = sample_times.shape[0]
@@ -648,7 +794,7 @@ def advance(
                 j += 1
             counters[N_SAMPLES] = j
             th = logistic_theta(th, t_next - t, tau)
-            lt = math.log(th) if th > 0.0 else -math.inf
+            log_th = math.log(th) if th > 0.0 else -math.inf
             f = f + V * (t_next - t)
             t = t_next
             if t_next < t_end or dur == 0.0:
@@ -667,8 +813,12 @@ def advance(
                     counters[N_EVENTS] = k + 1
             continue
 
-        # ---- slip phase, in (f, ln theta, u) ------------------------------------------
-        k1f, k1t, k1u = _rates(f, lt, u, V, tau, alpha, p, m)
+        # ---- slip phase, in (f, y, u) ------------------------------------------------
+        # y = theta, or ln theta below THETA_LOG: (ln theta)' is smooth however deep the
+        # film melts and its error is a relative error of theta; theta itself is cheaper
+        lv = th < THETA_LOG
+        y = log_th if lv else th
+        k1f, k1t, k1u = _rates(f, y, u, V, tau, alpha, p, m, lv)
         last_peak = math.inf
         # stiffness is judged from the Jacobian at each step start (overdamped only)
         stiff = False
@@ -685,9 +835,15 @@ def advance(
             t_target = t_end
             if j < n_samples and sample_times[j] < t_target:
                 t_target = sample_times[j]
+            if (lv and th > THETA_LIN) or (not lv and th < THETA_LOG):
+                # change of slip variable at a step boundary (hysteresis between the two)
+                lv = not lv
+                y = (math.log(th) if th > 0.0 else -math.inf) if lv else th
+                k1f, k1t, k1u = _rates(f, y, u, V, tau, alpha, p, m, lv)
+                fresh = False
             if allow_stiff and m == 0.0:
                 if not fresh:
-                    j11, j12, j21, j22 = _slip_jacobian(f, th, tau, alpha, p)
+                    j11, j12, j21, j22 = _slip_jacobian(f, th, tau, alpha, p, lv)
                     bound = max(2.0, abs(j21) + abs(j22))  # >= |lambda| (row sums)
                     decay = -1.0  # computed only where the bound allows stiffness
                     fresh = True
@@ -709,14 +865,23 @@ def advance(
             if h_try > 0.0:
                 if stiff:
                     counters[N_STIFF_STEPS] += 1
-                f5, l5, u5, ef, el, eu, k7f, k7t, k7u = _step(
-                    f, lt, u, k1f, k1t, k1u, h_try, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
-                )
+                if stiff:
+                    f5, y5, ef, ey, k7f, k7t, _ = _ros_step(
+                        f, y, k1f, k1t, j11, j12, j21, j22, h_try, V, tau, alpha, p, lv
+                    )
+                    u5, eu, k7u = 0.0, 0.0, 0.0
+                else:
+                    f5, y5, u5, ef, ey, eu, k7f, k7t, k7u = _dp_step(
+                        f, y, u, k1f, k1t, k1u, h_try, V, tau, alpha, p, m, lv
+                    )
                 sf = atol + rtol * max(abs(f), abs(f5))
-                # an error in ln theta is a relative error in theta; rtol |ln theta| far
-                # below theta ~ 1/e keeps the healing time tau |ln theta| as accurate
-                sl = atol + rtol * max(1.0, abs(lt), abs(l5))
-                err = (ef / sf) ** 2 + (el / sl) ** 2
+                if lv:
+                    # an error in ln theta is a relative error in theta; rtol |ln theta|
+                    # keeps the healing time ~ tau |ln theta| as accurate
+                    sy = atol + rtol * max(1.0, abs(y), abs(y5))
+                else:
+                    sy = atol + rtol * max(abs(y), abs(y5))
+                err = (ef / sf) ** 2 + (ey / sy) ** 2
                 if m > 0.0:
                     su = atol + rtol * max(abs(u), abs(u5))
                     err = (err + (eu / su) ** 2) / 3.0
@@ -727,61 +892,68 @@ def advance(
                 q = 0.25 if stiff else 0.2
                 # theta cannot exceed 1. Near the healed fixed point an explicit step at
                 # its stability limit overshoots by about the error tolerance: that is
-                # clamped; a real overshoot is rejected
-                if 0.0 < l5 <= 10.0 * sl:
-                    l5 = 0.0
-                if not (err <= 1.0) or l5 > 0.0:
+                # clamped; a real overshoot is rejected. In theta itself a step may not
+                # melt past half of THETA_LOG: below it ln theta takes over
+                top = 0.0 if lv else 1.0
+                if top < y5 <= top + 10.0 * sy:
+                    y5 = top
+                if not (err <= 1.0) or y5 > top or (not lv and y5 < 0.5 * THETA_LOG):
                     counters[N_REJECTED] += 1
-                    factor = 0.2 if not err < 1e300 else max(0.2, 0.9 * err**-q)
+                    if err <= 1.0:
+                        factor = 0.5  # accurate, but theta left its range: halve
+                    else:
+                        factor = 0.2 if not err < 1e300 else max(0.2, 0.9 * err**-q)
                     h = h_try * factor
                     if h < 1e-14 * (1.0 + abs(t)):
                         status = STATUS_STEP_FAILURE
                         break
                     continue
-                th5 = math.exp(l5)
+                th5 = math.exp(y5) if lv else y5
                 v0 = f - th if m == 0.0 else u
                 v1 = f5 - th5 if m == 0.0 else u5
-                hs = _stick_inside(
-                    f,
-                    lt,
-                    th,
-                    u,
-                    k1f,
-                    k1t,
-                    k1u,
-                    h_try,
-                    f5,
-                    l5,
-                    th5,
-                    u5,
-                    k7f,
-                    k7t,
-                    k7u,
-                    V,
-                    tau,
-                    alpha,
-                    p,
-                    m,
-                    stiff,
-                    j11,
-                    j12,
-                    j21,
-                    j22,
-                )
+                hs = -1.0
+                # the call only where v ends below zero or has a minimum inside the step
+                if v0 > 0.0 and (
+                    v1 < 0.0
+                    or _slip_acceleration(th, k1f, k1t, k1u, m, lv)
+                    < 0.0
+                    < _slip_acceleration(th5, k7f, k7t, k7u, m, lv)
+                ):
+                    hs = _stick_inside(
+                        f, y, th, u, k1f, k1t, k1u, h_try, f5, y5, th5, u5, k7f, k7t, k7u,
+                        V, tau, alpha, p, m, stiff, j11, j12, j21, j22, lv,
+                    )  # fmt: skip
                 if hs > 0.0:
                     # stick event inside this step
-                    f5, l5, u5, _, _, _, _, _, _ = _step(
-                        f, lt, u, k1f, k1t, k1u, hs, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+                    f5, y5, u5, _, _, _, _, _, _ = _step(
+                        f,
+                        y,
+                        u,
+                        k1f,
+                        k1t,
+                        k1u,
+                        hs,
+                        V,
+                        tau,
+                        alpha,
+                        p,
+                        m,
+                        stiff,
+                        j11,
+                        j12,
+                        j21,
+                        j22,
+                        lv,
                     )
                     t = t + hs
-                    th = min(math.exp(l5), 1.0)
-                    lt = math.log(th) if th > 0.0 else -math.inf
+                    th = min(math.exp(y5) if lv else max(y5, 0.0), 1.0)
+                    y = (math.log(th) if th > 0.0 else -math.inf) if lv else th
                     f = th if m == 0.0 else f5
                     u = 0.0
                     fresh = False
                     if m > 0.0 and f > th:
                         # the spring still pulls harder than static friction holds: no stick
-                        k1f, k1t, k1u = _rates(f, lt, u, V, tau, alpha, p, m)
+                        k1f, k1t, k1u = _rates(f, y, u, V, tau, alpha, p, m, lv)
                         continue
                     stuck = True
                     counters[N_STICKS] += 1
@@ -798,7 +970,7 @@ def advance(
                 if V - v0 > 0.0 and V - v1 <= 0.0 and (t + h_try >= window_start or stop_on_decay):
                     hp = _locate(
                         f,
-                        lt,
+                        y,
                         u,
                         k1f,
                         k1t,
@@ -817,9 +989,27 @@ def advance(
                         j12,
                         j21,
                         j22,
+                        lv,
                     )
-                    fp, lp, up, _, _, _, _, _, _ = _step(
-                        f, lt, u, k1f, k1t, k1u, hp, V, tau, alpha, p, m, stiff, j11, j12, j21, j22
+                    fp, yp, up, _, _, _, _, _, _ = _step(
+                        f,
+                        y,
+                        u,
+                        k1f,
+                        k1t,
+                        k1u,
+                        hp,
+                        V,
+                        tau,
+                        alpha,
+                        p,
+                        m,
+                        stiff,
+                        j11,
+                        j12,
+                        j21,
+                        j22,
+                        lv,
                     )
                     if t + hp >= window_start:
                         k = counters[N_EVENTS]
@@ -827,28 +1017,28 @@ def advance(
                             events[k, 0] = t + hp
                             events[k, 1] = PEAK_EVENT
                             events[k, 2] = fp
-                            events[k, 3] = math.exp(lp)
+                            events[k, 3] = math.exp(yp) if lv else yp
                         counters[N_EVENTS] = k + 1
                     peaks_here += 1
                     if stop_after_peaks > 0 and peaks_here >= stop_after_peaks:
                         t = t + hp
-                        f, lt, u = fp, lp, up
-                        th = math.exp(lt)
+                        f, y, u = fp, yp, up
+                        th = math.exp(y) if lv else y
                         status = STATUS_STOPPED
                         break
                     if stop_on_decay and fp < last_peak and last_peak < math.inf:
                         t = t + h_try
-                        f, lt, u = f5, l5, u5
-                        th = math.exp(lt)
+                        f, y, u = f5, y5, u5
+                        th = th5
                         status = STATUS_ESCAPED
                         break
                     last_peak = fp
                 t = t_target if hit_target else t + h_try
-                f, lt, u = f5, l5, u5
+                f, y, u = f5, y5, u5
                 th = th5
                 k1f, k1t, k1u = k7f, k7t, k7u
                 fresh = False
-                if stop_on_decay and _melted_for_good(lt, v1, V, tau, alpha, p):
+                if stop_on_decay and _melted_for_good(th, y, lv, v1, V, tau, alpha, p):
                     status = STATUS_ESCAPED
                     break
                 grow = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err**-q))
@@ -860,13 +1050,14 @@ def advance(
                 j = counters[N_SAMPLES]
                 while j < n_samples and sample_times[j] <= t:
                     samples[j, 0] = f
-                    samples[j, 1] = max(_slip_speed(f, lt, u, m), 0.0)
+                    samples[j, 1] = max(_slip_speed(f, y, u, m, lv), 0.0)
                     samples[j, 2] = th
                     samples[j, 3] = 0.0
                     j += 1
                 counters[N_SAMPLES] = j
                 if t >= t_end:
                     break
+        log_th = y if lv else (math.log(th) if th > 0.0 else -math.inf)
         if status != STATUS_DONE:
             break
         if stop_after_sticks > 0 and sticks_here >= stop_after_sticks:
@@ -880,7 +1071,7 @@ def advance(
     state[U] = u
     state[STUCK] = 1.0 if stuck else 0.0
     state[H] = h
-    state[LOG_TH] = lt
+    state[LOG_TH] = log_th
     return status
 
 

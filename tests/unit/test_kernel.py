@@ -203,31 +203,36 @@ def _slip_rhs_theta(t, y, V, tau, alpha, p):
     return [V - v, th * ((1.0 - th) / tau - alpha * th**p * v)]
 
 
-def test_slip_jacobian_matches_finite_differences():
+@pytest.mark.parametrize("lv", [True, False], ids=["ln theta", "theta"])
+def test_slip_jacobian_matches_finite_differences(lv):
+    """The analytic Jacobian in either slip variable y (ln theta or theta)."""
     for f, theta, p in [(0.9, 0.8, 1.0), (0.5, 0.3, 0.0), (1.2, 1e-3, 1.0)]:
-        lt = math.log(theta)
-        jac = np.array(kernel._slip_jacobian(f, lt, 0.1167, 28.57, p)).reshape(2, 2)
+        y = math.log(theta) if lv else theta
+        jac = np.array(kernel._slip_jacobian(f, theta, 0.1167, 28.57, p, lv)).reshape(2, 2)
         numeric = np.empty((2, 2))
-        for j, (df, dl) in enumerate([(1e-6, 0.0), (0.0, 1e-6)]):
-            hi = kernel._rates(f + df, lt + dl, 0.0, 0.2, 0.1167, 28.57, p, 0.0)[:2]
-            lo = kernel._rates(f - df, lt - dl, 0.0, 0.2, 0.1167, 28.57, p, 0.0)[:2]
-            numeric[:, j] = (np.array(hi) - np.array(lo)) / 2e-6
+        d = 1e-6 if lv else 1e-6 * theta
+        for j, (df, dy) in enumerate([(1e-6, 0.0), (0.0, d)]):
+            hi = kernel._rates(f + df, y + dy, 0.0, 0.2, 0.1167, 28.57, p, 0.0, lv)[:2]
+            lo = kernel._rates(f - df, y - dy, 0.0, 0.2, 0.1167, 28.57, p, 0.0, lv)[:2]
+            numeric[:, j] = (np.array(hi) - np.array(lo)) / (2.0 * (df + dy))
         assert np.allclose(jac, numeric, rtol=1e-6, atol=1e-8)
 
 
-def _fixed_step_rodas(f, theta, V, nd, duration, n):
-    lt = math.log(theta)
+def _fixed_step_rodas(f, theta, V, nd, duration, n, lv):
+    y = math.log(theta) if lv else theta
     h = duration / n
     p = nd.exponent
     for _ in range(n):
-        k1f, k1t, _ = kernel._rates(f, lt, 0.0, V, nd.tau, nd.alpha, p, 0.0)
-        jac = kernel._slip_jacobian(f, lt, nd.tau, nd.alpha, p)
-        f, lt, _, _, _, _, ok = kernel._ros_step(f, lt, k1f, k1t, *jac, h, V, nd.tau, nd.alpha, p)
+        k1f, k1t, _ = kernel._rates(f, y, 0.0, V, nd.tau, nd.alpha, p, 0.0, lv)
+        th = math.exp(y) if lv else y
+        jac = kernel._slip_jacobian(f, th, nd.tau, nd.alpha, p, lv)
+        f, y, _, _, _, _, ok = kernel._ros_step(f, y, k1f, k1t, *jac, h, V, nd.tau, nd.alpha, p, lv)
         assert ok
-    return f, math.exp(lt)
+    return f, (math.exp(y) if lv else y)
 
 
-def test_rodas4_step_has_order_four_and_an_order_three_error_estimate():
+@pytest.mark.parametrize("lv", [True, False], ids=["ln theta", "theta"])
+def test_rodas4_step_has_order_four_and_an_order_three_error_estimate(lv):
     """The coefficients as transcribed: global error ~ h^4, local error estimate ~ h^4."""
     f0, th0, V, T = 0.95, 0.8, 0.2, 0.4  # sliding throughout (v > 0)
     ref = solve_ivp(
@@ -241,20 +246,20 @@ def test_rodas4_step_has_order_four_and_an_order_three_error_estimate():
     ).y[:, -1]
     errors = []
     for n in (20, 40, 80):
-        f, th = _fixed_step_rodas(f0, th0, V, ND_II, T, n)
+        f, th = _fixed_step_rodas(f0, th0, V, ND_II, T, n, lv)
         errors.append(math.hypot(f - ref[0], th - ref[1]))
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all((orders > 3.6) & (orders < 4.5)), orders
     # local error estimate K_6 of one step: O(h^4)
-    lt = math.log(th0)
-    k1f, k1t, _ = kernel._rates(f0, lt, 0.0, V, ND_II.tau, ND_II.alpha, 1.0, 0.0)
-    jac = kernel._slip_jacobian(f0, lt, ND_II.tau, ND_II.alpha, 1.0)
+    y = math.log(th0) if lv else th0
+    k1f, k1t, _ = kernel._rates(f0, y, 0.0, V, ND_II.tau, ND_II.alpha, 1.0, 0.0, lv)
+    jac = kernel._slip_jacobian(f0, th0, ND_II.tau, ND_II.alpha, 1.0, lv)
     est = []
     for h in (0.02, 0.01, 0.005):
-        _, _, ef, el, _, _, _ = kernel._ros_step(
-            f0, lt, k1f, k1t, *jac, h, V, ND_II.tau, ND_II.alpha, 1.0
+        _, _, ef, ey, _, _, _ = kernel._ros_step(
+            f0, y, k1f, k1t, *jac, h, V, ND_II.tau, ND_II.alpha, 1.0, lv
         )
-        est.append(math.hypot(ef, el))
+        est.append(math.hypot(ef, ey))
     est_orders = np.log2(np.array(est[:-1]) / np.array(est[1:]))
     assert np.all((est_orders > 3.5) & (est_orders < 4.5)), est_orders
 
