@@ -108,11 +108,13 @@ class _ReturnMap:
             xm = min(max(guess, a + inset), b - inset)
             xa, xb = max(a, xm - w), min(b, xm + w)
             ga, gm, gb = g(xa), g(xm), g(xb)
-            warm = (gm, xm)
+            warm = min((gm, xm), (ga, xa), (gb, xb))
             if gm <= ga and gm <= gb and gm < 1.0:  # (1.0 at all three: nothing returned)
                 warm = _golden(g, xa, xm, xb, ga, gm, gb, tol=GOLDEN_TOL)
-                if warm[0] < 0:
-                    return warm
+            if warm[0] < 0:
+                # the sign is what the search needs; the value steers its secant steps.
+                # Unbracketed, the minimum sits at the window's edge: no refinement
+                return warm
             scanned = self._scan(g, a, b, around=xm, uniform=False)
             return scanned if scanned[0] <= warm[0] else warm
         return self._scan(g, a, b)
