@@ -10,12 +10,13 @@ block velocity u, drive V (constant within one call):
 Stick phases (v = 0) are solved in closed form: f rises linearly and theta heals
 along the logistic curve, so a stick phase costs one safeguarded Newton solve
 for the slip-onset time, however long it lasts. Slip phases are integrated in
-(f, ln theta): (ln theta)' = (1 - theta)/tau - alpha theta^p v is smooth however
-deep the film melts (model I at tau~ = 6e-4, alpha~ = 5000 reaches ln theta = -2829,
-far below the smallest double, and heals back in a time ~ tau~ |ln theta|), and an error in
-ln theta is a relative error in theta, so that healing time is as accurate as
-the tolerance. They are integrated by the Dormand-Prince 5(4) pair with error
-control; the switch to stick (v = 0
+(f, theta), and in (f, ln theta) once theta falls below THETA_LOG (back above
+THETA_LIN; the variable is chosen at step boundaries): (ln theta)' = (1 - theta)/tau
+- alpha theta^p v is smooth however deep the film melts (model I at tau~ = 6e-4,
+alpha~ = 5000 reaches ln theta = -2829, far below the smallest double, and heals back
+in a time ~ tau~ |ln theta|), and an error in ln theta is a relative error in theta,
+so that healing time is as accurate as the tolerance. They are integrated by the
+Dormand-Prince 5(4) pair with error control; the switch to stick (v = 0
 crossed downwards) and force maxima (f' = 0 crossed downwards) are located by
 an Illinois iteration on the step size of a single step from the start of
 the step, so event states are as accurate as the integration. A stick that a step
