@@ -27,10 +27,9 @@ import time
 import numpy as np
 
 from benchmarks.common import Ratio, load_note
-from calib.analysis import k_max
+from calib.analysis.transitions import CriticalVelocities, critical_velocities, critical_velocity_up
 from calib.laws import MODEL_II, PAPER_PARAMETERS, Dimensionless
 from calib.simulation.protocols import PAPER_DV, ramp, ramp_critical_velocities, ramp_grid
-from calib.analysis.transitions import CriticalVelocities, critical_velocities, critical_velocity_up
 
 K_PAPER = 3500.0  # N/m, the baseline's stiffness
 N_STIFFNESSES = 40
@@ -45,9 +44,7 @@ FULL_SWEEPS = 3  # candidate sweeps before and after the baseline in the full ru
 def stiffnesses() -> np.ndarray:
     """The 40 stiffnesses (N/m): geometric from 100 N/m to k_max (1 - 1e-3)."""
     p = PAPER_PARAMETERS
-    kmax = k_max(
-        MODEL_II, p.tau, p.alpha, load=p.load, beta=p.beta, theta_m=p.theta_m, theta_M=p.theta_M
-    )
+    kmax = MODEL_II.k_max(p)
     return np.geomspace(K_LOW, kmax * (1.0 - 1e-3), N_STIFFNESSES)
 
 
