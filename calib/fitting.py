@@ -56,6 +56,13 @@ log = logging.getLogger(__name__)
 SUMMARY_NAME = "summary.json"
 
 
+def chains_name(key: str) -> str:
+    """The HDF5 file of one law's posterior ensembles (groups ``<law>/posterior``,
+    ``<law>/posterior_1``): one file per law, so laws fitted side by side never write
+    to the same file."""
+    return f"chains_{key}.h5"
+
+
 class FitSettings(BaseModel):
     """Everything a fit needs besides the data files (SI units).
 
@@ -668,28 +675,60 @@ def _middle(problem: Problem, coordinate) -> float:
     return math.sqrt(lo * hi) if coordinate.spec.scale == "log" else 0.5 * (lo + hi)
 
 
+@dataclass(frozen=True)
+class _LawTask:
+    """One law's Bayesian stage, as a picklable job for a worker process."""
+
+    key: str
+    problem: Problem
+    fit: StageFit | None
+    settings: FitSettings
+    rng: np.random.Generator
+    out: Path | None
+
+
+def _run_task(task: _LawTask, progress=None, pool=None) -> _Outcome:
+    return _posterior_and_evidence(
+        task.key, task.problem, task.fit, task.settings, task.rng, task.out, progress, pool
+    )
+
+
 def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> None:
+    """Posteriors and evidence of every law, then the Bayes factor of every pair.
+
+    With ``--workers N`` (or a dask scheduler) and several laws, the laws run side by
+    side, one per worker: each is a whole job (tens of seconds), so the overhead of a
+    process is nothing beside it. With one law, the ensemble's walkers are split over
+    the workers only when one likelihood call is expensive (a simulated observable);
+    an emulated likelihood costs microseconds, less than sending walkers to a process.
+    """
     from calib.bayes import bayes_factor, make_pool
 
     rng = np.random.default_rng(run.settings.seed)
-    evidences = {}
-    children = rng.spawn(len(problems))
+    tasks = []
+    for (key, problem), child in zip(problems.items(), rng.spawn(len(problems)), strict=True):
+        est = run.estimates.get(key)
+        fit = est["simulation"] if est is not None else None
+        tasks.append(
+            _LawTask(key, _bayes_problem(run, problem, fit), fit, run.settings, child, run.out)
+        )
     with make_pool(run.settings.workers, run.settings.scheduler) as pool:
-        pool_arg = pool if getattr(pool, "size", 1) > 1 else None
-        for (key, problem), child in zip(problems.items(), children, strict=True):
-            est = run.estimates.get(key)
-            fit = est["simulation"] if est is not None else None
-            bayes_problem = _bayes_problem(run, problem, fit)
-            outcome = _posterior_and_evidence(
-                key, bayes_problem, fit, run.settings, child, run.out, progress, pool_arg
-            )
-            run.models[key] = outcome.model
-            run.samples[key] = outcome.samples
-            run.predictive |= outcome.predictive
-            evidences[key] = outcome.evidence
-            for w in outcome.warnings:
-                run.warn(w)
-            run.save()
+        size = getattr(pool, "size", 1)
+        if size > 1 and len(tasks) > 1:
+            log.info("%d laws in parallel on %d workers", len(tasks), size)
+            outcomes = pool.map(_run_task, tasks)
+        else:
+            outcomes = []
+            for task in tasks:
+                walker_pool = pool if size > 1 and _expensive(task) else None
+                outcomes.append(_run_task(task, progress, walker_pool))
+                _collect(run, task.key, outcomes[-1])
+                run.save()
+    evidences = {}
+    for task, outcome in zip(tasks, outcomes, strict=True):
+        if task.key not in run.models:
+            _collect(run, task.key, outcome)
+        evidences[task.key] = (outcome.model.log_evidence, outcome.model.log_evidence_err)
     keys = list(evidences)
     for a, b in itertools.combinations(keys, 2):
         bf = bayes_factor(evidences[b], evidences[a], name_a=b, name_b=a)
@@ -698,11 +737,36 @@ def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> No
         )
 
 
+#: a likelihood call slower than this (s, for a whole ensemble) is split over workers
+EXPENSIVE_CALL = 2e-3
+
+
+def _expensive(task: _LawTask) -> bool:
+    """Whether one vectorised likelihood call on an ensemble is worth a pool round trip."""
+    import time
+
+    problem = task.problem
+    draws = problem.prior.sample(np.random.default_rng(0), task.settings.walkers // 2)
+    problem(draws)  # compile / load caches first
+    t0 = time.perf_counter()
+    problem(draws)
+    return time.perf_counter() - t0 > EXPENSIVE_CALL
+
+
+def _collect(run: _Run, key: str, outcome: _Outcome) -> None:
+    run.models[key] = outcome.model
+    run.samples[key] = outcome.samples
+    run.predictive |= outcome.predictive
+    for w in outcome.warnings:
+        run.warn(w)
+
+
 @dataclass
 class _Outcome:
+    """What one law's Bayesian stage returns (small enough to come back from a worker)."""
+
     model: ModelResult
     samples: dict[str, np.ndarray]
-    evidence: Any
     warnings: list[str]
     predictive: dict[str, np.ndarray]
 
@@ -742,17 +806,27 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
     ev = _evidence(key, problem, x0, settings, ev_rng, out, progress, pool)
     lap = laplace_evidence(problem, problem.prior, search.best.location, vectorize=True)
     pooled = _Pooled.of(runs)
+    exact = _exact_check(problem, pooled, post_rng)
     best_x = _best_point(density, search, lap, pooled)
     report, evidence_note = _convergence(runs, ev, lap, search, density, best_x)
     notes = [] if report.converged else [f"law {key}: NOT converged: {report.message}"]
     if evidence_note:
         notes.append(f"law {key}: {evidence_note}")
-    model, extra_notes = _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search)
+    if exact is not None and exact["max_abs_difference"] > EXACT_TOLERANCE:
+        notes.append(
+            f"law {key}: the fast likelihood differs from the exact one (no emulator or "
+            f"surrogate) by up to {exact['max_abs_difference']:.2g} nats at posterior draws; "
+            f"ln Z is corrected by {exact['log_evidence_correction']:+.3g} "
+            f"+- {exact['log_evidence_correction_err']:.2g} nats"
+        )
+    model, extra_notes = _model_result(
+        key, problem, pooled, runs, ev, lap, best_x, report, search, exact
+    )
     notes += extra_notes
     if out is not None:
         _write_samples(out / f"samples_{key}.csv", problem, pooled)
     phys = _physical_samples(problem, pooled.samples)
-    return _Outcome(model, phys, ev, notes, _predictive(key, problem, pooled, fit, rng))
+    return _Outcome(model, phys, notes, _predictive(key, problem, pooled, fit, rng))
 
 
 def _ensembles(key, problem, starts, settings, rng, out, progress, pool) -> list:
@@ -778,7 +852,7 @@ def _ensembles(key, problem, starts, settings, rng, out, progress, pool) -> list
                 nwalkers=settings.walkers,
                 max_steps=settings.max_steps,
                 n_tau=settings.n_tau,
-                backend_path=None if out is None else out / "chains.h5",
+                backend_path=None if out is None else out / chains_name(key),
                 backend_group=group,
                 resume=settings.resume,
                 progress=progress,
@@ -873,7 +947,55 @@ def _convergence(runs, ev, lap, search, density, best_x):
     return report, note
 
 
-def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search):
+#: posterior draws at which the fast likelihood is checked against the exact one
+EXACT_DRAWS = 32
+#: a difference beyond this (nats) is corrected in ln Z and reported as a warning
+EXACT_TOLERANCE = 0.1
+
+
+def _exact_check(problem: Problem, pooled, rng) -> dict | None:
+    """The fast likelihood (emulator, surrogate) against the exact one at posterior draws.
+
+    delta = ln L_exact - ln L_fast at :data:`EXACT_DRAWS` random posterior draws. The
+    evidence under the exact likelihood is Z_fast E_post[exp(delta)] (importance
+    sampling from the fast posterior): ``log_evidence_correction`` is ln of that mean,
+    with its standard error; ``weights_ess`` is the effective sample size of the
+    importance weights (1 = no correction of the posterior). None when the problem has
+    no fast approximation.
+    """
+    exact = problem.with_observables([o.exact() for o in problem.observables])
+    if all(a is b for a, b in zip(exact.observables, problem.observables, strict=True)):
+        return None
+    idx = rng.choice(
+        pooled.samples.shape[0], size=min(EXACT_DRAWS, pooled.samples.shape[0]), replace=False
+    )
+    x = pooled.samples[idx]
+    delta = np.asarray(exact(x), float) - np.asarray(problem(x), float)
+    finite = delta[np.isfinite(delta)]
+    if finite.size == 0:
+        return {
+            "draws": int(idx.size),
+            "max_abs_difference": float("inf"),
+            "log_evidence_correction": 0.0,
+            "log_evidence_correction_err": float("inf"),
+            "weights_ess": 0.0,
+        }
+    shift = float(np.max(finite))
+    w = np.exp(finite - shift)
+    mean = float(np.mean(w))
+    correction = shift + math.log(mean)
+    err = float(np.std(w, ddof=1) / (mean * math.sqrt(w.size))) if w.size > 1 else math.inf
+    ess = float(np.sum(w) ** 2 / np.sum(w * w) / w.size)
+    return {
+        "draws": int(idx.size),
+        "max_abs_difference": float(np.max(np.abs(finite))),
+        "log_evidence_correction": correction,
+        "log_evidence_correction_err": err,
+        "weights_ess": ess,
+    }
+
+
+def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search, exact=None):
     """The typed summary of one law's posterior and evidence (and notes for the user)."""
     from calib.bayes import bic_evidence
 
@@ -890,6 +1012,12 @@ def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search):
     max_ll = float(max(np.max(pooled.log_likelihood), float(problem(best_x))))
     converged = bool(report.converged and ev.converged and all(r.converged for r in runs))
     extra = {"convergence": report.to_dict(), "modes": search.to_dict(), "ensembles": len(runs)}
+    log_z, log_z_err = ev.log_evidence, ev.error
+    if exact is not None:
+        extra["exact_likelihood_check"] = exact
+        if exact["max_abs_difference"] > EXACT_TOLERANCE:
+            log_z = ev.log_evidence + exact["log_evidence_correction"]
+            log_z_err = math.hypot(ev.error, exact["log_evidence_correction_err"])
     diag = problem.diagnostics(pooled.samples)
     for o in problem.observables:
         if o.name == "stop_start" and o.surrogate is not None:
@@ -913,8 +1041,8 @@ def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search):
     tau = np.max([r.autocorr_time for r in runs], axis=0)
     model = ModelResult(
         parameters=params,
-        log_evidence=ev.log_evidence,
-        log_evidence_err=ev.error,
+        log_evidence=log_z,
+        log_evidence_err=log_z_err,
         chi2=problem.chi2(best_x),
         n_data=problem.n_data,
         likelihood_parts=problem.parts,

@@ -32,9 +32,16 @@ from calib.laws import Dimensionless, HealingMeltingLaw, get_law
 log = logging.getLogger(__name__)
 
 TABLE_PATH = Path(__file__).resolve().parent.parent / "data" / "vc_up_table.npz"
-LOG_TAU = np.arange(-3.0, 2.0001, 0.25)
-LOG_S1 = np.arange(-1.5, 3.0001, 0.25)
+#: the grid: wide enough that the default prior box (tau 0.01-100 s, alpha 1e4-1e8 1/m)
+#: maps inside it for SFA stiffnesses (~10 N/m to ~1e5 N/m) at the paper's load and beta
+LOG_TAU = np.arange(-6.0, 3.0001, 0.25)
+LOG_S1 = np.arange(-3.0, 5.0001, 0.25)
 TABLE_TOL = 1e-5
+#: a table cell is trusted where its measured error of h (relative to V_H) is at most
+#: this; elsewhere V_c(up) is simulated directly. With a 3 % error on V_c this is
+#: under a tenth of the noise per point (the fit checks the likelihood against direct
+#: simulation at posterior draws and corrects the evidence by the difference).
+TRUSTED_ERROR = 2e-3
 
 
 def nd_from_coordinates(law: HealingMeltingLaw, log_tau: float, log_s1: float) -> Dimensionless:
@@ -68,15 +75,39 @@ def build_table(path: Path = TABLE_PATH, workers: int = 2, laws=None) -> Path:
     from calib.laws import available_laws
 
     if laws is None:
-        laws = [n for n in available_laws() if _has_coordinate(get_law(n))]
+        laws = [
+            n for n in available_laws() if _has_coordinate(get_law(n)) and get_law(n).hysteretic
+        ]
     out = {"log_tau": LOG_TAU, "log_s1": LOG_S1}
     t0 = time.time()
+    centres_t = 0.5 * (LOG_TAU[:-1] + LOG_TAU[1:])
+    centres_s = 0.5 * (LOG_S1[:-1] + LOG_S1[1:])
     for name in laws:
         jobs = [(name, lt, ls) for lt in LOG_TAU for ls in LOG_S1]
+        checks = [(name, lt, ls) for lt in centres_t for ls in centres_s]
         with Pool(workers) as pool:
             values = pool.map(_point, jobs, chunksize=1)
-        out[f"h_{name}"] = np.array(values).reshape(LOG_TAU.size, LOG_S1.size)
-        log.info("law %s: %d points, %.0f s", name, len(jobs), time.time() - t0)
+            truth = pool.map(_point, checks, chunksize=1)
+        h = np.array(values).reshape(LOG_TAU.size, LOG_S1.size)
+        out[f"h_{name}"] = h
+        # the table's own error, measured: the spline at every cell's centre against a
+        # direct computation there (what the likelihood trusts the table for)
+        emu = VcUpEmulator.from_table(get_law(name), LOG_TAU, LOG_S1, h)
+        i = np.arange(centres_t.size) + 0.5
+        j = np.arange(centres_s.size) + 0.5
+        ii, jj = np.meshgrid(i, j, indexing="ij")
+        from calib.analysis.interpolate import bspline2d
+
+        spline = bspline2d(emu.coefficients, ii.ravel(), jj.ravel()).reshape(ii.shape)
+        direct = np.array(truth).reshape(ii.shape)
+        out[f"error_{name}"] = np.abs(np.maximum(spline, 0.0) - direct)
+        log.info(
+            "law %s: %d nodes and %d cell checks, %.0f s",
+            name,
+            len(jobs),
+            len(checks),
+            time.time() - t0,
+        )
     out["tolerance"] = np.array(TABLE_TOL)
     out["about"] = np.array(
         "V_c(up)/V_H - 1 by calib.analysis.transitions.critical_velocity_up on a grid in "
@@ -105,9 +136,13 @@ class VcUpEmulator:
     log_s1: np.ndarray
     h: np.ndarray
     coefficients: np.ndarray
+    #: |spline - direct| of h at each cell's centre (relative to V_H), when measured
+    cell_error: np.ndarray | None = None
 
     @classmethod
-    def from_table(cls, law: HealingMeltingLaw, log_tau, log_s1, h) -> VcUpEmulator:
+    def from_table(
+        cls, law: HealingMeltingLaw, log_tau, log_s1, h, cell_error=None
+    ) -> VcUpEmulator:
         from scipy.ndimage import spline_filter
 
         h = np.array(h, float)
@@ -118,10 +153,14 @@ class VcUpEmulator:
                 dist = np.abs(good[None, :] - np.flatnonzero(bad)[:, None])
                 h[i, bad] = h[i, good[dist.argmin(axis=1)]]
         coefficients = spline_filter(np.nan_to_num(h), order=3, mode="mirror")
-        return cls(law, np.asarray(log_tau), np.asarray(log_s1), h, coefficients)
+        err = None if cell_error is None else np.asarray(cell_error, float)
+        return cls(law, np.asarray(log_tau), np.asarray(log_s1), h, coefficients, err)
 
     def relative_width(self, tau, alpha):
-        """(h, inside): h at dimensionless (tau~, alpha~) and whether the point is on the grid.
+        """(h, inside): h at dimensionless (tau~, alpha~) and whether the table is trusted
+        there: on the grid (or below it in s, where the loop closes towards k_max, see the
+        comment below), in a cell whose measured error is at most :data:`TRUSTED_ERROR`
+        of V_H.
 
         NaN where there is no Hopf point (s <= 1).
         """
@@ -136,11 +175,20 @@ class VcUpEmulator:
             y = np.log10(s - 1.0)
         x0, x1 = self.log_tau[0], self.log_tau[-1]
         y0, y1 = self.log_s1[0], self.log_s1[-1]
-        inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        # below the grid in s (within ~0.1 % of k_max) the loop closes: h falls towards 0
+        # as s -> 1 in every column, and is at most ~4e-4 on the grid's lower edge (the
+        # largest value there, at tau~ = 1e-6); its edge value is used, a bound well
+        # under the noise of any V_c measurement (direct simulation there crawls: V~_H
+        # tends to 0 and the fast method's orbits become very long)
+        inside = (x >= x0) & (x <= x1) & (y <= y1)
         i = (np.clip(np.nan_to_num(x, nan=x0), x0, x1) - x0) / (self.log_tau[1] - x0)
         j = (np.clip(np.nan_to_num(y, nan=y0), y0, y1) - y0) / (self.log_s1[1] - y0)
         h = bspline2d(self.coefficients, i.ravel(), j.ravel()).reshape(i.shape)
         h = np.where(s > 1.0, np.maximum(h, 0.0), np.nan)
+        if self.cell_error is not None:
+            ci = np.clip(np.floor(i).astype(int), 0, self.cell_error.shape[0] - 1)
+            cj = np.clip(np.floor(j).astype(int), 0, self.cell_error.shape[1] - 1)
+            inside = inside & (self.cell_error[ci, cj] <= TRUSTED_ERROR)
         return h, inside
 
     def critical_velocity_up(self, tau, alpha):
@@ -166,4 +214,5 @@ def load_emulator(law) -> VcUpEmulator | None:
         key = f"h_{law.name}"
         if key not in data.files:
             return None
-        return VcUpEmulator.from_table(law, data["log_tau"], data["log_s1"], data[key])
+        err = data[f"error_{law.name}"] if f"error_{law.name}" in data.files else None
+        return VcUpEmulator.from_table(law, data["log_tau"], data["log_s1"], data[key], err)

@@ -99,6 +99,11 @@ class Observable(abc.ABC):
         """Sentences about data points the law cannot explain at ``values`` (one set)."""
         return []
 
+    def exact(self) -> Observable:
+        """This observable predicting without any surrogate or emulator (itself when it has
+        none): the reference the fit checks its fast likelihood against."""
+        return self
+
     def diagnostics(self, law, values) -> dict:
         """Facts about the prediction at parameter sets ``values`` (e.g. how many used an
         emulator's edge), computed where they are needed, not counted as a side effect."""

@@ -41,6 +41,8 @@ NOISE = ParameterSpec(
 
 #: how V_c(up) is predicted at the simulation stage
 UP_METHODS = ("emulator", "direct")
+#: tolerance of a direct V_c(up), relative to V_H (a tiny fraction of any V_c error)
+DIRECT_TOL = 1e-4
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,6 +105,11 @@ class CriticalVelocities(Observable):
             up_method or self.up_method,
         )
 
+    def exact(self) -> CriticalVelocities:
+        from dataclasses import replace
+
+        return self if self.up_method == "direct" else replace(self, up_method="direct")
+
     def nuisance(self) -> tuple[ParameterSpec, ...]:
         return () if self.Vc_err is not None else (NOISE,)
 
@@ -138,10 +145,8 @@ class CriticalVelocities(Observable):
             return vh
         emulator = load_emulator(law) if self.up_method == "emulator" else None
         if emulator is not None:
-            vup, _ = emulator.critical_velocity_up(tau, alpha)
-            # INTERIM (until the table covers the prior box): off-table points keep the
-            # table's edge value; how many posterior draws do is reported in the summary
-            off = np.zeros(vup.shape, bool)
+            vup, inside = emulator.critical_velocity_up(tau, alpha)
+            off = ~inside & np.isfinite(vup)
         else:
             vup = np.full(tau.shape, np.nan)
             off = np.isfinite(vh)
@@ -207,13 +212,17 @@ class CriticalVelocities(Observable):
 
 def direct_critical_velocity_up(law, tau, alpha) -> np.ndarray:
     """V~_c(up) by the fast return-map method at each dimensionless (tau~, alpha~)."""
-    from calib.analysis.transitions import critical_velocity_up
+    from calib.analysis.transitions import FAST_VC_TOL, critical_velocity_up
     from calib.laws import Dimensionless
 
     out = np.full(np.shape(tau), np.nan)
     for i, (t, a) in enumerate(zip(np.ravel(tau), np.ravel(alpha), strict=True)):
-        if law.hopf_velocity(t, a) > 0:
+        vh = law.hopf_velocity(t, a)
+        if vh > 0:
+            # a tolerance relative to V_H (the fast method's default is absolute in V~)
             out.flat[i] = critical_velocity_up(
-                law, Dimensionless(float(t), float(a), 0.0, float(law.exponent))
+                law,
+                Dimensionless(float(t), float(a), 0.0, float(law.exponent)),
+                tol=min(FAST_VC_TOL, DIRECT_TOL * float(vh)),
             )[0]
     return out

@@ -139,6 +139,9 @@ class StopStartSpikes(Observable):
             ]
         )
 
+    def exact(self) -> StopStartSpikes:
+        return self if self.surrogate is None else replace(self, surrogate=None)
+
     def surrogate_error(self, law, values) -> float:
         """Largest |surrogate - direct simulation| at one parameter set, relative to the
         largest measured spike (0 without a surrogate)."""

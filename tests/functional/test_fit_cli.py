@@ -76,7 +76,7 @@ def test_fit_with_posterior_writes_models_and_bayes_factor(tmp_path):
         "files",
     ):
         assert key in summary
-    assert (out / "chains.h5").exists()
+    assert (out / "chains_I.h5").exists() and (out / "chains_II.h5").exists()
     assert (out / "samples_II.csv").exists()
     assert summary["log_bayes_factor_II_vs_I"] == pytest.approx(
         summary["models"]["II"]["log_evidence"] - summary["models"]["I"]["log_evidence"]

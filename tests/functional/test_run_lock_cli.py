@@ -56,7 +56,7 @@ def _wait_for(condition, what: str, timeout: float = 120.0) -> None:
 
 
 def _stored_steps(chains: Path) -> int:
-    """Posterior steps already flushed to chains.h5 (0 while it is absent or being written)."""
+    """Posterior steps already flushed to chains_II.h5 (0 while it is absent or being written)."""
     import h5py
 
     try:
@@ -123,7 +123,9 @@ def test_resume_after_kill_9_matches_an_uninterrupted_run(concurrent, tmp_path):
     completes, and its samples are the bytes of run A (same seed, never interrupted)."""
     out = tmp_path / "killed"
     victim = _calib("fit", DATA, "--out", out, *SMALL)
-    _wait_for(lambda: _stored_steps(out / "chains.h5") > 0 or victim.poll() is not None, "chains")
+    _wait_for(
+        lambda: _stored_steps(out / "chains_II.h5") > 0 or victim.poll() is not None, "chains"
+    )
     assert victim.poll() is None, "the run ended before it could be killed"
     victim.send_signal(signal.SIGKILL)
     victim.communicate()

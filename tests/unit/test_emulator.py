@@ -3,48 +3,59 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from calib.analysis.emulator import LOG_S1, LOG_TAU, load_emulator, nd_from_coordinates
 from calib.analysis.transitions import critical_velocity_up
 from calib.laws import MODEL_I, MODEL_II
 
 
-@pytest.mark.parametrize("law", [MODEL_II, MODEL_I], ids=lambda law: law.name)
-def test_emulator_error_off_grid(law):
+def test_emulator_error_off_grid_where_it_is_trusted():
+    """Random points over the whole table, against a tight direct computation: where the
+    table says it is trusted, its error (relative to V_H) is far below a 3 % measurement
+    error; where it is not, the likelihood simulates (the cells near k_max at large tau~)."""
     rng = np.random.default_rng(7)
-    emu = load_emulator(law)
-    # random points between grid nodes, in the region the fits use most
-    lt = rng.uniform(-2.5, 0.5, 8)
-    ls = rng.uniform(-1.5, 1.0, 8)
-    errors = []
-    for x, y in zip(lt, ls, strict=True):
-        nd = nd_from_coordinates(law, x, y)
-        direct, _ = critical_velocity_up(law, nd, tol=1e-7)
-        vh = law.hopf_velocity(nd.tau, nd.alpha)
+    emu = load_emulator(MODEL_II)
+    errors, trusted = [], []
+    for x, y in zip(
+        rng.uniform(LOG_TAU[0], LOG_TAU[-1], 40),
+        rng.uniform(LOG_S1[0], LOG_S1[-1], 40),
+        strict=True,
+    ):
+        nd = nd_from_coordinates(MODEL_II, x, y)
+        vh = MODEL_II.hopf_velocity(nd.tau, nd.alpha)
+        direct, _ = critical_velocity_up(MODEL_II, nd, tol=1e-6 * vh)
         emulated, inside = emu.critical_velocity_up(np.array([nd.tau]), np.array([nd.alpha]))
-        assert inside[0]
+        trusted.append(bool(inside[0]))
         errors.append(abs(emulated[0] - direct) / vh)
-    # the interpolation error, relative to V_H, is far below a 3 % measurement error
-    assert max(errors) < 2e-3
+    errors, trusted = np.array(errors), np.array(trusted)
+    assert trusted.mean() > 0.9
+    assert errors[trusted].max() < 2e-3
+    assert np.median(errors[trusted]) < 1e-4
 
 
-def test_model_I_has_no_hysteresis_anywhere_on_the_table():
-    h = load_emulator(MODEL_I).h
-    assert np.nanmax(np.abs(h)) < 1e-4
-    # the fast method found a value at (nearly) every node
-    assert np.count_nonzero(np.isfinite(h)) >= 0.98 * h.size
+def test_model_I_has_no_hysteresis():
+    """Why model I declares hysteretic = False: over the table's domain the fast method
+    finds V_c(up) = V_H to its tolerance."""
+    rng = np.random.default_rng(11)
+    widths = []
+    for x, y in zip(rng.uniform(-5.0, 2.0, 12), rng.uniform(-1.0, 4.0, 12), strict=True):
+        nd = nd_from_coordinates(MODEL_I, x, y)
+        vh = MODEL_I.hopf_velocity(nd.tau, nd.alpha)
+        up, _ = critical_velocity_up(MODEL_I, nd, tol=1e-6 * vh)
+        widths.append(up / vh - 1.0)
+    assert max(abs(w) for w in widths) < 1e-4
+    assert not MODEL_I.hysteretic and load_emulator(MODEL_I) is None
 
 
 def test_model_II_is_hysteretic_on_the_table():
-    """V_c(up) > V_H for model II (subcritical Hopf). At the corner tau~ = 100,
-    s - 1 = 0.03 the return-map search misses the cycle and falls back to V_H
-    (h = 0): a known limitation close to k_max, see calib.analysis.transitions."""
+    """V_c(up) > V_H for model II (subcritical Hopf), the loop closing towards k_max: h is
+    zero only at nodes within about 6 % of k_max (s - 1 <= 10^-1.25)."""
     emu = load_emulator(MODEL_II)
     h = emu.h
     assert np.all(np.isfinite(h)) and np.all(h >= 0)
     zero = np.argwhere(h == 0)
-    assert [(emu.log_tau[i], emu.log_s1[j]) for i, j in zero] in ([], [(2.0, -1.5)])
+    assert all(emu.log_s1[j] <= -1.25 for _, j in zero)
+    assert h[:, emu.log_s1 >= -1.0].min() > 0
 
 
 def test_outside_the_table_is_reported():
