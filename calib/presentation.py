@@ -1,219 +1,680 @@
 """How calib writes numbers and results as text: one style everywhere.
 
 * A value with an error is rounded so that the error has two significant figures and
-  the value the same last decimal: ``3.755 ± 0.050``, ``(6.55 ± 0.07) × 10^5``.
-* An interval is written ``median [low, high]`` with the precision its half-widths
-  need.
+  the value the same last decimal: ``3.755 ± 0.050``, ``(6.55 ± 0.07) × 10^5``,
+  ``480 ± 920``.
+* An interval is written ``median [low, high] unit`` with the precision its smaller
+  half-width needs: ``2.37 [1.92, 2.75] s``; a value beside it (a best fit) is written
+  to the same precision (:func:`format_at`).
+* A number alone keeps ``figures`` significant figures, without trailing zeros:
+  ``0.475``, ``6.555 × 10^5``. Magnitudes outside [1e-3, 1e5) take a power of ten.
+* A relative change is a signed percentage: ``+25.5 %``.
 * A parameter is shown the way its law declares (:class:`calib.laws.Display`): the
-  melting length 1/alpha in um (as the paper states it), with the SI value beside
-  it where it is the fitted quantity.
+  melting length 1/alpha in µm (as the paper states it), with the fitted quantity in
+  SI beside it (:class:`ParameterView`).
 
 :func:`summary_text` is the terminal summary of a :class:`calib.results.FitResult`;
-the HTML report uses the same formatters.
+the HTML and Markdown reports use the same formatters and the same checks
+(:func:`convergence_problems`, :func:`evidence_disagreements`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
 
-#: values shown without an exponent when their magnitude lies in [1e-3, 1e5)
+__all__ = [
+    "EVIDENCE_MIN_NATS",
+    "EVIDENCE_N_SIGMA",
+    "PLAIN_RANGE",
+    "STAGE_WORDS",
+    "ParameterView",
+    "convergence_checks",
+    "convergence_problems",
+    "evidence_disagreements",
+    "format_at",
+    "format_bounds",
+    "format_interval",
+    "format_measurement",
+    "format_number",
+    "format_percent",
+    "format_range",
+    "law_views",
+    "pretty_unit",
+    "shown",
+    "shown_interval",
+    "summary_text",
+    "view_of",
+]
+
+#: values shown without a power of ten when their magnitude lies in [1e-3, 1e5)
 PLAIN_RANGE = (1e-3, 1e5)
+#: significant figures of an error (and of the half-width of an interval)
+ERROR_FIGURES = 2
+#: what a number that is missing or not finite is shown as
+NOT_AVAILABLE = "n/a"
+#: the estimator stages, as a reader calls them
+STAGE_WORDS = {"analytic": "closed form", "simulation": "simulation-refined"}
+
+# Two ln Z estimates disagree when they differ by more than 3 combined standard errors
+# and by more than 1 nat: below 1 nat (a Bayes factor of e) Kass & Raftery (1995) call
+# the evidence "not worth more than a bare mention", so a smaller gap changes no verdict.
+EVIDENCE_N_SIGMA = 3.0
+EVIDENCE_MIN_NATS = 1.0
 
 
-def _decimals_for(error: float, figures: int = 2) -> int:
-    """Decimals that give ``error`` ``figures`` significant figures."""
-    return figures - 1 - math.floor(math.log10(abs(error)))
+# ----------------------------------------------------------------------------------------
+# numbers
 
 
-def format_number(value: float, figures: int = 4) -> str:
-    """A number alone, to ``figures`` significant figures ('n/a' when not finite)."""
-    if value is None or not math.isfinite(value):
-        return "n/a"
+def _finite(value: Any) -> bool:
+    return (
+        value is not None
+        and not isinstance(value, bool)
+        and isinstance(value, int | float)
+        and math.isfinite(value)
+    )
+
+
+def exponent_of(magnitude: float) -> int:
+    """The power of ten a number of this magnitude is written with (0: plain)."""
+    magnitude = abs(magnitude)
+    if magnitude == 0 or PLAIN_RANGE[0] <= magnitude < PLAIN_RANGE[1]:
+        return 0
+    return math.floor(math.log10(magnitude))
+
+
+def _decimals(precision: float, figures: int = ERROR_FIGURES) -> int:
+    """Decimals that give ``precision`` ``figures`` significant figures (may be < 0)."""
+    return figures - 1 - math.floor(math.log10(abs(precision)))
+
+
+def _fixed(value: float, decimals: int) -> str:
+    """``value`` rounded to ``decimals`` (negative: to tens, hundreds, ...)."""
+    if decimals < 0:
+        value = round(value, decimals)
+        decimals = 0
+    text = f"{value:.{decimals}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
+def _strip_zeros(text: str) -> str:
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
+def _with_power(body: str, exponent: int, unit: str, group: bool) -> str:
+    suffix = f" {pretty_unit(unit)}" if unit else ""
+    if not exponent:
+        return body + suffix
+    body = f"({body})" if group else body
+    return f"{body} × 10^{exponent}{suffix}"
+
+
+def format_number(value: Any, figures: int = 4) -> str:
+    """A number alone, to ``figures`` significant figures, trailing zeros dropped.
+
+    >>> format_number(0.47500), format_number(655512.3), format_number(12)
+    ('0.475', '6.555 × 10^5', '12')
+    """
+    if not _finite(value):
+        return NOT_AVAILABLE
+    if isinstance(value, int) and abs(value) < PLAIN_RANGE[1]:
+        return str(value)
+    value = float(value)
     if value == 0:
         return "0"
-    magnitude = abs(value)
-    if PLAIN_RANGE[0] <= magnitude < PLAIN_RANGE[1]:
-        decimals = max(figures - 1 - math.floor(math.log10(magnitude)), 0)
-        return f"{value:.{decimals}f}"
-    exponent = math.floor(math.log10(magnitude))
-    return f"{value / 10**exponent:.{figures - 1}f} × 10^{exponent}"
+    exponent = exponent_of(value)
+    scaled = value / 10.0**exponent
+    decimals = max(figures - 1 - math.floor(math.log10(abs(scaled))), 0)
+    return _with_power(_strip_zeros(_fixed(scaled, decimals)), exponent, "", group=False)
 
 
-def format_measurement(value: float, error: float | None, unit: str = "") -> str:
-    """``value ± error [unit]`` with the error to two significant figures."""
-    suffix = f" {unit}" if unit else ""
-    if value is None or not math.isfinite(value):
-        return "n/a"
-    if error is None or not (math.isfinite(error) and error > 0):
-        return format_number(value) + suffix
-    magnitude = max(abs(value), abs(error))
-    if PLAIN_RANGE[0] <= magnitude < PLAIN_RANGE[1]:
-        decimals = max(_decimals_for(error), 0)
-        return f"{value:.{decimals}f} ± {error:.{decimals}f}{suffix}"
-    exponent = math.floor(math.log10(magnitude))
-    scaled_v, scaled_e = value / 10**exponent, error / 10**exponent
-    decimals = max(_decimals_for(scaled_e), 0)
-    return f"({scaled_v:.{decimals}f} ± {scaled_e:.{decimals}f}) × 10^{exponent}{suffix}"
+def format_measurement(value: Any, error: Any = None, unit: str = "") -> str:
+    """``value ± error unit`` with the error to two significant figures.
+
+    Without a finite positive error the value is written alone (:func:`format_number`).
+
+    >>> format_measurement(3.7551, 0.0502, "s"), format_measurement(6.555e5, 7.0e3)
+    ('3.755 ± 0.050 s', '(6.555 ± 0.070) × 10^5')
+    """
+    if not _finite(value):
+        return NOT_AVAILABLE
+    if not (_finite(error) and error > 0):
+        return _with_power(format_number(value), 0, unit, group=False)
+    exponent = exponent_of(max(abs(value), abs(error)))
+    scale = 10.0**exponent
+    decimals = _decimals(error / scale)
+    body = f"{_fixed(value / scale, decimals)} ± {_fixed(error / scale, decimals)}"
+    return _with_power(body, exponent, unit, group=True)
 
 
-def format_interval(median: float, low: float, high: float, unit: str = "") -> str:
-    """``median [low, high] unit`` to the precision of the smaller half-width."""
-    suffix = f" {unit}" if unit else ""
-    values = (median, low, high)
-    if not all(v is not None and math.isfinite(v) for v in values):
-        return format_number(median) + suffix
-    half = min(abs(median - low), abs(high - median))
-    if not half > 0:
-        half = max(abs(high - low), abs(median) * 1e-6, 1e-300)
-    magnitude = max(abs(v) for v in values)
-    if PLAIN_RANGE[0] <= magnitude < PLAIN_RANGE[1]:
-        d = max(_decimals_for(half), 0)
-        return f"{median:.{d}f} [{low:.{d}f}, {high:.{d}f}]{suffix}"
-    exponent = math.floor(math.log10(magnitude))
-    scaled = [v / 10**exponent for v in values]
-    d = max(_decimals_for(half / 10**exponent), 0)
-    return f"{scaled[0]:.{d}f} [{scaled[1]:.{d}f}, {scaled[2]:.{d}f}] × 10^{exponent}{suffix}"
+def _interval_precision(median: float, low: float, high: float) -> float:
+    halves = [h for h in (median - low, high - median) if h > 0]
+    if halves:
+        return min(halves)
+    spread = abs(high - low)
+    return spread if spread > 0 else (abs(median) * 1e-2 or 1.0)
 
 
-def format_percent(fraction: float) -> str:
-    """A signed relative change, e.g. ``+25.5 %``."""
-    if fraction is None or not math.isfinite(fraction):
-        return "n/a"
-    return f"{100 * fraction:+.1f} %"
+def format_interval(median: Any, low: Any, high: Any, unit: str = "") -> str:
+    """``median [low, high] unit`` to the precision of the smaller half-width.
+
+    >>> format_interval(2.3702, 1.9213, 2.7499, "s")
+    '2.37 [1.92, 2.75] s'
+    """
+    if not all(_finite(v) for v in (median, low, high)):
+        return format_measurement(median, None, unit)
+    precision = _interval_precision(median, low, high)
+    exponent = exponent_of(median or max(abs(low), abs(high)))
+    scale = 10.0**exponent
+    d = _decimals(precision / scale)
+    body = f"{_fixed(median / scale, d)} [{_fixed(low / scale, d)}, {_fixed(high / scale, d)}]"
+    return _with_power(body, exponent, unit, group=False)
+
+
+def format_bounds(low: Any, high: Any, unit: str = "", precision: float | None = None) -> str:
+    """``[low, high] unit``, to ``precision`` (default: a hundredth of the width)."""
+    if not (_finite(low) and _finite(high)):
+        return NOT_AVAILABLE
+    precision = precision or (abs(high - low) / 10 or abs(low) * 1e-3 or 1.0)
+    exponent = exponent_of(max(abs(low), abs(high)))
+    scale = 10.0**exponent
+    d = _decimals(precision / scale)
+    body = f"[{_fixed(low / scale, d)}, {_fixed(high / scale, d)}]"
+    return _with_power(body, exponent, unit, group=False)
+
+
+def format_range(low: Any, high: Any, figures: int = 4) -> str:
+    """``low to high``, both with a power of ten if either needs one:
+    ``1 × 10^4 to 1 × 10^8``, ``0.01 to 100``."""
+    if not (_finite(low) and _finite(high)):
+        return f"{format_number(low)} to {format_number(high)}"
+    if exponent_of(low) or exponent_of(high):
+        return f"{_scientific(low, figures)} to {_scientific(high, figures)}"
+    return f"{format_number(low, figures)} to {format_number(high, figures)}"
+
+
+def _scientific(value: float, figures: int) -> str:
+    if value == 0:
+        return "0"
+    exponent = math.floor(math.log10(abs(value)))
+    scaled = value / 10.0**exponent
+    return f"{_strip_zeros(_fixed(scaled, figures - 1))} × 10^{exponent}"
+
+
+def format_at(
+    value: Any, precision: float | None, unit: str = "", reference: float | None = None
+) -> str:
+    """``value`` to the decimals a ``precision`` (an error, a half-width) calls for,
+    with the power of ten of ``reference`` (default: of the value itself)."""
+    if not _finite(value):
+        return NOT_AVAILABLE
+    if not (_finite(precision) and precision > 0):
+        return format_measurement(value, None, unit)
+    exponent = exponent_of(reference if _finite(reference) and reference else value)
+    scale = 10.0**exponent
+    return _with_power(_fixed(value / scale, _decimals(precision / scale)), exponent, unit, False)
+
+
+def format_percent(fraction: Any) -> str:
+    """A signed relative change: ``+25.5 %``, ``-0.043 %``, ``+1.9 × 10^-5 %``."""
+    if not _finite(fraction):
+        return NOT_AVAILABLE
+    percent = 100.0 * fraction
+    if percent != 0 and abs(percent) < 0.1:
+        text = format_number(percent, 2)
+        return f"{'' if text.startswith('-') else '+'}{text} %"
+    return f"{percent:+.1f} %"
+
+
+#: unit spellings of calib (pint-parsable) and how a reader writes them
+_PRETTY_UNITS = (("um", "µm"), ("*", "·"), ("degC", "°C"))
+
+
+def pretty_unit(unit: str) -> str:
+    """A unit as a reader writes it: ``um/s`` -> ``µm/s``, ``N*s/m`` -> ``N·s/m``."""
+    text = unit or ""
+    for plain, pretty in _PRETTY_UNITS:
+        text = text.replace(plain, pretty)
+    return text
 
 
 # ----------------------------------------------------------------------------------------
 # parameters as their laws declare
 
 
-def shown(spec, value: float, error: float | None = None):
-    """(label, number, error, unit) of a parameter as its law displays it.
+@dataclass(frozen=True)
+class ParameterView:
+    """How one parameter is shown: its law's display convention beside its SI value.
 
-    An inverse display (1/alpha) propagates the error to first order.
+    Attributes
+    ----------
+    name : str
+        The parameter (summary key, option name), e.g. ``alpha``.
+    unit : str
+        SI unit of the fitted quantity ('' dimensionless).
+    display : calib.laws.Display or None
+        The law's convention (e.g. 1/alpha in um); None: the SI value as it is.
+    scale : {'linear', 'log'}
+        How fits and samplers move it ('log': in log10).
+    description : str
+        The law's one-line description ('' when unknown).
     """
-    display = spec.display
-    if display is None:
-        return spec.name, value, error, spec.unit
-    number = display.convert(value)
-    err = None
-    if error is not None and math.isfinite(error) and value:
-        err = abs(number) * abs(error / value) if display.inverse else error * display.factor
-    return display.label or spec.name, number, err, display.unit
+
+    name: str
+    unit: str
+    display: Any = None
+    scale: str = "linear"
+    description: str = ""
+
+    @property
+    def label(self) -> str:
+        """What the reader sees, e.g. ``1/alpha``."""
+        return (self.display.label if self.display is not None else "") or self.name
+
+    @property
+    def shown_unit(self) -> str:
+        return self.display.unit if self.display is not None else self.unit
+
+    @property
+    def converted(self) -> bool:
+        """Whether the shown value differs from the SI value of the fitted quantity."""
+        d = self.display
+        return d is not None and (d.inverse or d.factor != 1.0 or d.unit != self.unit)
+
+    @property
+    def inverse(self) -> bool:
+        return self.display is not None and bool(self.display.inverse)
+
+    def to_shown(self, values):
+        """SI value(s) -> shown value(s) (array-friendly)."""
+        return self.display.convert(values) if self.display is not None else values
+
+    @property
+    def heading(self) -> str:
+        """``1/alpha [µm]``."""
+        unit = pretty_unit(self.shown_unit)
+        return f"{self.label} [{unit}]" if unit else self.label
+
+    @property
+    def si_heading(self) -> str:
+        """``alpha [1/m]``."""
+        unit = pretty_unit(self.unit)
+        return f"{self.name} [{unit}]" if unit else self.name
+
+    def shown_error(self, value: float, error: float | None) -> float | None:
+        """The error of the shown value (first order for an inverse display)."""
+        if not (_finite(error) and _finite(value)) or value == 0:
+            return None
+        if self.inverse:
+            return abs(self.to_shown(value)) * abs(error / value)
+        return abs(error * (self.display.factor if self.display is not None else 1.0))
+
+    def measurement(self, value: float, error: float | None = None, unit: bool = True) -> str:
+        """The shown ``value ± error`` (with the shown unit when ``unit``)."""
+        if not _finite(value):
+            return NOT_AVAILABLE
+        shown_value = self.to_shown(value) if value != 0 or not self.inverse else math.inf
+        return format_measurement(
+            shown_value, self.shown_error(value, error), self.shown_unit if unit else ""
+        )
+
+    def si_measurement(self, value: float, error: float | None = None, unit: bool = True) -> str:
+        return format_measurement(value, error, self.unit if unit else "")
+
+    def interval(self, median: float, low: float, high: float, unit: bool = True) -> str:
+        """The shown ``median [low, high]`` (an inverse display swaps the ends)."""
+        m, lo, hi = self._shown_triple(median, low, high)
+        return format_interval(m, lo, hi, self.shown_unit if unit else "")
+
+    def si_interval(self, median: float, low: float, high: float, unit: bool = True) -> str:
+        return format_interval(median, low, high, self.unit if unit else "")
+
+    def _shown_triple(self, median, low, high):
+        if self.display is None:
+            return median, low, high
+        m, a, b = (self.to_shown(v) for v in (median, low, high))
+        return (m, b, a) if self.inverse else (m, a, b)
+
+    def at_precision_of(self, value, median, low, high, si: bool = False) -> str:
+        """``value`` (e.g. a best fit) at the precision of the interval it stands beside."""
+        if si:
+            m, lo, hi, v, unit = median, low, high, value, self.unit
+        else:
+            m, lo, hi = self._shown_triple(median, low, high)
+            v, unit = (self.to_shown(value) if _finite(value) else value), self.shown_unit
+        if not all(_finite(x) for x in (m, lo, hi)):
+            return format_measurement(v, None, unit)
+        return format_at(v, _interval_precision(m, lo, hi), unit, reference=m)
+
+    def prior_text(self, prior) -> str:
+        """A prior (:class:`calib.laws.PriorSpec`) in SI, with the shown range beside it."""
+        dist = getattr(prior, "dist", "?")
+        unit = pretty_unit(self.unit)
+        suffix = f" {unit}" if unit else ""
+        low, high = getattr(prior, "low", None), getattr(prior, "high", None)
+        if low is not None and high is not None:
+            text = f"{dist} from {format_range(low, high)}{suffix}"
+            if self.converted:
+                a, b = sorted((self.to_shown(low), self.to_shown(high)))
+                text += f" ({self.label} from {format_range(a, b)} {pretty_unit(self.shown_unit)})"
+            return text
+        mu, sigma = getattr(prior, "mu", None), getattr(prior, "sigma", None)
+        return f"{dist}, mean {format_number(mu)}{suffix}, sd {format_number(sigma)}{suffix}"
+
+    def value_text(self, value: float) -> str:
+        """A value in SI, with the shown value beside it when they differ."""
+        text = format_measurement(value, None, self.unit)
+        if self.converted and _finite(value) and value != 0:
+            text += f" ({self.label} = {self.measurement(value)})"
+        return text
+
+
+def view_of(spec) -> ParameterView:
+    """The view of a :class:`calib.laws.ParameterSpec` (or any object with ``name``,
+    ``unit`` and optionally ``display``, ``scale``, ``description``)."""
+    return ParameterView(
+        name=spec.name,
+        unit=getattr(spec, "unit", "") or "",
+        display=getattr(spec, "display", None),
+        scale=getattr(spec, "scale", "linear"),
+        description=getattr(spec, "description", ""),
+    )
+
+
+def law_views(law, names: Iterable[str], units: Mapping[str, str] | None = None):
+    """Views of parameters ``names`` of ``law`` (None: a law this calib does not know);
+    a name the law does not declare (a noise parameter) gets a plain view in
+    ``units[name]``."""
+    units = dict(units or {})
+    views = {}
+    specs = {s.name: s for s in law.specs} if law is not None else {}
+    for name in names:
+        spec = specs.get(name)
+        plain = ParameterView(name, units.get(name, ""))
+        views[name] = view_of(spec) if spec is not None else plain
+    return views
+
+
+def shown(spec, value: float, error: float | None = None):
+    """(label, number, error, unit) of a parameter as its law displays it."""
+    view = view_of(spec)
+    number = view.to_shown(value)
+    return view.label, number, view.shown_error(value, error), view.shown_unit
 
 
 def shown_interval(spec, median: float, low: float, high: float):
     """(label, median, low, high, unit) as displayed (an inverse display swaps the ends)."""
-    display = spec.display
-    if display is None:
-        return spec.name, median, low, high, spec.unit
-    m, a, b = (display.convert(v) for v in (median, low, high))
-    lo, hi = (b, a) if display.inverse else (a, b)
-    return display.label or spec.name, m, lo, hi, display.unit
+    view = view_of(spec)
+    m, lo, hi = view._shown_triple(median, low, high)
+    return view.label, m, lo, hi, view.shown_unit
 
 
-def _spec_of(law, name: str):
-    for s in law.specs:
-        if s.name == name:
-            return s
-    return None
+# ----------------------------------------------------------------------------------------
+# what the run's checks found
+
+
+@dataclass(frozen=True)
+class Check:
+    """One convergence check as recorded by the fit."""
+
+    name: str
+    passed: bool | None
+    message: str
+
+
+def convergence_checks(model) -> list[Check]:
+    """The convergence checks recorded for one law (``diagnostics.extra["convergence"]``).
+
+    Reads ``{"checks": {name: {"passed": bool, "message": str, ...}}}`` (the layout of
+    ``calib.bayes.diagnostics.ConvergenceReport.to_dict``); a check given as a bare
+    bool or text is accepted too. Empty when the run recorded none.
+    """
+    node = getattr(model.diagnostics, "extra", {}).get("convergence")
+    if not isinstance(node, Mapping):
+        return []
+    checks = node.get("checks", node)
+    if not isinstance(checks, Mapping):
+        return []
+    out = []
+    for name, check in checks.items():
+        if isinstance(check, Mapping):
+            passed = check.get("passed", check.get("ok"))
+            message = check.get("message", "")
+        elif isinstance(check, bool):
+            passed, message = check, ""
+        else:
+            passed, message = None, str(check)
+        out.append(Check(str(name), passed if isinstance(passed, bool) else None, str(message)))
+    return out
+
+
+def convergence_problems(model) -> list[str]:
+    """Why one law's posterior and evidence are not to be trusted (empty: converged).
+
+    The messages of the failed checks when the run recorded them, else the sampler's
+    and the evidence ladder's own messages.
+    """
+    failed = [c for c in convergence_checks(model) if c.passed is False]
+    if failed:
+        return [f"{c.name}: {c.message}" if c.message else c.name for c in failed]
+    if model.converged:
+        return []
+    diag = model.diagnostics
+    out = [m for m in (diag.message, diag.evidence_message) if m]
+    return out or ["the run recorded it as not converged"]
+
+
+def _estimates_of_evidence(model) -> list[tuple[str, float, float]]:
+    """(method, ln Z, standard error) of every evidence estimate recorded (error 0:
+    none stated)."""
+    ev = model.evidence
+    out = [("thermodynamic integration", ev.thermodynamic.value, ev.thermodynamic.err)]
+    out.append(("stepping stone", ev.stepping_stone.value, ev.stepping_stone.err))
+    if ev.laplace is not None:
+        out.append(("Laplace", ev.laplace, 0.0))
+    return [(name, float(v), float(e) if _finite(e) else 0.0) for name, v, e in out if _finite(v)]
+
+
+def evidence_disagreements(model) -> list[str]:
+    """Pairs of ln Z estimates of one law that differ beyond their errors.
+
+    Two estimates disagree when they differ by more than ``EVIDENCE_N_SIGMA`` combined
+    standard errors and by more than ``EVIDENCE_MIN_NATS``. The Laplace approximation
+    states no error: it disagrees with another estimate when it lies outside that
+    estimate's own 3-sigma range (and more than 1 nat away). BIC is an order-of-
+    magnitude approximation and is not compared.
+    """
+    checks = [c for c in convergence_checks(model) if c.name == "evidence"]
+    if checks and checks[0].passed is False and checks[0].message:
+        return [checks[0].message]
+    estimates = _estimates_of_evidence(model)
+    out = []
+    for i, (name_a, a, err_a) in enumerate(estimates):
+        for name_b, b, err_b in estimates[i + 1 :]:
+            combined = math.hypot(err_a, err_b)
+            gap = abs(a - b)
+            if gap > EVIDENCE_MIN_NATS and gap > EVIDENCE_N_SIGMA * combined:
+                sigmas = f"{gap / combined:.0f} combined errors" if combined > 0 else "no error"
+                out.append(
+                    f"{name_a} ({format_measurement(a, err_a or None)}) and {name_b} "
+                    f"({format_measurement(b, err_b or None)}) differ by "
+                    f"{format_number(gap, 3)} nats ({sigmas})"
+                )
+    return out
+
+
+def bayes_factor_is_decided(record) -> bool:
+    """Whether |ln B| exceeds its error (else the run does not tell the laws apart)."""
+    return _finite(record.log) and (not _finite(record.err) or abs(record.log) > record.err)
 
 
 # ----------------------------------------------------------------------------------------
 # the terminal summary
 
 
+def _law(key: str):
+    from calib.errors import InputError
+    from calib.laws import get_law
+
+    try:
+        return get_law(key)
+    except InputError:
+        return None
+
+
 def summary_text(result) -> str:
     """A readable fit summary for the terminal."""
-    from calib.laws import get_law
-    from calib.laws.base import ParameterSpec
-
     lines = [f"calib {result.calib_version} -- seed {result.seed}"]
     for f in result.files:
         lines.append(f"  data: {f.path} ({f.kind}, {f.n_rows} rows)")
     for key in result.laws:
-        law = get_law(key)
-        lines.append(f"\nlaw {key}: {law.title}")
+        law = _law(key)
+        title = law.title if law is not None else "(not known to this calib)"
+        lines.append(f"\nlaw {key}: {title}")
         est = result.estimates.get(key)
         if est is not None:
             lines += _estimate_lines(law, est)
         model = result.models.get(key)
         if model is not None:
-            parts = []
-            for name, p in model.parameters.items():
-                spec = _spec_of(law, name) or ParameterSpec(
-                    name, "dimensionless", name, role="header"
-                )
-                label, m, lo, hi, unit = shown_interval(spec, p.median, p.q025, p.q975)
-                parts.append(f"{label} = {format_interval(m, lo, hi, unit)}")
-            lines.append("  posterior (median [95 %]): " + "; ".join(parts))
-            ev = model.evidence
-            lines.append(
-                f"  ln Z = {format_measurement(model.log_evidence, model.log_evidence_err)} "
-                f"(stepping stone {format_number(ev.stepping_stone.value, 6)}, Laplace "
-                f"{format_number(ev.laplace, 6)}, BIC {format_number(ev.bic, 6)})"
-                + ("" if model.converged else "   NOT CONVERGED")
-            )
+            lines += _model_lines(law, model)
     if result.power_law is not None:
-        pl = result.power_law
-        g = pl.gamma
-        local = ", ".join(f"{k}: {format_number(v, 3)}" for k, v in pl.local_exponents.items())
-        lines.append(
-            f"\npower law V_c ∝ k^-gamma over k = {format_number(pl.k_range[0])} to "
-            f"{format_number(pl.k_range[1])} N/m: gamma = {format_measurement(g.value, g.stderr)} "
-            f"(95 %: {format_number(g.ci95[0])} to {format_number(g.ci95[1])})"
-        )
-        if local:
-            lines.append(
-                f"  each law's local exponent -d ln V_c/d ln k at the middle of that range: {local}"
-            )
+        lines += _power_law_lines(result.power_law)
     for ss in result.stop_start:
-        lines.append(_stop_start_line(ss))
+        lines += _stop_start_lines(ss)
     for key, bf in result.bayes_factors.items():
         a, b = key.split("_vs_", 1)
-        lines.append(f"\nln B({a} vs {b}) = {format_measurement(bf.log, bf.err)}: {bf.wording}")
+        decided = "" if bayes_factor_is_decided(bf) else " (its error exceeds it: not decided)"
+        lines.append(
+            f"\nln B({a} vs {b}) = {format_measurement(bf.log, bf.err)}: {bf.wording}{decided}"
+        )
     for w in result.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines)
 
 
 def _estimate_lines(law, est) -> list[str]:
-    names = list(est["simulation"].parameters) if "simulation" in est.stages else []
-    specs = [_spec_of(law, n) for n in names]
-    heads = []
-    for spec in specs:
-        label, _, _, unit = shown(spec, 1.0)
-        heads.append(f"{label} [{unit}]" if unit else label)
-    lines = ["  " + f"{'stage':<12}" + "".join(f"{h:>24}" for h in heads) + f"{'chi2/n':>12}"]
+    stages = list(est.stages.values())
+    names = list(stages[-1].parameters) if stages else []
+    views = law_views(law, names)
+    columns = []  # (heading, view, si)
+    for name in names:
+        view = views[name]
+        columns.append((view.heading, view, False))
+        if view.converted:
+            columns.append((view.si_heading, view, True))
+    width = 26
+    headings = "".join(f"{h:>{width}}" for h, _, _ in columns)
+    lines = ["  " + f"{'estimate':<19}" + headings + "  chi2/points"]
     for stage, fit in est.stages.items():
         cells = []
-        for spec in specs:
-            e = fit.parameters[spec.name]
-            _, v, err, _ = shown(spec, e.value, e.stderr)
-            cells.append(f"{format_measurement(v, err):>24}")
-        lines.append(f"  {stage:<12}" + "".join(cells) + f"{fit.chi2:>8.1f}/{fit.n_points}")
+        for _, view, si in columns:
+            e = fit.parameters.get(view.name)
+            if e is None:
+                cells.append(f"{'-':>{width}}")
+                continue
+            text = (
+                view.si_measurement(e.value, e.stderr, unit=False)
+                if si
+                else view.measurement(e.value, e.stderr, unit=False)
+            )
+            cells.append(f"{text:>{width}}")
+        lines.append(
+            f"  {STAGE_WORDS.get(stage, stage):<19}"
+            + "".join(cells)
+            + f"  {format_number(fit.chi2, 4)}/{fit.n_points}"
+        )
     if est.shift:
         lines.append(
-            "  shift (simulation vs closed form): "
+            "  shift (simulation-refined vs closed form): "
             + ", ".join(f"{n} {format_percent(v)}" for n, v in est.shift.items())
         )
     return lines
 
 
-def _stop_start_line(ss) -> str:
-    parts = [
-        f"stop-start ({ss.path}, law {ss.model}): onset tau_N = "
-        f"{format_measurement(ss.onset_time.value, ss.onset_time.stderr, 's')}"
+def _model_lines(law, model) -> list[str]:
+    views = law_views(law, model.parameters, {n: p.unit for n, p in model.parameters.items()})
+    parts = []
+    for name, p in model.parameters.items():
+        view = views[name]
+        text = f"{view.label} = {view.interval(p.median, p.q025, p.q975)}"
+        if view.converted:
+            text += f" ({view.name} = {view.si_interval(p.median, p.q025, p.q975)})"
+        parts.append(text)
+    lines = ["  posterior (median [95 %]): " + "; ".join(parts)]
+    ev = model.evidence
+    lines.append(
+        f"  ln Z = {format_measurement(model.log_evidence, model.log_evidence_err)} "
+        f"(stepping stone {format_measurement(ev.stepping_stone.value, ev.stepping_stone.err)}, "
+        f"Laplace {format_number(ev.laplace, 5)}, BIC {format_number(ev.bic, 5)})"
+    )
+    for gap in evidence_disagreements(model):
+        lines.append(f"  evidence estimates disagree: {gap}")
+    problems = convergence_problems(model)
+    if problems:
+        lines.append("  NOT CONVERGED: " + "; ".join(problems))
+    else:
+        lines.append("  converged")
+    return lines
+
+
+def _power_law_lines(pl) -> list[str]:
+    g = pl.gamma
+    lo, hi = pl.k_range
+    lines = [
+        f"\npower law V_c ∝ k^-gamma over k = {format_number(lo)} to {format_number(hi)} N/m "
+        f"({pl.n_points} points): gamma = {format_measurement(g.value, g.stderr)}, "
+        f"95 % {format_bounds(*g.ci95, precision=g.stderr)}"
     ]
+    local = {k: v for k, v in pl.local_exponents.items()}
+    if local:
+        middle = math.sqrt(lo * hi)
+        lines.append(
+            f"  local exponent -d ln V_c/d ln k at k = {format_number(middle, 3)} N/m (the "
+            "geometric middle), from each law's refined fit: "
+            + ", ".join(f"law {k} {format_number(v, 3)}" for k, v in local.items())
+        )
+        lines.append(
+            "  (V_c(k) of a law is curved, so its local slope differs from the straight-line gamma)"
+        )
+    return lines
+
+
+def stop_start_rows(ss) -> list[tuple[str, str]]:
+    """(quantity, value) of one stop-start estimate, every value with its unit and error."""
+    rows = [
+        (
+            "onset stop time tau_N (half height of the spike's step in ln t_s)",
+            format_measurement(ss.onset_time.value, ss.onset_time.stderr, "s"),
+        ),
+    ]
+    if ss.theta_at_stop is not None:
+        rows.append(("steady state before the stop theta_ss", format_number(ss.theta_at_stop)))
     if ss.tau_from_tstar is not None:
         t = ss.tau_from_tstar
-        parts.append(f"tau from t* (eq. 5) = {format_measurement(t.value, t.stderr, 's')}")
+        rows.append(
+            (
+                "tau from t*(theta_ss) = tau_N (eq. 5, the paper's estimator)",
+                format_measurement(t.value, t.stderr, "s"),
+            )
+        )
     if ss.tau_simulation is not None:
         t = ss.tau_simulation
-        parts.append(
-            f"simulation-based tau = {format_measurement(t.value, t.stderr, 's')} (the estimate)"
+        rows.append(
+            (
+                "tau fitted to the simulated stop-start protocol (the estimate)",
+                format_measurement(t.value, t.stderr, "s"),
+            )
         )
-    return "; ".join(parts)
+    return rows
+
+
+def _stop_start_lines(ss) -> list[str]:
+    lines = [f"\nstop-start ({ss.path}), law {ss.model}:"]
+    lines += [f"  {label}: {value}" for label, value in stop_start_rows(ss)]
+    return lines
 
 
 def join(items: Iterable[str]) -> str:

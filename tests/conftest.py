@@ -41,3 +41,53 @@ def pytest_collection_modifyitems(config, items):
 def rng() -> np.random.Generator:
     """A seeded generator; tests never seed globally."""
     return np.random.default_rng(20261213)
+
+
+# ----------------------------------------------------------------------------------------
+# real fit output for the report tests: `calib.fitting.run_fit` on the shipped data, with
+# small sampler settings (a few seconds each), run once per session and only when asked for
+
+
+REPORT_DATA = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data")
+#: small sampler settings: enough for every part of the output, not for convergence
+REPORT_FIT = {"walkers": 8, "max_steps": 600, "temperatures": 4, "seed": 3}
+
+
+def _report_fit(tmp_path_factory, name: str, files: list[str], **settings):
+    from calib.fitting import FitSettings, run_fit
+
+    out = tmp_path_factory.mktemp("fitted") / name
+    paths = [os.path.join(REPORT_DATA, f) for f in files]
+    # the fit's own warnings (non-convergence, k >= k_max) are expected here
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        run_fit(
+            paths,
+            FitSettings(**{**REPORT_FIT, **settings}),
+            out_dir=out,
+            command=f"calib fit {' '.join(files)} (test fixture)",
+        )
+    return out
+
+
+@pytest.fixture(scope="session")
+def fitted_vc(tmp_path_factory):
+    """Results directory of a fresh fit (estimators, posteriors, evidence, report) of
+    data/hexadecane.csv, laws I and II."""
+    return _report_fit(tmp_path_factory, "hexadecane", ["hexadecane.csv"])
+
+
+@pytest.fixture(scope="session")
+def fitted_estimators(tmp_path_factory):
+    """Results directory of an estimators-only fit (posterior=False) of data/hexadecane.csv."""
+    return _report_fit(tmp_path_factory, "estimators", ["hexadecane.csv"], posterior=False)
+
+
+@pytest.fixture(scope="session")
+def fitted_stop_start(tmp_path_factory):
+    """Results directory of a fit of data/hexadecane.csv with data/hexadecane_stopstart.csv."""
+    return _report_fit(
+        tmp_path_factory, "stopstart", ["hexadecane.csv", "hexadecane_stopstart.csv"]
+    )

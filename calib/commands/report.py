@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     )
     try:
         with lock:
-            paths = build_report(directory)
+            paths = build_report(directory, rebuilt=True)
     except OutputDirectoryInUse as exc:
         raise exc.with_remedy("wait until that run finishes; it writes the report itself") from None
     for path in paths.all():

@@ -1,6 +1,6 @@
 """The report layer: renders saved results as HTML and Markdown; never fits or simulates.
 
-    results directory --(results.load_results)--> Results
+    results directory --(results.load_results)--> SavedRun (FitResult + arrays)
                       --(content.build_content)--> ReportContent (tables, figures, text)
                       --(html.render_html / markdown.render_markdown)--> report.html, report.md
 
@@ -21,11 +21,11 @@ if TYPE_CHECKING:
 __all__ = ["ReportPaths", "build_report"]
 
 
-def build_report(directory: str | Path) -> ReportPaths:
-    """Rebuild report.html, report.md and figures/ in ``directory`` (see :mod:`.build`)."""
+def build_report(directory: str | Path, *, rebuilt: bool = False) -> ReportPaths:
+    """Write report.html, report.md and figures/ in ``directory`` (see :mod:`.build`)."""
     from calib.reporting.build import build_report as _build
 
-    return _build(directory)
+    return _build(directory, rebuilt=rebuilt)
 
 
 def __getattr__(name: str) -> Any:

@@ -40,7 +40,7 @@ class ReportPaths:
         return (*self.figures, self.markdown, self.html)
 
 
-def build_report(directory: str | Path) -> ReportPaths:
+def build_report(directory: str | Path, *, rebuilt: bool = False) -> ReportPaths:
     """Rebuild ``report.html``, ``report.md`` and ``figures/*.png`` in ``directory``.
 
     Everything is read from the saved results (``summary.json`` and the arrays beside
@@ -52,6 +52,10 @@ def build_report(directory: str | Path) -> ReportPaths:
     ----------
     directory : path-like
         A results directory written by ``calib fit``.
+    rebuilt : bool
+        True when the report is rebuilt from saved results (``calib report``) rather
+        than written by the fit that made them; the report then says when it was
+        rebuilt.
 
     Returns
     -------
@@ -60,10 +64,11 @@ def build_report(directory: str | Path) -> ReportPaths:
     Raises
     ------
     calib.errors.CalibError
-        When the directory or its ``summary.json`` is missing or unreadable.
+        When the directory or its ``summary.json`` is missing or unreadable (not a
+        :class:`calib.results.FitResult` of this schema).
     """
     directory = Path(directory)
-    content: ReportContent = build_content(load_results(directory))
+    content: ReportContent = build_content(load_results(directory), rebuilt=rebuilt)
     html = render_html(content)
     markdown = render_markdown(content, figure_dir=FIGURE_DIR)
 

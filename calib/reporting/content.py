@@ -1,9 +1,17 @@
 """What a report says, independent of how it is rendered.
 
-:func:`build_content` turns :class:`~calib.reporting.results.Results` into a
+:func:`build_content` turns a :class:`~calib.reporting.results.SavedRun` (the typed
+:class:`~calib.results.FitResult` and the arrays beside it) into a
 :class:`ReportContent`: sections of tables, figures (PNG bytes), paragraphs and
 alerts, all text plain and unescaped. The HTML and Markdown renderers walk the same
 content, so both files say the same thing; escaping is theirs to do.
+
+Nothing here knows a law by name. Laws come in the order of ``result.laws``, each
+with its colour (:func:`calib.reporting.style.law_colour`); parameter labels, units
+and display conventions come from the laws' declarations
+(:class:`calib.presentation.ParameterView`), so 1/alpha is shown in µm as the paper
+states it, with the fitted alpha in 1/m beside it. Every number is written by
+:mod:`calib.presentation`.
 """
 
 from __future__ import annotations
@@ -11,16 +19,20 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import json
-import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any, ClassVar
 
+import numpy as np
 import pandas as pd
 
 from calib import __version__
+from calib import presentation as fmt
+from calib.presentation import STAGE_WORDS, ParameterView, format_measurement
 from calib.reporting import figures
-from calib.reporting.results import MODELS, Results, finite
+from calib.reporting.results import SavedRun
+from calib.reporting.style import law_colour
 
 __all__ = [
     "Alert",
@@ -33,32 +45,43 @@ __all__ = [
     "build_content",
     "format_number",
     "format_value_error",
-    "kass_raftery_wording",
 ]
 
 MISSING = "—"
 
-#: units of the estimator quantities in ``summary["estimates"]`` (SI)
-ESTIMATE_UNITS = {
-    "tau": "s",
-    "alpha": "1/m",
-    "onset_time": "s",
-    "tau_from_tstar": "s",
-    "tau_simulation": "s",
-    "gamma": "",
-}
-
 #: sample columns that are bookkeeping, not parameters
-NON_PARAMETER_COLUMNS = {
-    "log_likelihood",
-    "log_prior",
-    "log_posterior",
-    "log_prob",
-    "walker",
-    "step",
+NON_PARAMETER_COLUMNS = {"log_likelihood", "log_prior", "log_posterior", "log_prob", "walker"}
+
+KASS_RAFTERY = "R. E. Kass and A. E. Raftery, J. Am. Stat. Assoc. 90, 773 (1995)"
+
+#: references of the report layer's footer when a report names none
+DEFAULT_REFERENCES = (
+    "A. A. Batista and J. M. Carlson, Phys. Rev. E 58, 4985 (1998)",
+    "J. M. Carlson and A. A. Batista, Phys. Rev. E 53, 4153 (1996)",
+)
+
+#: the run settings, as a reader calls them (unit in brackets where there is one)
+SETTING_WORDS = {
+    "models": "friction laws fitted, in this order",
+    "walkers": "walkers per ensemble",
+    "max_steps": "step cap of every chain [steps]",
+    "n_tau": "chain length required to stop [autocorrelation times]",
+    "temperatures": "rungs of the thermodynamic-integration ladder",
+    "exponent": "ladder spacing: beta_i = (i/(K - 1))^exponent",
+    "seed": "seed of every random draw",
+    "workers": "local worker processes (— : serial)",
+    "scheduler": "dask scheduler (— : none)",
+    "resume": "continued from saved chains",
+    "posterior": "posteriors and evidence computed",
 }
 
-KASS_RAFTERY = "Kass & Raftery, J. Am. Stat. Assoc. 90, 773 (1995)"
+#: diagnostics.extra entries written by the fit, as a reader calls them
+EXTRA_WORDS = {
+    "stop_start_surrogate_error": (
+        "stop-start surrogate against direct simulation at the posterior median"
+    ),
+    "stop_start_outside_box": "stop-start evaluations outside the surrogate's box",
+}
 
 
 # --------------------------------------------------------------------------- blocks
@@ -74,11 +97,15 @@ class Paragraph:
 
 @dataclass(frozen=True)
 class Alert:
-    """A message the reader must not miss; ``level`` is "warning" or "error"."""
+    """A message the reader must not miss; ``level`` is "ok", "warning" or "error"."""
 
     kind: ClassVar[str] = "alert"
     text: str
     level: str = "warning"
+
+    @property
+    def word(self) -> str:
+        return {"error": "ERROR", "ok": "OK"}.get(self.level, "Warning")
 
 
 @dataclass(frozen=True)
@@ -115,21 +142,21 @@ class FigureBlock:
 
 @dataclass(frozen=True)
 class Verdict:
-    """The model comparison: ln B(II vs I), its error and the Kass-Raftery wording."""
+    """The comparison of the laws: one headline per Bayes factor, then what the
+    reader must know to trust it (each law's convergence, disagreeing evidence)."""
 
     kind: ClassVar[str] = "verdict"
-    log_bayes_factor: float | None
-    error: float | None
-    preferred_model: str | None
-    wording: str
-    wording_source: str
+    headlines: tuple[str, ...]
+    statements: tuple[Alert, ...]
+    source: str
 
     @property
     def headline(self) -> str:
-        value = format_value_error(self.log_bayes_factor, self.error)
-        preferred = f"model {self.preferred_model} preferred" if self.preferred_model else ""
-        parts = [f"ln B(II vs I) = {value}", preferred, self.wording]
-        return " — ".join(p for p in parts if p)
+        return self.headlines[0] if self.headlines else ""
+
+    @property
+    def wording_source(self) -> str:
+        return self.source
 
 
 Block = Paragraph | Alert | Table | FigureBlock | Verdict
@@ -153,6 +180,7 @@ class ReportContent:
     verdict: Verdict | None
     alerts: tuple[Alert, ...]
     sections: tuple[Section, ...]
+    references: tuple[str, ...] = DEFAULT_REFERENCES
 
     @property
     def figures(self) -> list[FigureBlock]:
@@ -162,619 +190,999 @@ class ReportContent:
 # ----------------------------------------------------------------------- formatting
 
 
-def format_number(value: Any, digits: int = 4) -> str:
-    """A number with ``digits`` significant digits, scientific when very large or small."""
+def format_value(value: Any, digits: int = 4) -> str:
+    """Any cell value as text: numbers by :func:`calib.presentation.format_number`,
+    booleans as yes/no, None as a dash."""
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if isinstance(value, int):
-        return str(value)
-    if not isinstance(value, float):
-        return MISSING if value is None else str(value)
-    if math.isnan(value):
-        return "NaN"
-    if math.isinf(value):
-        return "∞" if value > 0 else "−∞"
-    if value == 0 or 1e-3 <= abs(value) < 1e5:
-        return f"{value:.{digits}g}"
-    return f"{value:.{digits - 1}e}"
-
-
-def format_value_error(value: Any, error: Any = None) -> str:
-    """``value ± error`` with the error to two significant digits and the value to match.
-
-    >>> format_value_error(1.23456, 0.0123)
-    '1.235 ± 0.012'
-    >>> format_value_error(2.5e6, 3.1e4)
-    '(2.500 ± 0.031)e+06'
-    """
-    v, e = finite(value), finite(error)
-    if v is None:
-        return format_number(value) if isinstance(value, float) else MISSING
-    if e is None or e <= 0:
-        return format_number(v)
-    err_exp = math.floor(math.log10(e))
-    val_exp = math.floor(math.log10(abs(v))) if v != 0 else err_exp
-    if -3 <= val_exp < 5 and err_exp >= -3:
-        decimals = max(1 - err_exp, 0)
-        return f"{v:.{decimals}f} ± {e:.{decimals}f}"
-    exp = max(val_exp, err_exp)
-    decimals = min(max(exp - err_exp + 1, 0), 12)
-    scale = 10.0**exp
-    return f"({v / scale:.{decimals}f} ± {e / scale:.{decimals}f})e{exp:+03d}"
-
-
-def _interval(pair: Any) -> str:
-    if isinstance(pair, list | tuple) and len(pair) == 2:
-        return f"[{format_number(pair[0])}, {format_number(pair[1])}]"
-    return MISSING
-
-
-def kass_raftery_wording(log_bayes_factor: float) -> str:
-    """Kass & Raftery (1995) wording for ln B of model II against model I (2 ln B scale)."""
-    two_ln_b = 2.0 * abs(log_bayes_factor)
-    favoured = "model II" if log_bayes_factor > 0 else "model I"
-    if two_ln_b < 2:
-        return f"not worth more than a bare mention (for {favoured})"
-    if two_ln_b < 6:
-        return f"positive evidence for {favoured}"
-    if two_ln_b < 10:
-        return f"strong evidence for {favoured}"
-    return f"very strong evidence for {favoured}"
-
-
-def _cell(node: Any, key: str = "value") -> str:
-    """A ``{"value", "stderr"/"err"}`` node (or a bare number) as text."""
-    if isinstance(node, dict):
-        error = node.get("stderr", node.get("err"))
-        return format_value_error(node.get(key), error)
-    return format_number(node) if node is not None else MISSING
-
-
-def _text(value: Any) -> str:
     if value is None:
         return MISSING
+    if isinstance(value, int | float):
+        return fmt.format_number(value, digits)
     if isinstance(value, str):
         return value
-    if isinstance(value, int | float | bool):
-        return format_number(value)
     return json.dumps(value, ensure_ascii=False)
 
 
-# ------------------------------------------------------------------------- sections
+def format_number(value: Any, digits: int = 4) -> str:
+    """A table cell (see :func:`format_value`); kept under this name for the paper."""
+    return format_value(value, digits)
 
 
-class _Builder:
-    """Collects sections, alerts and problems while reading :class:`Results`."""
-
-    def __init__(self, results: Results):
-        self.results = results
-        self.summary = results.summary
-        self.alerts: list[Alert] = []
-        self.problems: list[str] = list(results.problems)
-        self.missing: list[str] = list(results.missing)
-
-    def figure(
-        self, name: str, title: str, caption: str, make: Callable[[], Any]
-    ) -> FigureBlock | None:
-        """Draw one figure; a figure that cannot be drawn from the saved data is a warning."""
-        try:
-            fig = make()
-        except (KeyError, ValueError, TypeError, IndexError) as exc:
-            self.problems.append(f"figure {name!r} could not be drawn: {type(exc).__name__}: {exc}")
-            return None
-        return FigureBlock(name=name, title=title, caption=caption, png=figures.to_png(fig))
-
-    # -- the tables of data files
-
-    def vc_tables(self) -> list[tuple[str, pd.DataFrame]]:
-        return [
-            (_file_name(entry), frame)
-            for entry, frame in self.results.data
-            if frame is not None and {"k [N/m]", "Vc [m/s]"} <= set(frame.columns)
-        ]
-
-    def stop_start_tables(self) -> list[tuple[str, pd.DataFrame]]:
-        return [
-            (_file_name(entry), frame)
-            for entry, frame in self.results.data
-            if frame is not None and {"stop_time [s]", "spike [N]"} <= set(frame.columns)
-        ]
-
-    # -- sections
-
-    def run_section(self) -> Section:
-        s = self.summary
-        rows = [
-            ("calib version (run)", _text(s.get("calib_version"))),
-            ("command", _text(s.get("command"))),
-            ("seed", _text(s.get("seed"))),
-            ("created", _text(s.get("created"))),
-            ("results directory", str(self.results.directory)),
-            ("report rebuilt", f"{_now()} by calib {__version__}"),
-        ]
-        blocks: list[Block] = [Table(columns=("", ""), rows=tuple(rows), wrap_last=True)]
-        settings = s.get("settings")
-        if isinstance(settings, dict) and settings:
-            flat = _flatten(settings)
-            blocks.append(
-                Table(
-                    title="Settings",
-                    columns=("setting", "value"),
-                    wrap_last=True,
-                    rows=tuple((key, _text(value)) for key, value in flat),
-                )
-            )
-        return Section("run", "Run", tuple(blocks))
-
-    def data_section(self) -> Section:
-        files = [entry for entry, _ in self.results.data]
-        blocks: list[Block] = []
-        if files:
-            rows = []
-            for entry in files:
-                sha = entry.get("sha256")
-                metadata = entry.get("metadata")
-                meta_text = (
-                    "; ".join(f"{key} = {_metadata_value(v)}" for key, v in metadata.items())
-                    if isinstance(metadata, dict)
-                    else ""
-                )
-                rows.append(
-                    (
-                        _text(entry.get("path")),
-                        sha[:12] if isinstance(sha, str) else MISSING,
-                        _text(entry.get("kind")),
-                        _text(entry.get("n_rows")),
-                        meta_text or MISSING,
-                    )
-                )
-            blocks.append(
-                Table(
-                    title="Provenance",
-                    columns=("file", "sha256 (first 12)", "kind", "rows", "header metadata"),
-                    wrap_last=True,
-                    rows=tuple(rows),
-                )
-            )
-        else:
-            self.missing.append("summary.json lists no data files")
-        vc = self.vc_tables()
-        if vc:
-            block = self.figure(
-                "data_vc",
-                "Critical velocity against stiffness",
-                "Measured V_c(k), log-log; filled circles: stiffness sweep up, open squares: down.",
-                lambda: figures.data_vc_figure(vc),
-            )
-            blocks += [block] if block else []
-        ss = self.stop_start_tables()
-        if ss:
-            block = self.figure(
-                "data_stop_start",
-                "Stop-start spikes",
-                "Measured friction spike against stop time (log x).",
-                lambda: figures.data_stop_start_figure(ss),
-            )
-            blocks += [block] if block else []
-        if files and not vc and not ss:
-            blocks.append(
-                Paragraph("No SI copy of the data was saved, so the data are not plotted.")
-            )
-        return Section("data", "Data", tuple(blocks))
-
-    def estimator_section(self) -> Section | None:
-        estimates = self.summary.get("estimates")
-        if not isinstance(estimates, dict) or not estimates:
-            self.missing.append("summary.json has no 'estimates': no estimator tables")
-            return None
-        blocks: list[Block] = []
-        for model in MODELS:
-            node = estimates.get(model)
-            if not isinstance(node, dict):
-                continue
-            blocks += self._estimator_tables(model, node)
-        power = estimates.get("power_law")
-        if isinstance(power, dict):
-            gamma = power.get("gamma") if isinstance(power.get("gamma"), dict) else {}
-            local = power.get("local_exponents")
-            local = local if isinstance(local, dict) else {}
-            rows = [
-                ("exponent γ (V_c ∝ k^γ)", _cell(gamma), _interval(gamma.get("ci95"))),
-                ("k range [N/m]", _interval(power.get("k_range")), ""),
-            ]
-            rows += [
-                (f"local exponent of model {m}", _cell(local.get(m)), "")
-                for m in MODELS
-                if m in local
-            ]
-            blocks.append(
-                Table(
-                    title="Power law of the data",
-                    columns=("quantity", "value", "95 % interval"),
-                    rows=tuple(rows),
-                )
-            )
-        stop = estimates.get("stop_start")
-        if isinstance(stop, dict):
-            names = {
-                "onset_time": "onset time t* of the spike",
-                "tau_from_tstar": "τ from t* (closed form)",
-                "tau_simulation": "τ on the simulation",
-            }
-            rows = [
-                (label, _cell(stop.get(key)), ESTIMATE_UNITS[key])
-                for key, label in names.items()
-                if key in stop
-            ]
-            rows += [
-                (key, _cell(value), ESTIMATE_UNITS.get(key, ""))
-                for key, value in stop.items()
-                if key not in names
-            ]
-            blocks.append(
-                Table(
-                    title="Stop-start estimates",
-                    columns=("quantity", "value", "unit"),
-                    rows=tuple(rows),
-                )
-            )
-        else:
-            self.missing.append("no stop-start estimates (no stop-start data in this run)")
-        return Section("estimators", "Estimators", tuple(blocks))
-
-    def _estimator_tables(self, model: str, node: dict[str, Any]) -> list[Block]:
-        analytic = node.get("analytic") if isinstance(node.get("analytic"), dict) else {}
-        simulation = node.get("simulation") if isinstance(node.get("simulation"), dict) else {}
-        shift = node.get("shift") if isinstance(node.get("shift"), dict) else {}
-        params = [p for p in ("tau", "alpha") if p in analytic or p in simulation]
-        params += [
-            p
-            for p in {**analytic, **simulation}
-            if isinstance({**analytic, **simulation}[p], dict)
-            and "value" in {**analytic, **simulation}[p]
-            and p not in params
-        ]
-        rows = []
-        for p in params:
-            ci_a = analytic.get("ci95", {}) if isinstance(analytic.get("ci95"), dict) else {}
-            ci_s = simulation.get("ci95", {}) if isinstance(simulation.get("ci95"), dict) else {}
-            rel = finite(shift.get(p))
-            rows.append(
-                (
-                    p,
-                    ESTIMATE_UNITS.get(p, ""),
-                    _cell(analytic.get(p)),
-                    _interval(ci_a.get(p)),
-                    _cell(simulation.get(p)),
-                    _interval(ci_s.get(p)),
-                    MISSING if rel is None else f"{100 * rel:+.2f} %",
-                )
-            )
-        for key, label in (("chi2", "χ²"), ("n_points", "points"), ("aic", "AIC"), ("bic", "BIC")):
-            if key in analytic or key in simulation:
-                rows.append(
-                    (label, "", _text(analytic.get(key)), "", _text(simulation.get(key)), "", "")
-                )
-        blocks: list[Block] = [
-            Table(
-                title=f"Model {model}: closed form and simulation-refined estimates",
-                columns=(
-                    "parameter",
-                    "unit",
-                    "closed form",
-                    "95 % interval",
-                    "simulation",
-                    "95 % interval",
-                    "shift",
-                ),
-                rows=tuple(rows),
-                note="shift: relative change of the simulation-refined value from the closed form.",
-            )
-        ]
-        for label, fit in (("closed form", analytic), ("simulation", simulation)):
-            flagged = fit.get("flagged")
-            if isinstance(flagged, list) and flagged:
-                blocks.append(
-                    Alert(
-                        f"Model {model}, {label}: flagged points: " + ", ".join(map(_text, flagged))
-                    )
-                )
-        return blocks
-
-    def model_section(self, model: str, node: dict[str, Any]) -> Section:
-        blocks: list[Block] = []
-        params = node.get("parameters") if isinstance(node.get("parameters"), dict) else {}
-        if params:
-            rows = []
-            for name, p in params.items():
-                p = p if isinstance(p, dict) else {}
-                rows.append(
-                    (
-                        name,
-                        _text(p.get("unit")) if p.get("unit") else "",
-                        _text(p.get("median")),
-                        f"[{_text(p.get('q025'))}, {_text(p.get('q975'))}]",
-                        _text(p.get("best_fit")),
-                    )
-                )
-            blocks.append(
-                Table(
-                    title="Posterior",
-                    columns=("parameter", "unit", "median", "95 % interval", "best fit"),
-                    rows=tuple(rows),
-                )
-            )
-        stats = [
-            ("χ² at best fit", _text(node.get("chi2"))),
-            ("data points", _text(node.get("n_data"))),
-            ("converged", _text(node.get("converged"))),
-        ]
-        blocks.append(Table(columns=("", ""), rows=tuple(stats)))
-        if node.get("converged") is False:
-            blocks.append(
-                Alert(
-                    f"Model {model}: the MCMC did NOT converge; treat its numbers with care.",
-                    "error",
-                )
-            )
-
-        samples = self.results.samples.get(model)
-        if samples is not None:
-            columns = [
-                c
-                for c in samples.columns
-                if figures.split_column(c)[0] not in NON_PARAMETER_COLUMNS
-            ]
-            truths = []
-            for column in columns:
-                p = params.get(figures.split_column(column)[0])
-                truths.append(finite(p.get("best_fit")) if isinstance(p, dict) else None)
-            if columns:
-                block = self.figure(
-                    f"corner_{model}",
-                    f"Model {model}: posterior",
-                    f"Corner plot of {len(samples)} posterior samples of model {model}; "
-                    "orange lines: best fit.",
-                    lambda: figures.corner_figure(
-                        samples[columns],
-                        model,
-                        truths if any(t is not None for t in truths) else None,
-                    ),
-                )
-                blocks += [block] if block else []
-        predictive = self.results.predictive
-        if predictive is not None and any(f"_{model}_median" in c for c in predictive.columns):
-            vc = self.vc_tables()
-            block = self.figure(
-                f"predictive_{model}",
-                f"Model {model}: posterior-predictive V_c(k)",
-                "Shaded: 95 % posterior-predictive band; solid/dashed: median for the sweep "
-                "up/down; dotted: closed-form best fit; points: data. Lower panel: residuals "
-                "in units of the measurement error.",
-                lambda: figures.predictive_figure(predictive, model, vc),
-            )
-            blocks += [block] if block else []
-        fit = self.results.stop_start_fit
-        if (
-            fit is not None
-            and f"spike_{model} [N]" in fit.columns
-            and "stop_time [s]" in fit.columns
-        ):
-            ss = self.stop_start_tables()
-            block = self.figure(
-                f"stop_start_fit_{model}",
-                f"Model {model}: stop-start fit",
-                f"Stop-start spikes with the curve of model {model} (the other model dashed).",
-                lambda: figures.stop_start_fit_figure(fit, model, ss),
-            )
-            blocks += [block] if block else []
-        return Section(f"model-{model}", f"Model {model}", tuple(blocks))
-
-    def verdict(self) -> Verdict | None:
-        s = self.summary
-        log_bf = finite(s.get("log_bayes_factor_II_vs_I"))
-        wording = s.get("bayes_factor_wording")
-        if log_bf is None and not wording:
-            return None
-        source = "as computed by the run"
-        if not isinstance(wording, str) or not wording:
-            wording = kass_raftery_wording(log_bf) if log_bf is not None else ""
-            source = "wording derived by the report from ln B"
-        preferred = s.get("preferred_model")
-        return Verdict(
-            log_bayes_factor=log_bf,
-            error=finite(s.get("log_bayes_factor_err")),
-            preferred_model=str(preferred) if preferred is not None else None,
-            wording=wording,
-            wording_source=f"{source}; scale of {KASS_RAFTERY}",
-        )
-
-    def evidence_section(self, models: dict[str, Any], verdict: Verdict | None) -> Section:
-        rows = []
-        ladders = {}
-        for model in MODELS:
-            node = models.get(model)
-            if not isinstance(node, dict):
-                continue
-            evidence = node.get("evidence") if isinstance(node.get("evidence"), dict) else {}
-            rows.append(
-                (
-                    f"model {model}",
-                    format_value_error(node.get("log_evidence"), node.get("log_evidence_err")),
-                    _cell(evidence.get("thermodynamic")),
-                    _cell(evidence.get("stepping_stone")),
-                    _text(evidence.get("laplace")),
-                    _text(evidence.get("bic")),
-                )
-            )
-            ladder = evidence.get("ladder")
-            if (
-                isinstance(ladder, dict)
-                and isinstance(ladder.get("beta"), list)
-                and isinstance(ladder.get("mean_log_likelihood"), list)
-                and len(ladder["beta"]) == len(ladder["mean_log_likelihood"]) > 1
-            ):
-                ladders[model] = ladder
-        blocks: list[Block] = []
-        if verdict is not None:
-            blocks.append(verdict)
-        else:
-            self.missing.append("summary.json has no Bayes factor")
-        blocks.append(
-            Table(
-                title="Log-evidence ln Z per model",
-                columns=(
-                    "model",
-                    "ln Z (adopted)",
-                    "thermodynamic integration",
-                    "stepping stone",
-                    "Laplace",
-                    "BIC",
-                ),
-                rows=tuple(rows),
-                note="Laplace and BIC are the approximations reported by the run, for comparison.",
-            )
-        )
-        if ladders:
-            block = self.figure(
-                "ti_integrand",
-                "Thermodynamic-integration integrand",
-                "Mean log-likelihood against inverse temperature β; ln Z is its integral over "
-                "β from 0 to 1.",
-                lambda: figures.thermodynamic_integrand_figure(ladders),
-            )
-            blocks += [block] if block else []
-        else:
-            self.missing.append("no temperature ladder: no thermodynamic-integration plot")
-        return Section("evidence", "Evidence and Bayes factor", tuple(blocks))
-
-    def diagnostics_section(self, models: dict[str, Any]) -> Section:
-        blocks: list[Block] = []
-        for model in MODELS:
-            node = models.get(model)
-            if not isinstance(node, dict):
-                continue
-            diag = node.get("diagnostics") if isinstance(node.get("diagnostics"), dict) else {}
-            rows = [
-                ("converged", _text(node.get("converged"))),
-                ("acceptance fraction", _text(diag.get("acceptance_fraction"))),
-                ("steps", _text(diag.get("n_steps"))),
-                ("chain length / autocorrelation time", _text(diag.get("chain_over_tau"))),
-            ]
-            autocorr = diag.get("autocorr_time")
-            if isinstance(autocorr, dict):
-                rows += [
-                    (f"autocorrelation time of {n} [steps]", _text(v)) for n, v in autocorr.items()
-                ]
-            if diag.get("message"):
-                rows.append(("message", _text(diag.get("message"))))
-            blocks.append(
-                Table(title=f"Model {model}", columns=("", ""), rows=tuple(rows), wrap_last=True)
-            )
-            if node.get("converged") is False:
-                alert = Alert(
-                    f"Model {model} did NOT converge"
-                    + (f": {diag['message']}" if diag.get("message") else "")
-                    + ". Run longer before trusting its posterior and evidence.",
-                    "error",
-                )
-                blocks.append(alert)
-                self.alerts.append(alert)
-            elif node.get("converged") is None:
-                self.alerts.append(Alert(f"Model {model}: convergence was not recorded."))
-            chain = self.results.chains.get(model)
-            if chain is not None:
-                columns = self._trace_columns(model, node, chain.chain.shape[2])
-                block = self.figure(
-                    f"trace_{model}",
-                    f"Model {model}: traces",
-                    f"Walker positions and log-posterior against step for model {model}.",
-                    lambda chain=chain, columns=columns, model=model: figures.trace_figure(
-                        chain.chain, chain.log_prob, columns, model
-                    ),
-                )
-                blocks += [block] if block else []
-        return Section("diagnostics", "MCMC diagnostics", tuple(blocks))
-
-    def _trace_columns(self, model: str, node: dict[str, Any], n_dim: int) -> list[str]:
-        samples = self.results.samples.get(model)
-        if samples is not None:
-            columns = [
-                c
-                for c in samples.columns
-                if figures.split_column(c)[0] not in NON_PARAMETER_COLUMNS
-            ]
-            if len(columns) == n_dim:
-                return columns
-        params = node.get("parameters")
-        if isinstance(params, dict) and len(params) == n_dim:
-            return [
-                f"{n} [{p['unit']}]" if isinstance(p, dict) and p.get("unit") else n
-                for n, p in params.items()
-            ]
-        return [f"parameter {i}" for i in range(n_dim)]
+def format_value_error(value: Any, error: Any = None) -> str:
+    """``value ± error`` (see :func:`calib.presentation.format_measurement`)."""
+    return MISSING if value is None else format_measurement(value, error)
 
 
-def _file_name(entry: dict[str, Any]) -> str:
-    path = entry.get("path")
-    return str(path).replace("\\", "/").rsplit("/", 1)[-1] if path else "data"
-
-
-def _metadata_value(node: Any) -> str:
-    if isinstance(node, dict):
-        if node.get("raw") not in (None, ""):
-            return str(node["raw"])
-        value = _text(node.get("value"))
-        return f"{value} {node['unit']}" if node.get("unit") else value
-    return _text(node)
-
-
-def _flatten(tree: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    out: list[tuple[str, Any]] = []
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict) and value:
-            out += _flatten(value, f"{name}.")
-        else:
-            out.append((name, value))
-    return out
+def _yes_no(flag: bool | None) -> str:
+    return MISSING if flag is None else ("yes" if flag else "no")
 
 
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
 
 
-def build_content(results: Results) -> ReportContent:
-    """Read ``results`` into the sections, tables and figures of a report.
+def _file_name(path: str) -> str:
+    return str(path).replace("\\", "/").rsplit("/", 1)[-1] if path else "data"
+
+
+def _sampled_label(name: str) -> str:
+    """``log10_tau`` -> ``log10(tau)``."""
+    return f"log10({name[6:]})" if name.startswith("log10_") else name
+
+
+# ------------------------------------------------------------------------- builder
+
+
+class _Builder:
+    """Collects sections, alerts and problems while reading a :class:`SavedRun`."""
+
+    def __init__(self, run: SavedRun):
+        self.run = run
+        self.result = run.result
+        self.laws = list(run.laws)
+        self.colours = {key: law_colour(key, self.laws) for key in self.laws}
+        self.alerts: list[Alert] = []
+        self.problems: list[str] = list(run.problems)
+        self.missing: list[str] = list(run.missing)
+        self._laws: dict[str, Any] = {}
+
+    # -- laws and their parameters
+
+    def law(self, key: str):
+        """The registered law of a results key, or None (a plugin not loaded)."""
+        if key not in self._laws:
+            from calib.errors import InputError
+            from calib.laws import get_law
+
+            try:
+                self._laws[key] = get_law(key)
+            except InputError:
+                self._laws[key] = None
+                self.problems.append(
+                    f"law {key!r} is not known to this calib: its parameters are shown in SI "
+                    "without the law's display conventions"
+                )
+        return self._laws[key]
+
+    def law_title(self, key: str) -> str:
+        law = self.law(key)
+        return f"Law {key}: {law.title}" if law is not None else f"Law {key}"
+
+    def views(self, key: str | None, names, units=None) -> dict[str, ParameterView]:
+        """Views of parameters of law ``key`` (None: the first law that declares each),
+        noise parameters of the observables included."""
+        from calib.observables import NUISANCE_SPECS
+
+        units = dict(units or {})
+        out = {}
+        for name in names:
+            spec = None
+            for k in [key] if key is not None else self.laws:
+                law = self.law(k)
+                found = [s for s in law.specs if s.name == name] if law is not None else []
+                if found:
+                    spec = found[0]
+                    break
+            spec = spec or NUISANCE_SPECS.get(name)
+            out[name] = (
+                fmt.view_of(spec) if spec is not None else ParameterView(name, units.get(name, ""))
+            )
+        return out
+
+    def figure(
+        self,
+        name: str,
+        title: str,
+        caption: str,
+        make: Callable[[], Any],
+        tight: bool = False,
+    ) -> FigureBlock | None:
+        """Draw one figure; messages logged while drawing become notes of the report,
+        and a figure that cannot be drawn from the saved data is a warning."""
+        with figures.captured_messages() as messages:
+            try:
+                png = figures.to_png(make(), tight=tight)
+            except (KeyError, ValueError, TypeError, IndexError) as exc:
+                png = None
+                self.problems.append(
+                    f"figure {name!r} could not be drawn: {type(exc).__name__}: {exc}"
+                )
+        for message in dict.fromkeys(messages):
+            self.problems.append(f"while drawing figure {name!r}: {message}")
+        if png is None:
+            return None
+        return FigureBlock(name=name, title=title, caption=caption, png=png)
+
+    # -- the data files as read
+
+    def vc_tables(self) -> list[tuple[str, pd.DataFrame]]:
+        return [
+            (_file_name(record.path), frame)
+            for record, frame in self.run.data
+            if frame is not None and {"k [N/m]", "Vc [m/s]"} <= set(frame.columns)
+        ]
+
+    def stop_start_tables(self) -> list[tuple[str, pd.DataFrame]]:
+        return [
+            (_file_name(record.path), frame)
+            for record, frame in self.run.data
+            if frame is not None and {"stop_time [s]", "spike [N]"} <= set(frame.columns)
+        ]
+
+
+# -------------------------------------------------------------------- run and data
+
+
+def _run_section(b: _Builder, rebuilt: bool) -> Section:
+    r = b.result
+    rows = [
+        ("calib version of the run", r.calib_version),
+        ("command", r.command or MISSING),
+        ("seed", str(r.seed)),
+        ("created", r.created),
+        ("results directory", str(b.run.directory)),
+    ]
+    if rebuilt:
+        rows.append(("report rebuilt", f"{_now()} by calib {__version__} (calib report)"))
+    blocks: list[Block] = [Table(columns=("", ""), rows=tuple(rows), wrap_last=True)]
+    if r.settings:
+        blocks.append(
+            Table(
+                title="Settings",
+                columns=("setting", "value", "meaning"),
+                wrap_last=True,
+                rows=tuple(_settings_rows(b, r.settings)),
+                note="Values in SI; a parameter shown in another unit by its law has that "
+                "value in brackets.",
+            )
+        )
+    priors = _priors_rows(b)
+    if priors:
+        blocks.append(
+            Table(
+                title="Priors of the posteriors",
+                columns=("parameter", "laws", "prior", "from"),
+                rows=tuple(priors),
+                wrap_last=True,
+            )
+        )
+    return Section("run", "Run", tuple(blocks))
+
+
+def _settings_rows(b: _Builder, settings: Mapping[str, Any]) -> list[tuple[str, str, str]]:
+    rows = []
+    for key, value in settings.items():
+        if key == "priors" and isinstance(value, Mapping):
+            views = b.views(None, value)
+            rows += [
+                (
+                    f"priors.{name}",
+                    views[name].prior_text(SimpleNamespace(**spec))
+                    if isinstance(spec, Mapping)
+                    else format_value(spec),
+                    f"prior of {views[name].name}, replacing the laws' default",
+                )
+                for name, spec in value.items()
+            ]
+            if not value:
+                rows.append(("priors", "none", "every law's default priors (below)"))
+        elif key == "fixed" and isinstance(value, Mapping):
+            views = b.views(None, value)
+            rows += [
+                (f"fixed.{name}", views[name].value_text(v), f"{name} held at this value")
+                for name, v in value.items()
+            ]
+            if not value:
+                rows.append(("fixed", "none", "no parameter held fixed"))
+        elif key == "models" and isinstance(value, list):
+            rows.append((key, ", ".join(map(str, value)), SETTING_WORDS[key]))
+        else:
+            rows.append((key, format_value(value), SETTING_WORDS.get(key, "")))
+    return rows
+
+
+def _priors_rows(b: _Builder) -> list[tuple[str, str, str, str]]:
+    """One row per (parameter, prior) of the posteriors, with the laws that share it."""
+    overrides = b.result.settings.get("priors", {}) or {}
+    grouped: dict[tuple[str, str, str], list[str]] = {}
+    for key in b.laws:
+        model = b.result.models.get(key)
+        if model is None:
+            continue
+        units = {n: p.unit for n, p in model.parameters.items()}
+        for name, view in b.views(key, model.parameters, units).items():
+            spec = _spec_named(b, key, name)
+            if isinstance(overrides.get(name), Mapping):
+                prior, source = SimpleNamespace(**overrides[name]), f"run setting priors.{name}"
+            elif spec is not None and spec.prior is not None:
+                prior, source = spec.prior, "the law's default"
+            elif spec is not None and getattr(spec, "role", "") == "header":
+                grouped.setdefault(
+                    (view.si_heading, "normal: the file header's value ± its error", "data file"),
+                    [],
+                ).append(key)
+                continue
+            else:
+                continue
+            grouped.setdefault((view.si_heading, view.prior_text(prior), source), []).append(key)
+    return [(h, ", ".join(keys), p, s) for (h, p, s), keys in grouped.items()]
+
+
+def _spec_named(b: _Builder, key: str, name: str):
+    from calib.observables import NUISANCE_SPECS
+
+    law = b.law(key)
+    for s in law.specs if law is not None else ():
+        if s.name == name:
+            return s
+    return NUISANCE_SPECS.get(name)
+
+
+def _data_section(b: _Builder) -> Section:
+    blocks: list[Block] = []
+    files = [record for record, _ in b.run.data]
+    if files:
+        rows = []
+        for record in files:
+            meta = "; ".join(
+                f"{key} = {h.raw if h.raw not in (None, '') else format_value(h.value)}"
+                for key, h in record.metadata.items()
+                if key != "kind"
+            )
+            rows.append(
+                (record.path, record.sha256[:12], record.kind, str(record.n_rows), meta or MISSING)
+            )
+        blocks.append(
+            Table(
+                title="Provenance",
+                columns=("file", "sha256 (first 12)", "kind", "rows", "header metadata"),
+                wrap_last=True,
+                rows=tuple(rows),
+            )
+        )
+    else:
+        b.missing.append("summary.json lists no data files")
+    vc = b.vc_tables()
+    if vc:
+        block = b.figure(
+            "data_vc",
+            "Critical velocity against stiffness",
+            _data_vc_caption(vc),
+            lambda: figures.data_vc_figure(vc),
+        )
+        blocks += [block] if block else []
+    ss = b.stop_start_tables()
+    if ss:
+        block = b.figure(
+            "data_stop_start",
+            "Stop-start spikes",
+            "Measured friction spike (peak force after the restart minus the steady force) "
+            "against stop time, log x; bars: the stated errors.",
+            lambda: figures.data_stop_start_figure(ss),
+        )
+        blocks += [block] if block else []
+    if files and not vc and not ss:
+        blocks.append(Paragraph("No SI copy of the data was saved, so the data are not plotted."))
+    return Section("data", "Data", tuple(blocks))
+
+
+_MARKER_WORDS = {"up": "filled circles", "down": "open squares"}
+
+
+def _data_vc_caption(tables: Sequence[tuple[str, pd.DataFrame]]) -> str:
+    """Says what the markers are, for the directions present only."""
+    present = dict.fromkeys(d for _, t in tables for d in figures.vc_directions(t))
+    parts = []
+    for direction in sorted(present, key=lambda d: (d != "up", d != "down", d)):
+        marker = _MARKER_WORDS.get(direction, "triangles")
+        words = figures.DIRECTION_WORDS.get(direction, f"direction {direction!r}")
+        parts.append(f"{marker}: {words}")
+    return (
+        "Measured critical velocity V_c at each stiffness k, log-log; "
+        + "; ".join(parts)
+        + ". The direction is that of the velocity sweep that found the transition."
+    )
+
+
+# ---------------------------------------------------------------------- estimators
+
+
+def _estimator_section(b: _Builder) -> Section | None:
+    r = b.result
+    blocks: list[Block] = []
+    for key in b.laws:
+        est = r.estimates.get(key)
+        if est is not None:
+            blocks += _estimator_tables(b, key, est)
+    if r.power_law is not None:
+        blocks.append(_power_law_table(r.power_law))
+    for path in dict.fromkeys(ss.path for ss in r.stop_start):
+        blocks += _stop_start_tables(b, path, [ss for ss in r.stop_start if ss.path == path])
+    if not r.stop_start:
+        b.missing.append("no stop-start estimates (no stop-start data in this run)")
+    if not blocks:
+        b.missing.append("summary.json has no estimates: no estimator tables")
+        return None
+    return Section("estimators", "Estimators", tuple(blocks))
+
+
+def _estimator_tables(b: _Builder, key: str, est) -> list[Block]:
+    stages = list(est.stages.items())
+    names = list(dict.fromkeys(n for _, fit in stages for n in fit.parameters))
+    views = b.views(key, names)
+    columns = ["parameter"]
+    for stage, _ in stages:
+        columns += [STAGE_WORDS.get(stage, stage), "95 % interval"]
+    columns.append("shift")
+    rows = []
+    for name in names:
+        view = views[name]
+        rows.append(_estimate_row(view, stages, si=False, shift=None))
+        if view.converted:
+            rows.append(_estimate_row(view, stages, si=True, shift=est.shift.get(name)))
+    rows += _stage_statistics(stages)
+    blocks: list[Block] = [
+        Table(
+            title=f"{b.law_title(key)}: least-squares estimates",
+            columns=tuple(columns),
+            rows=tuple(rows),
+            note="closed form: the law's closed-form V_c (its Hopf point) fitted to the data; "
+            "simulation-refined: V_c predicted by simulating the law, started from the "
+            "closed-form optimum. ± is the standard error; the 95 % interval is the profile "
+            "likelihood's. shift: change of the simulation-refined value from the closed form.",
+        )
+    ]
+    flags: dict[str, list[str]] = {}
+    for stage, fit in stages:
+        for text in (*fit.flagged, *fit.notes):
+            flags.setdefault(text, []).append(STAGE_WORDS.get(stage, stage))
+    for text, where in flags.items():
+        blocks.append(Alert(f"Law {key} ({', '.join(where)}): {text}"))
+    return blocks
+
+
+def _estimate_row(view: ParameterView, stages, si: bool, shift) -> tuple[str, ...]:
+    cells = [f"{view.si_heading}, the fitted quantity" if si else view.heading]
+    shown = []
+    for _, fit in stages:
+        e = fit.parameters.get(view.name)
+        if e is None:
+            cells += [MISSING, MISSING]
+            shown.append(None)
+            continue
+        if si:
+            value, err, (lo, hi) = e.value, e.stderr, e.ci95
+        else:
+            value = view.to_shown(e.value)
+            err = view.shown_error(e.value, e.stderr)
+            lo, hi = sorted(view.to_shown(np.asarray(e.ci95, float)).tolist())
+        cells.append(format_measurement(value, err))
+        finite = np.isfinite([lo, hi]).all()
+        cells.append(fmt.format_bounds(lo, hi, precision=err) if finite else MISSING)
+        shown.append(value)
+    if shift is None and len(shown) >= 2 and shown[0] and shown[-1] is not None:
+        shift = shown[-1] / shown[0] - 1.0
+    cells.append(fmt.format_percent(shift) if shift is not None else MISSING)
+    return tuple(cells)
+
+
+def _stage_statistics(stages) -> list[tuple[str, ...]]:
+    def row(label, values):
+        out = [label]
+        for v in values:
+            out += [v, ""]
+        return (*out, "")
+
+    rows = [
+        row("χ² / points", [f"{format_number(f.chi2)} / {f.n_points}" for _, f in stages]),
+        row("AIC", [format_number(f.aic) for _, f in stages]),
+        row("BIC", [format_number(f.bic) for _, f in stages]),
+    ]
+    if any(f.noise is not None for _, f in stages):
+        rows.append(
+            row(
+                "relative noise of V_c fitted from the residuals",
+                [format_number(f.noise, 3) if f.noise is not None else MISSING for _, f in stages],
+            )
+        )
+    pairs = list(dict.fromkeys(p for _, f in stages for p in f.correlations))
+    for pair in pairs:
+        a, _, c = pair.partition(":")
+        rows.append(
+            row(
+                f"correlation of {a} and {c}",
+                [format_number(f.correlations.get(pair), 2) for _, f in stages],
+            )
+        )
+    checks = [f.emulator_check for _, f in stages]
+    if any(c is not None for c in checks):
+        rows.append(
+            row(
+                "V_c(up) emulator against direct simulation at the optimum",
+                [
+                    MISSING
+                    if c is None
+                    else (
+                        "largest difference "
+                        f"{fmt.format_number(100 * c.max_relative_difference, 2)} %"
+                        if c.max_relative_difference is not None
+                        else "not compared"
+                    )
+                    + f"; {c.points_outside_table} points outside its table"
+                    for c in checks
+                ],
+            )
+        )
+    return rows
+
+
+def _power_law_table(pl) -> Table:
+    g = pl.gamma
+    lo, hi = pl.k_range
+    middle = float(np.sqrt(lo * hi))
+    rows = [
+        (
+            "γ in V_c ∝ k^-γ (weighted straight line through ln V_c against ln k)",
+            format_measurement(g.value, g.stderr),
+            fmt.format_bounds(*g.ci95, precision=g.stderr),
+        ),
+        (
+            "stiffness range of that line",
+            f"{format_number(lo)} to {format_number(hi)} N/m ({pl.n_points} points)",
+            "",
+        ),
+    ]
+    for key, value in pl.local_exponents.items():
+        rows.append(
+            (
+                f"local exponent −d ln V_c/d ln k of law {key} at k = "
+                f"{format_number(middle, 3)} N/m",
+                format_number(value, 3) if value is not None else "n/a (V_c = 0 there)",
+                "",
+            )
+        )
+    return Table(
+        title="Power law of the data",
+        columns=("quantity", "value", "95 % interval"),
+        rows=tuple(rows),
+        note="γ summarises the data by one straight line in log-log over the whole range, "
+        "with the sign convention V_c ∝ k^-γ (γ > 0: V_c falls as k grows). A law's V_c(k) is "
+        "curved (flat at small k, falling steeply towards k_max), so its local exponent, the "
+        "slope −d ln V_c/d ln k of its simulation-refined fit at the geometric middle of the "
+        "range, is not γ: compare it with the local slope of the data there.",
+    )
+
+
+def _stop_start_tables(b: _Builder, path: str, estimates) -> list[Block]:
+    first = estimates[0]
+    n_rows = next((f.n_rows for f in b.result.files if f.path == path), None)
+    points = f" for {n_rows} stop times" if n_rows else ""
+    onset = first.onset_time
+    step = Table(
+        title=f"Stop-start onset: {_file_name(path)}",
+        columns=("quantity", "value"),
+        rows=(
+            (
+                "onset stop time τ_N (half height of a step fitted in ln t_s; not t*)",
+                format_measurement(onset.value, onset.stderr, "s"),
+            ),
+            (
+                "height of the step (the spike at long stops)",
+                f"{format_number(first.amplitude * 1e3)} mN",
+            ),
+            ("width of the step in ln t_s", format_number(first.width_ln_time, 3)),
+            ("χ² of the step fit", f"{format_number(first.chi2_step)}{points}"),
+        ),
+        note="The step is a model of the data alone (no friction law); τ_N is its midpoint "
+        "and ± its standard error. Height and width are the step's other two parameters.",
+    )
+    keys = [ss.model for ss in estimates]
+    by_law = {ss.model: ss for ss in estimates}
+
+    def cells(get):
+        return tuple(get(by_law[k]) for k in keys)
+
+    rows = [
+        (
+            "steady state θ_ss before the stop (refined V_c fit, at the sliding speed)",
+            *cells(lambda s: format_number(s.theta_at_stop, 3)),
+        ),
+        (
+            "τ from t*(θ_ss) = τ_N (eq. 5, the paper's estimator)",
+            *cells(lambda s: _estimate_text(s.tau_from_tstar, "s")),
+        ),
+        (
+            "τ fitted to the simulated stop-start protocol: the estimate",
+            *cells(lambda s: _estimate_text(s.tau_simulation, "s")),
+        ),
+        (
+            "χ² of that fit",
+            *cells(
+                lambda s: (
+                    f"{format_number(s.chi2_simulation)}{points}"
+                    if s.chi2_simulation is not None
+                    else MISSING
+                )
+            ),
+        ),
+    ]
+    in_posterior = [
+        k
+        for k in keys
+        if any("stop" in p for p in getattr(b.result.models.get(k), "likelihood_parts", []))
+    ]
+    note = (
+        "The estimate of τ from these data is the simulated protocol's fit: it models the "
+        "stop, the healing and the restart. The t* row maps τ_N onto the healing time t* of "
+        "eq. (5) at θ_0 = θ_ss, as the paper does; the onset is not t* in general, so the "
+        "two differ. ± is each fit's standard error, with the other parameters held at the "
+        "refined V_c fit (their errors are not propagated)."
+    )
+    if in_posterior:
+        note += (
+            " The posterior of law " + ", ".join(in_posterior) + " also includes these data "
+            "(see its section)."
+        )
+    return [
+        step,
+        Table(
+            title=f"Stop-start estimates of τ: {_file_name(path)}",
+            columns=("quantity", *(f"law {k}" for k in keys)),
+            rows=tuple(rows),
+            note=note,
+        ),
+    ]
+
+
+def _estimate_text(estimate, unit: str) -> str:
+    if estimate is None:
+        return MISSING
+    return format_measurement(estimate.value, estimate.stderr, unit)
+
+
+# ---------------------------------------------------------------------- posteriors
+
+
+def _parameter_columns(samples: pd.DataFrame) -> list[str]:
+    return [c for c in samples.columns if figures.split_column(c)[0] not in NON_PARAMETER_COLUMNS]
+
+
+def _law_section(b: _Builder, key: str, model) -> Section:
+    units = {n: p.unit for n, p in model.parameters.items()}
+    views = b.views(key, model.parameters, units)
+    rows, outside = [], []
+    for name, p in model.parameters.items():
+        view = views[name]
+        best_out = not (p.q025 <= p.best_fit <= p.q975)
+        if best_out:
+            outside.append(view.label)
+        for si in (False, True) if view.converted else (False,):
+            best = view.at_precision_of(p.best_fit, p.median, p.q025, p.q975, si=si)
+            rows.append(
+                (
+                    f"{view.si_heading}, the fitted quantity" if si else view.heading,
+                    (view.si_interval if si else view.interval)(p.median, p.q025, p.q975, False),
+                    best + (" (outside the 95 % interval)" if best_out else ""),
+                )
+            )
+    blocks: list[Block] = [
+        Table(
+            title="Posterior",
+            columns=("parameter", "median [95 % credible interval]", "best fit"),
+            rows=tuple(rows),
+            note="best fit: the point of largest posterior density found by the run.",
+        ),
+        Table(
+            columns=("", ""),
+            rows=(
+                (
+                    "χ² at the best fit",
+                    f"{format_number(model.chi2)} for {model.n_data} data points",
+                ),
+                ("likelihood", ", ".join(model.likelihood_parts) or MISSING),
+                ("converged", _yes_no(not fmt.convergence_problems(model))),
+            ),
+        ),
+    ]
+    if outside:
+        blocks.append(
+            Alert(
+                f"Law {key}: the best fit of {', '.join(outside)} lies outside its 95 % credible "
+                "interval: the chains and the best point found disagree (a second mode, or "
+                "chains that did not reach the optimum)."
+            )
+        )
+    problems = fmt.convergence_problems(model)
+    if problems:
+        blocks.append(
+            Alert(
+                f"Law {key}: NOT converged ({'; '.join(problems)}); treat these numbers with care.",
+                "error",
+            )
+        )
+    blocks += _law_figures(b, key, model, views)
+    return Section(f"law-{key}", b.law_title(key), tuple(blocks))
+
+
+def _law_figures(b: _Builder, key: str, model, views) -> list[Block]:
+    blocks: list[Block] = []
+    samples = b.run.samples.get(key)
+    if samples is not None:
+        block = _corner(b, key, model, samples)
+        blocks += [block] if block else []
+    predictive = b.run.predictive
+    if predictive is not None and any(f"_{key}_median" in c for c in predictive.columns):
+        vc = b.vc_tables()
+        block = b.figure(
+            f"predictive_{key}",
+            f"Law {key}: posterior-predictive V_c(k)",
+            _predictive_caption(predictive, key),
+            lambda: figures.predictive_figure(
+                predictive, key, vc, b.colours[key], f"Law {key}: posterior-predictive $V_c(k)$"
+            ),
+        )
+        blocks += [block] if block else []
+    fit = b.run.stop_start_fit
+    if fit is not None and f"spike_{key} [N]" in fit.columns:
+        ss = b.stop_start_tables()
+        others = [k for k in b.laws if k != key and f"spike_{k} [N]" in fit.columns]
+        block = b.figure(
+            f"stop_start_fit_{key}",
+            f"Law {key}: stop-start fit",
+            f"Stop-start spikes with the curve of law {key} at its simulation-based τ (its "
+            "other parameters at the refined V_c fit)"
+            + (f"; dashed: law {', '.join(others)}." if others else "."),
+            lambda: figures.stop_start_fit_figure(
+                fit, key, b.colours, ss, f"Law {key}: stop-start fit"
+            ),
+        )
+        blocks += [block] if block else []
+    return blocks
+
+
+def _corner(b: _Builder, key: str, model, samples: pd.DataFrame) -> FigureBlock | None:
+    columns = _parameter_columns(samples)
+    if not columns:
+        return None
+    names = [figures.split_column(c)[0] for c in columns]
+    units = {n: figures.split_column(c)[1] for n, c in zip(names, columns, strict=True)}
+    views = b.views(key, names, units)
+    values = np.column_stack(
+        [views[n].to_shown(samples[c].to_numpy(float)) for n, c in zip(names, columns, strict=True)]
+    )
+    truths = [
+        views[n].to_shown(model.parameters[n].best_fit) if n in model.parameters else None
+        for n in names
+    ]
+    titles = []
+    for n, column in zip(names, values.T, strict=True):
+        view = views[n]
+        if n in model.parameters:
+            p = model.parameters[n]
+            interval = view.interval(p.median, p.q025, p.q975, unit=False)
+        else:
+            q = np.quantile(column[np.isfinite(column)], [0.025, 0.5, 0.975])
+            interval = fmt.format_interval(q[1], q[0], q[2])
+        titles.append(f"{view.heading}\n{interval}")
+    converted = [
+        f"{v.heading} is shown for the fitted {v.si_heading}" for v in views.values() if v.converted
+    ]
+    caption = (
+        f"{len(samples)} posterior samples of law {key}; dashed lines: 2.5, 50 and 97.5 % "
+        "quantiles (the panel titles: median [95 % interval]); black lines: the best fit."
+        + (" " + "; ".join(converted) + "." if converted else "")
+    )
+    return b.figure(
+        f"corner_{key}",
+        f"Law {key}: posterior",
+        caption,
+        lambda: figures.corner_figure(
+            values,
+            [views[n].heading for n in names],
+            b.colours[key],
+            f"Law {key}: posterior",
+            truths if any(t is not None for t in truths) else None,
+            titles,
+        ),
+        tight=True,
+    )
+
+
+def _predictive_caption(predictive: pd.DataFrame, key: str) -> str:
+    directions = [d for d in ("up", "down") if f"Vc_{d}_{key}_median [m/s]" in predictive]
+    styles = {"up": "solid", "down": "dashed"}
+    curves = "; ".join(f"{styles[d]}: median of {figures.DIRECTION_WORDS[d]}" for d in directions)
+    text = f"Shaded: 95 % posterior-predictive bands; {curves}"
+    if any(f"Vc_{d}_{key}_analytic [m/s]" in predictive for d in directions):
+        text += "; dotted: the law's closed form at its simulation-refined estimates"
+    return (
+        text + "; points: the data. Lower panel: (data − median)/σ, σ the measurement error "
+        "(without one, the half-width of the band/1.96)."
+    )
+
+
+# ----------------------------------------------------------------- evidence, verdict
+
+
+def _verdict(b: _Builder) -> Verdict | None:
+    r = b.result
+    if not r.models and not r.bayes_factors:
+        return None
+    headlines = []
+    for pair, bf in r.bayes_factors.items():
+        first, _, second = pair.partition("_vs_")
+        text = (
+            f"ln B({first} vs {second}) = {format_measurement(bf.log, bf.err)} — law "
+            f"{bf.favoured} favoured — {bf.wording}"
+        )
+        if not fmt.bayes_factor_is_decided(bf):
+            text += " — but its error exceeds |ln B|: this run does not tell the laws apart"
+        headlines.append(text)
+    if not headlines:
+        for key in b.laws:
+            model = r.models.get(key)
+            if model is not None:
+                headlines.append(
+                    f"law {key}: ln Z = "
+                    + format_measurement(model.log_evidence, model.log_evidence_err)
+                )
+    statements = []
+    for key in b.laws:
+        model = r.models.get(key)
+        if model is None:
+            continue
+        problems = fmt.convergence_problems(model)
+        if problems:
+            statements.append(Alert(f"Law {key}: NOT converged — {'; '.join(problems)}", "error"))
+        else:
+            checks = [c.name for c in fmt.convergence_checks(model)]
+            how = f"every check passed ({', '.join(checks)})" if checks else "by the sampler's rule"
+            statements.append(Alert(f"Law {key}: converged, {how}", "ok"))
+        for gap in fmt.evidence_disagreements(model):
+            statements.append(Alert(f"Law {key}: the evidence estimates disagree: {gap}", "error"))
+    return Verdict(
+        headlines=tuple(headlines),
+        statements=tuple(statements),
+        source=f"Bayes factors and wording as computed by the run; scale of {KASS_RAFTERY}",
+    )
+
+
+def _evidence_section(b: _Builder, verdict: Verdict | None) -> Section:
+    r = b.result
+    rows, ladders = [], {}
+    for key in b.laws:
+        model = r.models.get(key)
+        if model is None:
+            continue
+        ev = model.evidence
+        rows.append(
+            (
+                f"law {key}",
+                format_measurement(model.log_evidence, model.log_evidence_err),
+                format_measurement(ev.thermodynamic.value, ev.thermodynamic.err),
+                format_measurement(ev.stepping_stone.value, ev.stepping_stone.err),
+                format_number(ev.laplace, 5),
+                format_number(ev.bic, 5),
+            )
+        )
+        beta = np.asarray(ev.ladder.beta, float)
+        mean = np.asarray(ev.ladder.mean_log_likelihood, float)
+        err = np.asarray(ev.ladder.err, float)
+        if beta.size > 1 and beta.size == mean.size:
+            ladders[key] = figures.LadderCurve(
+                beta, mean, err if err.size == beta.size else None, b.colours[key]
+            )
+    blocks: list[Block] = [verdict] if verdict is not None else []
+    blocks.append(
+        Table(
+            title="Log-evidence ln Z per law",
+            columns=(
+                "law",
+                "ln Z (adopted)",
+                "thermodynamic integration",
+                "stepping stone",
+                "Laplace",
+                "BIC",
+            ),
+            rows=tuple(rows),
+            note="The adopted ln Z is thermodynamic integration's. Laplace (a Gaussian at the "
+            "mode) and BIC (-BIC/2) are approximations without errors, for comparison.",
+        )
+    )
+    if r.bayes_factors:
+        blocks.append(
+            Table(
+                title="Bayes factors",
+                columns=("pair", "ln B", "favoured", "wording"),
+                wrap_last=True,
+                rows=tuple(
+                    (
+                        pair.replace("_vs_", " vs "),
+                        format_measurement(bf.log, bf.err),
+                        f"law {bf.favoured}",
+                        bf.wording,
+                    )
+                    for pair, bf in r.bayes_factors.items()
+                ),
+            )
+        )
+    if ladders:
+        block = b.figure(
+            "ti_integrand",
+            "Thermodynamic-integration integrand",
+            "Mean log-likelihood against inverse temperature β; ln Z is its integral over "
+            "β from 0 to 1.",
+            lambda: figures.thermodynamic_integrand_figure(ladders),
+        )
+        blocks += [block] if block else []
+    else:
+        b.missing.append("no temperature ladder: no thermodynamic-integration plot")
+    return Section("evidence", "Evidence and Bayes factors", tuple(blocks))
+
+
+# --------------------------------------------------------------------- diagnostics
+
+
+def _diagnostics_section(b: _Builder) -> Section:
+    blocks: list[Block] = []
+    n_tau = b.result.settings.get("n_tau")
+    for key in b.laws:
+        model = b.result.models.get(key)
+        if model is None:
+            continue
+        d = model.diagnostics
+        ti = model.evidence.thermodynamic
+        rows = [
+            ("converged", _yes_no(not fmt.convergence_problems(model))),
+            ("posterior sampler", d.message or MISSING),
+            ("evidence ladder", d.evidence_message or MISSING),
+            ("mean acceptance fraction", format_number(d.acceptance_fraction, 2)),
+            ("steps", str(d.n_steps)),
+            (
+                "chain length / autocorrelation time",
+                format_number(d.chain_over_tau, 3)
+                + (f" (required: {format_value(n_tau)})" if n_tau is not None else ""),
+            ),
+        ]
+        rows += [
+            (f"autocorrelation time of {_sampled_label(n)} [steps]", format_number(v, 3))
+            for n, v in d.autocorr_time.items()
+        ]
+        rows.append(
+            (
+                "error of ln Z by thermodynamic integration",
+                f"{format_number(ti.err, 2)} (Monte Carlo {format_number(ti.mc_err, 2)}, "
+                f"discretisation of the ladder {format_number(ti.discretisation_err, 2)})",
+            )
+        )
+        rows.append(
+            (
+                "V_c(up) emulator: evaluations outside its table",
+                str(d.emulator_points_outside_table),
+            )
+        )
+        rows += _extra_rows(d.extra)
+        rows += [
+            (
+                f"check: {c.name}",
+                ("passed" if c.passed else "FAILED" if c.passed is False else "not judged")
+                + (f": {c.message}" if c.message else ""),
+            )
+            for c in fmt.convergence_checks(model)
+        ]
+        blocks.append(Table(title=f"Law {key}", columns=("", ""), rows=tuple(rows), wrap_last=True))
+        chain = b.run.chains.get(key)
+        if chain is not None:
+            block = _trace(b, key, model, chain)
+            blocks += [block] if block else []
+    return Section("diagnostics", "MCMC diagnostics", tuple(blocks))
+
+
+def _extra_rows(extra: Mapping[str, Any]) -> list[tuple[str, str]]:
+    rows = []
+    for name, value in extra.items():
+        if name == "convergence":
+            continue
+        label = EXTRA_WORDS.get(name, name.replace("_", " "))
+        if name == "stop_start_surrogate_error" and isinstance(value, int | float):
+            text = f"{format_number(100 * value, 2)} % of the largest spike"
+        else:
+            text = format_value(value)
+        rows.append((label, text))
+    return rows
+
+
+def _trace(b: _Builder, key: str, model, chain) -> FigureBlock | None:
+    """The walkers in physical units, as the law shows them (log axes for parameters
+    the sampler moves in log10)."""
+    n_dim = chain.chain.shape[2]
+    names = list(model.parameters)
+    sampled = list(model.diagnostics.autocorr_time)
+    units = {n: p.unit for n, p in model.parameters.items()}
+    views = b.views(key, names, units)
+    series = []
+    if len(names) == n_dim and len(sampled) == n_dim:
+        for i, (name, coordinate) in enumerate(zip(names, sampled, strict=True)):
+            x = chain.chain[:, :, i]
+            log = coordinate == f"log10_{name}"
+            if not log and coordinate != name:
+                break
+            physical = 10.0**x if log else x
+            view = views[name]
+            series.append(figures.TraceSeries(view.heading, view.to_shown(physical), log))
+    if len(series) != n_dim:
+        b.problems.append(
+            f"chains.h5: law {key}'s chain has {n_dim} coordinates that do not match its "
+            f"parameters {names}; the trace shows the sampler's raw coordinates"
+        )
+        series = [
+            figures.TraceSeries(f"coordinate {i} (as sampled)", chain.chain[:, :, i])
+            for i in range(n_dim)
+        ]
+    series.append(figures.TraceSeries("ln posterior", chain.log_prob))
+    return b.figure(
+        f"trace_{key}",
+        f"Law {key}: traces",
+        f"Walker positions and log-posterior against step for law {key}, in the units "
+        "stated (parameters the sampler moves in log10 are drawn on log axes).",
+        lambda: figures.trace_figure(series, b.colours[key], f"Law {key}: MCMC traces"),
+    )
+
+
+# ------------------------------------------------------------------------- content
+
+
+def build_content(run: SavedRun, rebuilt: bool = False) -> ReportContent:
+    """Read ``run`` into the sections, tables and figures of a report.
+
+    Parameters
+    ----------
+    run : SavedRun
+    rebuilt : bool
+        The report is rebuilt from saved results (``calib report``), not written by the
+        fit that made them: the run table says when and by which calib.
 
     Absent parts are skipped and listed under "Not in this run"; every warning of the
-    run and every problem met while reading is listed under "Warnings".
+    run and every problem met while reading and drawing is listed under "Warnings".
     """
-    b = _Builder(results)
-    summary = results.summary
-    sections = [b.run_section(), b.data_section()]
-    estimators = b.estimator_section()
+    b = _Builder(run)
+    r = run.result
+    sections = [_run_section(b, rebuilt), _data_section(b)]
+    estimators = _estimator_section(b)
     if estimators is not None:
         sections.append(estimators)
-    models = summary.get("models")
-    models = models if isinstance(models, dict) else {}
-    verdict = b.verdict()
-    if models:
-        sections += [
-            b.model_section(m, models[m]) for m in MODELS if isinstance(models.get(m), dict)
-        ]
-        sections.append(b.evidence_section(models, verdict))
-        sections.append(b.diagnostics_section(models))
+    verdict = _verdict(b)
+    if r.models:
+        sections += [_law_section(b, key, r.models[key]) for key in b.laws if key in r.models]
+        sections.append(_evidence_section(b, verdict))
+        sections.append(_diagnostics_section(b))
     else:
         b.missing.append(
-            "summary.json has no 'models' section: no posteriors, evidence or MCMC diagnostics"
+            "no posteriors, evidence or MCMC diagnostics: the run computed none "
+            f"(settings: posterior = {format_value(r.settings.get('posterior'))})"
         )
-        if verdict is not None:
-            sections.append(Section("evidence", "Evidence and Bayes factor", (verdict,)))
-
-    warnings = summary.get("warnings")
-    warnings = [_text(w) for w in warnings] if isinstance(warnings, list) else []
-    all_warnings = warnings + b.problems
+    all_warnings = list(dict.fromkeys([*r.warnings, *b.problems]))
     if all_warnings:
         b.alerts.append(Alert(f"{len(all_warnings)} warning(s): see the Warnings section."))
     sections.append(
@@ -788,20 +1196,28 @@ def build_content(results: Results) -> ReportContent:
         sections.append(
             Section("missing", "Not in this run", tuple(Paragraph(m) for m in b.missing))
         )
-
-    lubricants = [
-        _metadata_value(entry["metadata"]["lubricant"])
-        for entry, _ in results.data
-        if isinstance(entry.get("metadata"), dict) and "lubricant" in entry["metadata"]
-    ]
-    subject = ", ".join(dict.fromkeys(lubricants)) or results.directory.name
     return ReportContent(
-        title=f"calib report: {subject}",
-        subtitle=(
-            "Rate-and-state friction models I and II "
-            "(Batista & Carlson, Phys. Rev. E 58, 4985 (1998))"
-        ),
+        title=f"calib report: {_subject(run)}",
+        subtitle="Friction laws: " + "; ".join(b.law_title(k).removeprefix("Law ") for k in b.laws),
         verdict=verdict,
         alerts=tuple(b.alerts),
         sections=tuple(sections),
+        references=_references(b),
     )
+
+
+def _subject(run: SavedRun) -> str:
+    lubricants = [
+        h.raw or format_value(h.value)
+        for record, _ in run.data
+        for name, h in record.metadata.items()
+        if name == "lubricant"
+    ]
+    return ", ".join(dict.fromkeys(lubricants)) or run.directory.name
+
+
+def _references(b: _Builder) -> tuple[str, ...]:
+    refs = [b.law(k).reference for k in b.laws if b.law(k) is not None and b.law(k).reference]
+    if b.result.bayes_factors:
+        refs.append(KASS_RAFTERY)
+    return tuple(dict.fromkeys(refs))

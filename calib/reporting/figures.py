@@ -2,15 +2,25 @@
 
 No pyplot: figures hold no global state, need no ``close`` and are drawn with the Agg
 canvas whatever backend the user has chosen. Each function takes arrays already read
-(SI units), returns a Figure, and never fits or simulates; :func:`to_png` renders one.
-Display units are chosen for readability (V_c in µm/s, spikes in mN) and named on
-every axis.
+and converted to the units it shows (the caller, :mod:`calib.reporting.content`,
+applies each law's display conventions), returns a Figure, and never fits or
+simulates; :func:`to_png` renders one. Nothing here knows a law by name: colours and
+labels are passed in.
+
+Messages that plotting libraries log or warn while a figure is drawn (``corner``
+logs "Too few points to create valid contours" on the root logger) are collected by
+:func:`captured_messages` for the report instead of reaching the terminal.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
-from collections.abc import Mapping, Sequence
+import logging
+import re
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -23,21 +33,25 @@ from calib.reporting.style import (
     DIRECTION_MARKERS,
     DPI,
     FIGSIZE,
-    MODEL_COLOURS,
     OKABE_ITO,
     report_style,
 )
 
 __all__ = [
+    "DIRECTION_WORDS",
+    "TraceSeries",
+    "captured_messages",
     "corner_figure",
     "data_stop_start_figure",
     "data_vc_figure",
-    "parameter_label",
+    "greek",
     "predictive_figure",
+    "split_column",
     "stop_start_fit_figure",
     "thermodynamic_integrand_figure",
     "to_png",
     "trace_figure",
+    "vc_directions",
 ]
 
 #: factor from SI to display unit, and the display unit's name
@@ -49,58 +63,87 @@ VC_LABEL = f"critical velocity $V_c$ [{VELOCITY_UNIT}]"
 STOP_LABEL = "stop time $t_s$ [s]"
 SPIKE_LABEL = f"friction spike $\\Delta F$ [{FORCE_UNIT}]"
 
-#: symbols of known parameters in plot labels
-_SYMBOLS = {"tau": r"$\tau$", "alpha": r"$\alpha$", "sigma_rel": r"$\sigma_{\rm rel}$"}
+#: what a sweep direction of a V_c table means (SPEC section 5)
+DIRECTION_WORDS = {
+    "up": "V_c(up), found raising the drive velocity",
+    "down": "V_c(down), found lowering it",
+}
 
 #: at most this many posterior samples go into a corner plot (random thinning, seeded)
 MAX_CORNER_SAMPLES = 20_000
 #: at most this many walkers are drawn in a trace plot
 MAX_TRACE_WALKERS = 32
 
+_GREEK = {
+    "alpha": "α",
+    "beta": "β",
+    "gamma": "γ",
+    "sigma": "σ",
+    "tau": "τ",
+    "theta": "θ",
+}
+_GREEK_RE = re.compile(r"(?<![A-Za-z])(" + "|".join(_GREEK) + r")(?![A-Za-z])")
 
-def to_png(fig: Figure, dpi: int = DPI) -> bytes:
-    """The PNG bytes of ``fig`` at ``dpi`` dots per inch."""
+
+def greek(text: str) -> str:
+    """Greek letter names as letters, for figure labels: ``1/alpha`` -> ``1/α``."""
+    return _GREEK_RE.sub(lambda m: _GREEK[m.group(1)], text)
+
+
+def to_png(fig: Figure, dpi: int = DPI, tight: bool = False) -> bytes:
+    """The PNG bytes of ``fig`` at ``dpi`` dots per inch.
+
+    ``tight``: crop (or grow) the image to every artist drawn, so that no label is cut
+    off whatever margins the figure was given.
+    """
     FigureCanvasAgg(fig)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi)
+    extra = {"bbox_inches": "tight", "pad_inches": 0.12} if tight else {}
+    fig.savefig(buffer, format="png", dpi=dpi, **extra)
     fig.clear()
     return buffer.getvalue()
+
+
+class _Collect(logging.Filter):
+    """A root-logger filter that keeps each record's message and drops the record."""
+
+    def __init__(self, sink: list[str]):
+        super().__init__()
+        self.sink = sink
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.sink.append(record.getMessage())
+        return False
+
+
+@contextlib.contextmanager
+def captured_messages() -> Iterator[list[str]]:
+    """Collect what is logged on the root logger and warned inside the block.
+
+    The list it yields holds the messages once the block has ended. Records logged to
+    the root logger itself (``logging.warning(...)``, as ``corner`` does) are dropped
+    after they are kept; a NullHandler on the root stops :func:`logging.warning` from
+    installing a default handler that would print them. Named loggers are left alone.
+    """
+    messages: list[str] = []
+    root = logging.getLogger()
+    collect, guard = _Collect(messages), logging.NullHandler()
+    root.addFilter(collect)
+    root.addHandler(guard)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            yield messages
+    finally:
+        root.removeFilter(collect)
+        root.removeHandler(guard)
+    messages.extend(f"{w.category.__name__}: {w.message}" for w in caught)
 
 
 def split_column(column: str) -> tuple[str, str]:
     """``"tau [s]"`` -> ``("tau", "s")``; a column without a unit gives ``(name, "")``."""
     name, _, rest = column.partition(" [")
     return name.strip(), rest.rstrip("]").strip() if rest else ""
-
-
-def parameter_label(column: str, unit: str | None = None) -> str:
-    """Plot label of a sample column: its symbol when known, and its unit (or ``unit``)."""
-    name, column_unit = split_column(column)
-    unit = column_unit if unit is None else unit
-    symbol = _SYMBOLS.get(name, name.replace("_", r"\_"))
-    return f"{symbol} [{unit}]" if unit else symbol
-
-
-#: SI unit -> (factor, display unit) candidates, largest factor first
-_DISPLAY_UNITS = {
-    "1/m": ((1e-6, "1/µm"), (1e-3, "1/mm")),
-    "m": ((1e9, "nm"), (1e6, "µm"), (1e3, "mm")),
-    "m/s": ((1e9, "nm/s"), (1e6, "µm/s"), (1e3, "mm/s")),
-    "N": ((1e6, "µN"), (1e3, "mN")),
-}
-
-
-def display_unit(unit: str, typical: float) -> tuple[float, str]:
-    """Factor and unit that put ``typical`` (in SI ``unit``) between 0.1 and 1000.
-
-    A unit without known multiples is kept as it is (factor 1).
-    """
-    if not np.isfinite(typical) or typical == 0 or 0.1 <= abs(typical) < 1000:
-        return 1.0, unit
-    for factor, name in _DISPLAY_UNITS.get(unit, ()):
-        if 0.1 <= abs(typical) * factor < 1000:
-            return factor, name
-    return 1.0, unit
 
 
 class _PlainLogFormatter(ticker.LogFormatter):
@@ -120,13 +163,16 @@ def _new_figure(figsize: tuple[float, float] = FIGSIZE) -> Figure:
     return Figure(figsize=figsize, dpi=DPI, layout="constrained")
 
 
+def vc_directions(table: pd.DataFrame) -> pd.Series:
+    """The sweep direction of each row of a V_c table ('up' when the file states none)."""
+    if "direction" in table.columns:
+        return table["direction"].astype(str).str.strip().str.lower()
+    return pd.Series(["up"] * len(table), index=table.index)
+
+
 def _vc_points(table: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
     """Per direction: k [N/m], V_c [m/s] and its error (or None)."""
-    directions = (
-        table["direction"].astype(str).str.strip().str.lower()
-        if "direction" in table.columns
-        else pd.Series(["up"] * len(table), index=table.index)
-    )
+    directions = vc_directions(table)
     points = {}
     for direction in sorted(set(directions), key=lambda d: (d != "up", d != "down", d)):
         rows = table[directions == direction]
@@ -146,13 +192,13 @@ def _plot_vc_data(ax, table: pd.DataFrame, label_prefix: str = "") -> None:
             marker=DIRECTION_MARKERS.get(direction, "^"),
             color=DIRECTION_COLOURS.get(direction, OKABE_ITO["orange"]),
             markerfacecolor="white" if direction == "down" else None,
-            label=f"{label_prefix}data, {direction}",
+            label=f"{label_prefix}data, V_c({direction})",
             zorder=3,
         )
 
 
 def data_vc_figure(tables: Sequence[tuple[str, pd.DataFrame]]) -> Figure:
-    """Measured V_c(k) on log-log axes, sweeps up and down distinguished.
+    """Measured V_c(k) on log-log axes, V_c(up) and V_c(down) distinguished.
 
     Parameters
     ----------
@@ -212,60 +258,67 @@ def _plot_spikes(ax, table: pd.DataFrame, label: str) -> None:
 
 
 def corner_figure(
-    samples: pd.DataFrame, model: str, truths: Sequence[float | None] | None = None
+    values: np.ndarray,
+    labels: Sequence[str],
+    colour: str,
+    title: str,
+    truths: Sequence[float | None] | None = None,
+    titles: Sequence[str] | None = None,
 ) -> Figure:
-    """Corner plot of one model's posterior samples (the ``corner`` package).
+    """Corner plot of posterior samples (the ``corner`` package).
 
     Parameters
     ----------
-    samples : pandas.DataFrame
-        One column per parameter (``name [unit]``); ``log_likelihood`` and other
-        bookkeeping columns are dropped by the caller.
-    model : str
-        "I" or "II" (sets the colour).
+    values : numpy.ndarray, shape (n_samples, n_dim)
+        Samples in the units the labels state (the law's display convention).
+    labels : sequence of str
+        Axis label of each column, e.g. ``1/alpha [µm]``.
+    colour : str
+        Colour of the law.
+    title : str
     truths : sequence of float or None, optional
-        Best-fit values marked on the plot, one per column (None: not marked).
+        Best-fit values marked on the plot (black lines), one per column (None: not
+        marked).
+    titles : sequence of str, optional
+        Title of each diagonal panel (e.g. the median and interval as the tables
+        write them); default: the labels.
+
+    Notes
+    -----
+    Render it with ``to_png(fig, tight=True)``: corner places its own axes, and the
+    tight bounding box keeps every label inside the image.
     """
     import corner
 
-    values = samples.to_numpy(float)
+    values = np.asarray(values, dtype=float)
     values = values[np.all(np.isfinite(values), axis=1)]
     if len(values) > MAX_CORNER_SAMPLES:
         rng = np.random.default_rng(0)
         values = values[rng.choice(len(values), MAX_CORNER_SAMPLES, replace=False)]
-    # SI values like alpha ~ 1e6 1/m are shown as 1/um, without corner's offset text
-    factors, labels = [], []
-    for i, column in enumerate(samples.columns):
-        factor, unit = display_unit(split_column(column)[1], float(np.median(values[:, i])))
-        factors.append(factor)
-        labels.append(parameter_label(column, unit))
-    values = values * np.asarray(factors)
-    if truths is not None:
-        truths = [None if t is None else t * f for t, f in zip(truths, factors, strict=True)]
     n_dim = values.shape[1]
     size = max(FIGSIZE[1] * 1.2, 2.1 * n_dim)
     with report_style():
         fig = Figure(figsize=(size, size), dpi=DPI)
-        colour = MODEL_COLOURS.get(model, OKABE_ITO["black"])
         corner.corner(
             values,
             fig=fig,
-            labels=labels,
+            labels=[greek(label) for label in labels],
             quantiles=[0.025, 0.5, 0.975],
             show_titles=True,
-            title_fmt=".3g",
+            titles=[greek(t) for t in (titles if titles is not None else labels)],
+            title_fmt=None,
             title_kwargs={"fontsize": 9},
             label_kwargs={"fontsize": 10},
             color=colour,
             truths=list(truths) if truths is not None else None,
-            truth_color=OKABE_ITO["orange"],
+            truth_color=OKABE_ITO["black"],
             use_math_text=True,
             max_n_ticks=4,
         )
         for ax in fig.axes:
             ax.grid(False)
-        fig.subplots_adjust(left=0.13, bottom=0.12, right=0.97, top=0.86, wspace=0.08, hspace=0.08)
-        fig.suptitle(f"Model {model}: posterior (dashed: 2.5, 50, 97.5 % quantiles)", y=0.985)
+        # above the two-line panel titles (~0.45 in); the tight bounding box keeps it
+        fig.suptitle(f"{title} (dashed: 2.5, 50, 97.5 % quantiles)", y=1.0 + 0.38 / size)
     return fig
 
 
@@ -276,40 +329,43 @@ def _interp_loglog(x_new: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarra
     good = (x > 0) & (y > 0) & np.isfinite(y)
     if good.sum() < 2:
         return np.full(x_new.shape, np.nan)
-    out = np.exp(
+    return np.exp(
         np.interp(np.log(x_new), np.log(x[good]), np.log(y[good]), left=np.nan, right=np.nan)
     )
-    return out
 
 
 def predictive_figure(
-    predictive: pd.DataFrame, model: str, tables: Sequence[tuple[str, pd.DataFrame]]
+    predictive: pd.DataFrame,
+    key: str,
+    tables: Sequence[tuple[str, pd.DataFrame]],
+    colour: str,
+    title: str,
 ) -> Figure:
-    """Posterior-predictive V_c(k) bands of one model over the data, with residuals.
+    """Posterior-predictive V_c(k) bands of one law over the data, with residuals.
 
     Parameters
     ----------
     predictive : pandas.DataFrame
-        ``k [N/m]`` and ``Vc_{d}_{model}_{median,q025,q975,analytic} [m/s]`` for d in
+        ``k [N/m]`` and ``Vc_{d}_{key}_{median,q025,q975,analytic} [m/s]`` for d in
         up, down (any may be absent).
-    model : str
-        "I" or "II".
+    key : str
+        The law's key in the column names.
     tables : sequence of (str, pandas.DataFrame)
         The measured V_c tables (see :func:`data_vc_figure`).
+    colour, title : str
 
     Notes
     -----
     The residual panel shows (V_c,data - V_c,median) / sigma with sigma the
-    measurement error (or, without one, the half-width of the 95 % band).
+    measurement error (or, without one, the half-width of the 95 % band / 1.96).
     """
     k = predictive["k [N/m]"].to_numpy(float)
     with report_style():
         fig = _new_figure((FIGSIZE[0], FIGSIZE[1] * 1.35))
         ax, ax_res = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1])
         line_styles = {"up": "-", "down": "--"}
-        colour = MODEL_COLOURS.get(model, OKABE_ITO["black"])
         for direction in ("up", "down"):
-            column = f"Vc_{direction}_{model}_{{}} [m/s]"
+            column = f"Vc_{direction}_{key}_{{}} [m/s]"
             if column.format("median") not in predictive:
                 continue
             median = predictive[column.format("median")].to_numpy(float)
@@ -321,14 +377,14 @@ def predictive_figure(
                     color=colour,
                     alpha=0.18 if direction == "up" else 0.10,
                     linewidth=0,
-                    label=f"95 % band, {direction}",
+                    label=f"95 % band, V_c({direction})",
                 )
             ax.plot(
                 k,
                 median * VELOCITY_SCALE,
                 color=colour,
                 linestyle=line_styles[direction],
-                label=f"posterior median, {direction}",
+                label=f"median, V_c({direction})",
             )
             if column.format("analytic") in predictive:
                 ax.plot(
@@ -337,40 +393,16 @@ def predictive_figure(
                     color=OKABE_ITO["orange"],
                     linestyle=":",
                     linewidth=1.3,
-                    label=f"closed-form best fit, {direction}",
+                    label=f"closed form, V_c({direction})",
                 )
         for _, table in tables:
             _plot_vc_data(ax, table)
-            for direction, (k_data, vc, err) in _vc_points(table).items():
-                column = f"Vc_{direction}_{model}_{{}} [m/s]"
-                if column.format("median") not in predictive:
-                    continue
-                median = _interp_loglog(
-                    k_data, k, predictive[column.format("median")].to_numpy(float)
-                )
-                if err is None:
-                    if column.format("q975") not in predictive:
-                        continue
-                    lo = _interp_loglog(
-                        k_data, k, predictive[column.format("q025")].to_numpy(float)
-                    )
-                    hi = _interp_loglog(
-                        k_data, k, predictive[column.format("q975")].to_numpy(float)
-                    )
-                    err = (hi - lo) / (2 * 1.96)
-                ax_res.plot(
-                    k_data,
-                    (vc - median) / err,
-                    linestyle="none",
-                    marker=DIRECTION_MARKERS.get(direction, "^"),
-                    color=DIRECTION_COLOURS.get(direction, OKABE_ITO["orange"]),
-                    markerfacecolor="white" if direction == "down" else None,
-                )
+            _plot_residuals(ax_res, predictive, key, k, table)
         ax.set_xscale("log")
         ax.set_yscale("log")
         _plain_log_labels(ax.yaxis)
         ax.set_ylabel(VC_LABEL)
-        ax.set_title(f"Model {model}: posterior-predictive $V_c(k)$")
+        ax.set_title(title)
         ax.legend(fontsize=8, ncols=2)
         ax_res.axhline(0.0, color=OKABE_ITO["black"], linewidth=0.8)
         for level in (-2.0, 2.0):
@@ -380,37 +412,68 @@ def predictive_figure(
     return fig
 
 
+def _plot_residuals(ax, predictive, key, k, table) -> None:
+    for direction, (k_data, vc, err) in _vc_points(table).items():
+        column = f"Vc_{direction}_{key}_{{}} [m/s]"
+        if column.format("median") not in predictive:
+            continue
+        median = _interp_loglog(k_data, k, predictive[column.format("median")].to_numpy(float))
+        if err is None:
+            if column.format("q975") not in predictive:
+                continue
+            lo = _interp_loglog(k_data, k, predictive[column.format("q025")].to_numpy(float))
+            hi = _interp_loglog(k_data, k, predictive[column.format("q975")].to_numpy(float))
+            err = (hi - lo) / (2 * 1.96)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            residual = (vc - median) / err
+        ax.plot(
+            k_data,
+            residual,
+            linestyle="none",
+            marker=DIRECTION_MARKERS.get(direction, "^"),
+            color=DIRECTION_COLOURS.get(direction, OKABE_ITO["orange"]),
+            markerfacecolor="white" if direction == "down" else None,
+        )
+
+
 def stop_start_fit_figure(
-    fit: pd.DataFrame, model: str, tables: Sequence[tuple[str, pd.DataFrame]]
+    fit: pd.DataFrame,
+    key: str,
+    colours: Mapping[str, str],
+    tables: Sequence[tuple[str, pd.DataFrame]],
+    title: str,
 ) -> Figure:
-    """The stop-start spikes with one model's fitted curve (the other model faint).
+    """The stop-start spikes with one law's curve (the other laws dashed and faint).
 
     Parameters
     ----------
     fit : pandas.DataFrame
-        ``stop_time [s]`` and ``spike_{M} [N]`` per model M.
-    model : str
-        The model to highlight.
+        ``stop_time [s]`` and ``spike_{law} [N]`` per law.
+    key : str
+        The law to highlight.
+    colours : mapping of str to str
+        Law key -> colour, in the order the laws are drawn.
     tables : sequence of (str, pandas.DataFrame)
         Measured stop-start tables (see :func:`data_stop_start_figure`).
+    title : str
     """
     stop_time = fit["stop_time [s]"].to_numpy(float)
     order = np.argsort(stop_time)
     with report_style():
         fig = _new_figure()
         ax = fig.add_subplot()
-        for other, colour in MODEL_COLOURS.items():
+        for other, colour in colours.items():
             column = f"spike_{other} [N]"
             if column not in fit:
                 continue
-            highlighted = other == model
+            highlighted = other == key
             ax.plot(
                 stop_time[order],
                 fit[column].to_numpy(float)[order] * FORCE_SCALE,
                 color=colour,
                 alpha=1.0 if highlighted else 0.45,
                 linestyle="-" if highlighted else "--",
-                label=f"model {other}",
+                label=f"law {other}",
                 zorder=4 if highlighted else 2,
             )
         for name, table in tables:
@@ -418,22 +481,32 @@ def stop_start_fit_figure(
         ax.set_xscale("log")
         ax.set_xlabel(STOP_LABEL)
         ax.set_ylabel(SPIKE_LABEL)
-        ax.set_title(f"Model {model}: stop-start fit")
+        ax.set_title(title)
         ax.legend()
     return fig
 
 
-def thermodynamic_integrand_figure(ladders: Mapping[str, Mapping[str, Sequence[float]]]) -> Figure:
+@dataclass(frozen=True)
+class LadderCurve:
+    """One law's thermodynamic-integration integrand."""
+
+    beta: np.ndarray
+    mean_log_likelihood: np.ndarray
+    err: np.ndarray | None
+    colour: str
+
+
+def thermodynamic_integrand_figure(ladders: Mapping[str, LadderCurve]) -> Figure:
     """Thermodynamic-integration integrand: mean log-likelihood against beta.
 
     Parameters
     ----------
-    ladders : mapping of str to mapping
-        Per model: ``beta``, ``mean_log_likelihood`` and optionally ``err`` (same length).
+    ladders : mapping of str to LadderCurve
+        Per law key, in the order shown.
 
     Notes
     -----
-    log Z = integral over beta in [0, 1] of <ln L>_beta. The x axis is symmetric-log,
+    ln Z = integral over beta in [0, 1] of <ln L>_beta. The x axis is symmetric-log,
     linear below the smallest positive beta, so that beta = 0 is shown with the
     geometric ladder; the y axis turns symmetric-log when <ln L> spans more than three
     decades, as it does near the prior.
@@ -442,29 +515,28 @@ def thermodynamic_integrand_figure(ladders: Mapping[str, Mapping[str, Sequence[f
         fig = _new_figure()
         ax = fig.add_subplot()
         smallest_beta, extremes = [], []
-        for model, ladder in ladders.items():
-            beta = np.asarray(ladder["beta"], dtype=float)
-            mean = np.asarray(ladder["mean_log_likelihood"], dtype=float)
-            err = ladder.get("err")
-            err = None if err is None or len(err) != len(beta) else np.asarray(err, dtype=float)
+        for key, ladder in ladders.items():
+            beta, mean, err = ladder.beta, ladder.mean_log_likelihood, ladder.err
             order = np.argsort(beta)
-            colour = MODEL_COLOURS.get(model, OKABE_ITO["black"])
             ax.errorbar(
                 beta[order],
                 mean[order],
                 yerr=None if err is None else err[order],
                 marker="o",
                 markersize=3.5,
-                color=colour,
-                label=f"model {model}",
+                color=ladder.colour,
+                label=f"law {key}",
             )
             positive = beta[beta > 0]
             if positive.size:
                 smallest_beta.append(positive.min())
             extremes.extend(np.abs(mean[np.isfinite(mean)]).tolist())
         linthresh = min(smallest_beta) if smallest_beta else 1e-3
-        ax.set_xscale("symlog", linthresh=linthresh, linscale=0.3)
+        ax.set_xscale("symlog", linthresh=linthresh, linscale=0.5)
         ax.set_xlim(0.0, 1.05)
+        # 0, then the decades above the linear part (a decade inside it would crowd 0)
+        decades = range(int(np.ceil(np.log10(linthresh))), 1)
+        ax.set_xticks([0.0, *(10.0**d for d in decades)])
         if extremes and max(extremes) > 1e3 * max(min(extremes), 1.0):
             ax.set_yscale("symlog", linthresh=max(min(extremes), 1.0))
         ax.set_xlabel(r"inverse temperature $\beta$")
@@ -474,42 +546,38 @@ def thermodynamic_integrand_figure(ladders: Mapping[str, Mapping[str, Sequence[f
     return fig
 
 
-def trace_figure(
-    chain: np.ndarray, log_prob: np.ndarray, columns: Sequence[str], model: str
-) -> Figure:
-    """Trace plots: every parameter and the log-posterior against step.
+@dataclass(frozen=True)
+class TraceSeries:
+    """One panel of a trace plot: values (n_steps, n_walkers) in the unit of ``label``;
+    ``log``: draw on a log axis (the sampler moves the parameter in log10)."""
+
+    label: str
+    values: np.ndarray
+    log: bool = False
+
+
+def trace_figure(series: Sequence[TraceSeries], colour: str, title: str) -> Figure:
+    """Trace plots: one panel per series against step, the walkers overlaid.
 
     Parameters
     ----------
-    chain : numpy.ndarray
-        Shape (n_steps, n_walkers, n_dim), SI units.
-    log_prob : numpy.ndarray
-        Shape (n_steps, n_walkers).
-    columns : sequence of str
-        ``name [unit]`` of each of the n_dim parameters.
-    model : str
-        "I" or "II" (sets the colour).
+    series : sequence of TraceSeries
+        The parameters in the units they are labelled with, then the log-posterior.
+    colour, title : str
     """
-    n_steps, n_walkers, n_dim = chain.shape
+    n_steps, n_walkers = series[0].values.shape
     shown = np.linspace(0, n_walkers - 1, min(n_walkers, MAX_TRACE_WALKERS)).astype(int)
     steps = np.arange(n_steps)
-    colour = MODEL_COLOURS.get(model, OKABE_ITO["black"])
-    series, labels = [], []
-    for i, column in enumerate(columns):
-        values = chain[:, shown, i]
-        finite_values = values[np.isfinite(values)]
-        typical = float(np.median(finite_values)) if finite_values.size else 1.0
-        factor, unit = display_unit(split_column(column)[1], typical)
-        series.append(values * factor)
-        labels.append(parameter_label(column, unit))
-    series.append(log_prob[:, shown])
-    labels.append("ln posterior")
     with report_style():
-        fig = _new_figure((FIGSIZE[0], 1.5 * (n_dim + 1) + 0.6))
-        axes = fig.subplots(n_dim + 1, 1, sharex=True, squeeze=False)[:, 0]
-        for ax, values, label in zip(axes, series, labels, strict=True):
+        fig = _new_figure((FIGSIZE[0], 1.5 * len(series) + 0.6))
+        axes = fig.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, s in zip(axes, series, strict=True):
+            values = s.values[:, shown]
             ax.plot(steps, values, color=colour, alpha=0.3, linewidth=0.7)
-            ax.set_ylabel(label)
+            if s.log and np.all(values[np.isfinite(values)] > 0):
+                ax.set_yscale("log")
+                _plain_log_labels(ax.yaxis)
+            ax.set_ylabel(greek(s.label))
         axes[-1].set_xlabel("step")
-        axes[0].set_title(f"Model {model}: MCMC traces ({len(shown)} of {n_walkers} walkers)")
+        axes[0].set_title(f"{title} ({len(shown)} of {n_walkers} walkers)")
     return fig

@@ -1,13 +1,15 @@
 """The self-contained HTML report: one file, figures as PNG data URIs, no scripts.
 
-Rendered with jinja2 and ``autoescape=True``: every piece of text, including what came
-from data files (lubricant names, metadata, file names, warnings), is HTML-escaped.
-The page carries a Content-Security-Policy that forbids scripts and every network
-request, as a second line of defence.
+Every HTML page calib writes (the fit report, the paper reproduction, the validation
+report) is rendered through the one jinja2 environment here, with ``autoescape=True``:
+every piece of text, including what came from data files (lubricant names, metadata,
+file names, warnings), is HTML-escaped. The pages carry a Content-Security-Policy that
+forbids scripts and every network request, as a second line of defence.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import jinja2
@@ -15,12 +17,14 @@ import jinja2
 from calib import __version__
 from calib.reporting.content import ReportContent
 
-__all__ = ["render_html", "render_template"]
+__all__ = ["environment", "render_html", "render_template"]
 
 TEMPLATES = Path(__file__).parent / "templates"
 
 
-def _environment() -> jinja2.Environment:
+@lru_cache(maxsize=1)
+def environment() -> jinja2.Environment:
+    """The HTML environment (autoescaped, strict about undefined names)."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(TEMPLATES),
         autoescape=True,
@@ -33,10 +37,10 @@ def _environment() -> jinja2.Environment:
 
 def render_html(content: ReportContent) -> str:
     """The report as one HTML document (str)."""
-    template = _environment().get_template("report.html.j2")
+    template = environment().get_template("report.html.j2")
     return template.render(content=content, version=__version__)
 
 
 def render_template(template: str, **context) -> str:
-    """Any template of the report layer (e.g. the validation report), autoescaped."""
-    return _environment().get_template(template).render(version=__version__, **context)
+    """Any HTML template of the report layer (e.g. the validation report), autoescaped."""
+    return environment().get_template(template).render(version=__version__, **context)

@@ -1,15 +1,19 @@
 """The Markdown report: the same content as the HTML, figures as ``figures/*.png`` links.
 
-jinja2 renders it with a ``finalize`` hook that escapes every value for Markdown (and
-for the HTML a Markdown viewer may pass through): ``< > &`` become entities, table
-pipes, brackets, backticks and emphasis marks are backslash-escaped and newlines
-become spaces, so text from data files shows as text and cannot form links, tables
-or markup.
+Markdown is not HTML, so nothing is written as an HTML entity (``&amp;`` would show
+as such in a text editor, and "Kass & Raftery" is plain Markdown). jinja2 renders it
+with a ``finalize`` hook that makes every value literal Markdown by CommonMark's
+backslash escapes instead: table pipes, brackets, backticks, emphasis marks and ``#``
+are escaped everywhere; ``<`` where it could open an HTML tag, comment or autolink,
+``&`` where it could start an entity reference, and ``>`` where it could open a block
+quote; newlines become spaces. Text from data files therefore shows as text and
+cannot form links, tables, markup or HTML.
 """
 
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -22,24 +26,30 @@ __all__ = ["markdown_escape", "render_markdown"]
 
 TEMPLATES = Path(__file__).parent / "templates"
 
-_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;"}
-_BACKSLASHED = re.compile(r"([\\`*\[\]|#])")
-# an underscore inside a word (sigma_rel, samples_I.csv) never starts emphasis
-_EDGE_UNDERSCORE = re.compile(r"(?<![0-9A-Za-z])_|_(?![0-9A-Za-z])")
+_BACKSLASHED = re.compile(r"([\\`*\[\]|#~])")
+# an underscore inside a word (sigma_rel, τ_N, samples_II.csv) never starts emphasis
+_EDGE_UNDERSCORE = re.compile(r"(?<![^\W_])_|_(?![^\W_])")
+# what CommonMark reads as raw HTML or an autolink: <tag, </tag, <!--, <?, <scheme:
+_TAG_OPEN = re.compile(r"<(?=[A-Za-z/!?])")
+# what CommonMark reads as an entity or a numeric character reference
+_ENTITY = re.compile(r"&(?=#[0-9]{1,7};|#[xX][0-9A-Fa-f]{1,6};|[A-Za-z][A-Za-z0-9]{1,31};)")
 
 
 def markdown_escape(value: Any) -> str:
-    """``value`` as Markdown text that renders literally."""
+    """``value`` as Markdown text that renders literally (no HTML entities)."""
     text = "" if value is None else str(value)
-    text = "".join(_ENTITIES.get(ch, ch) for ch in text)
+    text = " ".join(text.splitlines())
     text = _BACKSLASHED.sub(r"\\\1", text)
     text = _EDGE_UNDERSCORE.sub(r"\\_", text)
-    return " ".join(text.splitlines())
+    text = _TAG_OPEN.sub(r"\\<", text)
+    text = _ENTITY.sub(r"\\&", text)
+    return re.sub(r"^(\s*)>", r"\1\\>", text)
 
 
+@lru_cache(maxsize=1)
 def _environment() -> jinja2.Environment:
-    # Markdown is not HTML: autoescape would spell quotes as &#34;. Every {{ }} value
-    # goes through markdown_escape instead.
+    # autoescape would write HTML entities (&#34;, &amp;) into Markdown; every {{ }}
+    # value goes through markdown_escape instead
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(TEMPLATES),
         autoescape=False,

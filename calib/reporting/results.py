@@ -1,38 +1,36 @@
-"""Reading a results directory: ``summary.json`` and the saved arrays, nothing executed.
+"""Reading a results directory: the typed ``summary.json`` and the arrays beside it.
 
-Only JSON, CSV (pandas) and HDF5 datasets (h5py, read-only) are read; nothing is
-unpickled. Every file but ``summary.json`` is optional: what is absent or unreadable
-is listed in :attr:`Results.missing` or :attr:`Results.problems` and the report says so.
+``summary.json`` is read by :meth:`calib.results.FitResult.read` (typed, versioned);
+the arrays with pandas (CSV) and h5py (HDF5 datasets, read-only). Nothing is
+executed or unpickled. Every file but ``summary.json`` is optional: what is absent
+or unreadable is listed in :attr:`SavedRun.missing` or :attr:`SavedRun.problems` and
+the report says so.
 
-Layout of a results directory ``DIR`` (as written by ``calib fit``)::
+Layout of a results directory ``DIR`` (as :func:`calib.fitting.run_fit` writes it)::
 
-    DIR/summary.json                 the run: provenance, estimates, models, evidence
-    DIR/samples_I.csv, samples_II.csv  posterior samples, one column per parameter
-                                     (e.g. "tau [s]", "alpha [1/m]") + "log_likelihood"
-    DIR/chains.h5                    emcee HDF5 backends, groups "I/posterior", "II/posterior"
-    DIR/predictive.csv               "k [N/m]" and, for d in up, down, M in I, II, q in median,
-                                     q025, q975, analytic: "Vc_{d}_{M}_{q} [m/s]"
-    DIR/<files[i].si_copy>           SI copies of the data (paths relative to DIR)
-    DIR/stop_start_fit.csv           "stop_time [s]", "spike_I [N]", "spike_II [N]"
+    DIR/summary.json               the FitResult (schema 2)
+    DIR/samples_<law>.csv          posterior samples, one column per parameter
+                                   ("tau [s]", "alpha [1/m]", SI) + "log_likelihood"
+    DIR/chains.h5                  emcee HDF5 backends, groups "<law>/posterior", in the
+                                   sampler's coordinates (log10 of log-scale parameters)
+    DIR/predictive.csv             "k [N/m]" and "Vc_<d>_<law>_<q> [m/s]" for d in up,
+                                   down and q in median, q025, q975, analytic
+    DIR/data/...                   SI copies of the data (FileRecord.si_copy, relative)
+    DIR/stop_start_fit.csv         "stop_time [s]" and "spike_<law> [N]"
 """
 
 from __future__ import annotations
 
-import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from calib.errors import CalibError
+from calib.results import FileRecord, FitResult
 
-__all__ = ["MODELS", "Chain", "Results", "load_results"]
-
-#: the friction laws a results directory may hold, in the order they are shown
-MODELS = ("I", "II")
+__all__ = ["Chain", "SavedRun", "load_results"]
 
 SUMMARY_NAME = "summary.json"
 CHAINS_NAME = "chains.h5"
@@ -47,7 +45,7 @@ class Chain:
     Attributes
     ----------
     chain : numpy.ndarray
-        Positions, shape (n_steps, n_walkers, n_dim).
+        Positions in the sampler's coordinates, shape (n_steps, n_walkers, n_dim).
     log_prob : numpy.ndarray
         Log-posterior of each position, shape (n_steps, n_walkers).
     """
@@ -57,25 +55,24 @@ class Chain:
 
 
 @dataclass(frozen=True)
-class Results:
+class SavedRun:
     """Everything read from one results directory.
 
     Attributes
     ----------
     directory : pathlib.Path
-        The results directory.
-    summary : dict
-        ``summary.json`` as parsed.
+    result : calib.results.FitResult
+        ``summary.json``.
     samples : dict of str to pandas.DataFrame
-        Posterior samples per model ("I", "II"), when saved.
+        Posterior samples per law key, when saved (SI columns ``name [unit]``).
     predictive : pandas.DataFrame or None
         Posterior-predictive V_c(k) bands (SI).
-    data : list of (dict, pandas.DataFrame or None)
-        Each ``summary["files"]`` entry with its SI copy (None when absent).
+    data : list of (FileRecord, pandas.DataFrame or None)
+        Each data file of the run with its SI copy (None when absent).
     stop_start_fit : pandas.DataFrame or None
-        Model spike curves for the stop-start data.
+        Each law's spike curve for the stop-start data.
     chains : dict of str to Chain
-        MCMC chains per model from ``chains.h5``.
+        Posterior chains per law key from ``chains.h5``.
     missing : list of str
         Optional inputs that are absent, one sentence each.
     problems : list of str
@@ -83,30 +80,25 @@ class Results:
     """
 
     directory: Path
-    summary: dict[str, Any]
+    result: FitResult
     samples: dict[str, pd.DataFrame] = field(default_factory=dict)
     predictive: pd.DataFrame | None = None
-    data: list[tuple[dict[str, Any], pd.DataFrame | None]] = field(default_factory=list)
+    data: list[tuple[FileRecord, pd.DataFrame | None]] = field(default_factory=list)
     stop_start_fit: pd.DataFrame | None = None
     chains: dict[str, Chain] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
 
-    def section(self, *keys: str) -> Any:
-        """``summary[keys[0]][keys[1]]...`` or None when any level is absent or not a dict."""
-        node: Any = self.summary
-        for key in keys:
-            if not isinstance(node, dict) or key not in node:
-                return None
-            node = node[key]
-        return node
+    @property
+    def laws(self) -> list[str]:
+        """The laws of the run, in the order they were fitted."""
+        return self.result.laws
 
 
 def _inside(directory: Path, relative: str) -> Path | None:
     """``directory / relative`` when it stays inside ``directory``, else None."""
     candidate = (directory / relative).resolve()
-    root = directory.resolve()
-    return candidate if candidate.is_relative_to(root) else None
+    return candidate if candidate.is_relative_to(directory.resolve()) else None
 
 
 def _read_csv(path: Path, problems: list[str]) -> pd.DataFrame | None:
@@ -121,36 +113,26 @@ def _read_csv(path: Path, problems: list[str]) -> pd.DataFrame | None:
     return frame
 
 
-def _read_summary(directory: Path) -> dict[str, Any]:
-    path = directory / SUMMARY_NAME
+def _read_result(directory: Path) -> FitResult:
     if not directory.is_dir():
         raise CalibError(f"results directory {str(directory)!r} does not exist or is not a folder")
+    path = directory / SUMMARY_NAME
     if not path.is_file():
         raise CalibError(
             f"{str(path)!r} not found: 'calib report DIR' needs the summary.json that "
             "'calib fit' writes into DIR"
         )
-    try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError as exc:
-        raise CalibError(f"{str(path)!r} is not UTF-8 text: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise CalibError(
-            f"{str(path)!r} is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}"
-        ) from None
-    if not isinstance(summary, dict):
-        raise CalibError(f"{str(path)!r} must hold a JSON object, found a {type(summary).__name__}")
-    return summary
+    return FitResult.read(path)
 
 
-def _read_chains(path: Path, problems: list[str]) -> dict[str, Chain]:
+def _read_chains(path: Path, laws: list[str], problems: list[str]) -> dict[str, Chain]:
     import h5py
 
     chains: dict[str, Chain] = {}
     try:
         with h5py.File(path, "r") as hf:
-            for model in MODELS:
-                name = f"{model}/posterior"
+            for key in laws:
+                name = f"{key}/posterior"
                 if name not in hf:
                     continue
                 group = hf[name]
@@ -161,19 +143,37 @@ def _read_chains(path: Path, problems: list[str]) -> dict[str, Chain]:
                 n_steps = int(group.attrs.get("iteration", group["chain"].shape[0]))
                 chain = np.asarray(group["chain"][:n_steps], dtype=float)
                 log_prob = np.asarray(group["log_prob"][:n_steps], dtype=float)
-                if chain.ndim != 3 or n_steps == 0:
+                if chain.ndim != 3 or n_steps == 0 or log_prob.shape != chain.shape[:2]:
                     problems.append(
                         f"{path.name}: {name!r}/chain has shape {chain.shape}, "
-                        "expected (n_steps > 0, n_walkers, n_dim)"
+                        "expected (n_steps > 0, n_walkers, n_dim) with a matching log_prob"
                     )
                     continue
-                chains[model] = Chain(chain=chain, log_prob=log_prob)
+                chains[key] = Chain(chain=chain, log_prob=log_prob)
     except (OSError, KeyError, ValueError, TypeError) as exc:
         problems.append(f"{path.name} could not be read ({exc}); no trace plots")
     return chains
 
 
-def load_results(directory: str | Path) -> Results:
+def _read_data(directory: Path, result: FitResult, missing: list[str], problems: list[str]):
+    data = []
+    for record in result.files:
+        frame = None
+        if record.si_copy:
+            path = _inside(directory, record.si_copy)
+            if path is None:
+                problems.append(
+                    f"si_copy {record.si_copy!r} points outside the results directory; ignored"
+                )
+            elif path.is_file():
+                frame = _read_csv(path, problems)
+            else:
+                missing.append(f"data copy {record.si_copy} is absent: its data are not plotted")
+        data.append((record, frame))
+    return data
+
+
+def load_results(directory: str | Path) -> SavedRun:
     """Read a results directory.
 
     Parameters
@@ -183,27 +183,31 @@ def load_results(directory: str | Path) -> Results:
 
     Returns
     -------
-    Results
+    SavedRun
 
     Raises
     ------
     calib.errors.CalibError
-        When the folder or its ``summary.json`` is missing or the JSON is invalid.
+        When the folder or its ``summary.json`` is missing, or the summary cannot be
+        read as a :class:`~calib.results.FitResult` (invalid JSON, wrong schema).
     """
     directory = Path(directory)
-    summary = _read_summary(directory)
+    result = _read_result(directory)
     missing: list[str] = []
     problems: list[str] = []
+    laws = result.laws
 
     samples: dict[str, pd.DataFrame] = {}
-    for model in MODELS:
-        path = directory / f"samples_{model}.csv"
+    for key in laws:
+        if key not in result.models:
+            continue
+        path = directory / f"samples_{key}.csv"
         if path.is_file():
             frame = _read_csv(path, problems)
             if frame is not None:
-                samples[model] = frame
-        elif isinstance(summary.get("models"), dict) and model in summary["models"]:
-            missing.append(f"samples_{model}.csv is absent: no corner plot for model {model}")
+                samples[key] = frame
+        else:
+            missing.append(f"samples_{key}.csv is absent: no corner plot for law {key}")
 
     predictive = None
     path = directory / PREDICTIVE_NAME
@@ -212,54 +216,32 @@ def load_results(directory: str | Path) -> Results:
         if predictive is not None and "k [N/m]" not in predictive.columns:
             problems.append(f"{PREDICTIVE_NAME} has no 'k [N/m]' column; it is left out")
             predictive = None
-    else:
+    elif result.models and any(f.kind == "vc_table" for f in result.files):
         missing.append(f"{PREDICTIVE_NAME} is absent: no posterior-predictive bands")
-
-    data: list[tuple[dict[str, Any], pd.DataFrame | None]] = []
-    files = summary.get("files")
-    for entry in files if isinstance(files, list) else []:
-        if not isinstance(entry, dict):
-            continue
-        frame = None
-        copy = entry.get("si_copy")
-        if isinstance(copy, str) and copy:
-            path = _inside(directory, copy)
-            if path is None:
-                problems.append(f"si_copy {copy!r} points outside the results directory; ignored")
-            elif path.is_file():
-                frame = _read_csv(path, problems)
-            else:
-                missing.append(f"data copy {copy} is absent: its data are not plotted")
-        data.append((entry, frame))
 
     stop_start_fit = None
     path = directory / STOP_START_FIT_NAME
     if path.is_file():
         stop_start_fit = _read_csv(path, problems)
+        if stop_start_fit is not None and "stop_time [s]" not in stop_start_fit.columns:
+            problems.append(f"{STOP_START_FIT_NAME} has no 'stop_time [s]' column; left out")
+            stop_start_fit = None
 
     chains: dict[str, Chain] = {}
     path = directory / CHAINS_NAME
     if path.is_file():
-        chains = _read_chains(path, problems)
-    elif isinstance(summary.get("models"), dict):
+        chains = _read_chains(path, laws, problems)
+    elif result.models:
         missing.append(f"{CHAINS_NAME} is absent: no trace plots")
 
-    return Results(
+    return SavedRun(
         directory=directory,
-        summary=summary,
+        result=result,
         samples=samples,
         predictive=predictive,
-        data=data,
+        data=_read_data(directory, result, missing, problems),
         stop_start_fit=stop_start_fit,
         chains=chains,
         missing=missing,
         problems=problems,
     )
-
-
-def finite(value: Any) -> float | None:
-    """``value`` as a finite float, or None when it is missing, not a number, NaN or inf."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    value = float(value)
-    return value if math.isfinite(value) else None

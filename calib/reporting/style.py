@@ -7,7 +7,7 @@ The style is applied with :func:`report_style`, a context manager around
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 
 __all__ = [
     "DIRECTION_COLOURS",
@@ -15,7 +15,6 @@ __all__ = [
     "DPI",
     "FIGSIZE",
     "LAW_COLOURS",
-    "MODEL_COLOURS",
     "OKABE_ITO",
     "law_colour",
     "report_style",
@@ -33,41 +32,28 @@ OKABE_ITO = {
     "reddish_purple": "#CC79A7",
 }
 
-#: one colour per friction law, used for its curves, bands, corner plot and traces
-#: colours of the laws, in the order they are first shown (Okabe-Ito, colour-blind safe)
+#: colours of the laws, in the order a run fitted them (Okabe-Ito, colour-blind safe)
 LAW_COLOURS = tuple(
     OKABE_ITO[name]
     for name in ("blue", "vermillion", "bluish_green", "reddish_purple", "orange", "sky_blue")
-    if name in OKABE_ITO
 )
-_assigned: dict[str, str] = {}
 
 
-def law_colour(key: str) -> str:
-    """The colour of a law: registered laws in registration order, others after them."""
-    if key not in _assigned:
+def law_colour(key: str, laws: Sequence[str] | None = None) -> str:
+    """The colour of a law: the i-th of ``laws`` (the laws of a run, in its order) gets
+    the i-th of :data:`LAW_COLOURS`; without ``laws``, registered laws in registration
+    order and unknown ones after them."""
+    if laws is not None and key in laws:
+        index = list(laws).index(key)
+    else:
         from calib.laws import available_laws
 
         order = list(available_laws())
-        index = order.index(key) if key in order else len(order) + len(_assigned)
-        _assigned[key] = LAW_COLOURS[index % len(LAW_COLOURS)]
-    return _assigned[key]
+        index = order.index(key) if key in order else len(order) + sum(map(ord, key))
+    return LAW_COLOURS[index % len(LAW_COLOURS)]
 
 
-class _ByLaw(dict):
-    """``MODEL_COLOURS[key]``: :func:`law_colour` as a mapping of the laws shown so far."""
-
-    def __missing__(self, key):
-        return law_colour(key)
-
-    def get(self, key, default=None):
-        return law_colour(key)
-
-
-#: one colour per friction law (see :func:`law_colour`)
-MODEL_COLOURS = _ByLaw()
-
-#: measured V_c with stiffness increasing (up) and decreasing (down)
+#: measured V_c(up) (found raising the drive velocity) and V_c(down) (lowering it)
 DIRECTION_COLOURS = {"up": OKABE_ITO["black"], "down": OKABE_ITO["bluish_green"]}
 DIRECTION_MARKERS = {"up": "o", "down": "s"}
 

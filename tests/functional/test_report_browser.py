@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -11,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from calib.atomic import atomic_write_text
 from calib.reporting import build_report
-from calib.reporting.example import write_example_results
+from calib.results import FitResult, HeaderRecord
 
 CHROMIUM = Path("/usr/bin/chromium")
 
@@ -63,10 +65,16 @@ def _chromium(profile: Path, *args: str, timeout: float = 60) -> subprocess.Comp
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    directory = write_example_results(
-        tmp_path_factory.mktemp("browser") / "run", lubricant=INJECTED, converged=False
-    )
+def report(fitted_vc, tmp_path_factory):
+    """The report of a real fit whose data file names the lubricant ``INJECTED``."""
+    directory = tmp_path_factory.mktemp("browser") / "run"
+    shutil.copytree(fitted_vc, directory)
+    path = directory / "summary.json"
+    result = FitResult.read(path)
+    first = result.files[0]
+    metadata = {**first.metadata, "lubricant": HeaderRecord(INJECTED, None, INJECTED, None)}
+    result = result.replace(files=[dataclasses.replace(first, metadata=metadata)])
+    atomic_write_text(path, result.to_json())
     return build_report(directory)
 
 
