@@ -57,9 +57,14 @@ def run(args: argparse.Namespace) -> int:
             "wait until that run finishes, or write elsewhere with --out DIR "
             "(or the pipeline's [output] dir)"
         ) from None
+    from calib.results import FitResult
+
     cwd = Path.cwd()
     for path in written:
         path = Path(path)
+        if path.is_dir() and (path / "summary.json").is_file():
+            # a fit: the same results summary as 'calib fit' prints
+            print(FitResult.read(path / "summary.json").summary() + "\n")
         try:
             shown = path.resolve().relative_to(cwd)
         except ValueError:
