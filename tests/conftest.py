@@ -44,45 +44,42 @@ def rng() -> np.random.Generator:
 
 
 # ----------------------------------------------------------------------------------------
-# real fit output for the report tests: `calib.fitting.run_fit` on the shipped data, with
-# small sampler settings (a few seconds each), run once per session and only when asked for
+# real fit output for the report tests: `calib fit` (the command line, so the report is
+# the one a fresh fit writes) on the shipped data with small sampler settings, run once
+# per session and only when a test asks for it
 
 
 REPORT_DATA = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data")
 #: small sampler settings: enough for every part of the output, not for convergence
-REPORT_FIT = {"walkers": 8, "max_steps": 600, "temperatures": 4, "seed": 3}
+REPORT_FIT = ("--walkers", "8", "--max-steps", "600", "--temperatures", "4", "--seed", "3")
 
 
-def _report_fit(tmp_path_factory, name: str, files: list[str], **settings):
-    from calib.fitting import FitSettings, run_fit
+def _report_fit(tmp_path_factory, name: str, files: list[str], *options: str):
+    import warnings
+
+    from calib.cli import main
 
     out = tmp_path_factory.mktemp("fitted") / name
     paths = [os.path.join(REPORT_DATA, f) for f in files]
     # the fit's own warnings (non-convergence, k >= k_max) are expected here
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        run_fit(
-            paths,
-            FitSettings(**{**REPORT_FIT, **settings}),
-            out_dir=out,
-            command=f"calib fit {' '.join(files)} (test fixture)",
-        )
+        code = main(["fit", *paths, "--out", str(out), "--quiet", *REPORT_FIT, *options])
+    assert code == 0, f"calib fit {files} failed with exit status {code}"
     return out
 
 
 @pytest.fixture(scope="session")
 def fitted_vc(tmp_path_factory):
-    """Results directory of a fresh fit (estimators, posteriors, evidence, report) of
-    data/hexadecane.csv, laws I and II."""
+    """Results directory of a fresh ``calib fit data/hexadecane.csv`` (estimators,
+    posteriors, evidence, report), laws I and II."""
     return _report_fit(tmp_path_factory, "hexadecane", ["hexadecane.csv"])
 
 
 @pytest.fixture(scope="session")
 def fitted_estimators(tmp_path_factory):
-    """Results directory of an estimators-only fit (posterior=False) of data/hexadecane.csv."""
-    return _report_fit(tmp_path_factory, "estimators", ["hexadecane.csv"], posterior=False)
+    """Results directory of an estimators-only fit (--no-posterior) of data/hexadecane.csv."""
+    return _report_fit(tmp_path_factory, "estimators", ["hexadecane.csv"], "--no-posterior")
 
 
 @pytest.fixture(scope="session")

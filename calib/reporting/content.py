@@ -119,7 +119,8 @@ def _settings_rows(b: Builder, settings: Mapping[str, Any]) -> list[tuple[str, s
                 for name, spec in value.items()
             ]
             if not value:
-                rows.append(("priors", "none", "every law's default priors (below)"))
+                below = " (Priors of the posteriors, below)" if b.result.models else ""
+                rows.append(("priors", "none", f"the laws' default priors{below}"))
         elif key == "fixed" and isinstance(value, Mapping):
             views = b.views(None, value)
             rows += [
