@@ -61,6 +61,8 @@ EXTRA_WORDS = {
         "stop-start surrogate against direct simulation at the posterior median"
     ),
     "stop_start_outside_box": "stop-start evaluations outside the surrogate's box",
+    "modes": "global mode search before sampling",
+    "ensembles": "independent posterior ensembles",
 }
 
 

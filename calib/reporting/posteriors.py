@@ -380,6 +380,8 @@ def _extra_rows(extra: Mapping[str, Any]) -> list[tuple[str, str]]:
         label = EXTRA_WORDS.get(name, name.replace("_", " "))
         if name == "stop_start_surrogate_error" and isinstance(value, int | float):
             text = f"{format_number(100 * value, 2)} % of the largest spike"
+        elif isinstance(value, Mapping) and isinstance(value.get("message"), str):
+            text = value["message"]  # a record of the fit that states its finding
         else:
             text = format_value(value)
         rows.append((label, text))

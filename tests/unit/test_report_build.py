@@ -207,7 +207,11 @@ def test_the_verdict_states_each_laws_convergence(fitted_vc, tmp_path):
         model = result.models[key]
         assert not model.converged
         assert f"Law {key}: NOT converged" in verdict
-        assert unescape(model.diagnostics.message) in unescape(verdict)
+        # the failed checks' messages when the run recorded its checks, else the sampler's
+        recorded = model.diagnostics.extra.get("convergence", {}).get("checks", {})
+        failed = [c["message"] for c in recorded.values() if c.get("passed") is False]
+        for message in failed or [model.diagnostics.message]:
+            assert unescape(message) in unescape(verdict)
         assert f"**ERROR:** Law {key}: NOT converged" in markdown
 
     # a run recorded as converged, one law's convergence checks failing
@@ -223,8 +227,12 @@ def test_the_verdict_states_each_laws_convergence(fitted_vc, tmp_path):
 
     def edit(r):
         models = dict(r.models)
-        models[first] = dataclasses.replace(models[first], converged=True)
-        diag = dataclasses.replace(models[second].diagnostics, extra={"convergence": checks})
+        passed = {"converged": True, "checks": {"rhat": {"passed": True, "message": "1.01"}}}
+        diag = dataclasses.replace(models[first].diagnostics, extra={"convergence": passed})
+        models[first] = dataclasses.replace(models[first], converged=True, diagnostics=diag)
+        modes = {"message": "1 distinct mode from 14 optimisations", "n_evaluations": 5549}
+        extra = {"convergence": checks, "modes": modes}
+        diag = dataclasses.replace(models[second].diagnostics, extra=extra)
         models[second] = dataclasses.replace(models[second], converged=True, diagnostics=diag)
         return r.replace(models=models)
 
@@ -232,10 +240,16 @@ def test_the_verdict_states_each_laws_convergence(fitted_vc, tmp_path):
     build_report(directory)
     html, _ = _read(directory)
     verdict = unescape(html[: html.index("<nav>")])
-    assert f"Law {first}: converged" in verdict
+    assert f"Law {first}: converged, every check passed (rhat)" in verdict
     assert f"Law {second}: NOT converged — rhat: split R-hat of tau is 1.31 > 1.05" in verdict
     assert "walker_acceptance" not in verdict  # only the failed checks are named there
     assert "check: walker_acceptance" in unescape(html)  # ... all of them in the diagnostics
+    # a record of the fit with a message is shown by its message, not as JSON
+    _, markdown = _read(directory)
+    assert "| global mode search before sampling | 1 distinct mode from 14 optimisations |" in (
+        markdown
+    )
+    assert "n_evaluations" not in markdown
 
 
 def test_the_verdict_says_when_evidence_estimates_disagree(fitted_vc, tmp_path):
