@@ -28,7 +28,6 @@ import math
 import numpy as np
 
 from benchmarks.common import Ratio, best_time, load_note
-from calib.analysis import hopf_velocity_printed
 from calib.analysis.phase import phase_point
 from calib.analysis.transitions import critical_velocities
 from calib.laws import PAPER_PARAMETERS, Dimensionless, get_law
@@ -66,7 +65,7 @@ def _check(model: str, params, point) -> str:
         return "Hopf point but reported stable"
     # eqs. (17) and (25) as printed (theta_M = 1 here)
     p = params
-    v_h = float(hopf_velocity_printed(model, p.tau, p.alpha, K, load=p.load, beta=p.beta))
+    v_h = float(get_law(model).printed_hopf_velocity(p.tau, p.alpha, K, load=p.load, beta=p.beta))
     if point.Vc_down != point.V_H or not math.isclose(point.V_H, v_h, rel_tol=1e-9):
         return f"V_c(down) = {point.Vc_down:.6g}, V_H = {point.V_H:.6g}, eq. (17/25) {v_h:.6g}"
     if not point.Vc_up >= point.V_H:

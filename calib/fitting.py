@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from calib import __version__
 from calib.errors import CalibError, CalibWarning, InputError
 from calib.laws import FrictionLaw, PriorSpec, get_law, law_classes
+from calib.presentation import format_measurement
 from calib.problem import HeaderValue, Problem
 from calib.results import (
     BayesFactorRecord,
@@ -816,8 +817,10 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
         notes.append(
             f"law {key}: the fast likelihood differs from the exact one (no emulator or "
             f"surrogate) by up to {exact['max_abs_difference']:.2g} nats at posterior draws; "
-            f"ln Z is corrected by {exact['log_evidence_correction']:+.3g} "
-            f"+- {exact['log_evidence_correction_err']:.2g} nats"
+            "ln Z is corrected by "
+            + format_measurement(
+                exact["log_evidence_correction"], exact["log_evidence_correction_err"], "nats"
+            )
         )
     model, extra_notes = _model_result(
         key, problem, pooled, runs, ev, lap, best_x, report, search, exact

@@ -54,6 +54,7 @@ from calib.bayes.rhat import (
 from calib.bayes.sampler import ChainResult
 from calib.errors import InputError
 from calib.optimize import ModeSearchResult, UnitBox
+from calib.presentation import format_measurement
 
 __all__ = [
     "ACCEPTANCE_FLOOR",
@@ -702,8 +703,9 @@ def check_ladder_agreement(
         worst = max(failed, key=lambda c: c.z)
         if worst.quantile is None:
             detail = (
-                f"mean ln L {worst.posterior:.4g} +- {worst.posterior_error:.2g} in the chains "
-                f"against {worst.ladder:.4g} +- {worst.ladder_error:.2g} on the ladder"
+                f"mean ln L {format_measurement(worst.posterior, worst.posterior_error)} in the "
+                f"chains against {format_measurement(worst.ladder, worst.ladder_error)} on the "
+                "ladder"
             )
         else:
             detail = (
@@ -854,7 +856,7 @@ def check_evidence_agreement(
 
     def shown(method):
         e = by_method[method]
-        return f"{method} {e.value:.4g}" + (f" +- {e.error:.2g}" if e.error is not None else "")
+        return f"{method} {format_measurement(e.value, e.error)}"
 
     note = f" ({', '.join(unavailable)} gave no estimate)" if unavailable else ""
     if failed:

@@ -36,6 +36,7 @@ from scipy import optimize, special
 from calib.bayes.ladder import sample_ladder
 from calib.bayes.sampler import ChainResult, prior_draws_result, sample_posterior
 from calib.errors import InputError
+from calib.presentation import format_measurement, format_number
 from calib.priors import JointPrior
 
 __all__ = [
@@ -433,10 +434,11 @@ def thermodynamic_integration(
         )
     else:
         message = (
-            f"all {len(betas)} rungs converged; ln Z = {log_evidence:.3f} +- "
-            f"{math.hypot(mc_error, discretisation_error):.3f} (MC {mc_error:.3f}, "
-            f"discretisation {discretisation_error:.3f}); stepping stone {ss:.3f} +- "
-            f"{math.sqrt(ss_var):.3f}"
+            f"all {len(betas)} rungs converged; ln Z = "
+            f"{format_measurement(log_evidence, math.hypot(mc_error, discretisation_error))} "
+            f"(MC {format_number(mc_error, 2)}, discretisation "
+            f"{format_number(discretisation_error, 2)}); stepping stone "
+            f"{format_measurement(ss, math.sqrt(ss_var))}"
         )
     return EvidenceResult(
         log_evidence=log_evidence,

@@ -167,7 +167,7 @@ def _summary(features, path: str) -> str:
         for x in features.transitions:
             lines.append(
                 f"  V_c({x.direction}) in ({x.Vc_lo * 1e6:.4g}, {x.Vc_hi * 1e6:.4g}] um/s: "
-                f"{x.Vc * 1e6:.4g} +- {x.Vc_err * 1e6:.2g} um/s (midpoint, uniform error; "
+                f"{_with_error(x.Vc, x.Vc_err, 1e6)} um/s (midpoint, uniform error; "
                 f"from {x.V_before * 1e6:.4g} to {x.V_after * 1e6:.4g} um/s at t = {x.t:g} s)"
             )
     else:
@@ -185,14 +185,10 @@ def _summary(features, path: str) -> str:
 
 
 def _with_error(value: float, error: float, scale: float) -> str:
-    """``'2.00004 +- 0.00011'``: the value to the error's second significant digit."""
-    import math
+    """``'2.00004 ± 0.00011'``: the value to the error's second significant digit."""
+    from calib.presentation import format_measurement
 
-    v, e = value * scale, error * scale
-    if not math.isfinite(e) or e <= 0:
-        return f"{v:.6g}"
-    decimals = max(0, 1 - math.floor(math.log10(e)))
-    return f"{v:.{decimals}f} +- {e:.{decimals}f}"
+    return format_measurement(value * scale, error * scale)
 
 
 def _record_summary(history, record, path: str) -> str:

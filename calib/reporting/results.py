@@ -11,7 +11,7 @@ Layout of a results directory ``DIR`` (as :func:`calib.fitting.run_fit` writes i
     DIR/summary.json               the FitResult (schema 2)
     DIR/samples_<law>.csv          posterior samples, one column per parameter
                                    ("tau [s]", "alpha [1/m]", SI) + "log_likelihood"
-    DIR/chains.h5                  emcee HDF5 backends, groups "<law>/posterior", in the
+    DIR/chains_<law>.h5            emcee HDF5 backends, groups "<law>/posterior", in the
                                    sampler's coordinates (log10 of log-scale parameters)
     DIR/predictive.csv             "k [N/m]" and "Vc_<d>_<law>_<q> [m/s]" for d in up,
                                    down and q in median, q025, q975, analytic
@@ -28,12 +28,12 @@ import numpy as np
 import pandas as pd
 
 from calib.errors import CalibError
+from calib.fitting import chains_name
 from calib.results import FileRecord, FitResult
 
 __all__ = ["Chain", "SavedRun", "load_results"]
 
 SUMMARY_NAME = "summary.json"
-CHAINS_NAME = "chains.h5"
 PREDICTIVE_NAME = "predictive.csv"
 STOP_START_FIT_NAME = "stop_start_fit.csv"
 
@@ -72,7 +72,7 @@ class SavedRun:
     stop_start_fit : pandas.DataFrame or None
         Each law's spike curve for the stop-start data.
     chains : dict of str to Chain
-        Posterior chains per law key from ``chains.h5``.
+        Posterior chains per law key from ``chains_<law>.h5``.
     missing : list of str
         Optional inputs that are absent, one sentence each.
     problems : list of str
@@ -125,34 +125,45 @@ def _read_result(directory: Path) -> FitResult:
     return FitResult.read(path)
 
 
-def _read_chains(path: Path, laws: list[str], problems: list[str]) -> dict[str, Chain]:
+def _read_chains(directory: Path, laws: list[str], problems: list[str]) -> dict[str, Chain]:
+    """Each law's first posterior ensemble from its HDF5 file (``chains_<law>.h5``)."""
+    chains: dict[str, Chain] = {}
+    for key in laws:
+        path = directory / chains_name(key)
+        if path.is_file():
+            chain = _read_chain(path, key, problems)
+            if chain is not None:
+                chains[key] = chain
+    return chains
+
+
+def _read_chain(path: Path, key: str, problems: list[str]) -> Chain | None:
     import h5py
 
-    chains: dict[str, Chain] = {}
+    name = f"{key}/posterior"
     try:
         with h5py.File(path, "r") as hf:
-            for key in laws:
-                name = f"{key}/posterior"
-                if name not in hf:
-                    continue
-                group = hf[name]
-                if "chain" not in group or "log_prob" not in group:
-                    problems.append(f"{path.name}: group {name!r} has no 'chain'/'log_prob'")
-                    continue
-                # emcee preallocates; only the first `iteration` steps are filled
-                n_steps = int(group.attrs.get("iteration", group["chain"].shape[0]))
-                chain = np.asarray(group["chain"][:n_steps], dtype=float)
-                log_prob = np.asarray(group["log_prob"][:n_steps], dtype=float)
-                if chain.ndim != 3 or n_steps == 0 or log_prob.shape != chain.shape[:2]:
-                    problems.append(
-                        f"{path.name}: {name!r}/chain has shape {chain.shape}, "
-                        "expected (n_steps > 0, n_walkers, n_dim) with a matching log_prob"
-                    )
-                    continue
-                chains[key] = Chain(chain=chain, log_prob=log_prob)
+            if name not in hf:
+                problems.append(f"{path.name}: no group {name!r}; no trace plots for law {key}")
+                return None
+            group = hf[name]
+            if "chain" not in group or "log_prob" not in group:
+                problems.append(f"{path.name}: group {name!r} has no 'chain'/'log_prob'")
+                return None
+            # emcee preallocates; only the first `iteration` steps are filled
+            n_steps = int(group.attrs.get("iteration", group["chain"].shape[0]))
+            chain = np.asarray(group["chain"][:n_steps], dtype=float)
+            log_prob = np.asarray(group["log_prob"][:n_steps], dtype=float)
+            if chain.ndim != 3 or n_steps == 0 or log_prob.shape != chain.shape[:2]:
+                problems.append(
+                    f"{path.name}: {name!r}/chain has shape {chain.shape}, "
+                    "expected (n_steps > 0, n_walkers, n_dim) with a matching log_prob"
+                )
+                return None
+            return Chain(chain=chain, log_prob=log_prob)
     except (OSError, KeyError, ValueError, TypeError) as exc:
-        problems.append(f"{path.name} could not be read ({exc}); no trace plots")
-    return chains
+        problems.append(f"{path.name} could not be read ({exc}); no trace plots for law {key}")
+    return None
 
 
 def _read_data(directory: Path, result: FitResult, missing: list[str], problems: list[str]):
@@ -228,11 +239,10 @@ def load_results(directory: str | Path) -> SavedRun:
             stop_start_fit = None
 
     chains: dict[str, Chain] = {}
-    path = directory / CHAINS_NAME
-    if path.is_file():
-        chains = _read_chains(path, laws, problems)
-    elif result.models:
-        missing.append(f"{CHAINS_NAME} is absent: no trace plots")
+    chains = _read_chains(directory, laws, problems)
+    for key in result.models:
+        if not (directory / chains_name(key)).is_file():
+            missing.append(f"{chains_name(key)} is absent: no trace plots for law {key}")
 
     return SavedRun(
         directory=directory,

@@ -42,7 +42,7 @@ def test_extract_writes_tables_that_load(trace_file, tmp_path, capsys):
     capsys.readouterr()
     assert main(["extract", str(trace_file), "--out-dir", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "V_c(up) in (0.36, 0.4] um/s: 0.38 +- 0.012 um/s" in out
+    assert "V_c(up) in (0.36, 0.4] um/s: 0.380 ± 0.012 um/s" in out
     assert "stop-start spikes:" in out
     vc = load_file(tmp_path / "run_vc.csv")
     assert vc.k.tolist() == [3500.0] and list(vc.direction) == ["up"]

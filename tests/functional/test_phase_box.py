@@ -16,7 +16,6 @@ import math
 import numpy as np
 import pytest
 
-from calib.analysis import hopf_velocity_printed, k_max
 from calib.analysis.phase import phase_point
 from calib.analysis.transitions import critical_velocity_up, stick_window
 from calib.cli import main
@@ -52,8 +51,8 @@ def test_box_edges_answer_as_the_closed_forms_say(model):
         p = params_at(tau, alpha)
         point = phase_point(model, p, K)
         where = f"tau = {tau:g} s, alpha = {alpha:g}/m"
-        kmax = float(k_max(model, tau, alpha, load=LOAD, beta=BETA))
-        vh = float(hopf_velocity_printed(model, tau, alpha, K, load=LOAD, beta=BETA))
+        kmax = float(get_law(model).k_max(params_at(tau, alpha)))
+        vh = float(get_law(model).printed_hopf_velocity(tau, alpha, K, load=LOAD, beta=BETA))
         if kmax <= K:
             n_stable += 1
             if not point.stable_at_all_velocities:
@@ -114,7 +113,7 @@ def test_where_there_is_no_hopf_point_no_stable_stick_slip_cycle_exists(model):
         (f"tau = {t:g} s, alpha = {a:g}/m", law.dimensionless(params_at(t, a), K)) for t, a in EDGES
     ]
     p = PAPER_PARAMETERS
-    kmax = float(k_max(law, p.tau, p.alpha, load=p.load, beta=p.beta))
+    kmax = float(law.k_max(p))
     cases += [(f"paper, k = {r} k_max", law.dimensionless(p, r * kmax)) for r in (1.001, 1.1)]
     checked = 0
     for where, nd in cases:
@@ -161,7 +160,7 @@ def test_calib_phase_says_stable_at_every_velocity(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["stable_at_all_velocities"] is True
     assert out["Vc_up"] is None and out["V_H"] is None and out["Vc_down"] is None
-    assert out["k_max"] < 0 and "no stiffness gives stick slip" in out["message"]
+    assert out["k_max"] <= 0 and "no stiffness gives stick slip" in out["message"]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "steady sliding is stable at every drive velocity at k = 3000 N/m" in text

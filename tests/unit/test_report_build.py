@@ -352,7 +352,7 @@ def test_trace_axes_are_physical_values(fitted_vc, monkeypatch):
     build_content(load_results(fitted_vc))
     for key in result.laws:
         series = seen[f"Law {key}: MCMC traces"]
-        with h5py.File(fitted_vc / "chains.h5", "r") as hf:
+        with h5py.File(fitted_vc / f"chains_{key}.h5", "r") as hf:
             group = hf[f"{key}/posterior"]
             chain = group["chain"][: int(group.attrs["iteration"])]
         # the sampler moves log10(tau), log10(alpha); the trace shows tau in s, 1/alpha in um
@@ -557,7 +557,7 @@ def test_an_estimators_only_run_reports_what_it_has(fitted_estimators):
 @pytest.mark.parametrize(
     ("remove", "absent", "said"),
     [
-        ("chains.h5", ("trace_",), "chains.h5 is absent: no trace plots"),
+        ("chains_II.h5", ("trace_II",), "chains_II.h5 is absent: no trace plots for law II"),
         ("predictive.csv", ("predictive_",), "predictive.csv is absent"),
         ("samples_II.csv", ("corner_II",), "samples_II.csv is absent: no corner plot for law II"),
         ("data/data_0.csv", ("data_vc",), "data copy data/data_0.csv is absent"),
@@ -578,7 +578,7 @@ def test_missing_files_still_render(fitted_vc, tmp_path, remove, absent, said):
 def test_unreadable_files_become_warnings(fitted_vc, tmp_path):
     directory = copy_run(fitted_vc, tmp_path)
     (directory / "predictive.csv").write_text("")
-    (directory / "chains.h5").write_bytes(b"not an HDF5 file")
+    (directory / "chains_II.h5").write_bytes(b"not an HDF5 file")
     edit_result(
         directory,
         lambda r: r.replace(
@@ -588,7 +588,7 @@ def test_unreadable_files_become_warnings(fitted_vc, tmp_path):
     html = unescape(build_report(directory).html.read_text(encoding="utf-8"))
     assert "points outside the results directory" in html
     assert "predictive.csv could not be read" in html
-    assert "chains.h5 could not be read" in html
+    assert "chains_II.h5 could not be read" in html
 
 
 def test_law_order_follows_the_run(fitted_vc, tmp_path):
