@@ -625,35 +625,171 @@ def _stop_start_curve(run: _Run, spikes, law, params, key: str) -> None:
 # posteriors and evidence
 
 
+#: the stop-start surrogate's tables, finest first: over the posterior region (mode +-
+#: SURROGATE_SIGMAS standard deviations, each half-width within SURROGATE_HALF_WIDTH,
+#: nodes at most SURROGATE_SPACING apart, SURROGATE_NODES per axis), around it (mode +-
+#: SURROGATE_AROUND, where the warmer rungs of the evidence ladder go; measured error
+#: 0.07 mN at 0.05 decade spacing on the hexadecane table), and over the prior box
+SURROGATE_SIGMAS = 12.0
+SURROGATE_HALF_WIDTH = (0.02, 0.5)
+SURROGATE_SPACING = 0.025
+SURROGATE_NODES = (9, 33)
+SURROGATE_AROUND = (0.75, 31)
+SURROGATE_PRIOR_SHAPE = (21, 21)
+#: stop-time nodes of the posterior table (per e-fold near the onset, per unit of ln t_s):
+#: denser than the default, as its error is what the exact-likelihood check sees
+SURROGATE_FINE_DENSITY = (3.0, 8.0)
+
+
 def _bayes_problem(run: _Run, problem: Problem, fit: StageFit | None) -> Problem:
-    """The problem of the posterior: stop-start observables predicted by a surrogate on a
-    box around the refined estimate (the onset is sharp in tau, so a grid over the whole
-    prior would be too coarse)."""
-    observables = []
-    for o in problem.observables:
-        if o.name == "stop_start" and fit is not None and len(fit.x) == 2:
-            sampled = [n for n in problem.names if n in fit.coordinates]
-            if len(sampled) < problem.ndim and any(
-                c.source == "header" for c in problem.coordinates
-            ):
-                run.warn(
-                    f"law {problem.law.key}: the stop-start part of the posterior holds "
-                    + ", ".join(c.spec.name for c in problem.coordinates if c.source == "header")
-                    + " at the header values"
-                )
-            bounds = dict(zip(problem.names, problem.prior.bounds, strict=True))
-            (n0, n1), (c0, c1) = fit.coordinates, fit.x
-            box = (
-                (n0, max(c0 - 0.6, bounds[n0][0]), min(c0 + 0.6, bounds[n0][1])),
-                (n1, max(c1 - 0.3, bounds[n1][0]), min(c1 + 0.3, bounds[n1][1])),
-            )
-            held = {
-                s.name: problem.value_of(s.name) for s in problem.law.specs if s.role == "header"
-            }
-            log.info("law %s: stop-start surrogate (%s)", problem.law.key, o.path)
-            o = o.with_surrogate(problem.law, held, box, shape=(49, 25))
-        observables.append(o)
-    return problem.with_observables(observables)
+    """The problem of the posterior: stop-start observables predicted by tiered surrogates
+    that follow the onset of the spike (:mod:`calib.observables.stop_start`).
+
+    The surrogate covers the law's two sampled fitted coordinates: a coarse table over
+    the prior box, then a fine one over the joint posterior's region, found by a global
+    search on the coarse surrogate polished with the direct simulation, sized from the
+    Hessian there. With another number of fitted coordinates the stop-start tables are
+    simulated directly (exact, slower).
+    """
+    from calib.observables.stop_start import ONSET_PER_EFOLD, ONSET_PER_UNIT
+
+    stops = [o for o in problem.observables if o.name == "stop_start"]
+    law_coords = [c for c in problem.coordinates if c.source == "law"]
+    if not stops or len(law_coords) != 2:
+        return problem
+    if any(c.source == "header" for c in problem.coordinates):
+        run.warn(
+            f"law {problem.law.key}: the stop-start part of the posterior holds "
+            + ", ".join(c.spec.name for c in problem.coordinates if c.source == "header")
+            + " at the header values"
+        )
+    names = [c.name for c in law_coords]
+    bounds = dict(zip(problem.names, problem.prior.bounds, strict=True))
+    held = {s.name: problem.value_of(s.name) for s in problem.law.specs if s.role == "header"}
+    prior_box = []
+    for c in law_coords:
+        lo, hi = bounds[c.name]
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            lo, hi = (c.spec.to_sampled(v) for v in c.spec.search_range)
+        prior_box.append((c.name, float(lo), float(hi)))
+    log.info("law %s: stop-start surrogate over the prior box", problem.law.key)
+    coarse = {
+        id(o): o.with_surrogate(problem.law, held, [prior_box], [SURROGATE_PRIOR_SHAPE])
+        for o in stops
+    }
+    swap = [coarse.get(id(o), o) for o in problem.observables]
+    center, half = _posterior_region(problem, problem.with_observables(swap), names, fit)
+    fine_box, shape, around = [], [], []
+    for (name, lo, hi), x, h in zip(prior_box, center, half, strict=True):
+        a, b = max(x - h, lo), min(x + h, hi)
+        fine_box.append((name, a, b))
+        n = math.ceil((b - a) / SURROGATE_SPACING) + 1
+        shape.append(min(max(n, SURROGATE_NODES[0]), SURROGATE_NODES[1]))
+        h = max(SURROGATE_AROUND[0], h)
+        around.append((name, max(x - h, lo), min(x + h, hi)))
+    log.info(
+        "law %s: stop-start surrogate over the posterior region (%s) and around it",
+        problem.law.key,
+        ", ".join(f"{n} in [{a:.4g}, {b:.4g}]" for n, a, b in fine_box),
+    )
+    boxes = [fine_box, around, prior_box]
+    shapes = [tuple(shape), (SURROGATE_AROUND[1],) * 2, SURROGATE_PRIOR_SHAPE]
+    densities = [SURROGATE_FINE_DENSITY, None, None]
+    if SURROGATE_AROUND[1] == 0:
+        del boxes[1], shapes[1], densities[1]
+    densities = [d or (ONSET_PER_EFOLD, ONSET_PER_UNIT) for d in densities]
+    tiered = {
+        id(o): o.with_surrogate(problem.law, held, boxes, shapes, densities=densities)
+        for o in stops
+    }
+    return problem.with_observables([tiered.get(id(o), o) for o in problem.observables])
+
+
+def _posterior_region(exact: Problem, coarse: Problem, names, fit) -> tuple[list, list]:
+    """Centre and half-widths, in the coordinates ``names``, of the posterior region.
+
+    The best mode of a global search on ``coarse`` (stop-start from the prior-box table)
+    is polished on ``exact`` (stop-start simulated); the half-widths are
+    :data:`SURROGATE_SIGMAS` standard deviations from the Hessian of the exact
+    log-posterior there (within :data:`SURROGATE_HALF_WIDTH`).
+    """
+    from scipy.optimize import minimize
+
+    from calib.optimize import PosteriorDensity, find_modes
+
+    prior = exact.prior
+    extra = _start_point(exact, fit)[None, :] if fit is not None else None
+    search = find_modes(
+        PosteriorDensity(coarse, prior),
+        prior,
+        rng=np.random.default_rng(20261215),
+        n_starts=4,
+        n_candidates=256,
+        maxiter=80,
+        extra_starts=extra,
+        max_local_evaluations=600,
+    )
+    # only the stop-start part is made exact here: the rest predicts as in the posterior
+    density = PosteriorDensity(
+        exact.with_observables(
+            [o.exact() if o.name == "stop_start" else o for o in exact.observables]
+        ),
+        prior,
+    )
+    lo, hi = prior.bounds.T
+
+    def objective(x):
+        if np.any(x <= lo) or np.any(x >= hi):
+            return 1e300
+        value = float(density(x[None, :])[0])
+        return -value if math.isfinite(value) else 1e300
+
+    candidates = [np.asarray(m.location, float) for m in search.modes[:3]]
+    best = None
+    for x0 in candidates:
+        res = minimize(
+            objective,
+            x0,
+            method="Nelder-Mead",
+            options={"xatol": 1e-6, "fatol": 1e-6, "maxfev": 600},
+        )
+        if best is None or res.fun < best.fun:
+            best = res
+    x = np.asarray(best.x, float)
+    index = [exact.names.index(n) for n in names]
+    sigma = np.full(len(names), SURROGATE_HALF_WIDTH[1] / SURROGATE_SIGMAS)
+    hessian = _hessian(objective, x)
+    if hessian is not None:
+        try:
+            cov = np.linalg.inv(hessian)
+            d = np.diag(cov)[index]
+            if np.all(d > 0):
+                sigma = np.sqrt(d)
+        except np.linalg.LinAlgError:
+            pass
+    half = np.clip(SURROGATE_SIGMAS * sigma, *SURROGATE_HALF_WIDTH)
+    return list(x[index]), list(half)
+
+
+def _hessian(objective, x: np.ndarray, step: float = 1e-3) -> np.ndarray | None:
+    """Central-difference Hessian of ``objective`` (a negative log-density) at ``x``."""
+    n = x.size
+    f0 = objective(x)
+    hess = np.empty((n, n))
+    e = np.eye(n) * step
+    for i in range(n):
+        for j in range(i, n):
+            if i == j:
+                v = (objective(x + e[i]) - 2 * f0 + objective(x - e[i])) / step**2
+            else:
+                v = (
+                    objective(x + e[i] + e[j])
+                    - objective(x + e[i] - e[j])
+                    - objective(x - e[i] + e[j])
+                    + objective(x - e[i] - e[j])
+                ) / (4 * step**2)
+            hess[i, j] = hess[j, i] = v
+    return hess if np.all(np.isfinite(hess)) else None
 
 
 def _start_point(problem: Problem, fit: StageFit | None) -> np.ndarray:

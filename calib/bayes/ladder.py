@@ -22,10 +22,11 @@ shows, a bias the colleague measured. Starting from the prior, with swaps, the
 cold rungs find the bulk through the hot ones; the transient is then cut per
 rung (see :func:`burn_in`).
 
-Convergence is decided per rung exactly as in
+Convergence is decided per rung as in
 :func:`~calib.bayes.sampler.sample_posterior`: the rung's chain is longer than
 ``n_tau`` integrated autocorrelation times and the estimates changed by less
-than ``tau_rtol`` between two checks. A rung that has converged stays
+than ``tau_rtol`` between two checks -- or the chain is longer than
+:data:`LONG_CHAIN` times ``n_tau`` autocorrelation times. A rung that has converged stays
 converged (it keeps sampling, which costs nothing extra); the run stops when
 every rung has converged or at the step cap.
 
@@ -56,6 +57,13 @@ from calib.priors import JointPrior
 __all__ = ["LadderResult", "burn_in", "sample_ladder"]
 
 _STRETCH = 2.0  # emcee's default stretch scale a
+#: a rung is also converged when its chain is this many times longer than n_tau
+#: autocorrelation times, however much the estimate of tau still moves: with walker
+#: exchanges tau is the larger of the per-walker and the ensemble-mean estimates, and
+#: the latter (one series) fluctuates by ~30 % between checks, so "settled to 1 %"
+#: passes by chance (measured: the hottest rung of the hexadecane ladder waited until
+#: 267 tau); a chain twice as long as required absorbs an underestimate of tau by 2
+LONG_CHAIN = 2.0
 _FORMAT = "calib-ladder-1"
 
 
@@ -407,7 +415,10 @@ def sample_ladder(
                             positions[: n - check_every], open_rungs[stale], mixing
                         )
                     change = np.max(np.abs(tau - previous_tau[open_rungs]) / tau, axis=1)
-                    done = (n > n_tau * np.max(tau, axis=1)) & (change < tau_rtol)
+                    longest = np.max(tau, axis=1)
+                    done = (n > n_tau * longest) & (
+                        (change < tau_rtol) | (n > LONG_CHAIN * n_tau * longest)
+                    )
                     converged_at[open_rungs[done]] = n
                     previous_tau[open_rungs] = tau
                     tau_at[open_rungs] = n
@@ -572,7 +583,8 @@ def _summarise_rung(
     if converged:
         message = (
             f"converged after {int(converged_at)} steps (chain = {converged_at / max_tau:.0f} x "
-            f"max tau > {rule['n_tau']:g}, tau settled to {rule['tau_rtol']:.0%}); "
+            f"max tau > {rule['n_tau']:g}, tau settled to {rule['tau_rtol']:.0%} or chain > "
+            f"{LONG_CHAIN * rule['n_tau']:g} x max tau); "
             f"ran {n_steps} steps with the ladder, burn-in {burn}"
         )
     else:

@@ -2,14 +2,30 @@
 
 The spike is the peak spring force after the restart minus the steady sliding force
 (:func:`calib.simulation.protocols.stop_start`). Predictions come from the simulated
-protocol, or from a surrogate: the protocol simulated on a grid over a box in the
-law's two fitted coordinates, interpolated by cubic B-splines (the compiled
-:func:`calib.analysis.interpolate.bspline2d`); outside the box the edge values are used.
+protocol (one compiled call per parameter set, ~0.2 ms for 16 stops), or from a
+surrogate that follows the onset of the spike.
+
+Why a surrogate must follow the onset. The spike curve has two branches that meet at
+a stop time t_c (:func:`calib.simulation.protocols.stop_start_onset`): shorter stops
+leave the block sliding through the restart, longer ones let it stick first. The curve
+is continuous at t_c, but on both sides it changes like ln(1 + |w|/eps) with
+w = ln(t_s/t_c) and eps ~ 1e-6: at the shipped hexadecane parameters it climbs from
+11 to 21.7 mN within 0.8 % of t_c. At a fixed stop time, as tau moves t_c across it,
+the spike therefore jumps, and a table in (tau, alpha) at fixed stop times is off by
+several % of the spike between its nodes, whatever its spacing. In the coordinates
+(the law's two sampled parameters, branch, sigma(|w|)) the curve is smooth:
+sigma = a ln(1 + |w|/eps) + b |w| is logarithmic close to the onset and linear in
+ln t_s far from it. The surrogate tabulates ln t_c on the parameter grid and the spike
+on each branch on the (parameter, sigma) grid, all simulated, and interpolates with
+not-a-knot cubic tensor splines. Tables are tiered: a fine one over the posterior
+region and a coarser one over the whole prior box; a point outside both takes the
+edge values (and is counted in :meth:`StopStartSpikes.diagnostics`).
 The likelihood is Gaussian with the stated spike errors.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import ClassVar
@@ -19,30 +35,208 @@ import numpy as np
 from calib.likelihood import gaussian_log_likelihood
 from calib.observables.base import Observable
 
+#: the onset coordinate: sigma(|w|) = A ln(1 + |w|/EPS) + B |w|, w = ln(t_s/t_c), with
+#: nodes at sigma = 0, 1, 2, ... (A nodes per e-fold close to the onset, B per unit of
+#: ln t_s far from it). Measured on the hexadecane table: with (A, B) = (3, 8) instead,
+#: the largest error between nodes does not change (the parameter spacing sets it);
+#: with (1, 2) it grows 6-fold
+ONSET_EPS = 1e-7
+ONSET_PER_EFOLD = 1.5
+ONSET_PER_UNIT = 3.0
+#: beyond the data's range of w, on each side (units of ln t_s)
+ONSET_MARGIN = 0.5
+#: a table cell is simulated directly when the error of ln L at its centre exceeds
+#: both of these (nats; fraction of the centre's drop below the best ln L)
+CELL_TOLERANCE_NATS = 0.05
+CELL_TOLERANCE_RELATIVE = 0.01
+
+
+def onset_sigma(w_abs, per_efold: float = ONSET_PER_EFOLD, per_unit: float = ONSET_PER_UNIT):
+    """The surrogate's stop-time coordinate sigma(|w|), w = ln(t_s/t_c) (module docstring)."""
+    return per_efold * np.log1p(np.asarray(w_abs, float) / ONSET_EPS) + per_unit * w_abs
+
+
+def onset_w(sigma, per_efold: float = ONSET_PER_EFOLD, per_unit: float = ONSET_PER_UNIT):
+    """Inverse of :func:`onset_sigma`: |w| >= 0 at sigma >= 0 (safeguarded Newton from
+    sigma/per_unit, which lies above the root; the function is concave)."""
+    sigma = np.asarray(sigma, float)
+    w = sigma / per_unit
+    for _ in range(200):
+        g = onset_sigma(w, per_efold, per_unit) - sigma
+        step = g / (per_efold / (ONSET_EPS + w) + per_unit)
+        w = np.maximum(w - step, 0.5 * w)
+        if np.all(np.abs(step) <= 1e-14 * (w + ONSET_EPS)):
+            break
+    return w
+
 
 @dataclass(frozen=True)
-class SpikeSurrogate:
-    """Spikes (N) tabulated on a regular grid over two sampled coordinates."""
+class TensorSpline:
+    """A not-a-knot cubic tensor-product spline through values on a grid (2 or 3 axes),
+    evaluated by the compiled :func:`calib.analysis.interpolate.tensor_spline2` / ``3``
+    (points are clipped to the grid)."""
+
+    knots: tuple[np.ndarray, ...]
+    coefficients: np.ndarray
+
+    @classmethod
+    def through(cls, axes, values) -> TensorSpline:
+        from scipy.interpolate import make_interp_spline
+
+        c = np.asarray(values, float)
+        knots = []
+        for axis, nodes in enumerate(axes):
+            s = make_interp_spline(nodes, c, k=3, axis=axis)
+            knots.append(np.ascontiguousarray(s.t))
+            c = np.moveaxis(s.c, 0, axis)
+        return cls(tuple(knots), np.ascontiguousarray(c))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        from calib.analysis.interpolate import tensor_spline2, tensor_spline3
+
+        x = np.ascontiguousarray(x, dtype=float)
+        if len(self.knots) == 2:
+            return tensor_spline2(*self.knots, self.coefficients, x)
+        return tensor_spline3(*self.knots, self.coefficients, x)
+
+
+@dataclass(frozen=True)
+class SpikeTable:
+    """Spikes (N) simulated on a grid over two sampled coordinates, in onset coordinates.
+
+    ``onset`` holds ln t_c (t_c in s) at the nodes, ``left``/``right`` the spike on the
+    sliding/sticking branch at the nodes of (coordinate 0, coordinate 1, sigma), sigma
+    = 0, 1, ... from the onset outwards. ``order`` 3 interpolates by not-a-knot cubic
+    tensor splines (``splines``: ln t_c, left, right); ``order`` 1 multilinearly, which
+    never leaves the range of the nodes around a point (for coarse tables that span
+    regime boundaries, where a cubic rings).
+    """
 
     names: tuple[str, str]
     axes: tuple[np.ndarray, np.ndarray]
-    table: np.ndarray
-    coefficients: tuple[np.ndarray, ...]
+    onset: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    order: int = 3
+    per_efold: float = ONSET_PER_EFOLD
+    per_unit: float = ONSET_PER_UNIT
+    splines: tuple[TensorSpline, ...] = ()
+    #: cells (n0 - 1, n1 - 1) where the table was measured unreliable (see
+    #: :meth:`StopStartSpikes.checked_table`): points there are simulated directly
+    bad: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.order == 3 and not self.splines:
+            sig_l = np.arange(self.left.shape[2], dtype=float)
+            sig_r = np.arange(self.right.shape[2], dtype=float)
+            splines = (
+                TensorSpline.through(self.axes, self.onset),
+                TensorSpline.through((*self.axes, sig_l), self.left),
+                TensorSpline.through((*self.axes, sig_r), self.right),
+            )
+            object.__setattr__(self, "splines", splines)
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         (a0, a1), (b0, b1) = (self.axes[0][[0, -1]], self.axes[1][[0, -1]])
         return (x[:, 0] >= a0) & (x[:, 0] <= a1) & (x[:, 1] >= b0) & (x[:, 1] <= b1)
 
-    def predict(self, x: np.ndarray) -> np.ndarray:
-        """Spikes at coordinates ``x`` (n, 2), shape (n, n_stops); edge values outside."""
-        from calib.analysis.interpolate import bspline2d
+    def cells(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices (i, j) of the grid cells holding points ``x`` (clipped to the grid)."""
+        out = []
+        for k, a in enumerate(self.axes):
+            u = (x[:, k] - a[0]) / (a[1] - a[0])
+            out.append(np.clip(np.floor(u), 0, a.size - 2).astype(np.int64))
+        return out[0], out[1]
 
-        ax, ay = self.axes
-        lt = np.clip(x[:, 0], ax[0], ax[-1])
-        la = np.clip(x[:, 1], ay[0], ay[-1])
-        i = (lt - ax[0]) / (ax[1] - ax[0])
-        j = (la - ay[0]) / (ay[1] - ay[0])
-        return np.column_stack([bspline2d(c, i, j) for c in self.coefficients])
+    def unreliable(self, x: np.ndarray) -> np.ndarray:
+        """Whether points ``x`` fall in cells measured unreliable."""
+        if self.bad is None or not self.bad.any():
+            return np.zeros(x.shape[0], dtype=bool)
+        i, j = self.cells(x)
+        return self.bad[i, j]
+
+    def predict(self, x: np.ndarray, log_stop_time: np.ndarray) -> np.ndarray:
+        """Spikes (N) at coordinates ``x`` (n, 2) and ln stop times, shape (n, n_stops);
+        edge values outside the grid (one compiled call,
+        :func:`calib.analysis.interpolate.onset_spline` or ``onset_linear``)."""
+        from calib.analysis.interpolate import onset_linear, onset_spline
+
+        x = np.ascontiguousarray(x, dtype=float)
+        log_stop_time = np.ascontiguousarray(log_stop_time, dtype=float)
+        if self.order == 1:
+            (a0, a1) = self.axes
+            return onset_linear(
+                a0[0],
+                a0[1] - a0[0],
+                a1[0],
+                a1[1] - a1[0],
+                self.onset,
+                self.left,
+                self.right,
+                x,
+                log_stop_time,
+                ONSET_EPS,
+                self.per_efold,
+                self.per_unit,
+            )
+        onset, left, right = self.splines
+        return onset_spline(
+            *onset.knots,
+            onset.coefficients,
+            left.knots[2],
+            left.coefficients,
+            right.knots[2],
+            right.coefficients,
+            x,
+            log_stop_time,
+            ONSET_EPS,
+            self.per_efold,
+            self.per_unit,
+        )
+
+
+@dataclass(frozen=True)
+class SpikeSurrogate:
+    """Tiered spike tables: the first table that contains a point predicts there."""
+
+    tables: tuple[SpikeTable, ...]
+
+    @property
+    def names(self) -> tuple[str, str]:
+        return self.tables[0].names
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        inside = np.zeros(x.shape[0], dtype=bool)
+        for t in self.tables:
+            inside |= t.contains(x)
+        return inside
+
+    def table_of(self, x: np.ndarray) -> np.ndarray:
+        """Index of the table that predicts at each point (the last, by its edge values,
+        for points outside every table)."""
+        which = np.full(x.shape[0], len(self.tables) - 1)
+        for k in range(len(self.tables) - 1, -1, -1):
+            which[self.tables[k].contains(x)] = k
+        return which
+
+    def unreliable(self, x: np.ndarray) -> np.ndarray:
+        """Whether points ``x`` fall in a cell that their table measured unreliable."""
+        which = self.table_of(x)
+        out = np.zeros(x.shape[0], dtype=bool)
+        for k, t in enumerate(self.tables):
+            sel = which == k
+            if np.any(sel):
+                out[sel] = t.unreliable(x[sel])
+        return out
+
+    def predict(self, x: np.ndarray, log_stop_time: np.ndarray) -> np.ndarray:
+        out = np.empty((x.shape[0], log_stop_time.size))
+        which = self.table_of(x)
+        for k, t in enumerate(self.tables):
+            sel = which == k
+            if np.any(sel):
+                out[sel] = t.predict(x[sel], log_stop_time)
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,24 +293,149 @@ class StopStartSpikes(Observable):
         )
         return stop_start(law, params, self.k, self.V, self.stop_time).spike
 
-    def with_surrogate(self, law, fixed: Mapping[str, float], box, shape=(61, 33)):
-        """A copy predicting from a surrogate over ``box`` = ((name, lo, hi), (name, lo, hi))
-        in the law's sampled coordinates (log10 of log-scale parameters)."""
-        from scipy.ndimage import spline_filter
+    def branches(self, law, values: Mapping[str, float], stop_times) -> tuple:
+        """Dimensionless spikes, branch flags and (force scale N, t_c s) at stop times (s)."""
+        from calib.simulation.protocols import stop_start_branches, stop_start_onset_dimensionless
+
+        params = self._params(law, values)
+        nd = law.dimensionless(params, self.k)
+        sc = law.scales(params, self.k)
+        V = self.V / sc.velocity
+        onset = stop_start_onset_dimensionless(law, nd, V) * sc.time
+        spikes, stuck, _, _ = stop_start_branches(
+            law, nd, V, np.asarray(stop_times, float) / sc.time
+        )
+        return spikes * sc.force, stuck, onset
+
+    def _params(self, law, values):
+        names = {s.name for s in law.specs}
+        return law.family_parameters(
+            {k: float(np.ravel(v)[0]) for k, v in values.items() if k in names}
+        )
+
+    def onset(self, law, values: Mapping[str, float]) -> float:
+        """The stop time t_c (s) where the spike curve changes branch (module docstring)."""
+        from calib.simulation.protocols import stop_start_onset
+
+        return stop_start_onset(law, self._params(law, values), self.k, self.V)
+
+    def spike_table(
+        self,
+        law,
+        fixed: Mapping[str, float],
+        box,
+        shape,
+        density=(ONSET_PER_EFOLD, ONSET_PER_UNIT),
+        order: int = 3,
+    ) -> SpikeTable:
+        """A :class:`SpikeTable` over ``box`` = ((name, lo, hi), (name, lo, hi)) in the
+        law's sampled coordinates (log10 of log-scale parameters), ``shape`` nodes, the
+        others held at ``fixed``; it covers this table's stop times with a margin.
+        ``density`` = (nodes per e-fold of |w| near the onset, per unit of ln t_s far
+        from it) sets the stop-time axis (:func:`onset_sigma`); ``order`` the
+        interpolation (:class:`SpikeTable`)."""
+        from calib.simulation.protocols import (
+            stop_start_branches,
+            stop_start_onset_dimensionless,
+        )
 
         (n0, lo0, hi0), (n1, lo1, hi1) = box
         s0 = next(s for s in law.specs if s.sampled_name == n0)
         s1 = next(s for s in law.specs if s.sampled_name == n1)
         a0, a1 = np.linspace(lo0, hi0, shape[0]), np.linspace(lo1, hi1, shape[1])
-        table = np.empty((shape[0], shape[1], self.n))
+        lt_min, lt_max = math.log(np.min(self.stop_time)), math.log(np.max(self.stop_time))
+        nodes = {}
+        onset = np.empty(shape)
         for i, x0 in enumerate(a0):
             for j, x1 in enumerate(a1):
                 vals = dict(fixed) | {s0.name: s0.from_sampled(x0), s1.name: s1.from_sampled(x1)}
-                table[i, j] = self.simulate(law, vals)
-        coefficients = tuple(
-            spline_filter(table[:, :, s], order=3, mode="mirror") for s in range(self.n)
+                params = law.family_parameters(vals)
+                nd = law.dimensionless(params, self.k)
+                sc = law.scales(params, self.k)
+                V = self.V / sc.velocity
+                t_c = stop_start_onset_dimensionless(law, nd, V) * sc.time
+                # an onset beyond the data (the film never sticks, or sticks at once) puts
+                # every stop time on one branch; the coordinate only needs to say which
+                onset[i, j] = min(
+                    max(t_c, math.exp(lt_min - 2 * ONSET_MARGIN)),
+                    math.exp(lt_max + 2 * ONSET_MARGIN),
+                )
+                nodes[i, j] = (nd, sc, V)
+        log_onset = np.log(onset)
+        w_left = max(log_onset.max() - lt_min, 0.0) + ONSET_MARGIN
+        w_right = max(lt_max - log_onset.min(), 0.0) + ONSET_MARGIN
+        n_left = math.ceil(float(onset_sigma(w_left, *density))) + 1
+        n_right = math.ceil(float(onset_sigma(w_right, *density))) + 1
+        wl = onset_w(np.arange(n_left, dtype=float), *density)
+        wr = onset_w(np.arange(n_right, dtype=float), *density)
+        left = np.empty((*shape, n_left))
+        right = np.empty((*shape, n_right))
+        lo, hi = lt_min - ONSET_MARGIN, lt_max + ONSET_MARGIN
+        for (i, j), (nd, sc, V) in nodes.items():
+            lt_c = log_onset[i, j]
+            # only stop times near the data's are simulated (a stop far longer costs long
+            # integrations for nothing); beyond them a branch is held at its last value
+            kl = np.flatnonzero((lt_c - wl >= lo) | (wl == 0))
+            kr = np.flatnonzero((lt_c + wr <= hi) | (wr == 0))
+            kl = np.arange(kl.max() + 1)
+            kr = np.arange(kr.max() + 1)
+            times = np.exp(np.concatenate([lt_c - wl[kl], lt_c + wr[kr]])) / sc.time
+            spikes, _, _, _ = stop_start_branches(law, nd, V, times)
+            spikes = spikes * sc.force
+            left[i, j, : kl.size] = spikes[: kl.size]
+            left[i, j, kl.size :] = spikes[kl.size - 1]
+            right[i, j, : kr.size] = spikes[kl.size :]
+            right[i, j, kr.size :] = spikes[-1]
+        table = SpikeTable((n0, n1), (a0, a1), log_onset, left, right, order, *density)
+        if self.spike_err is None:
+            return table
+        return replace(table, bad=self._unreliable_cells(law, fixed, table, (s0, s1)))
+
+    def _unreliable_cells(self, law, fixed, table: SpikeTable, specs) -> np.ndarray:
+        """Cells of ``table`` whose centre's ln L (this table's data) is off the simulated
+        one by more than ``max(CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * D)``, D the
+        centre's drop of ln L below the best centre's.
+
+        A point where ln L lies D below its best is visited by the power posteriors with
+        beta <~ a few / D, so an error that is a small fraction of D moves every rung by a
+        small fraction of a nat; an error comparable to D -- where the tables interpolate
+        across a regime boundary, e.g. where the film is melted for good -- can make a
+        spurious optimum (measured: 2.4e4 nats better than the truth) and is simulated
+        directly instead.
+        """
+        (a0, a1), (s0, s1) = table.axes, specs
+        c0, c1 = 0.5 * (a0[1:] + a0[:-1]), 0.5 * (a1[1:] + a1[:-1])
+        centres = np.array([(x0, x1) for x0 in c0 for x1 in c1])
+        exact = np.array(
+            [
+                self.simulate(
+                    law, dict(fixed) | {s0.name: s0.from_sampled(x0), s1.name: s1.from_sampled(x1)}
+                )
+                for x0, x1 in centres
+            ]
         )
-        return replace(self, surrogate=SpikeSurrogate((n0, n1), (a0, a1), table, coefficients))
+        fast = table.predict(centres, np.log(self.stop_time))
+        ll_exact = gaussian_log_likelihood(self.spike[None, :], exact, self.spike_err[None, :])
+        ll_fast = gaussian_log_likelihood(self.spike[None, :], fast, self.spike_err[None, :])
+        drop = np.max(ll_exact) - ll_exact
+        error = np.abs(ll_fast - ll_exact)
+        bad = ~(error <= np.maximum(CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * drop))
+        return bad.reshape(c0.size, c1.size)
+
+    def with_surrogate(
+        self, law, fixed: Mapping[str, float], boxes, shapes, orders=None, densities=None
+    ):
+        """A copy predicting from tiered :class:`SpikeTable` s, one per box, shape,
+        interpolation order (default cubic) and stop-time density (default
+        :data:`ONSET_PER_EFOLD`, :data:`ONSET_PER_UNIT`), finest first (see
+        :meth:`spike_table`)."""
+        orders = orders or [3] * len(boxes)
+        densities = densities or [(ONSET_PER_EFOLD, ONSET_PER_UNIT)] * len(boxes)
+        tables = tuple(
+            self.spike_table(law, fixed, box, shape, density, order)
+            for box, shape, order, density in zip(boxes, shapes, orders, densities, strict=True)
+        )
+        return replace(self, surrogate=SpikeSurrogate(tables))
 
     def _coordinates(self, law, values) -> np.ndarray:
         sg = self.surrogate
@@ -127,17 +446,26 @@ class StopStartSpikes(Observable):
         return np.column_stack(cols)
 
     def predict(self, law, values, stage: str) -> np.ndarray:
-        if self.surrogate is not None:
-            return self.surrogate.predict(self._coordinates(law, values))
+        if self.surrogate is None:
+            return self._simulate_sets(law, values, None)
+        x = self._coordinates(law, values)
+        out = self.surrogate.predict(x, np.log(self.stop_time))
+        direct = self.surrogate.unreliable(x)
+        if np.any(direct):  # cells where the tables were measured unreliable
+            out[direct] = self._simulate_sets(law, values, np.flatnonzero(direct))
+        return out
+
+    def _simulate_sets(self, law, values, rows) -> np.ndarray:
         n_sets = np.size(next(iter(values.values())))
+        rows = range(n_sets) if rows is None else rows
         return np.vstack(
             [
                 self.simulate(
                     law, {k: np.ravel(v)[min(i, np.size(v) - 1)] for k, v in values.items()}
                 )
-                for i in range(n_sets)
+                for i in rows
             ]
-        )
+        ).reshape(len(rows), self.n)
 
     def exact(self) -> StopStartSpikes:
         return self if self.surrogate is None else replace(self, surrogate=None)
@@ -155,7 +483,8 @@ class StopStartSpikes(Observable):
     def diagnostics(self, law, values) -> dict:
         if self.surrogate is None:
             return {}
-        beyond = ~self.surrogate.contains(self._coordinates(law, values))
+        # outside the first (posterior) table, where the coarser ones predict
+        beyond = ~self.surrogate.tables[0].contains(self._coordinates(law, values))
         return {"stop_start_outside_box": int(np.count_nonzero(beyond))}
 
     # ----- likelihood -------------------------------------------------------------------

@@ -1165,3 +1165,155 @@ def return_map(theta_stick, V, tau, alpha, p, rtol, atol, t_max, allow_stiff=Tru
     if status == STATUS_STOPPED:
         return state[TH], state[T], status, steps
     return math.nan, state[T], status, steps
+
+
+@njit(cache=True)
+def _sliding_state(f, theta, u):
+    state = np.empty(STATE_SIZE)
+    state[T] = 0.0
+    state[F] = f
+    state[TH] = theta
+    state[U] = u
+    state[STUCK] = 0.0
+    state[H] = 0.0
+    state[LOG_TH] = math.log(theta) if theta > 0.0 else -math.inf
+    return state
+
+
+@njit(cache=True)
+def _restart(state, V, tau, alpha, p, m, window, rtol, atol, max_steps, allow_stiff, sticks):
+    """Restart the drive at V from ``state`` (in place) until the first force maximum, or
+    the first stick when ``sticks``; returns (status, stuck before that maximum)."""
+    events = np.empty((4, 4))
+    counters = np.zeros(COUNTER_SIZE, dtype=np.int64)
+    was_stuck = state[STUCK] > 0.5
+    status = advance(
+        state,
+        V,
+        tau,
+        alpha,
+        p,
+        m,
+        state[T] + window,
+        rtol,
+        atol,
+        np.empty(0),
+        np.empty((0, 4)),
+        events,
+        counters,
+        state[T],
+        1 if sticks else 0,
+        max_steps,
+        False,
+        1,
+        allow_stiff,
+    )
+    return status, was_stuck or counters[N_STICKS] > 0
+
+
+@njit(cache=True)
+def _hold(state, t_end, tau, alpha, p, m, rtol, atol, max_steps, allow_stiff, stop_at_stick):
+    """The drive stopped (V = 0) from ``state`` up to time ``t_end`` (in place)."""
+    events = np.empty((1, 4))
+    counters = np.zeros(COUNTER_SIZE, dtype=np.int64)
+    return advance(
+        state,
+        0.0,
+        tau,
+        alpha,
+        p,
+        m,
+        t_end,
+        rtol,
+        atol,
+        np.empty(0),
+        np.empty((0, 4)),
+        events,
+        counters,
+        math.inf,
+        1 if stop_at_stick else 0,
+        max_steps,
+        False,
+        0,
+        allow_stiff,
+    )
+
+
+@njit(cache=True)
+def stop_start_peaks(
+    f_ss, th_ss, u_ss, V, tau, alpha, p, m, stop_times, window, rtol, atol, max_steps, allow_stiff
+):
+    """The stop-start protocol for every stop time in one call (dimensionless).
+
+    From steady sliding (f_ss, th_ss, u_ss) the drive stops; the stopped phase is
+    integrated once, through the stop times in increasing order, and at each a copy of
+    the state is restarted at drive V until its first force maximum (at most ``window``
+    later). Returns (peaks, restuck, status): the spring force at that maximum (or at
+    the end of the window), whether the block was stuck at the restart or stuck before
+    the maximum (the stiction branch of the spike curve), and each run's worst status.
+    """
+    n = stop_times.shape[0]
+    order = np.argsort(stop_times)
+    peaks = np.empty(n)
+    restuck = np.zeros(n, dtype=np.bool_)
+    status = np.zeros(n, dtype=np.int64)
+    state = _sliding_state(f_ss, th_ss, u_ss)
+    held = STATUS_DONE
+    for i in order:
+        if stop_times[i] > state[T]:
+            s = _hold(
+                state, stop_times[i], tau, alpha, p, m, rtol, atol, max_steps, allow_stiff, False
+            )
+            if s < 0:
+                held = s
+        run = state.copy()
+        s, stuck = _restart(
+            run, V, tau, alpha, p, m, window, rtol, atol, max_steps, allow_stiff, False
+        )
+        peaks[i] = run[F]
+        restuck[i] = stuck
+        status[i] = held if held < 0 else s
+    return peaks, restuck, status
+
+
+@njit(cache=True)
+def stop_start_onset(
+    f_ss, th_ss, u_ss, V, tau, alpha, p, m, t_max, window, rtol, atol, max_steps, allow_stiff, xtol
+):
+    """The stop time at which the spike curve changes branch (dimensionless), by bisection.
+
+    Below it the block, restarted, slides on to its first force maximum; from it on the
+    block sticks first (it was stuck at the restart, or sticks while the drive reloads
+    it) and the stiction spike follows. At the stop time where the block sticks during
+    the stop, it is stuck at the restart, so the change lies before that; bisection
+    assumes a single change. Returns (onset, status): ``inf`` when the block does not
+    stick within a stop of ``t_max``.
+    """
+    state = _sliding_state(f_ss, th_ss, u_ss)
+    probe = state.copy()
+    s = _hold(probe, t_max, tau, alpha, p, m, rtol, atol, max_steps, allow_stiff, True)
+    if s < 0:
+        return math.nan, s
+    if not probe[STUCK] > 0.5:
+        return math.inf, STATUS_DONE
+    lo, hi = 0.0, probe[T]
+    for _ in range(200):  # from the stick time down to its 2**-200: the change is at 0
+        if not hi - lo > xtol * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        at = state.copy()
+        s = _hold(at, mid, tau, alpha, p, m, rtol, atol, max_steps, allow_stiff, False)
+        if s < 0:
+            return math.nan, s
+        run = at.copy()
+        s, stuck = _restart(
+            run, V, tau, alpha, p, m, window, rtol, atol, max_steps, allow_stiff, True
+        )
+        if s < 0:
+            return math.nan, s
+        if stuck:
+            hi = mid
+        else:
+            lo = mid
+            state = at
+    return hi, STATUS_DONE

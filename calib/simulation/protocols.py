@@ -506,22 +506,109 @@ class StopStartResult:
     k: float
 
 
-def stop_start_dimensionless(law, nd: Dimensionless, V: float, stop_times, *, rtol=DEFAULT_RTOL):
-    """Spike heights f~_peak - f~_ss (dimensionless) after stops of given durations."""
+def _stop_start_window(nd: Dimensionless, V: float, th_ss: float) -> float:
+    """How long (dimensionless) a restart may take to reach its first force maximum."""
+    return 50.0 * (1.0 + nd.tau) + 20.0 * (1.0 - th_ss + 1.0) / max(V, 1e-12)
+
+
+def _stop_start_status(status, what: str, nd: Dimensionless) -> None:
+    bad = np.asarray(status) < 0
+    if np.any(bad):
+        from calib.simulation.integrate import IntegrationError
+
+        code = int(np.asarray(status)[bad][0])
+        why = "step size underflow" if code == _k.STATUS_STEP_FAILURE else "step cap"
+        raise IntegrationError(
+            f"{what}: integration failed ({why}) at tau~={nd.tau:.6g}, alpha~={nd.alpha:.6g}"
+        )
+
+
+def stop_start_branches(law, nd: Dimensionless, V: float, stop_times, *, rtol=DEFAULT_RTOL):
+    """Spike heights f~_peak - f~_ss (dimensionless) after stops of given durations, and
+    for each whether the block stuck before its first force maximum after the restart
+    (the stiction branch, see :func:`stop_start_onset_dimensionless`).
+
+    One compiled call (:func:`calib.simulation.kernel.stop_start_peaks`): the stopped
+    phase is integrated once through the sorted stop times; each restart runs to the
+    first maximum of the spring force (or, if there is none, to the end of a window of
+    many relaxation times).
+    """
     law = get_law(law)
-    th_ss = law.steady_state(nd.tau, nd.alpha, V)
+    th_ss = float(law.steady_state(nd.tau, nd.alpha, V))
     f_ss = th_ss + V
-    stop_times = np.asarray(stop_times, float)
-    spikes = np.empty(stop_times.size)
-    # after restart the force peaks within a few relaxation times; allow many
-    window = 50.0 * (1.0 + nd.tau) + 20.0 * (1.0 - th_ss + 1.0) / max(V, 1e-12)
-    for i, ts in enumerate(stop_times):
-        orbit = Orbit(nd, f_ss, th_ss, stuck=False, rtol=rtol, atol=rtol * 1e-3)
-        orbit.run(0.0, ts)
-        res = orbit.run(V, window, stop_after_peaks=1)
-        peak = res.events.peaks.max() if res.events.peaks.size else orbit.f
-        spikes[i] = max(peak, orbit.f) - f_ss
+    stop_times = np.ascontiguousarray(stop_times, dtype=float)
+    peaks, restuck, status = _k.stop_start_peaks(
+        f_ss,
+        th_ss,
+        V if nd.mass > 0 else 0.0,
+        float(V),
+        nd.tau,
+        nd.alpha,
+        float(nd.exponent),
+        nd.mass,
+        stop_times,
+        _stop_start_window(nd, V, th_ss),
+        float(rtol),
+        float(rtol) * 1e-3,
+        10_000_000,
+        True,
+    )
+    _stop_start_status(status, "stop-start protocol", nd)
+    return peaks - f_ss, restuck, f_ss, th_ss
+
+
+def stop_start_dimensionless(law, nd: Dimensionless, V: float, stop_times, *, rtol=DEFAULT_RTOL):
+    """Spike heights f~_peak - f~_ss (dimensionless) after stops of given durations;
+    returns (spikes, f~_ss, theta~_ss)."""
+    spikes, _, f_ss, th_ss = stop_start_branches(law, nd, V, stop_times, rtol=rtol)
     return spikes, f_ss, th_ss
+
+
+def stop_start_onset_dimensionless(
+    law, nd: Dimensionless, V: float, *, t_max: float | None = None, rtol=DEFAULT_RTOL
+) -> float:
+    """The stop time t~_c (dimensionless) where the spike curve changes branch.
+
+    Shorter stops: the restarted block slides on to its first force maximum (the spike
+    grows with the stop time, steeply -- about logarithmically in t~_c - t~_s -- close
+    to t~_c). From t~_c on: the block sticks again before that maximum and the static
+    friction of the healed film makes the stiction spike. The spike is continuous there
+    but its slope is not bounded, so any interpolation in the stop time must follow
+    t~_c. Found by bisection to ~1e-13 relative (:func:`calib.simulation.kernel.
+    stop_start_onset`); ``inf`` when the block does not stick within a stop of
+    ``t_max`` (default 1e6 (1 + tau~)).
+    """
+    law = get_law(law)
+    th_ss = float(law.steady_state(nd.tau, nd.alpha, V))
+    t_max = 1e6 * (1.0 + nd.tau) if t_max is None else float(t_max)
+    onset, status = _k.stop_start_onset(
+        th_ss + V,
+        th_ss,
+        V if nd.mass > 0 else 0.0,
+        float(V),
+        nd.tau,
+        nd.alpha,
+        float(nd.exponent),
+        nd.mass,
+        t_max,
+        _stop_start_window(nd, V, th_ss),
+        float(rtol),
+        float(rtol) * 1e-3,
+        10_000_000,
+        True,
+        1e-13,
+    )
+    _stop_start_status([status], "stop-start onset", nd)
+    return float(onset)
+
+
+def stop_start_onset(law, params: FrictionParameters, k: float, V: float) -> float:
+    """The stop time (s) where the spike curve changes branch
+    (:func:`stop_start_onset_dimensionless`); ``inf`` if the film does not stick."""
+    law = get_law(law)
+    nd = law.dimensionless(params, k)
+    sc = law.scales(params, k)
+    return stop_start_onset_dimensionless(law, nd, V / sc.velocity) * sc.time
 
 
 def stop_start(law, params: FrictionParameters, k: float, V: float, stop_times) -> StopStartResult:
