@@ -380,7 +380,11 @@ def _step(log_t, amplitude, log_onset, width):
 
 def fit_stop_start_onset(stop_time, spike, spike_err=None):
     """Fit a smooth step in ln(stop time) to spike heights: returns (tau_N, its stderr,
-    amplitude, width, chi2). tau_N is the stop time at half the step."""
+    amplitude, width, chi2). tau_N is the stop time at half the step; when the step is
+    sharper than a quarter of the spacing of the stops around it (the simulated spike
+    jumps at its onset, so sparse stops often see that), tau_N is the middle in ln t_s of
+    the two stops that bracket the half height, its error that of a uniform distribution
+    over the bracket."""
     from scipy.optimize import curve_fit
 
     t = np.asarray(stop_time, float)
@@ -415,6 +419,16 @@ def fit_stop_start_onset(stop_time, spike, spike_err=None):
     popt, pcov, chi = best
     se_log = math.sqrt(pcov[1, 1]) if np.isfinite(pcov[1, 1]) else math.nan
     onset = math.exp(popt[1])
+    # a step sharper than the stop times resolve (the simulated spike jumps at its onset)
+    # only says between which two stops it lies: then the middle of that bracket in
+    # ln t_s, with the error of a uniform distribution over it
+    order = np.argsort(lt)
+    above = np.flatnonzero(y[order] >= 0.5 * popt[0])
+    if above.size and above[0] > 0:
+        a, b = lt[order][above[0] - 1], lt[order][above[0]]
+        if popt[2] < 0.25 * (b - a) or not se_log < (b - a):
+            onset = math.exp(0.5 * (a + b))
+            se_log = (b - a) / math.sqrt(12.0)
     return onset, onset * se_log, float(popt[0]), float(popt[2]), chi
 
 
@@ -453,34 +467,161 @@ def tau_from_onset(onset, onset_err, law, params, V):
     return tau, se, theta0(tau)
 
 
-def fit_stop_start_simulation(spikes, law, params, tau0: float):
-    """Fit tau to the spike heights with the simulated stop-start protocol (the other
-    parameters held at ``params``). ``spikes`` is a StopStartSpikes observable.
+def _log_tau_grid(law, tau0: float | None, points: int = 161) -> np.ndarray:
+    """log10 tau grid over the law's search range of tau (and around ``tau0``)."""
+    spec = next(s for s in law.specs if s.name == "tau")
+    lo, hi = (math.log10(v) for v in spec.search_range)
+    if tau0 is not None and math.isfinite(tau0) and tau0 > 0:
+        lo, hi = min(lo, math.log10(tau0) - 1), max(hi, math.log10(tau0) + 1)
+    return np.linspace(lo, hi, points)
 
-    Returns (Estimate of tau, chi^2).
+
+def tau_from_onset_calibrated(spikes, law, params, onset: float, onset_err: float, amplitude):
+    """tau whose simulated protocol has its onset at the measured one: the mapping from
+    onset to tau that the simulation shows, not t* (eq. 5).
+
+    The onset of the simulated spike curve is the stop time t_c where it changes branch
+    (:func:`calib.simulation.protocols.stop_start_onset`): the restarted block sticks
+    before its first force maximum from t_c on, and the spike jumps there (it rises like
+    ln(1 + |ln(t_s/t_c)|/1e-6) on both sides), so the half height of the fitted step
+    (tau_N) lies at t_c. Measured, t_c is not t*(theta_ss): on the hexadecane table t* = 0
+    (theta_ss = 1/2) while t_c = 1.9 tau; on a model II table at k = 3 kN/m,
+    V = 0.6 um/s, t_c = 2.2 to 2.9 tau for tau from 2 to 10 s, where t*/tau goes from
+    0.18 to 1.8. t_c(tau) is not monotonic (below a tau of ~1.6 s there it grows again as
+    the film stays almost healed), so t_c(tau) = tau_N may have two roots: the one whose
+    simulated spike amplitude is nearer the measured ``amplitude`` (N) is taken.
+
+    The other parameters are held at ``params``. Returns (tau, stderr from that of the
+    onset, t_c/t* at the solution (None when t* <= 0)).
     """
-    from scipy.optimize import least_squares
+    from scipy.optimize import brentq
+
+    def t_c(log_tau):
+        return spikes.onset(law, params.replace(tau=10**log_tau).as_dict())
+
+    grid = _log_tau_grid(law, params.tau, 81)
+    values = np.array([t_c(x) for x in grid]) - onset
+    ok = np.isfinite(values)
+    idx = np.nonzero(ok[:-1] & ok[1:] & (np.sign(values[:-1]) != np.sign(values[1:])))[0]
+    if idx.size == 0:
+        raise CalibError(
+            "no healing time tau gives a simulated stop-start protocol with its onset at "
+            f"the measured {onset:.4g} s with these parameters"
+        )
+    roots = [brentq(lambda x: t_c(x) - onset, grid[i], grid[i + 1], xtol=1e-10) for i in idx]
+    mismatch = [
+        abs(float(np.max(spikes.simulate(law, params.replace(tau=10**lt).as_dict()))) - amplitude)
+        for lt in roots
+    ]
+    lt = roots[int(np.argmin(mismatch))]
+    h = 1e-4
+    slope = (t_c(lt + h) - t_c(lt - h)) / (2 * h)  # d t_c / d log10 tau
+    tau = 10**lt
+    se = tau * math.log(10) * abs(onset_err / slope) if slope else math.nan
+    theta0 = float(law.steady_state_theta(params.replace(tau=tau), spikes.V))
+    t_star = float(law.t_star(tau, theta0, theta_m=params.theta_m, theta_M=params.theta_M))
+    return tau, se, (onset / t_star if t_star > 0 else None)
+
+
+def fit_stop_start_simulation(spikes, law, params, tau0: float | None = None, *, alpha=False):
+    """Fit tau (and alpha with ``alpha=True``) to the spike heights with the simulated
+    stop-start protocol, the other parameters held at ``params``.
+
+    The spike curve is steep at its onset, so chi^2(tau) has steps and local minima
+    (from a start at tau from t*, a local fit ended at 2.3 s against a truth of 3.0 s):
+    chi^2 is first evaluated on a grid over the whole search range (the compiled protocol
+    costs ~0.2 ms a parameter set), then the best grid points are refined. With
+    ``alpha`` the grid is two-dimensional (log10 tau, log10 alpha). Errors: from the
+    Gauss-Newton curvature (scaled by chi^2/dof without stated errors); the 95 %
+    interval from the profile Delta chi^2 = 3.84 (tau only).
+
+    Returns (Estimate of tau, chi^2, Estimate of alpha or None).
+    """
+    from scipy.optimize import least_squares, minimize_scalar
 
     y = spikes.spike
     err = spikes.spike_err
+    scale = err if err is not None else np.ones_like(y)
 
     def residual(x):
-        model = spikes.simulate(law, params.replace(tau=10 ** x[0]).as_dict())
-        r = y - model
-        return r / err if err is not None else r
+        values = params.replace(tau=10 ** x[0])
+        if alpha:
+            values = values.replace(alpha=10 ** x[1])
+        return (y - spikes.simulate(law, values.as_dict())) / scale
 
+    def chi(x):
+        r = residual(np.atleast_1d(x))
+        return float(r @ r)
+
+    grid_tau = _log_tau_grid(law, tau0)
+    if alpha:
+        spec = next(s for s in law.specs if s.name == "alpha")
+        lo, hi = (math.log10(v) for v in spec.search_range)
+        grid_alpha = np.linspace(lo, hi, 81)
+        grid_tau = grid_tau[::2]
+        points = np.array([(a, b) for a in grid_tau for b in grid_alpha])
+    else:
+        points = grid_tau[:, None]
+    chis = np.array([chi(p) for p in points])
     best = None
-    for x0 in (math.log10(tau0), math.log10(tau0) - 0.5, math.log10(tau0) + 0.5):
-        res = least_squares(residual, [x0], diff_step=1e-3, bounds=([-4], [4]))
-        if best is None or res.cost < best.cost:
-            best = res
-    lt = float(best.x[0])
-    J = best.jac
-    dof = max(y.size - 1, 1)
-    s2 = 1.0 if err is not None else 2 * best.cost / dof
+    for k in np.argsort(chis)[:4]:
+        x0 = points[k]
+        if alpha:
+            res = least_squares(residual, x0, x_scale=0.05, diff_step=1e-4)
+            x, c = res.x, 2 * res.cost
+        else:
+            step = grid_tau[1] - grid_tau[0]
+            res = minimize_scalar(
+                chi, bounds=(x0[0] - step, x0[0] + step), method="bounded",
+                options={"xatol": 1e-10},
+            )  # fmt: skip
+            x, c = np.array([res.x]), float(res.fun)
+        if best is None or c < best[1]:
+            best = (x, c)
+    x, chi_min = best
+    dof = max(y.size - x.size, 1)
+    s2 = 1.0 if err is not None else chi_min / dof
+    # curvature of chi^2 by central differences in the sampled coordinates
+    h = 1e-4
+    n = x.size
+    H = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            ei, ej = np.eye(n)[i] * h, np.eye(n)[j] * h
+            H[i, j] = (
+                chi(x + ei + ej) - chi(x + ei - ej) - chi(x - ei + ej) + chi(x - ei - ej)
+            ) / (4 * h * h)
     try:
-        cov = np.linalg.inv(J.T @ J) * s2
-        se = 10**lt * math.log(10) * math.sqrt(cov[0, 0])
+        cov = 2.0 * np.linalg.inv(H) * s2
+        se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
     except np.linalg.LinAlgError:
-        se = math.nan
-    return Estimate(10**lt, float(se)), float(2 * best.cost)
+        se = np.full(n, np.nan)
+    ci = (math.nan, math.nan)
+    if not alpha:
+        ci = _profile_interval_1d(chi, float(x[0]), chi_min + 3.841458820694124 * s2, grid_tau)
+    tau = 10 ** float(x[0])
+    tau_est = Estimate(tau, float(tau * math.log(10) * se[0]), ci)
+    alpha_est = None
+    if alpha:
+        a = 10 ** float(x[1])
+        alpha_est = Estimate(a, float(a * math.log(10) * se[1]))
+    return tau_est, float(chi_min), alpha_est
+
+
+def _profile_interval_1d(chi, x0: float, level: float, grid: np.ndarray):
+    """The interval in 10**x around x0 where chi(x) <= level (bisection from the grid)."""
+    from scipy.optimize import brentq
+
+    step = grid[1] - grid[0]
+    ends = []
+    for direction in (-1.0, 1.0):
+        a, b = x0, x0
+        for _ in range(200):
+            b = a + direction * step / 4
+            if chi(b) > level:
+                break
+            a = b
+        else:
+            return (math.nan, math.nan)
+        ends.append(10 ** brentq(lambda x: chi(x) - level, min(a, b), max(a, b), xtol=1e-10))
+    return (float(ends[0]), float(ends[1]))

@@ -555,8 +555,16 @@ def _emulator_check(problem: Problem, fit: StageFit) -> EmulatorCheck | None:
 
 
 def _estimate_stop_start(run: _Run, data: _Data, problems: dict[str, Problem]) -> None:
-    """Onset and t* estimators and the simulation-based tau, per table and law."""
-    from calib.estimators import fit_stop_start_onset, fit_stop_start_simulation, tau_from_onset
+    """The stop-start estimators of every table and law (:mod:`calib.estimators`): the
+    onset tau_N; tau from t* = tau_N (eq. 5, the paper's); tau from the onset of the
+    simulated protocol; tau fitted to the simulated protocol, alpha held at the refined
+    V_c fit -- or tau and alpha jointly when there are no V_c data."""
+    from calib.estimators import (
+        fit_stop_start_onset,
+        fit_stop_start_simulation,
+        tau_from_onset,
+        tau_from_onset_calibrated,
+    )
     from calib.observables import StopStartSpikes
 
     for table in data.stop_tables:
@@ -573,21 +581,30 @@ def _estimate_stop_start(run: _Run, data: _Data, problems: dict[str, Problem]) -
             fit = run.estimates.get(key)
             if fit is not None:
                 values |= {n: e.value for n, e in fit["simulation"].parameters.items()}
-            else:
-                run.warn(
-                    f"stop-start without critical-velocity data: law {key} uses its default "
-                    "parameters for theta_ss at the stopping speed"
-                )
             params = law.family_parameters(values)
-            tau_t = theta0 = None
+            tau_t = theta0 = tau_c = ratio = None
+            joint = fit is None
+            log.info(
+                "stop-start: simulation-based fit of tau%s, law %s",
+                " and alpha" if joint else "",
+                key,
+            )
+            sim, chi_sim, alpha_sim = fit_stop_start_simulation(spikes, law, params, alpha=joint)
+            if alpha_sim is not None:
+                # without V_c data, theta_ss at the stopping speed comes from this alpha
+                params = params.replace(alpha=alpha_sim.value)
             try:
                 tau, tau_err, theta0 = tau_from_onset(onset, onset_err, law, params, spikes.V)
                 tau_t = _estimate_of(tau, tau_err)
             except CalibError as exc:
                 run.warn(f"stop-start ({table.path}), law {key}: {exc}")
-                tau = params.tau
-            log.info("stop-start: simulation-based fit of tau, law %s", key)
-            sim, chi_sim = fit_stop_start_simulation(spikes, law, params, tau)
+            try:
+                c, c_err, ratio = tau_from_onset_calibrated(
+                    spikes, law, params, onset, onset_err, amp
+                )
+                tau_c = _estimate_of(c, c_err)
+            except CalibError as exc:
+                run.warn(f"stop-start ({table.path}), law {key}: {exc}")
             run.stop_start.append(
                 StopStartEstimate(
                     path=str(table.path),
@@ -600,6 +617,14 @@ def _estimate_stop_start(run: _Run, data: _Data, problems: dict[str, Problem]) -
                     theta_at_stop=theta0,
                     tau_simulation=sim,
                     chi2_simulation=chi_sim,
+                    tau_from_onset=tau_c,
+                    onset_over_tstar=ratio,
+                    alpha_simulation=alpha_sim,
+                    simulation_fit=(
+                        "tau and alpha jointly (no V_c data)"
+                        if joint
+                        else "alpha held at the refined V_c fit"
+                    ),
                 )
             )
             if table is data.stop_tables[0]:
@@ -942,6 +967,7 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
     runs = _ensembles(key, problem, starts, settings, post_rng, out, progress, pool)
     ev = _evidence(key, problem, x0, settings, ev_rng, out, progress, pool)
     lap = laplace_evidence(problem, problem.prior, search.best.location, vectorize=True)
+    nested = _nested(key, problem, ev, mode_rng)
     pooled = _Pooled.of(runs)
     exact = _exact_check(problem, pooled, post_rng)
     best_x = _best_point(density, search, lap, pooled)
@@ -959,7 +985,7 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
             )
         )
     model, extra_notes = _model_result(
-        key, problem, pooled, runs, ev, lap, best_x, report, search, exact
+        key, problem, pooled, runs, ev, lap, best_x, report, search, exact, nested
     )
     notes += extra_notes
     if out is not None:
@@ -1134,7 +1160,39 @@ def _exact_check(problem: Problem, pooled, rng) -> dict | None:
     }
 
 
-def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search, exact=None):
+#: live points of the nested-sampling cross-check of ln Z (its error ~ sqrt(H / n))
+NESTED_LIVE = 200
+#: the nested and ladder estimates disagree beyond this many combined standard errors
+NESTED_AGREEMENT = 3.0
+
+
+def _nested(key, problem: Problem, ev, rng) -> dict:
+    """ln Z by nested sampling (:func:`calib.bayes.nested_sampling`) and its agreement
+    with thermodynamic integration: a second method that does not use the ladder."""
+    from calib.bayes import nested_sampling
+
+    log.info("law %s: evidence by nested sampling (dynesty, %d live points)", key, NESTED_LIVE)
+    ns = nested_sampling(problem, problem.prior, rng=rng, n_live=NESTED_LIVE)
+    combined = math.hypot(ns.error, ev.error)
+    sigmas = abs(ns.log_evidence - ev.log_evidence) / combined if combined > 0 else math.inf
+    return {
+        "log_evidence": ns.log_evidence,
+        "error": ns.error,
+        "information": ns.information,
+        "n_live": ns.n_live,
+        "n_calls": ns.n_calls,
+        "seconds": ns.seconds,
+        "message": ns.message,
+        "thermodynamic_minus_nested": ev.log_evidence - ns.log_evidence,
+        "combined_error": combined,
+        "agree": bool(sigmas <= NESTED_AGREEMENT),
+        "sigmas": sigmas,
+    }
+
+
+def _model_result(
+    key, problem, pooled, runs, ev, lap, best_x, report, search, exact=None, nested=None
+):
     """The typed summary of one law's posterior and evidence (and notes for the user)."""
     from calib.bayes import bic_evidence
 
@@ -1151,6 +1209,16 @@ def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search, e
     max_ll = float(max(np.max(pooled.log_likelihood), float(problem(best_x))))
     converged = bool(report.converged and ev.converged and all(r.converged for r in runs))
     extra = {"convergence": report.to_dict(), "modes": search.to_dict(), "ensembles": len(runs)}
+    if nested is not None:
+        extra["nested_sampling"] = nested
+        if not nested["agree"]:
+            notes.append(
+                f"law {key}: ln Z by thermodynamic integration "
+                + format_measurement(ev.log_evidence, ev.error, "")
+                + " and by nested sampling "
+                + format_measurement(nested["log_evidence"], nested["error"], "")
+                + f" differ by {nested['sigmas']:.1f} combined standard errors"
+            )
     log_z, log_z_err = ev.log_evidence, ev.error
     if exact is not None:
         extra["exact_likelihood_check"] = exact
@@ -1207,6 +1275,9 @@ def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search, e
                 list(map(float, ev.betas)),
                 list(map(float, ev.mean_log_likelihood)),
                 list(map(float, ev.mean_log_likelihood_error)),
+            ),
+            nested=(
+                None if nested is None else ValueWithError(nested["log_evidence"], nested["error"])
             ),
         ),
     )

@@ -473,6 +473,9 @@ def _estimates_of_evidence(model) -> list[tuple[str, float, float]]:
     ev = model.evidence
     out = [("thermodynamic integration", ev.thermodynamic.value, ev.thermodynamic.err)]
     out.append(("stepping stone", ev.stepping_stone.value, ev.stepping_stone.err))
+    nested = getattr(ev, "nested", None)
+    if nested is not None:
+        out.append(("nested sampling", nested.value, nested.err))
     if ev.laplace is not None:
         out.append(("Laplace", ev.laplace, 0.0))
     return [(name, float(v), float(e) if _finite(e) else 0.0) for name, v, e in out if _finite(v)]
@@ -608,7 +611,12 @@ def _model_lines(law, model) -> list[str]:
     lines.append(
         f"  ln Z = {format_measurement(model.log_evidence, model.log_evidence_err)} "
         f"(stepping stone {format_measurement(ev.stepping_stone.value, ev.stepping_stone.err)}, "
-        f"Laplace {format_number(ev.laplace, 5)}, BIC {format_number(ev.bic, 5)})"
+        + (
+            f"nested sampling {format_measurement(ev.nested.value, ev.nested.err)}, "
+            if getattr(ev, "nested", None) is not None
+            else ""
+        )
+        + f"Laplace {format_number(ev.laplace, 5)}, BIC {format_number(ev.bic, 5)})"
     )
     for gap in evidence_disagreements(model):
         lines.append(f"  evidence estimates disagree: {gap}")
@@ -660,12 +668,31 @@ def stop_start_rows(ss) -> list[tuple[str, str]]:
                 format_measurement(t.value, t.stderr, "s"),
             )
         )
-    if ss.tau_simulation is not None:
-        t = ss.tau_simulation
+    if getattr(ss, "tau_from_onset", None) is not None:
+        t = ss.tau_from_onset
+        ratio = ss.onset_over_tstar
         rows.append(
             (
-                "tau fitted to the simulated stop-start protocol (the estimate)",
+                "tau from the simulated protocol's onset t_c(tau) = tau_N"
+                + (f" (there tau_N/t* = {format_number(ratio)})" if ratio else ""),
                 format_measurement(t.value, t.stderr, "s"),
+            )
+        )
+    if ss.tau_simulation is not None:
+        t = ss.tau_simulation
+        how = f", {ss.simulation_fit}" if getattr(ss, "simulation_fit", "") else ""
+        rows.append(
+            (
+                f"tau fitted to the simulated stop-start protocol (the estimate{how})",
+                format_measurement(t.value, t.stderr, "s"),
+            )
+        )
+    if getattr(ss, "alpha_simulation", None) is not None:
+        a = ss.alpha_simulation
+        rows.append(
+            (
+                "alpha fitted jointly to the simulated protocol",
+                format_measurement(a.value, a.stderr, "1/m"),
             )
         )
     return rows

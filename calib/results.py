@@ -238,8 +238,11 @@ class PowerLaw:
 
 @dataclass(frozen=True)
 class StopStartEstimate:
-    """Stop-start estimators of one table: the onset tau_N of the stiction spike and tau
-    from it via t* (eq. 5) beside the simulation-based fit of tau (SI)."""
+    """Stop-start estimators of one table (SI): the onset tau_N of the stiction spike; tau
+    from it via t* = tau_N (eq. 5, the paper's estimator); tau from it via the onset of
+    the simulated protocol (``tau_from_onset``, with the measured ratio tau_N/t* there);
+    and the fit of the simulated protocol to the spikes (``tau_simulation``, and
+    ``alpha_simulation`` when alpha was fitted jointly; ``simulation_fit`` says which)."""
 
     path: str
     model: str
@@ -251,6 +254,10 @@ class StopStartEstimate:
     theta_at_stop: float | None = None
     tau_simulation: Estimate | None = None
     chi2_simulation: float | None = None
+    tau_from_onset: Estimate | None = None
+    onset_over_tstar: float | None = None
+    alpha_simulation: Estimate | None = None
+    simulation_fit: str = ""
 
 
 # ----------------------------------------------------------------------------------------
@@ -293,13 +300,16 @@ class Ladder:
 
 @dataclass(frozen=True)
 class EvidenceEstimates:
-    """ln Z by thermodynamic integration, with stepping stone, Laplace and BIC beside it."""
+    """ln Z by thermodynamic integration, with stepping stone, Laplace and BIC beside it,
+    and ``nested``: ln Z by nested sampling (dynesty), a second method independent of the
+    ladder (None when it was not run)."""
 
     thermodynamic: ThermodynamicEvidence
     stepping_stone: ValueWithError
     laplace: float | None
     bic: float | None
     ladder: Ladder
+    nested: ValueWithError | None = None
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ and a log-likelihood callable ``ln L(x)`` (``-inf`` for impossible parameters).
 - :mod:`calib.priors` -- proper priors (Uniform, LogUniform, Normal, TruncatedNormal)
 - :mod:`calib.bayes.sampler` -- :func:`sample_posterior` (emcee, run to convergence, resumable)
 - :mod:`calib.bayes.evidence` -- :func:`thermodynamic_integration`, Laplace, BIC
+- :mod:`calib.bayes.nested` -- :func:`nested_sampling` (dynesty), a second ln Z
 - :mod:`calib.bayes.compare` -- Bayes factors and their Kass & Raftery wording
 - :mod:`calib.bayes.parallel` -- :func:`make_pool` (multiprocessing or dask)
 """
@@ -19,6 +20,7 @@ from calib.bayes.evidence import (
     temperature_ladder,
     thermodynamic_integration,
 )
+from calib.bayes.nested import NestedResult, nested_sampling
 from calib.bayes.parallel import make_pool
 from calib.bayes.sampler import ChainResult, LikelihoodNaNError, sample_posterior
 from calib.priors import JointPrior, LogUniform, Normal, Prior, TruncatedNormal, Uniform
@@ -31,6 +33,7 @@ __all__ = [
     "LaplaceResult",
     "LikelihoodNaNError",
     "LogUniform",
+    "NestedResult",
     "Normal",
     "Prior",
     "TruncatedNormal",
@@ -40,6 +43,7 @@ __all__ = [
     "kass_raftery",
     "laplace_evidence",
     "make_pool",
+    "nested_sampling",
     "sample_posterior",
     "temperature_ladder",
     "thermodynamic_integration",

@@ -64,6 +64,16 @@ _STRETCH = 2.0  # emcee's default stretch scale a
 #: passes by chance (measured: the hottest rung of the hexadecane ladder waited until
 #: 267 tau); a chain twice as long as required absorbs an underestimate of tau by 2
 LONG_CHAIN = 2.0
+#: a rung has also converged, for the evidence, once its chain is longer than
+#: EVIDENCE_MIN_TAU autocorrelation times and its share of the Monte Carlo error of
+#: ln Z -- the standard error of its mean ln L (last half of the chain) times its
+#: trapezoid weight in beta -- is below EVIDENCE_RUNG_ERROR nats. The ladder estimates
+#: means of ln L, not quantiles: 50 tau is the posterior's requirement, and the rungs
+#: near beta ~ 1e-3 of a law that fits badly have tau ~ 200 steps (measured on model I
+#: and the hexadecane tables: the ladder took 13700 steps for a Monte Carlo error of
+#: 0.03 nats beside a quadrature error of 0.9)
+EVIDENCE_MIN_TAU = 20.0
+EVIDENCE_RUNG_ERROR = 0.01
 _FORMAT = "calib-ladder-1"
 
 
@@ -335,6 +345,8 @@ def sample_ladder(
 
     evaluate = _Evaluator(log_likelihood, prior, vectorize, pool)
     hot = betas[1:]  # the sampled rungs
+    # trapezoid weights in beta of the sampled rungs (their share of ln Z)
+    weights = (np.diff(betas, append=betas[-1]) + np.diff(betas, prepend=betas[0]))[1:] / 2
     n_rungs = len(hot)
     store = _Store(backend_path, f"{backend_group}/ladder") if backend_path is not None else None
     chain = _Chain(n_rungs, nwalkers, ndim)
@@ -404,7 +416,7 @@ def sample_ladder(
                 last_check = n
                 # the FFTs dominate the cost of a check: skip rungs that are far too
                 # short by their last estimate (this can only delay convergence)
-                hopeless = n < 0.5 * n_tau * np.max(previous_tau, axis=1)
+                hopeless = n < min(0.5 * n_tau, EVIDENCE_MIN_TAU) * np.max(previous_tau, axis=1)
                 open_rungs = np.flatnonzero((converged_at < 0) & ~hopeless)
                 if len(open_rungs):
                     positions = chain.positions[1 : chain.n]
@@ -418,6 +430,11 @@ def sample_ladder(
                     longest = np.max(tau, axis=1)
                     done = (n > n_tau * longest) & (
                         (change < tau_rtol) | (n > LONG_CHAIN * n_tau * longest)
+                    )
+                    done |= (n > EVIDENCE_MIN_TAU * longest) & (
+                        weights[open_rungs]
+                        * _mean_error(chain.log_like[1 + n // 2 : chain.n, open_rungs], mixing)
+                        < EVIDENCE_RUNG_ERROR
                     )
                     converged_at[open_rungs[done]] = n
                     previous_tau[open_rungs] = tau
@@ -482,6 +499,20 @@ def sample_ladder(
         n_steps=n,
         seconds=time.perf_counter() - started,
     )
+
+
+def _mean_error(log_like: np.ndarray, ensemble: bool) -> np.ndarray:
+    """Standard error of each rung's mean ln L, ``log_like`` (n_steps, rungs, walkers)."""
+    n, rungs, walkers = log_like.shape
+    if n < 2:
+        return np.full(rungs, np.inf)
+    series = log_like.transpose(0, 2, 1)  # (n, walkers, rungs): one "parameter" per rung
+    tau = integrated_time(series)
+    if ensemble:
+        tau = np.maximum(tau, integrated_time(series.mean(axis=1)[:, None, :]))
+    tau = np.where(np.isfinite(tau) & (tau > 0), tau, n)
+    var = np.var(log_like, axis=(0, 2))
+    return np.sqrt(var * np.maximum(tau, 1.0) / (n * walkers))
 
 
 def _prior_start(prior, evaluate, generator, count):
@@ -580,7 +611,14 @@ def _summarise_rung(
     sample_like = kept_like[thin - 1 :: thin].reshape(-1)
     sample_prior = log_prior[burn:][thin - 1 :: thin].reshape(-1)
     ess = min(float(len(sample_like)), nwalkers * len(kept_like) / max(tau_like, 1.0))
-    if converged:
+    if converged and converged_at < rule["n_tau"] * max_tau:
+        message = (
+            f"converged for the evidence after {int(converged_at)} steps (chain = "
+            f"{converged_at / max_tau:.0f} x max tau > {EVIDENCE_MIN_TAU:g}, its share of the "
+            f"Monte Carlo error of ln Z < {EVIDENCE_RUNG_ERROR:g} nats); ran {n_steps} steps "
+            f"with the ladder, burn-in {burn}"
+        )
+    elif converged:
         message = (
             f"converged after {int(converged_at)} steps (chain = {converged_at / max_tau:.0f} x "
             f"max tau > {rule['n_tau']:g}, tau settled to {rule['tau_rtol']:.0%} or chain > "

@@ -45,6 +45,10 @@ ONSET_PER_EFOLD = 1.5
 ONSET_PER_UNIT = 3.0
 #: beyond the data's range of w, on each side (units of ln t_s)
 ONSET_MARGIN = 0.5
+#: integrator tolerance of the surrogate's simulations (tables and the cells simulated
+#: directly; :meth:`StopStartSpikes.exact` keeps the default 1e-9): measured, spikes
+#: within 5e-6 mN of rtol = 1e-10 (the noise of the shipped table is 0.47 mN), 4x faster
+FAST_RTOL = 1e-7
 #: a table cell is simulated directly when the error of ln L at its centre exceeds
 #: both of these (nats; fraction of the centre's drop below the best ln L)
 CELL_TOLERANCE_NATS = 0.05
@@ -121,9 +125,11 @@ class SpikeTable:
     per_efold: float = ONSET_PER_EFOLD
     per_unit: float = ONSET_PER_UNIT
     splines: tuple[TensorSpline, ...] = ()
-    #: cells (n0 - 1, n1 - 1) where the table was measured unreliable (see
-    #: :meth:`StopStartSpikes.checked_table`): points there are simulated directly
+    #: cells (n0 - 1, n1 - 1) where the cubic was measured unreliable and the
+    #: multilinear interpolation is used (``linear``) or, unreliable too, the points are
+    #: simulated directly (``bad``); see :meth:`StopStartSpikes._unreliable_cells`
     bad: np.ndarray | None = None
+    linear: np.ndarray | None = None
 
     def __post_init__(self):
         if self.order == 3 and not self.splines:
@@ -137,8 +143,8 @@ class SpikeTable:
             object.__setattr__(self, "splines", splines)
 
     def contains(self, x: np.ndarray) -> np.ndarray:
-        (a0, a1), (b0, b1) = (self.axes[0][[0, -1]], self.axes[1][[0, -1]])
-        return (x[:, 0] >= a0) & (x[:, 0] <= a1) & (x[:, 1] >= b0) & (x[:, 1] <= b1)
+        a, b = self.axes
+        return (x[:, 0] >= a[0]) & (x[:, 0] <= a[-1]) & (x[:, 1] >= b[0]) & (x[:, 1] <= b[-1])
 
     def cells(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Indices (i, j) of the grid cells holding points ``x`` (clipped to the grid)."""
@@ -159,11 +165,20 @@ class SpikeTable:
         """Spikes (N) at coordinates ``x`` (n, 2) and ln stop times, shape (n, n_stops);
         edge values outside the grid (one compiled call,
         :func:`calib.analysis.interpolate.onset_spline` or ``onset_linear``)."""
+        out = self._interpolate(x, log_stop_time, self.order)
+        if self.order == 3 and self.linear is not None and self.linear.any():
+            i, j = self.cells(x)
+            sel = self.linear[i, j]
+            if sel.any():
+                out[sel] = self._interpolate(x[sel], log_stop_time, 1)
+        return out
+
+    def _interpolate(self, x, log_stop_time, order: int) -> np.ndarray:
         from calib.analysis.interpolate import onset_linear, onset_spline
 
         x = np.ascontiguousarray(x, dtype=float)
         log_stop_time = np.ascontiguousarray(log_stop_time, dtype=float)
-        if self.order == 1:
+        if order == 1:
             (a0, a1) = self.axes
             return onset_linear(
                 a0[0],
@@ -230,13 +245,21 @@ class SpikeSurrogate:
         return out
 
     def predict(self, x: np.ndarray, log_stop_time: np.ndarray) -> np.ndarray:
+        return self.predict_flagged(x, log_stop_time)[0]
+
+    def predict_flagged(self, x: np.ndarray, log_stop_time: np.ndarray):
+        """(spikes (n, n_stops), whether each point lies in a cell measured unreliable)."""
         out = np.empty((x.shape[0], log_stop_time.size))
+        bad = np.zeros(x.shape[0], dtype=bool)
         which = self.table_of(x)
         for k, t in enumerate(self.tables):
             sel = which == k
-            if np.any(sel):
+            if sel.all():
+                return t.predict(x, log_stop_time), t.unreliable(x)
+            if sel.any():
                 out[sel] = t.predict(x[sel], log_stop_time)
-        return out
+                bad[sel] = t.unreliable(x[sel])
+        return out, bad
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,6 +276,10 @@ class StopStartSpikes(Observable):
 
     name: ClassVar[str] = "stop_start"
     label: ClassVar[str] = "stop-start spikes"
+
+    @property
+    def _log_stop_time(self) -> np.ndarray:
+        return np.log(self.stop_time)
 
     @property
     def n(self) -> int:
@@ -280,18 +307,19 @@ class StopStartSpikes(Observable):
         )
 
     # ----- predictions ------------------------------------------------------------------
-    def simulate(self, law, values: Mapping[str, float]) -> np.ndarray:
-        """Spikes (N) by the simulated protocol for one parameter set (SI values)."""
-        from calib.simulation.protocols import stop_start
+    def simulate(self, law, values: Mapping[str, float], rtol: float | None = None) -> np.ndarray:
+        """Spikes (N) by the simulated protocol for one parameter set (SI values), at the
+        integrator's default tolerance or ``rtol``."""
+        from calib.simulation.integrate import DEFAULT_RTOL
+        from calib.simulation.protocols import stop_start_branches
 
-        params = law.family_parameters(
-            {
-                k: float(np.ravel(v)[0])
-                for k, v in values.items()
-                if k in {s.name for s in law.specs}
-            }
+        params = self._params(law, values)
+        nd = law.dimensionless(params, self.k)
+        sc = law.scales(params, self.k)
+        spikes, _, _, _ = stop_start_branches(
+            law, nd, self.V / sc.velocity, self.stop_time / sc.time, rtol=rtol or DEFAULT_RTOL
         )
-        return stop_start(law, params, self.k, self.V, self.stop_time).spike
+        return spikes * sc.force
 
     def branches(self, law, values: Mapping[str, float], stop_times) -> tuple:
         """Dimensionless spikes, branch flags and (force scale N, t_c s) at stop times (s)."""
@@ -353,7 +381,7 @@ class StopStartSpikes(Observable):
                 nd = law.dimensionless(params, self.k)
                 sc = law.scales(params, self.k)
                 V = self.V / sc.velocity
-                t_c = stop_start_onset_dimensionless(law, nd, V) * sc.time
+                t_c = stop_start_onset_dimensionless(law, nd, V, rtol=FAST_RTOL) * sc.time
                 # an onset beyond the data (the film never sticks, or sticks at once) puts
                 # every stop time on one branch; the coordinate only needs to say which
                 onset[i, j] = min(
@@ -380,7 +408,7 @@ class StopStartSpikes(Observable):
             kl = np.arange(kl.max() + 1)
             kr = np.arange(kr.max() + 1)
             times = np.exp(np.concatenate([lt_c - wl[kl], lt_c + wr[kr]])) / sc.time
-            spikes, _, _, _ = stop_start_branches(law, nd, V, times)
+            spikes, _, _, _ = stop_start_branches(law, nd, V, times, rtol=FAST_RTOL)
             spikes = spikes * sc.force
             left[i, j, : kl.size] = spikes[: kl.size]
             left[i, j, kl.size :] = spikes[kl.size - 1]
@@ -389,12 +417,14 @@ class StopStartSpikes(Observable):
         table = SpikeTable((n0, n1), (a0, a1), log_onset, left, right, order, *density)
         if self.spike_err is None:
             return table
-        return replace(table, bad=self._unreliable_cells(law, fixed, table, (s0, s1)))
+        bad, linear = self._unreliable_cells(law, fixed, table, (s0, s1))
+        return replace(table, bad=bad, linear=linear)
 
-    def _unreliable_cells(self, law, fixed, table: SpikeTable, specs) -> np.ndarray:
-        """Cells of ``table`` whose centre's ln L (this table's data) is off the simulated
-        one by more than ``max(CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * D)``, D the
-        centre's drop of ln L below the best centre's.
+    def _unreliable_cells(self, law, fixed, table: SpikeTable, specs):
+        """(cells to simulate directly, cells to interpolate multilinearly) of ``table``:
+        where its centre's ln L (this table's data) is off the simulated one by more than
+        ``max(CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * D)``, D the centre's drop of
+        ln L below the best centre's -- by the cubic, then by the multilinear too.
 
         A point where ln L lies D below its best is visited by the power posteriors with
         beta <~ a few / D, so an error that is a small fraction of D moves every rung by a
@@ -409,18 +439,27 @@ class StopStartSpikes(Observable):
         exact = np.array(
             [
                 self.simulate(
-                    law, dict(fixed) | {s0.name: s0.from_sampled(x0), s1.name: s1.from_sampled(x1)}
+                    law,
+                    dict(fixed) | {s0.name: s0.from_sampled(x0), s1.name: s1.from_sampled(x1)},
+                    FAST_RTOL,
                 )
                 for x0, x1 in centres
             ]
         )
-        fast = table.predict(centres, np.log(self.stop_time))
         ll_exact = gaussian_log_likelihood(self.spike[None, :], exact, self.spike_err[None, :])
-        ll_fast = gaussian_log_likelihood(self.spike[None, :], fast, self.spike_err[None, :])
-        drop = np.max(ll_exact) - ll_exact
-        error = np.abs(ll_fast - ll_exact)
-        bad = ~(error <= np.maximum(CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * drop))
-        return bad.reshape(c0.size, c1.size)
+        tolerance = np.maximum(
+            CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * (np.max(ll_exact) - ll_exact)
+        )
+
+        def passes(order):
+            fast = table._interpolate(centres, np.log(self.stop_time), order)
+            ll = gaussian_log_likelihood(self.spike[None, :], fast, self.spike_err[None, :])
+            return np.abs(ll - ll_exact) <= tolerance
+
+        cubic = passes(table.order)
+        linear = ~cubic & passes(1) if table.order == 3 else np.zeros_like(cubic)
+        bad = ~cubic & ~linear
+        return bad.reshape(c0.size, c1.size), linear.reshape(c0.size, c1.size)
 
     def with_surrogate(
         self, law, fixed: Mapping[str, float], boxes, shapes, orders=None, densities=None
@@ -449,19 +488,84 @@ class StopStartSpikes(Observable):
         if self.surrogate is None:
             return self._simulate_sets(law, values, None)
         x = self._coordinates(law, values)
-        out = self.surrogate.predict(x, np.log(self.stop_time))
-        direct = self.surrogate.unreliable(x)
+        out, unreliable = self.surrogate.predict_flagged(x, self._log_stop_time)
+        trapped = self._melted_for_good(law, values)
+        out[trapped] = 0.0
+        direct = unreliable & ~trapped
         if np.any(direct):  # cells where the tables were measured unreliable
-            out[direct] = self._simulate_sets(law, values, np.flatnonzero(direct))
+            out[direct] = self._simulate_batch(law, values, np.flatnonzero(direct), FAST_RTOL)
         return out
 
-    def _simulate_sets(self, law, values, rows) -> np.ndarray:
+    def _simulate_batch(self, law, values, rows, rtol) -> np.ndarray:
+        """Spikes (N) of the parameter sets ``rows`` by the compiled protocol, the scalings
+        vectorised (what :meth:`simulate` does one set at a time)."""
+        from calib.laws import Dimensionless
+        from calib.simulation import kernel
+        from calib.simulation.protocols import _stop_start_status, _stop_start_window
+
+        names = ("tau", "alpha", "load", "beta", "theta_m", "theta_M")
+        n = np.size(next(iter(values.values())))
+        defaults = law.defaults()
+        cols = {
+            k: np.broadcast_to(np.asarray(values.get(k, defaults[k]), float), (n,))[rows]
+            for k in (*names, "mass")
+        }
+        if np.any(cols["mass"] != 0):  # the block with mass: one set at a time
+            return self._simulate_sets(law, values, rows, rtol)
+        tau, alpha, scale = law.dimensionless_arrays(np.array([self.k]), *(cols[k] for k in names))
+        time_scale = cols["beta"] / self.k
+        force = cols["load"] * (cols["theta_M"] - cols["theta_m"])
+        out = np.empty((len(rows), self.n))
+        p = float(law.exponent)
+        drive = self.V / scale[:, 0]
+        theta = np.asarray(law.steady_state(tau[:, 0], alpha[:, 0], drive), float)
+        for i in range(len(rows)):
+            V, th = float(drive[i]), float(theta[i])
+            nd = Dimensionless(tau[i, 0], alpha[i, 0], 0.0, p)
+            peaks, _, status = kernel.stop_start_peaks(
+                th + V,
+                th,
+                0.0,
+                V,
+                tau[i, 0],
+                alpha[i, 0],
+                p,
+                0.0,
+                self.stop_time / time_scale[i],
+                _stop_start_window(nd, V, th),
+                float(rtol),
+                float(rtol) * 1e-3,
+                10_000_000,
+                True,
+            )
+            if status.min() < 0:
+                _stop_start_status(status, "stop-start protocol", nd)
+            out[i] = (peaks - th - V) * force[i]
+        return out
+
+    def _melted_for_good(self, law, values) -> np.ndarray:
+        """Parameter sets whose film is melted for good at V (above the law's trap
+        velocity, e.g. model I's 1/(alpha tau): theta_ss = theta_m, which the state never
+        leaves): no healing, so no spike -- the simulation gives 0 to rounding. Exact,
+        and what tables cannot interpolate across (ln L jumps by 3e4 nats at the line)."""
+        names = ("tau", "alpha", "load", "beta", "theta_m", "theta_M")
+        n = np.size(next(iter(values.values())))
+        defaults = law.defaults() if any(k not in values for k in names) else {}
+        cols = [np.asarray(values[k] if k in values else defaults[k], float) for k in names]
+        tau, alpha, scale = law.dimensionless_arrays(np.array([self.k]), *cols)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            trap = np.asarray(law.trap_velocity(tau[:, 0], alpha[:, 0]), float)
+        return np.broadcast_to(self.V / scale[:, 0] >= trap, (n,))
+
+    def _simulate_sets(self, law, values, rows, rtol=None) -> np.ndarray:
         n_sets = np.size(next(iter(values.values())))
         rows = range(n_sets) if rows is None else rows
         return np.vstack(
             [
                 self.simulate(
-                    law, {k: np.ravel(v)[min(i, np.size(v) - 1)] for k, v in values.items()}
+                    law,
+                    {k: np.ravel(v)[min(i, np.size(v) - 1)] for k, v in values.items()},
+                    rtol,
                 )
                 for i in rows
             ]

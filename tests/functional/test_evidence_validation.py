@@ -154,3 +154,17 @@ def test_sampler_recovers_linear_gaussian_posterior(rng):
     np.testing.assert_allclose(
         np.diag(result.covariance()), np.diag(post_cov), rtol=4 * math.sqrt(2 / n_eff)
     )
+
+
+@pytest.mark.parametrize("which", ["linear Gaussian", "decay, log-uniform priors"])
+def test_nested_sampling_against_closed_form_and_quadrature(which):
+    """The second method (dynesty) on the same references as thermodynamic integration."""
+    from calib.bayes.nested import nested_sampling
+
+    if which == "linear Gaussian":
+        log_likelihood, prior, log_z, _, _ = linear_problem(3)
+    else:
+        log_likelihood, prior, log_z = decay_problem()
+    result = nested_sampling(log_likelihood, prior, rng=np.random.default_rng(8), n_live=400)
+    assert abs(result.log_evidence - log_z) < max(0.2, 3 * result.error)
+    assert 0 < result.error < 0.5

@@ -1,4 +1,5 @@
-"""Stop-start tables in the posterior: the surrogate against direct simulation."""
+"""Stop-start tables in the posterior: the compiled protocol, its onset, and the surrogate
+in onset coordinates measured against direct simulation (never against itself)."""
 
 from __future__ import annotations
 
@@ -7,46 +8,133 @@ import math
 import numpy as np
 import pytest
 
-from calib.laws import MODEL_II, PAPER_PARAMETERS
+from calib.laws import MODEL_I, MODEL_II, PAPER_PARAMETERS
 from calib.observables import StopStartSpikes
+from calib.observables.stop_start import onset_sigma, onset_w
 from calib.problem import Problem
-from calib.simulation.protocols import stop_start
+from calib.simulation.integrate import Orbit
+from calib.simulation.protocols import stop_start, stop_start_branches
 
 HELD = {"load": 0.1, "beta": 6e4, "theta_m": 0.0, "theta_M": 1.0, "mass": 0.0}
+K, V = 3500.0, 5e-7
+NOISE = 0.47e-3  # N, the shipped hexadecane table's
+
+
+def orbit_protocol(law, nd, v, stop_times):
+    """The protocol driven stop by stop through :class:`Orbit` (the former driver)."""
+    th = float(law.steady_state(nd.tau, nd.alpha, v))
+    window = 50.0 * (1.0 + nd.tau) + 20.0 * (2.0 - th) / v
+    out = []
+    for ts in stop_times:
+        orbit = Orbit(nd, th + v, th, stuck=False, rtol=1e-9, atol=1e-12)
+        orbit.run(0.0, ts, max_events=16)
+        res = orbit.run(v, window, stop_after_peaks=1, max_events=16)
+        peak = res.events.peaks.max() if res.events.peaks.size else orbit.f
+        out.append(max(peak, orbit.f) - th - v)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("law", [MODEL_I, MODEL_II], ids=["I", "II"])
+@pytest.mark.parametrize("tau, alpha", [(2.0, 1e6), (0.05, 3e4), (50.0, 5e7), (3.3, 1e6)])
+def test_compiled_protocol_equals_the_orbit_driver(law, tau, alpha):
+    params = PAPER_PARAMETERS.replace(tau=tau, alpha=alpha)
+    nd, sc = law.dimensionless(params, K), law.scales(params, K)
+    t = np.geomspace(0.5, 200.0, 16) / sc.time
+    spikes, _, _, _ = stop_start_branches(law, nd, V / sc.velocity, t)
+    assert np.max(np.abs(spikes - orbit_protocol(law, nd, V / sc.velocity, t))) < 1e-9
 
 
 @pytest.fixture(scope="module")
-def spikes():
-    t = np.geomspace(0.5, 200.0, 10)
-    truth = stop_start("II", PAPER_PARAMETERS, 3500.0, 5e-7, t).spike
-    err = np.full(t.size, 0.02 * truth.max())
-    obs = StopStartSpikes(t, truth, err, 3500.0, 5e-7)
-    # the box and spacing calib fit uses: +-0.6 decade in tau, +-0.3 in alpha, 49 x 25
+def table():
+    t = np.geomspace(0.5, 200.0, 16)
+    truth = stop_start("II", PAPER_PARAMETERS, K, V, t).spike
+    return StopStartSpikes(t, truth, np.full(t.size, NOISE), K, V)
+
+
+def test_onset_is_where_the_block_sticks_before_its_first_peak(table):
+    values = PAPER_PARAMETERS.as_dict()
+    t_c = table.onset(MODEL_II, values)
+    # the hexadecane parameters: the spike rises at 1.9 tau (t* = 0 there, theta_ss = 1/2)
+    assert 3.8 < t_c < 3.86
+    times = t_c * np.array([1 - 1e-3, 1 - 1e-8, 1 + 1e-8, 1 + 1e-3])
+    spikes, stuck, _ = table.branches(MODEL_II, values, times)
+    assert stuck.tolist() == [False, False, True, True]
+    # continuous at t_c, steep on both sides
+    assert abs(spikes[1] - spikes[2]) < 5e-4 * spikes.max()
+    assert spikes[2] - spikes[0] > 0.2 * spikes.max()
+
+
+def test_onset_coordinate_inverts():
+    s = np.arange(0, 300, dtype=float)
+    for density in [(1.5, 3.0), (3.0, 8.0)]:
+        assert np.max(np.abs(onset_sigma(onset_w(s, *density), *density) - s)) < 1e-9
+
+
+def test_surrogate_error_below_a_tenth_of_the_noise_in_the_posterior_region(table):
+    """Random parameter sets in the posterior region and random stop times (half of them
+    within 5 % of each set's own onset), against direct simulation."""
     lt, la = math.log10(2.0), 6.0
-    box = (("log10_tau", lt - 0.6, lt + 0.6), ("log10_alpha", la - 0.3, la + 0.3))
-    return obs.with_surrogate(MODEL_II, HELD, box, shape=(49, 25))
+    box = (("log10_tau", lt - 0.06, lt + 0.06), ("log10_alpha", la - 0.04, la + 0.04))
+    obs = table.with_surrogate(MODEL_II, HELD, [box], [(9, 9)], densities=[(3.0, 8.0)])
+    rng = np.random.default_rng(20261215)
+    worst = 0.0
+    for _ in range(40):
+        x = np.array([lt + rng.uniform(-0.055, 0.055), la + rng.uniform(-0.035, 0.035)])
+        values = HELD | {"tau": 10 ** x[0], "alpha": 10 ** x[1]}
+        t_c = table.onset(MODEL_II, values)
+        times = np.exp(rng.uniform(math.log(0.5), math.log(200.0), 16))
+        times[:8] = t_c * np.exp(rng.normal(0.0, 0.05, 8))
+        direct, _, _ = table.branches(MODEL_II, values, times)
+        fast = obs.surrogate.predict(x[None, :], np.log(times))[0]
+        worst = max(worst, float(np.max(np.abs(fast - direct))))
+    assert worst < 0.1 * NOISE
 
 
-def test_surrogate_is_exact_on_nodes_and_reports_its_error_between_them(spikes):
-    sg = spikes.surrogate
-    node = HELD | {"tau": 10 ** sg.axes[0][10], "alpha": 10 ** sg.axes[1][5]}
-    assert spikes.surrogate_error(MODEL_II, node) < 1e-9
-    # between nodes the sharp onset in tau limits any grid (measured: 2-4 % of the largest
-    # spike with nodes 0.025 apart in log10 tau); fits therefore report this check at
-    # their posterior median and warn when it exceeds a third of the data's noise
-    lt, la = math.log10(2.0) + 0.006, 6.0 + 0.007
-    p = PAPER_PARAMETERS.replace(tau=10**lt, alpha=10**la)
-    direct = stop_start("II", p, 3500.0, 5e-7, spikes.stop_time).spike
-    values = HELD | {"tau": 10**lt, "alpha": 10**la}
-    approx = spikes.predict(MODEL_II, {k: np.atleast_1d(v) for k, v in values.items()}, "")[0]
-    expected = np.max(np.abs(approx - direct)) / spikes.spike.max()
-    assert spikes.surrogate_error(MODEL_II, values) == pytest.approx(expected, rel=1e-9)
-    assert 0 < expected < 0.1
+def test_a_table_at_fixed_stop_times_cannot_follow_the_onset(table):
+    """Why the onset coordinates: at a stop time just beyond t_c, moving tau by 2 % (a
+    node spacing of 0.01 in log10 tau) moves t_c across it and the spike by far more than
+    the noise."""
+    t_c = table.onset(MODEL_II, PAPER_PARAMETERS.as_dict())
+    ts = np.array([t_c * 1.003])
+    a = stop_start("II", PAPER_PARAMETERS, K, V, ts).spike[0]
+    b = stop_start("II", PAPER_PARAMETERS.replace(tau=2.0 * 1.02), K, V, ts).spike[0]
+    assert abs(a - b) > 10 * NOISE
 
 
-def test_likelihood_peaks_at_the_truth(spikes):
-    problem = Problem(MODEL_II, (spikes,))
-    truth = np.array([math.log10(2.0), 6.0])
-    others = np.array([[math.log10(1.5), 6.0], [math.log10(3.0), 6.0], [math.log10(2.0), 6.3]])
+def test_cells_across_a_regime_boundary_are_simulated(table):
+    """Model I over a box crossing its stick-slip band: the cells measured unreliable
+    predict exactly what the simulation gives; every point matches it within 1 % of its
+    drop of ln L (the tolerance of the cell check) or exactly."""
+    box = (("log10_tau", -0.5, 0.5), ("log10_alpha", 5.6, 6.6))
+    obs = table.with_surrogate(MODEL_I, HELD, [box], [(11, 11)])
+    tab = obs.surrogate.tables[0]
+    assert tab.bad.any() and not tab.bad.all()
+    rng = np.random.default_rng(3)
+    x = np.column_stack([rng.uniform(-0.5, 0.5, 30), rng.uniform(5.6, 6.6, 30)])
+    values = HELD | {"tau": 10 ** x[:, 0], "alpha": 10 ** x[:, 1]}
+    values = {k: np.broadcast_to(v, (30,)) for k, v in values.items()}
+    fast = obs.predict(MODEL_I, values, "simulation")
+    direct = obs.exact().predict(MODEL_I, values, "simulation")
+    bad = tab.unreliable(x)
+    assert bad.any()
+    # simulated at the surrogate's tolerance (1e-7): within 1e-5 mN of the reference
+    assert np.max(np.abs(fast[bad] - direct[bad])) < 1e-8
+
+
+def test_exact_drops_the_surrogate(table):
+    lt = math.log10(2.0)
+    box = (("log10_tau", lt - 0.05, lt + 0.05), ("log10_alpha", 5.97, 6.03))
+    obs = table.with_surrogate(MODEL_II, HELD, [box], [(9, 9)])
+    assert obs.surrogate is not None and obs.exact().surrogate is None
+    assert table.exact() is table
+
+
+def test_likelihood_peaks_at_the_truth(table):
+    lt = math.log10(2.0)
+    box = (("log10_tau", lt - 0.2, lt + 0.2), ("log10_alpha", 5.9, 6.1))
+    obs = table.with_surrogate(MODEL_II, HELD, [box], [(17, 9)])
+    problem = Problem(MODEL_II, (obs,))
+    truth = np.array([lt, 6.0])
+    others = np.array([[lt - 0.1, 6.0], [lt + 0.1, 6.0], [lt, 6.08]])
     assert problem(truth) > np.max(problem(others))
-    assert problem.chi2(truth) < 0.5  # noise-free data: the surrogate error alone
+    assert problem.chi2(truth) < 0.01  # noise-free data: the surrogate's error alone

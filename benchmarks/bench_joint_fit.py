@@ -1,0 +1,129 @@
+"""The joint fit: calib fit data/hexadecane.csv data/hexadecane_stopstart.csv, where its
+time goes, and the stop-start surrogate against direct simulation.
+
+Two figures, each measured in this run:
+
+* one stop-start likelihood call (32 parameter sets of the posterior region) from the
+  surrogate in onset coordinates against the compiled protocol simulated directly, with
+  the surrogate's largest error at random sets of the posterior region and random stop
+  times (half of them within 5 % of each set's onset) in the note;
+* the whole job (both laws: estimators, surrogates, posteriors, evidence ladder, nested
+  sampling, report) against the issue's budget of 45 s, with the time of each stage and
+  the machine's load in the note. ``--quick`` caps the samplers at 2000 steps (then
+  the evidence need not converge: the time is for the stages, not the answer).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.common import Ratio, best_time, load_note
+
+ROOT = Path(__file__).resolve().parent.parent
+FILES = [ROOT / "data" / "hexadecane.csv", ROOT / "data" / "hexadecane_stopstart.csv"]
+BUDGET = 45.0
+
+
+def _surrogate_ratio() -> Ratio:
+    from calib.io import load_file
+    from calib.laws import get_law
+    from calib.observables import StopStartSpikes
+
+    law = get_law("II")
+    obs = StopStartSpikes.from_table(load_file(FILES[1]))
+    held = {s.name: s.default for s in law.specs if s.role == "header"}
+    lt, la = math.log10(2.0), 6.0
+    box = (("log10_tau", lt - 0.06, lt + 0.06), ("log10_alpha", la - 0.04, la + 0.04))
+    fast = obs.with_surrogate(law, held, [box], [(9, 9)], densities=[(3.0, 8.0)])
+    rng = np.random.default_rng(1)
+    x = np.column_stack([lt + rng.uniform(-0.05, 0.05, 32), la + rng.uniform(-0.03, 0.03, 32)])
+    values = held | {"tau": 10 ** x[:, 0], "alpha": 10 ** x[:, 1]}
+    values = {k: np.broadcast_to(v, (32,)) for k, v in values.items()}
+    exact = obs.exact()
+    fast.predict(law, values, "simulation")
+    t_fast = best_time(lambda: fast.predict(law, values, "simulation"), repeat=20)
+    t_direct = best_time(lambda: exact.predict(law, values, "simulation"), repeat=3)
+    worst = 0.0
+    for row in x:
+        vals = held | {"tau": 10 ** row[0], "alpha": 10 ** row[1]}
+        t_c = obs.onset(law, vals)
+        times = np.exp(rng.uniform(math.log(0.5), math.log(200.0), 16))
+        times[:8] = t_c * np.exp(rng.normal(0.0, 0.05, 8))
+        direct, _, _ = obs.branches(law, vals, times)
+        approx = fast.surrogate.predict(row[None, :], np.log(times))[0]
+        worst = max(worst, float(np.max(np.abs(approx - direct))))
+    noise = float(np.median(obs.spike_err))
+    return Ratio(
+        name="stop-start predictions of 32 parameter sets (16 stops, model II)",
+        baseline="the compiled protocol simulated for each set",
+        baseline_seconds=t_direct,
+        candidate="the surrogate in onset coordinates",
+        candidate_seconds=t_fast,
+        note=f"largest surrogate error at 32 random sets x 16 random stop times: "
+        f"{worst * 1e3:.3g} mN = {worst / noise:.2g} of the data's noise ({noise * 1e3:.2g} mN)",
+    )
+
+
+def _fit_breakdown(quick: bool) -> Ratio:
+    import calib.fitting as fitting
+    import calib.reporting
+    from calib.fitting import FitSettings
+    from calib.jobs import fit_and_report
+
+    timings: dict[str, float] = {}
+
+    def timed(name, func):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return func(*args, **kwargs)
+            finally:
+                timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
+
+        return wrapper
+
+    stages = {
+        "_estimate": "V_c estimators",
+        "_estimate_stop_start": "stop-start estimators",
+        "_bayes_problem": "stop-start surrogates",
+        "_ensembles": "posterior ensembles",
+        "_evidence": "evidence ladder",
+        "_nested": "nested sampling",
+    }
+    originals = {name: getattr(fitting, name) for name in stages}
+    for name, label in stages.items():
+        setattr(fitting, name, timed(label, originals[name]))
+    original_report = calib.reporting.build_report
+    calib.reporting.build_report = timed("report", original_report)
+    out = Path(tempfile.mkdtemp(prefix="calib-bench-"))
+    load = load_note()
+    try:
+        settings = FitSettings(max_steps=2000 if quick else 20_000)
+        t0 = time.perf_counter()
+        fit_and_report(FILES, settings, out_dir=out)
+        total = time.perf_counter() - t0
+    finally:
+        for name, func in originals.items():
+            setattr(fitting, name, func)
+        calib.reporting.build_report = original_report
+        shutil.rmtree(out, ignore_errors=True)
+    parts = ", ".join(f"{k} {v:.1f} s" for k, v in sorted(timings.items(), key=lambda kv: -kv[1]))
+    return Ratio(
+        name="calib fit data/hexadecane.csv data/hexadecane_stopstart.csv (both laws, report)",
+        baseline=f"the {BUDGET:g} s budget of issue 13",
+        baseline_seconds=BUDGET,
+        candidate="the whole run" + (" (quick: step cap 2000)" if quick else ""),
+        candidate_seconds=total,
+        target=1.0,
+        note=f"where the time goes: {parts}; {load} at the start",
+    )
+
+
+def run(quick: bool = False) -> list[Ratio]:
+    return [_surrogate_ratio(), _fit_breakdown(quick)]
