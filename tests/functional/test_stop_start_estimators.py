@@ -88,3 +88,39 @@ def test_tau_from_t_star_is_biased_on_the_user_table():
     onset, onset_err, *_ = fit_stop_start_onset(spikes.stop_time, spikes.spike, spikes.spike_err)
     tau, _, _ = tau_from_onset(onset, onset_err, MODEL_II, truth, spikes.V)
     assert tau / truth.tau > 1.5
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_joint_posterior_of_an_independent_pair_covers_the_truth(tmp_path):
+    """The issue's setting end to end: a V_c(up) table and a stop-start table with negative
+    spikes, both simulated at tau = 3 s (not the shipped files' 2 s), fitted by model II:
+    the 95 % intervals cover the truth, the fast likelihood is within 0.1 nat of the
+    exact one at posterior draws, and nested sampling agrees with the ladder."""
+    from calib.fitting import FitSettings, fit
+    from calib.io import write_stop_start, write_vc_table
+    from calib.synth import synth_vc_table
+
+    truth, spikes = table("issue-13 user table")
+    assert np.any(spikes.spike < 0)
+    vc = synth_vc_table(MODEL_II, truth, np.geomspace(300.0, 6e4, 12), noise=0.03, seed=6)
+    write_vc_table(tmp_path / "vc.csv", vc.k, vc.Vc, vc.Vc_err, list(vc.direction))
+    write_stop_start(
+        tmp_path / "ss.csv",
+        spikes.stop_time,
+        spikes.spike,
+        spikes.spike_err,
+        k=spikes.k,
+        V=spikes.V,
+    )
+    result = fit([tmp_path / "vc.csv", tmp_path / "ss.csv"], FitSettings(models=("II",)))
+    model = result.models["II"]
+    for name, value in (("tau", truth.tau), ("alpha", truth.alpha)):
+        p = model.parameters[name]
+        assert p.q025 < value < p.q975, name
+    assert model.converged
+    extra = model.diagnostics.extra
+    assert extra["exact_likelihood_check"]["max_abs_difference"] < 0.1
+    assert extra["nested_sampling"]["agree"]
+    ss = next(s for s in result.stop_start if s.model == "II")
+    assert abs(ss.tau_simulation.value / truth.tau - 1) < 0.10
