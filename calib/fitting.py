@@ -206,7 +206,12 @@ def _trace_features(traces, out: Path | None, notes: list[str]):
                 [t.Vc for t in tr],
                 [t.Vc_err for t in tr],
                 [t.direction for t in tr],
-                comments=(f"critical velocities extracted from {trace.path}",),
+                Vc_lo=[t.Vc_lo for t in tr],
+                Vc_hi=[t.Vc_hi for t in tr],
+                comments=(
+                    f"critical velocities extracted from {trace.path}: each transition lies "
+                    "in (Vc_lo, Vc_hi]; Vc is the midpoint, Vc_err its uniform error",
+                ),
             )
             vc.append(load_file(path))
         if feats.stop_spikes:
@@ -215,7 +220,7 @@ def _trace_features(traces, out: Path | None, notes: list[str]):
             write_stop_start(
                 path,
                 [s.stop_time for s in sp],
-                [max(s.spike, 0.0) for s in sp],
+                [s.spike for s in sp],
                 None,
                 k=feats.k,
                 V=float(np.median([s.V for s in sp])),
@@ -339,6 +344,8 @@ def fit(
     out_dir: str | Path | None = None,
     command: str = "",
     progress: ProgressCallback | None = None,
+    columns=None,
+    format: str | None = None,
 ) -> FitResult:
     """Calibrate friction laws on the data files of one experiment.
 
@@ -354,6 +361,9 @@ def fit(
         The command line that ran the fit (recorded in the results).
     progress : callable, optional
         ``progress(label, done, total)`` during long stages.
+    columns, format : optional
+        How to read files whose columns calib does not recognise
+        (:func:`calib.io.load_experiment`).
 
     Returns
     -------
@@ -365,7 +375,7 @@ def fit(
     files = [Path(f) for f in files]
     if not files:
         raise InputError("give at least one data file")
-    experiment = load_experiment(files)
+    experiment = load_experiment(files, columns=columns, format=format)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -400,6 +410,7 @@ def run_fit(
     out_dir=None,
     command: str = "",
     progress: ProgressCallback | None = None,
+    **reading,
 ) -> Path:
     """:func:`fit` into ``out_dir`` (default ``reports/<stem of the first file>``);
     returns the output directory. (:func:`calib.jobs.fit_and_report` adds the report.)
@@ -413,7 +424,7 @@ def run_fit(
     out = Path(out_dir) if out_dir else default_out_dir(files)
     out.mkdir(parents=True, exist_ok=True)
     with lock_output_dir(out, command=command):  # one run per output directory
-        fit(files, settings, out_dir=out, command=command, progress=progress)
+        fit(files, settings, out_dir=out, command=command, progress=progress, **reading)
     return out
 
 
@@ -447,7 +458,9 @@ def _file_records(experiment, out: Path | None) -> list[FileRecord]:
         rel = Path("data") / f"data_{i}.csv"
         copied = None
         if out is not None and ds.info.kind == "vc_table":
-            write_vc_table(out / rel, ds.k, ds.Vc, ds.Vc_err, ds.direction)
+            write_vc_table(
+                out / rel, ds.k, ds.Vc, ds.Vc_err, ds.direction, Vc_lo=ds.Vc_lo, Vc_hi=ds.Vc_hi
+            )
             copied = str(rel)
         elif out is not None and ds.info.kind == "stop_start":
             write_stop_start(out / rel, ds.stop_time, ds.spike, ds.spike_err, k=ds.k, V=ds.V)

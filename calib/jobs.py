@@ -19,7 +19,13 @@ log = logging.getLogger(__name__)
 
 
 def fit_and_report(
-    files, settings=None, *, out_dir=None, command: str = "", progress: Callable | None = None
+    files,
+    settings=None,
+    *,
+    out_dir=None,
+    command: str = "",
+    progress: Callable | None = None,
+    **reading,
 ) -> Path:
     """:func:`calib.fitting.run_fit`, then the report (report.html, report.md, figures/).
 
@@ -33,7 +39,7 @@ def fit_and_report(
     out = Path(out_dir) if out_dir else default_out_dir(files)
     out.mkdir(parents=True, exist_ok=True)
     with lock_output_dir(out, command=command):
-        run_fit(files, settings, out_dir=out, command=command, progress=progress)
+        run_fit(files, settings, out_dir=out, command=command, progress=progress, **reading)
         log.info("writing the report")
         from calib.reporting import build_report
 

@@ -31,7 +31,7 @@ IN_USE_REMEDY = "wait until that run finishes, or write elsewhere with --out DIR
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.options import law_choices
+    from calib.commands.options import add_columns_option, law_choices
 
     parser.add_argument("files", nargs="+", metavar="FILE", help="data files of one experiment")
     parser.add_argument(
@@ -64,6 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue interrupted chains")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+    add_columns_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,7 +72,12 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from calib.commands.options import fit_settings_from, parse_models, progress_reporter
+    from calib.commands.options import (
+        fit_settings_from,
+        parse_columns_option,
+        parse_models,
+        progress_reporter,
+    )
     from calib.errors import InputError
     from calib.io.lock import OutputDirectoryInUse
     from calib.jobs import fit_and_report
@@ -100,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
                 out_dir=Path(args.out) if args.out else None,
                 command=command,
                 progress=progress,
+                columns=parse_columns_option(args.columns),
+                format=args.format,
             )
     except OutputDirectoryInUse as exc:
         raise exc.with_remedy(IN_USE_REMEDY) from None

@@ -13,6 +13,13 @@ its boundary V_c(k) has reached zero, and 0 is predicted there.
 
 The likelihood is Gaussian with the stated errors, or with a relative error
 ``noise * V_c`` (a nuisance parameter, log-uniform) when the files state none.
+
+A transition found in a stepped sweep is interval-censored: it is known to lie between
+two drive velocities, (V_lo, V_hi] (the ``Vc_lo``, ``Vc_hi`` columns that ``calib
+extract`` writes). Such a row scores P(V_lo < V_c <= V_hi) under the model, with a
+relative measurement error ``noise * V_c`` of the velocities (the nuisance parameter);
+it is not a Gaussian at either end of the bracket. Least squares, which need a point,
+use the bracket's midpoint with its uniform error (V_hi - V_lo)/sqrt(12).
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from typing import ClassVar
 import numpy as np
 
 from calib.laws.base import ParameterSpec, PriorSpec
-from calib.likelihood import gaussian_log_likelihood
+from calib.likelihood import gaussian_log_likelihood, interval_log_likelihood
 from calib.observables.base import Observable
 
 #: relative error of V_c when the files state none (a nuisance parameter)
@@ -50,7 +57,8 @@ class CriticalVelocities(Observable):
     """Critical velocities ``Vc`` (m/s) measured at stiffnesses ``k`` (N/m).
 
     ``up`` marks points found raising V; ``Vc_err`` are stated errors (m/s) or None;
-    ``up_method`` is how V_c(up) is simulated: 'emulator' (the table, with direct
+    ``Vc_lo``, ``Vc_hi`` (m/s) bracket interval-censored rows (NaN in other rows), or
+    None; ``up_method`` is how V_c(up) is simulated: 'emulator' (the table, with direct
     simulation where a point is off it) or 'direct'.
     """
 
@@ -60,6 +68,8 @@ class CriticalVelocities(Observable):
     up: np.ndarray
     source: tuple[str, ...] = ()
     up_method: str = "emulator"
+    Vc_lo: np.ndarray | None = None
+    Vc_hi: np.ndarray | None = None
 
     name: ClassVar[str] = "critical_velocity"
     label: ClassVar[str] = "critical velocities"
@@ -67,7 +77,7 @@ class CriticalVelocities(Observable):
     def __post_init__(self):
         if self.up_method not in UP_METHODS:
             raise ValueError(f"up_method must be one of {UP_METHODS}, got {self.up_method!r}")
-        for a in (self.k, self.Vc, self.Vc_err, self.up):
+        for a in (self.k, self.Vc, self.Vc_err, self.up, self.Vc_lo, self.Vc_hi):
             if a is not None:
                 a.setflags(write=False)
 
@@ -75,22 +85,44 @@ class CriticalVelocities(Observable):
     def n(self) -> int:
         return int(self.k.size)
 
+    @property
+    def censored(self) -> np.ndarray:
+        """Rows known only by their bracket (Vc_lo, Vc_hi]."""
+        if self.Vc_lo is None or self.Vc_hi is None:
+            return np.zeros(self.n, bool)
+        return np.isfinite(self.Vc_lo) & np.isfinite(self.Vc_hi)
+
+    @property
+    def description(self) -> str:
+        n = int(np.count_nonzero(self.censored))
+        return self.label + (f" ({n} interval-censored)" if n else "")
+
     @classmethod
     def from_tables(cls, tables, up_method: str = "emulator") -> CriticalVelocities:
         """Concatenate loaded V_c tables (:class:`calib.io.VcTable`)."""
-        ks, vs, es, ups, src = [], [], [], [], []
+        ks, vs, es, ups, src, los, his = [], [], [], [], [], [], []
         all_err = all(t.Vc_err is not None for t in tables)
+        any_bracket = any(getattr(t, "Vc_lo", None) is not None for t in tables)
         for t in tables:
+            nan = np.full(t.k.size, np.nan)
             ks.append(np.asarray(t.k, float))
             vs.append(np.asarray(t.Vc, float))
-            es.append(
-                np.asarray(t.Vc_err, float) if t.Vc_err is not None else np.full(t.k.size, np.nan)
-            )
+            es.append(np.asarray(t.Vc_err, float) if t.Vc_err is not None else nan)
             ups.append(np.asarray([d != "down" for d in t.direction], bool))
             src.extend([str(t.path)] * t.k.size)
+            lo, hi = getattr(t, "Vc_lo", None), getattr(t, "Vc_hi", None)
+            los.append(np.asarray(lo, float) if lo is not None else nan)
+            his.append(np.asarray(hi, float) if hi is not None else nan)
         err = np.concatenate(es) if all_err else None
         return cls(
-            np.concatenate(ks), np.concatenate(vs), err, np.concatenate(ups), tuple(src), up_method
+            np.concatenate(ks),
+            np.concatenate(vs),
+            err,
+            np.concatenate(ups),
+            tuple(src),
+            up_method,
+            np.concatenate(los) if any_bracket else None,
+            np.concatenate(his) if any_bracket else None,
         )
 
     def at(self, k, up, up_method: str | None = None) -> CriticalVelocities:
@@ -111,7 +143,9 @@ class CriticalVelocities(Observable):
         return self if self.up_method == "direct" else replace(self, up_method="direct")
 
     def nuisance(self) -> tuple[ParameterSpec, ...]:
-        return () if self.Vc_err is not None else (NOISE,)
+        """The relative error of V_c, when the files state none or rows are censored (the
+        bracket rows need the velocities' measurement error)."""
+        return () if self.Vc_err is not None and not self.censored.any() else (NOISE,)
 
     # ----- predictions ------------------------------------------------------------------
     def _dimensionless(self, law, values):
@@ -169,13 +203,26 @@ class CriticalVelocities(Observable):
 
     # ----- likelihood -------------------------------------------------------------------
     def _sigma(self, values, shape):
+        """The Gaussian error of point rows: stated, or the relative noise times V_c."""
         if self.Vc_err is not None:
             return np.broadcast_to(self.Vc_err[None, :], shape)
         return np.asarray(values["noise"])[:, None] * self.Vc[None, :]
 
     def log_likelihood(self, law, values, stage: str) -> np.ndarray:
         pred = self.predict(law, values, stage)
-        return gaussian_log_likelihood(self.Vc[None, :], pred, self._sigma(values, pred.shape))
+        censored = self.censored
+        if not censored.any():
+            return gaussian_log_likelihood(self.Vc[None, :], pred, self._sigma(values, pred.shape))
+        point = ~censored
+        total = np.zeros(pred.shape[0])
+        if point.any():
+            sigma = self._sigma(values, pred.shape)[:, point]
+            total = gaussian_log_likelihood(self.Vc[None, point], pred[:, point], sigma)
+        p = pred[:, censored]
+        sigma = np.asarray(values["noise"])[:, None] * np.maximum(p, 1e-300)
+        return total + interval_log_likelihood(
+            self.Vc_lo[None, censored], self.Vc_hi[None, censored], p, sigma
+        )
 
     has_closed_form: ClassVar[bool] = True
 
