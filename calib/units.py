@@ -25,6 +25,9 @@ SI_UNITS = {
     "temperature": "K",
     "dimensionless": "",
     "mass": "kg",
+    # dry rate-and-state laws: radiation damping and mass, each per unit normal load
+    "damping": "s/m",
+    "inertia": "s^2/m",
 }
 
 _NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"

@@ -4,6 +4,9 @@
 * :mod:`calib.laws.registry` -- :func:`get_law`, :func:`available_laws`
 * :mod:`calib.laws.healing_melting` -- the boundary-lubrication family (models I, II)
 * :mod:`calib.laws.model_i`, :mod:`calib.laws.model_ii` -- the two laws of the paper
+* :mod:`calib.laws.rate_state` -- the dry rate-and-state family (Dieterich-Ruina laws)
+* :mod:`calib.laws.aging`, :mod:`calib.laws.slip`, :mod:`calib.laws.prz`,
+  :mod:`calib.laws.nagata` -- its four laws, each with one or more state variables
 
 A new law is a new module defining one subclass of a family base; importing it
 registers it. Laws of other packages register through the ``calib.laws`` entry points.
@@ -26,12 +29,21 @@ from calib.laws.healing_melting import (
 )
 from calib.laws.model_i import MODEL_I, ModelI
 from calib.laws.model_ii import MODEL_II, ModelII
+from calib.laws.rate_state import RateStateLaw, state_rate
 from calib.laws.registry import available_laws, get_law, law_classes
+
+# the dry laws register after models I and II (the order of reports' colours and lists)
+from calib.laws.aging import Aging  # isort: skip
+from calib.laws.slip import Slip  # isort: skip
+from calib.laws.prz import PRZ  # isort: skip
+from calib.laws.nagata import Nagata  # isort: skip
 
 __all__ = [
     "MODEL_I",
     "MODEL_II",
     "PAPER_PARAMETERS",
+    "PRZ",
+    "Aging",
     "Dimensionless",
     "Display",
     "FrictionLaw",
@@ -40,11 +52,15 @@ __all__ = [
     "LawDefinitionError",
     "ModelI",
     "ModelII",
+    "Nagata",
     "ParameterSet",
     "ParameterSpec",
     "PriorSpec",
+    "RateStateLaw",
     "Scales",
+    "Slip",
     "available_laws",
     "get_law",
     "law_classes",
+    "state_rate",
 ]

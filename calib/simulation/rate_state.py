@@ -1,0 +1,457 @@
+"""Forward model of the dry rate-and-state laws: a spring-slider under a load-point drive.
+
+* :func:`simulate` -- one parameter set: friction, slip velocity, states, load-point and
+  slider displacement at requested times (:class:`RateStateTrajectory`).
+* :class:`ForwardModel` -- many parameter sets over one drive and one set of sample
+  times, in one compiled loop (what a likelihood calls): :meth:`ForwardModel.run`.
+* :func:`drive_from_displacement` -- a load-point schedule given as a displacement table.
+
+The drive is a :class:`calib.simulation.protocols.DriveHistory` (piecewise-constant
+load-point velocity; ``calib.synth.parse_drive`` reads the command-line forms). The run
+starts in steady sliding at ``v_init`` (default: the law's v0), theta_i = theta_ss(v_init),
+spring force = mu_ss + eta v_init, as rsfmodel and PyRSF start; the drive takes over at
+t = 0. Everything is SI: t in s, v in m/s, theta in s, displacements in m, k in 1/m.
+
+The equations and the integrator are in :mod:`calib.simulation.rsf_kernel`: one
+compiled kernel for every law of :mod:`calib.laws.rate_state`, which receives the law's
+state rate as a compiled function.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.errors import CalibError, InputError
+from calib.laws import RateStateLaw, get_law
+from calib.laws.base import ParameterSet
+from calib.simulation import rsf_kernel as _k
+from calib.simulation.protocols import DriveHistory
+
+#: default tolerances: v and theta to a relative 1e-9, which keeps mu to ~1e-11
+#: (errors in ln v and ln theta are multiplied by a and b)
+DEFAULT_RTOL = 1e-9
+DEFAULT_ATOL = 1e-12
+DEFAULT_MAX_STEPS = 2_000_000
+
+
+class SimulationFailed(CalibError):
+    """The integration could not reach the end of the drive (the message says why)."""
+
+
+@dataclass(frozen=True)
+class RateStateTrajectory:
+    """A simulated friction record (SI units).
+
+    Attributes
+    ----------
+    t : (n,) s
+    mu : (n,) friction coefficient of the interface
+    v : (n,) slider (slip) velocity, m/s
+    theta : (states, n) state variables, s
+    load_point : (n,) load-point displacement from t = 0, m
+    load_point_velocity : (n,) m/s (at a change of drive velocity, the new one)
+    slip : (n,) slider displacement from t = 0, m
+    spring : (n,) spring force over normal stress, mu + eta v + mass dv/dt (NaN for an
+        imposed slip velocity, where no spring acts)
+    law : key of the law; values : its parameters; v_init : m/s
+    steps, rejected, evaluations : integrator counts (accepted, rejected steps, right-
+        hand-side evaluations)
+    """
+
+    t: np.ndarray
+    mu: np.ndarray
+    v: np.ndarray
+    theta: np.ndarray
+    load_point: np.ndarray
+    load_point_velocity: np.ndarray
+    slip: np.ndarray
+    spring: np.ndarray
+    law: str
+    values: ParameterSet
+    v_init: float
+    steps: int = 0
+    rejected: int = 0
+    evaluations: int = 0
+
+    @property
+    def states(self) -> int:
+        return int(self.theta.shape[0])
+
+    def as_dict(self) -> dict:
+        """``{"t", "mu", "v", "theta" (list of lists), "load_point"}`` in SI (for JSON)."""
+        return {
+            "t": self.t.tolist(),
+            "mu": self.mu.tolist(),
+            "v": self.v.tolist(),
+            "theta": self.theta.tolist(),
+            "load_point": self.load_point.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class BatchRun:
+    """Outputs of :meth:`ForwardModel.run` for n_sets parameter sets and n samples.
+
+    mu, v, spring : (n_sets, n); theta : (n_sets, states, n); status : (n_sets,) int
+    (0: ok; see :data:`calib.simulation.rsf_kernel.STATUS_TEXT`; -4: parameters outside
+    the law's allowed region, not run); steps, rejected, evaluations : integrator
+    counts per set. Rows that failed are NaN.
+    """
+
+    mu: np.ndarray
+    v: np.ndarray
+    theta: np.ndarray
+    spring: np.ndarray
+    status: np.ndarray
+    steps: np.ndarray
+    rejected: np.ndarray
+    evaluations: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == _k.STATUS_OK
+
+
+STATUS_INVALID = -4
+
+
+def drive_from_displacement(t, displacement) -> DriveHistory:
+    """A load-point drive from a table of load-point displacement (m) at times t (s).
+
+    The load point moves at constant velocity between rows (linear interpolation of the
+    displacement), so the drive is piecewise constant with one segment per row interval
+    (consecutive equal velocities merged). ``t`` must start at 0 and increase; the
+    displacement must not decrease (the drive velocity is >= 0).
+    """
+    t = np.asarray(t, float)
+    x = np.asarray(displacement, float)
+    problems = []
+    if t.ndim != 1 or t.shape != x.shape or t.size < 2:
+        problems.append(
+            f"t and displacement must be 1-d arrays of the same length >= 2, got shapes "
+            f"{t.shape} and {x.shape}"
+        )
+    elif not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
+        problems.append("t and displacement must be finite")
+    elif t[0] != 0 or not np.all(np.diff(t) > 0):
+        problems.append("t must start at 0 and increase")
+    elif np.any(np.diff(x) < 0):
+        problems.append("the load-point displacement must not decrease (drive velocity >= 0)")
+    if problems:
+        raise InputError("drive_from_displacement: " + "; ".join(problems))
+    dt = np.diff(t)
+    vel = np.diff(x) / dt
+    durations, velocities = [], []
+    for d, v in zip(dt.tolist(), vel.tolist(), strict=True):
+        if velocities and v == velocities[-1]:
+            durations[-1] += d
+        else:
+            durations.append(d)
+            velocities.append(v)
+    return DriveHistory(tuple(durations), tuple(velocities))
+
+
+def _law(law) -> RateStateLaw:
+    law = get_law(law)
+    if not isinstance(law, RateStateLaw):
+        raise InputError(
+            f"law {law.key} is not a dry rate-and-state law (family {law.family!r}); "
+            "use calib.simulation.protocols.simulate for it"
+        )
+    return law
+
+
+def _drive_arrays(drive: DriveHistory) -> tuple[np.ndarray, np.ndarray]:
+    edges = np.concatenate(([0.0], np.cumsum(np.asarray(drive.durations, float))))
+    return edges, np.asarray(drive.velocities, float)
+
+
+def _sample_times(t, drive: DriveHistory) -> np.ndarray:
+    total = drive.total_time
+    if t is None:
+        return np.linspace(0.0, total, 1001)
+    ts = np.atleast_1d(np.asarray(t, float))
+    problems = []
+    if ts.ndim != 1 or ts.size == 0:
+        problems.append(f"sample times must be a non-empty 1-d array, got shape {ts.shape}")
+    elif not np.all(np.isfinite(ts)):
+        problems.append("sample times must be finite")
+    else:
+        if np.any(np.diff(ts) < 0):
+            problems.append("sample times must be sorted")
+        if ts[0] < 0:
+            problems.append(f"sample times must be >= 0, got {ts[0]:g} s")
+        if ts[-1] > total * (1 + 1e-12):
+            problems.append(
+                f"sample time {ts[-1]:g} s lies after the end of the drive ({total:g} s)"
+            )
+    if problems:
+        raise InputError("; ".join(problems))
+    return np.ascontiguousarray(np.minimum(ts, total))
+
+
+def load_point_displacement(drive: DriveHistory, t) -> np.ndarray:
+    """Load-point displacement (m) at times t (s): the exact integral of the drive."""
+    edges, vel = _drive_arrays(drive)
+    x_edges = np.concatenate(([0.0], np.cumsum(vel * np.diff(edges))))
+    return np.interp(np.asarray(t, float), edges, x_edges)
+
+
+def load_point_velocity(drive: DriveHistory, t) -> np.ndarray:
+    """Drive velocity (m/s) at times t (s); at a change of velocity, the new one."""
+    edges, vel = _drive_arrays(drive)
+    i = np.searchsorted(edges, np.asarray(t, float), side="right") - 1
+    return vel[np.clip(i, 0, vel.size - 1)]
+
+
+class ForwardModel:
+    """The compiled forward model of one law over one drive and one set of sample times.
+
+    Build it once, then call :meth:`run` with parameter values (arrays of n_sets values
+    by name, SI): every set is integrated in one compiled loop. This is what a
+    likelihood calls (issue 12): its cost per set is what :func:`simulate` costs without
+    the Python around it.
+
+    Parameters
+    ----------
+    law : str or RateStateLaw
+    drive : DriveHistory
+        Load-point velocity, piecewise constant.
+    t : array (s), optional
+        Sample times in [0, drive.total_time] (default: 1001 points).
+    rtol, atol : float
+        Tolerances (:mod:`calib.simulation.rsf_kernel`).
+    imposed_velocity : bool
+        The slider moves at the drive velocity itself (an infinitely stiff machine):
+        only the states evolve. At v = 0 the friction is -inf (ln 0).
+    """
+
+    def __init__(
+        self,
+        law,
+        drive: DriveHistory,
+        t=None,
+        *,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+        max_steps: int = DEFAULT_MAX_STEPS,
+        imposed_velocity: bool = False,
+    ):
+        self.law = _law(law)
+        if not isinstance(drive, DriveHistory):
+            raise InputError(f"drive must be a DriveHistory, got {type(drive).__name__}")
+        problems = []
+        for name, value in (("rtol", rtol), ("atol", atol)):
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                problems.append(f"{name} must be a positive number, got {value!r}")
+        if not (isinstance(max_steps, int) and max_steps > 0):
+            problems.append(f"max_steps must be a positive integer, got {max_steps!r}")
+        if problems:
+            raise InputError("; ".join(problems))
+        self.drive = drive
+        self.t = _sample_times(t, drive)
+        self.edges, self.velocities = _drive_arrays(drive)
+        self.rtol = float(rtol)
+        self.atol = float(atol)
+        self.max_steps = int(max_steps)
+        self.imposed_velocity = bool(imposed_velocity)
+        # the cfunc object stays referenced by the law; the kernel gets its address
+        self._rate = self.law.state_rate.cfunc.address
+
+    def _pack(self, values: Mapping[str, object], v_init, n_sets: int):
+        law = self.law
+        d = {**law.defaults(), **values}
+        missing = [s.name for s in law.specs if s.name not in d]
+        if self.imposed_velocity and "k" in missing:
+            missing.remove("k")
+            d["k"] = math.inf
+        if missing:
+            raise InputError(f"law {law.key} needs values for: {', '.join(missing)}")
+        arr = {name: np.broadcast_to(np.asarray(d[name], float), (n_sets,)) for name in d}
+        if self.imposed_velocity:
+            arr["k"] = np.full(n_sets, math.inf)
+        v_init = (
+            arr["v0"] if v_init is None else np.broadcast_to(np.asarray(v_init, float), (n_sets,))
+        )
+        n = law.states
+        params = np.empty((n_sets, _k.P_STATES + _k.PER_STATE * n))
+        params[:, _k.P_MU0] = arr["mu0"]
+        params[:, _k.P_A] = arr["a"]
+        params[:, _k.P_LNV0] = np.log(arr["v0"])
+        params[:, _k.P_K] = arr["k"]
+        params[:, _k.P_ETA] = arr["eta"]
+        params[:, _k.P_MASS] = 0.0 if self.imposed_velocity else arr["mass"]
+        y0 = np.zeros((n_sets, n + 2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            y0[:, 0] = np.log(v_init)
+            for i in range(n):
+                j = _k.P_STATES + _k.PER_STATE * i
+                dc = arr[law.state_name("Dc", i)]
+                params[:, j + _k.S_B] = arr[law.state_name("b", i)]
+                params[:, j + _k.S_DC] = dc
+                params[:, j + _k.S_EXTRA] = np.broadcast_to(law.state_extra(arr, i), (n_sets,))
+                params[:, j + _k.S_C] = np.log(arr["v0"] / (law.theta_scale * dc))
+                y0[:, 1 + i] = np.log(law.steady_state_theta(arr, v_init, i))
+            y0[:, n + 1] = law.steady_friction(arr, v_init) + arr["eta"] * v_init
+        bad = np.asarray(
+            law.invalid({k: arr[k] for k in arr if k != "k" or not self.imposed_velocity})
+        )
+        bad = bad | ~(np.isfinite(v_init) & (v_init > 0)) | ~np.all(np.isfinite(y0), axis=1)
+        return params, y0, bad
+
+    def run(self, values: Mapping[str, object], v_init=None) -> BatchRun:
+        """Integrate every parameter set; ``values`` maps names to arrays (n_sets,) or
+        scalars (SI), missing header parameters take their defaults; ``v_init`` (m/s,
+        scalar or (n_sets,)) defaults to each set's v0."""
+        sizes = {np.size(v) for v in values.values()} | (
+            set() if v_init is None else {np.size(v_init)}
+        )
+        sizes.discard(1)
+        if len(sizes) > 1:
+            raise InputError(f"parameter arrays must have one common length, got {sorted(sizes)}")
+        n_sets = sizes.pop() if sizes else 1
+        params, y0, bad = self._pack(values, v_init, n_sets)
+        law = self.law
+        n, ns = law.states, self.t.size
+        good = np.nonzero(~bad)[0]
+        mu = np.full((n_sets, ns), np.nan)
+        lnv = np.full((n_sets, ns), np.nan)
+        lnth = np.full((n_sets, n, ns), np.nan)
+        spring = np.full((n_sets, ns), np.nan)
+        counters = np.zeros((n_sets, _k.COUNTERS), np.int64)
+        counters[bad, _k.C_STATUS] = STATUS_INVALID
+        if good.size:
+            m = good.size
+            o_mu = np.empty((m, ns))
+            o_lnv = np.empty((m, ns))
+            o_th = np.empty((m, n, ns))
+            o_f = np.empty((m, ns))
+            o_c = np.zeros((m, _k.COUNTERS), np.int64)
+            _k.integrate_batch(
+                self._rate,
+                law.uses_friction_rate,
+                self.imposed_velocity,
+                n,
+                np.ascontiguousarray(params[good]),
+                np.ascontiguousarray(y0[good]),
+                self.edges,
+                self.velocities,
+                self.t,
+                self.rtol,
+                self.atol,
+                self.max_steps,
+                o_mu,
+                o_lnv,
+                o_th,
+                o_f,
+                o_c,
+            )
+            mu[good], lnv[good], lnth[good], spring[good] = o_mu, o_lnv, o_th, o_f
+            counters[good] = o_c
+        return BatchRun(
+            mu=mu,
+            v=np.exp(lnv),
+            theta=np.exp(lnth),
+            spring=spring,
+            status=counters[:, _k.C_STATUS].copy(),
+            steps=counters[:, _k.C_STEPS].copy(),
+            rejected=counters[:, _k.C_REJECTED].copy(),
+            evaluations=counters[:, _k.C_EVALS].copy(),
+        )
+
+
+def simulate(
+    law,
+    values: Mapping[str, float] | None = None,
+    drive: DriveHistory | None = None,
+    t=None,
+    *,
+    v_init: float | None = None,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    imposed_velocity: bool = False,
+) -> RateStateTrajectory:
+    """Simulate a dry rate-and-state law under a load-point drive (SI in, SI out).
+
+    Parameters
+    ----------
+    law : str or RateStateLaw
+        E.g. ``"aging"``, ``"slip"``, ``"prz"``, ``"nagata"``, ``"aging-2sv"``.
+    values : mapping
+        Parameter values by name (SI): mu0, a, b, Dc (b2, Dc2, ... for more state
+        variables), k (1/m), and optionally v0 (default 1 um/s), eta (s/m), mass
+        (s^2/m), c (Nagata).
+    drive : DriveHistory
+        Piecewise-constant load-point velocity (m/s) and durations (s).
+    t : array (s), optional
+        Sample times in [0, drive.total_time] (default: 1001 points).
+    v_init : float, optional
+        Steady sliding velocity before t = 0 (m/s; default v0).
+    rtol, atol : float
+        Tolerances of the integrator.
+    imposed_velocity : bool
+        The slider moves at the drive velocity (no spring; k is not needed).
+
+    Raises
+    ------
+    InputError
+        For bad parameters, drive or sample times (every problem listed).
+    SimulationFailed
+        If the integration cannot reach the end (e.g. v grows without bound when
+        k < k_c and there is neither damping nor mass).
+    """
+    if drive is None:
+        raise InputError("simulate: give the load-point drive (a DriveHistory)")
+    law = _law(law)
+    given = dict(values or {})
+    if imposed_velocity:
+        given.setdefault("k", math.inf)
+        checked = law.parameter_set({k: v for k, v in given.items() if k != "k"} | {"k": 1.0})
+        checked = checked.replace(k=math.inf)
+    else:
+        checked = law.parameter_set(given)
+    model = ForwardModel(
+        law, drive, t, rtol=rtol, atol=atol, max_steps=max_steps, imposed_velocity=imposed_velocity
+    )
+    if v_init is not None:
+        v_init = float(v_init)
+        if not (math.isfinite(v_init) and v_init > 0):
+            raise InputError(f"v_init must be a positive velocity (m/s), got {v_init!r}")
+    run = model.run(dict(checked), v_init=v_init)
+    status = int(run.status[0])
+    if status != _k.STATUS_OK:
+        raise SimulationFailed(
+            f"law {law.key}: the simulation failed after {int(run.steps[0])} steps: "
+            + _k.STATUS_TEXT.get(status, f"status {status}")
+        )
+    v0 = checked["v0"] if v_init is None else v_init
+    ts = model.t
+    x_lp = load_point_displacement(drive, ts)
+    spring = run.spring[0]
+    if imposed_velocity:
+        slip = x_lp.copy()
+    else:
+        # the spring shortens by (f - f0)/k as the slider overtakes the load point
+        f0 = float(law.steady_friction(checked, v0)) + checked["eta"] * v0
+        slip = x_lp - (spring - f0) / checked["k"]
+    return RateStateTrajectory(
+        t=ts,
+        mu=run.mu[0],
+        v=run.v[0],
+        theta=run.theta[0],
+        load_point=x_lp,
+        load_point_velocity=load_point_velocity(drive, ts),
+        slip=slip,
+        spring=spring,
+        law=law.key,
+        values=checked,
+        v_init=float(v0),
+        steps=int(run.steps[0]),
+        rejected=int(run.rejected[0]),
+        evaluations=int(run.evaluations[0]),
+    )
