@@ -60,6 +60,8 @@ class RateStateTrajectory:
     law : key of the law; values : its parameters; v_init : m/s
     steps, rejected, evaluations : integrator counts (accepted, rejected steps, right-
         hand-side evaluations)
+    forced_steps : steps taken at the resolution of time and accepted whatever their
+        error (the arrest of a slider with mass; see :mod:`calib.simulation.rsf_kernel`)
     """
 
     t: np.ndarray
@@ -76,6 +78,7 @@ class RateStateTrajectory:
     steps: int = 0
     rejected: int = 0
     evaluations: int = 0
+    forced_steps: int = 0
 
     @property
     def states(self) -> int:
@@ -99,7 +102,8 @@ class BatchRun:
     mu, v, spring : (n_sets, n); theta : (n_sets, states, n); status : (n_sets,) int
     (0: ok; see :data:`calib.simulation.rsf_kernel.STATUS_TEXT`; -4: parameters outside
     the law's allowed region, not run); steps, rejected, evaluations : integrator
-    counts per set. Rows that failed are NaN.
+    counts per set, forced : steps accepted at the resolution of time. Rows that failed
+    are NaN.
     """
 
     mu: np.ndarray
@@ -110,6 +114,7 @@ class BatchRun:
     steps: np.ndarray
     rejected: np.ndarray
     evaluations: np.ndarray
+    forced: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -155,7 +160,8 @@ def drive_from_displacement(t, displacement) -> DriveHistory:
     return DriveHistory(tuple(durations), tuple(velocities))
 
 
-def _law(law) -> RateStateLaw:
+def as_rate_state_law(law) -> RateStateLaw:
+    """The law named or given, refused unless it is a dry rate-and-state law."""
     law = get_law(law)
     if not isinstance(law, RateStateLaw):
         raise InputError(
@@ -241,7 +247,7 @@ class ForwardModel:
         max_steps: int = DEFAULT_MAX_STEPS,
         imposed_velocity: bool = False,
     ):
-        self.law = _law(law)
+        self.law = as_rate_state_law(law)
         if not isinstance(drive, DriveHistory):
             raise InputError(f"drive must be a DriveHistory, got {type(drive).__name__}")
         problems = []
@@ -361,6 +367,7 @@ class ForwardModel:
             steps=counters[:, _k.C_STEPS].copy(),
             rejected=counters[:, _k.C_REJECTED].copy(),
             evaluations=counters[:, _k.C_EVALS].copy(),
+            forced=counters[:, _k.C_FORCED].copy(),
         )
 
 
@@ -407,7 +414,7 @@ def simulate(
     """
     if drive is None:
         raise InputError("simulate: give the load-point drive (a DriveHistory)")
-    law = _law(law)
+    law = as_rate_state_law(law)
     given = dict(values or {})
     if imposed_velocity:
         given.setdefault("k", math.inf)
@@ -454,4 +461,5 @@ def simulate(
         steps=int(run.steps[0]),
         rejected=int(run.rejected[0]),
         evaluations=int(run.evaluations[0]),
+        forced_steps=int(run.forced[0]),
     )

@@ -65,10 +65,11 @@ STATUS_NOT_FINITE = -3
 
 STATUS_TEXT = {
     STATUS_OK: "ok",
-    STATUS_STEP_TOO_SMALL: "the step size fell below the resolution of time (v grew without "
+    STATUS_STEP_TOO_SMALL: "the step size stayed at the resolution of time (v grew without "
     "bound: unstable sliding without radiation damping or mass?)",
     STATUS_MAX_STEPS: "the maximum number of steps was reached",
-    STATUS_NOT_FINITE: "the solution stopped being finite",
+    STATUS_NOT_FINITE: "the solution stopped being finite (v grew without bound: unstable "
+    "sliding without radiation damping or mass?)",
 }
 
 # parameter row: P_* then 4 numbers per state variable from P_STATES on
@@ -78,8 +79,10 @@ S_B, S_DC, S_EXTRA, S_C = 0, 1, 2, 3
 PER_STATE = 4
 
 # counters per run
-C_STATUS, C_STEPS, C_REJECTED, C_EVALS = 0, 1, 2, 3
-COUNTERS = 4
+C_STATUS, C_STEPS, C_REJECTED, C_EVALS, C_FORCED = 0, 1, 2, 3, 4
+COUNTERS = 5
+#: consecutive steps at the resolution of time after which the run is declared failed
+MAX_FORCED = 10_000
 
 # RODAS4 (rodas.f, METH = 1)
 _GAMMA = 0.25
@@ -123,6 +126,7 @@ _D31, _D32, _D33, _D34, _D35 = (
     -6.594389125716872,
 )
 
+_EPS = 2.220446049250313e-16
 _SAFETY = 0.9
 _FAC_MIN = 0.2  # smallest step-size ratio after a step
 _FAC_MAX = 6.0
@@ -359,6 +363,8 @@ def integrate_one(
     steps = 0
     rejected = 0
     evals = 0
+    n_forced = 0
+    run_forced = 0
     h = 0.0
     status = STATUS_OK
     nseg = vlp.size
@@ -379,10 +385,18 @@ def integrate_one(
             if steps + rejected >= max_steps:
                 status = STATUS_MAX_STEPS
                 break
-            hmin = 1e-14 * max(abs(t), span)
-            if h < hmin:
-                status = STATUS_STEP_TOO_SMALL
-                break
+            # the resolution of time: a slider arresting under inertia drops ln v by tens
+            # within less than it (v -> 0 linearly, ln v follows a log singularity); such a
+            # step is taken and accepted whatever its error (L-stability lands it on the
+            # slow manifold) and counted; many in a row mean unbounded growth of v
+            hmin = 16.0 * _EPS * max(abs(t), span * 1e-3)
+            forced = h <= hmin
+            if forced:
+                h = hmin
+                run_forced += 1
+                if run_forced > MAX_FORCED:
+                    status = STATUS_STEP_TOO_SMALL
+                    break
             last = t + h >= t_end - 1e-13 * span
             hh = t_end - t if last else h
             if not jacobian_ok:
@@ -478,7 +492,11 @@ def integrate_one(
                 continue
             bad = 0
             fac_new = min(_FAC_MAX, max(_FAC_MIN, _SAFETY * err**-0.25)) if err > 0 else _FAC_MAX
-            if err <= 1.0:
+            if err <= 1.0 or forced:
+                if forced:
+                    n_forced += 1
+                else:
+                    run_forced = 0
                 t_new = t_end if last else t + hh
                 # samples in (t, t_new]: continuous output of the step
                 while isample < ns and ts[isample] <= t_new:
@@ -524,6 +542,7 @@ def integrate_one(
     counters[C_STEPS] = steps
     counters[C_REJECTED] = rejected
     counters[C_EVALS] = evals
+    counters[C_FORCED] = n_forced
     return status
 
 
