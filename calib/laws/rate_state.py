@@ -234,6 +234,13 @@ MASS = ParameterSpec(
 PARAMETERS = (MU0, A, B, DC, V0, K, ETA, MASS)
 
 
+def _check_states(states) -> None:
+    if isinstance(states, bool) or not isinstance(states, int | np.integer):
+        raise InputError(f"states must be a whole number of state variables, got {states!r}")
+    if not 1 <= states <= MAX_STATES:
+        raise InputError(f"states must be between 1 and {MAX_STATES}, got {states}")
+
+
 def _state_suffix(i: int) -> str:
     return "" if i == 0 else str(i + 1)
 
@@ -260,11 +267,18 @@ class RateStateLaw(FrictionLaw, abstract=True):
     #: names of the per-state parameters in ``parameters``
     state_parameters: ClassVar[tuple[str, ...]] = STATE_PARAMETERS
 
+    #: one instance per (class, states): get_law("aging") is get_law("aging", states=1)
+    _instances: ClassVar[dict] = {}
+
+    def __new__(cls, states: int = 1):
+        _check_states(states)
+        key = (cls, int(states))
+        instance = RateStateLaw._instances.get(key)
+        if instance is None:
+            instance = RateStateLaw._instances[key] = super().__new__(cls)
+        return instance
+
     def __init__(self, states: int = 1):
-        if isinstance(states, bool) or not isinstance(states, int | np.integer):
-            raise InputError(f"states must be a whole number of state variables, got {states!r}")
-        if not 1 <= states <= MAX_STATES:
-            raise InputError(f"states must be between 1 and {MAX_STATES}, got {states}")
         self.states = int(states)
         self._specs = self._expand_specs()
 

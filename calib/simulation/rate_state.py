@@ -280,6 +280,7 @@ class ForwardModel:
         arr = {name: np.broadcast_to(np.asarray(d[name], float), (n_sets,)) for name in d}
         if self.imposed_velocity:
             arr["k"] = np.full(n_sets, math.inf)
+        self._last_values = arr
         v_init = (
             arr["v0"] if v_init is None else np.broadcast_to(np.asarray(v_init, float), (n_sets,))
         )
@@ -358,10 +359,20 @@ class ForwardModel:
             )
             mu[good], lnv[good], lnth[good], spring[good] = o_mu, o_lnv, o_th, o_f
             counters[good] = o_c
+        v = np.exp(lnv)
+        theta = np.exp(lnth)
+        if self.imposed_velocity and good.size:
+            # the slider velocity is the drive's, the new one at a change of velocity
+            # (the kernel records a boundary sample with the segment that ends there)
+            vlp = np.broadcast_to(load_point_velocity(self.drive, self.t), v.shape)
+            v = np.where(np.isnan(v), np.nan, vlp)
+            per_set = {k: np.asarray(x, float)[:, None] for k, x in self._last_values.items()}
+            with np.errstate(divide="ignore"):
+                mu = np.where(np.isnan(mu), np.nan, law.friction(per_set, v, theta.swapaxes(0, 1)))
         return BatchRun(
             mu=mu,
-            v=np.exp(lnv),
-            theta=np.exp(lnth),
+            v=v,
+            theta=theta,
             spring=spring,
             status=counters[:, _k.C_STATUS].copy(),
             steps=counters[:, _k.C_STEPS].copy(),

@@ -10,7 +10,10 @@
 
 Each run starts in steady sliding (:func:`calib.simulation.rate_state.simulate`) and
 samples the friction densely where extremes occur (geometric spacing after each change
-of drive), refining each extreme by a parabola through its three nearest samples.
+of drive). Each extreme is then refined: the run is repeated with
+:data:`REFINE_SAMPLES` samples between the neighbours of the extreme sample, and the
+extreme of those is refined by a parabola through its three nearest samples (a
+parabola on the first samples alone was off by 2e-7 in one peak: measured).
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ from calib.simulation.rate_state import (
 
 #: samples per drive segment (geometric from the start of the segment, then linear)
 SEGMENT_SAMPLES = 800
+#: samples of the second run across the bracket of each extreme
+REFINE_SAMPLES = 401
 
 
 def _segment_times(t0: float, duration: float, n: int, first: float) -> np.ndarray:
@@ -50,9 +55,10 @@ def _times(drive: DriveHistory, first: float, n: int = SEGMENT_SAMPLES) -> np.nd
     return t[t <= drive.total_time]
 
 
-def _extreme(t: np.ndarray, x: np.ndarray, i: int) -> tuple[float, float]:
-    """(time, value) of the extreme at sample i, refined by a parabola through i-1, i, i+1."""
-    if 0 < i < x.size - 1:
+def _extreme(t: np.ndarray, x: np.ndarray, i: int, kinks=()) -> tuple[float, float]:
+    """(time, value) of the extreme at sample i, refined by a parabola through i-1, i, i+1
+    (not at a kink: a change of drive velocity, where the friction rate jumps)."""
+    if 0 < i < x.size - 1 and t[i] not in kinks:
         t3, x3 = t[i - 1 : i + 2], x[i - 1 : i + 2]
         denom = (t3[0] - t3[1]) * (t3[0] - t3[2]) * (t3[1] - t3[2])
         if denom != 0:
@@ -70,6 +76,27 @@ def _extreme(t: np.ndarray, x: np.ndarray, i: int) -> tuple[float, float]:
                     C = x3[0] - A * t3[0] ** 2 - B * t3[0]
                     return float(tv), float(A * tv * tv + B * tv + C)
     return float(t[i]), float(x[i])
+
+
+def _refine(law, values, drive, v_init, traj, indices, kinds, rtol, atol):
+    """[(time, value)] of each extreme (kind 'max' or 'min') near traj.t[index]."""
+    kinks = set(drive.start_times.tolist()) | {drive.total_time}
+    edges = np.array(sorted(kinks))
+    brackets = []
+    for i in indices:
+        lo = traj.t[max(i - 1, 0)]
+        hi = traj.t[min(i + 1, traj.t.size - 1)]
+        inside = edges[(edges > lo) & (edges < hi)]
+        brackets.append(np.unique(np.concatenate((np.linspace(lo, hi, REFINE_SAMPLES), inside))))
+    t = np.unique(np.concatenate(brackets))
+    fine = simulate(law, values, drive, t, v_init=v_init, rtol=rtol, atol=atol)
+    out = []
+    for b, kind in zip(brackets, kinds, strict=True):
+        sel = (fine.t >= b[0]) & (fine.t <= b[-1])
+        ft, fm = fine.t[sel], fine.mu[sel]
+        j = int(np.argmax(fm) if kind == "max" else np.argmin(fm))
+        out.append(_extreme(ft, fm, j, kinks))
+    return out
 
 
 def _first_time_scale(law, values, velocities) -> float:
@@ -158,32 +185,49 @@ def velocity_steps(
     t = _times(drive, _first_time_scale(law, values, velocities))
     traj = simulate(law, values, drive, t, v_init=v0, rtol=rtol, atol=atol)
     checked = traj.values
-    steps = []
+    found = []  # (start, v_before, v_after, i0, i1, index of the extreme)
     previous = v0
     for start, d, v in zip(drive.start_times, drive.durations, velocities, strict=True):
         if v != previous:
             i0 = int(np.searchsorted(traj.t, start))
             i1 = int(np.searchsorted(traj.t, start + d, side="right"))
-            seg_t, seg_mu = traj.t[i0:i1], traj.mu[i0:i1]
-            j = int(np.argmax(seg_mu) if v > previous else np.argmin(seg_mu))
-            t_peak, mu_peak = _extreme(seg_t, seg_mu, j)
-            mu_before = float(traj.mu[i0])
-            steps.append(
-                VelocityStep(
-                    t_step=float(start),
-                    v_before=previous,
-                    v_after=v,
-                    mu_before=mu_before,
-                    mu_peak=mu_peak,
-                    t_peak=t_peak,
-                    mu_end=float(seg_mu[-1]),
-                    direct_effect=mu_peak - mu_before,
-                    steady_change=float(
-                        law.steady_friction(checked, v) - law.steady_friction(checked, previous)
-                    ),
-                )
-            )
+            seg = traj.mu[i0:i1]
+            j = int(np.argmax(seg) if v > previous else np.argmin(seg))
+            found.append((float(start), previous, v, i0, i1, i0 + j))
         previous = v
+    extremes = (
+        _refine(
+            law,
+            values,
+            drive,
+            v0,
+            traj,
+            [f[5] for f in found],
+            ["max" if f[2] > f[1] else "min" for f in found],
+            rtol,
+            atol,
+        )
+        if found
+        else []
+    )
+    steps = []
+    for (start, before, after, i0, i1, _), (t_peak, mu_peak) in zip(found, extremes, strict=True):
+        mu_before = float(traj.mu[i0])
+        steps.append(
+            VelocityStep(
+                t_step=start,
+                v_before=before,
+                v_after=after,
+                mu_before=mu_before,
+                mu_peak=mu_peak,
+                t_peak=t_peak,
+                mu_end=float(traj.mu[i1 - 1]),
+                direct_effect=mu_peak - mu_before,
+                steady_change=float(
+                    law.steady_friction(checked, after) - law.steady_friction(checked, before)
+                ),
+            )
+        )
     return VelocityStepResult(trajectory=traj, steps=tuple(steps))
 
 
@@ -273,9 +317,10 @@ def slide_hold_slide(
     i_reload = int(np.searchsorted(traj.t, t_reload))
     mu_steady = float(traj.mu[i_hold])
     ip = i_reload + int(np.argmax(traj.mu[i_reload:]))
-    t_peak, mu_peak = _extreme(traj.t, traj.mu, ip)
     im = i_hold + int(np.argmin(traj.mu[i_hold : ip + 1]))
-    t_min, mu_min = _extreme(traj.t, traj.mu, im)
+    (t_peak, mu_peak), (t_min, mu_min) = _refine(
+        law, values, drive, v_slide, traj, [ip, im], ["max", "min"], rtol, atol
+    )
     return SlideHoldSlide(
         hold_time=float(hold_time),
         v_slide=v_slide,
