@@ -299,3 +299,43 @@ def test_slide_hold_slide_numbers_match_the_reference():
     assert shs.relaxation == pytest.approx(mu_steady - low, abs=1e-8)
     assert shs.theta_end_of_hold[0] == pytest.approx(theta_end, rel=1e-8)
     assert shs.peak > 0 and shs.relaxation > 0
+
+
+def test_stick_slip_with_mass_through_arrests_matches_radau():
+    """PRZ with a small mass below k_c: a slip event at ~719.4 s reaches 0.48 m/s and
+    ends in an arrest (v -> 1e-13 m/s in microseconds), after which the state heals.
+    Reference: scipy's Radau on (ln v, theta, f), a different method and variables."""
+    mu0, a, b, dc, k, m, v0, vlp = 0.6, 0.005, 0.01, 1e-5, 300.0, 1e-4, 1e-6, 1e-6
+
+    def mu(lnv, th):
+        return mu0 + a * (lnv - math.log(v0)) + b * np.log(v0 * th / (2 * dc))
+
+    def rhs(t, y):
+        lnv, th, f = y
+        v = math.exp(lnv)
+        return [(f - mu(lnv, th)) / (m * v), 1 - (v * th / (2 * dc)) ** 2, k * (vlp - v)]
+
+    vi = 1.01e-6
+    y0 = [math.log(vi), 2 * dc / vi, mu(math.log(vi), 2 * dc / vi)]
+    ts = np.array([700.0, 719.0, 720.0, 725.0])
+    sol = solve_ivp(rhs, (0.0, 725.0), y0, method="Radau", rtol=1e-9, atol=1e-12, t_eval=ts)
+    assert sol.status == 0 and np.exp(sol.y[0]).min() < 1e-11  # the arrest happened
+    values = {"mu0": mu0, "a": a, "b": b, "Dc": dc, "k": k, "mass": m}
+    tr = simulate("prz", values, DriveHistory((725.0,), (vlp,)), ts, v_init=vi, rtol=1e-9)
+    np.testing.assert_allclose(tr.spring, sol.y[2], rtol=0, atol=2e-8)
+    np.testing.assert_allclose(tr.mu, mu(sol.y[0], sol.y[1]), rtol=0, atol=2e-8)
+    assert tr.forced_steps > 0
+
+
+@pytest.mark.parametrize("law", ["aging", "nagata"])
+def test_the_error_follows_the_tolerance(law):
+    """Against the reference: the largest relative error in v and theta over a velocity
+    step stays within 5 rtol (measured: 0.6 to 0.9 rtol), from 1e-5 to 1e-10."""
+    params = {"mu0": 0.6, "a": 0.005, "b": [0.01], "Dc": [1e-5], "k": 1e3, "c": 0.5}
+    ts = np.linspace(0.0, 40.0, 401)
+    _, th, v = reference(law, params, STEP, ts)
+    values = calib_values({k: x for k, x in params.items() if law == "nagata" or k != "c"})
+    for rtol in (1e-5, 1e-7, 1e-10):
+        tr = simulate(law, values, STEP, ts, rtol=rtol)
+        err = max(np.max(np.abs(tr.v / v - 1)), np.max(np.abs(tr.theta[0] / th[0] - 1)))
+        assert err < 5 * rtol, (rtol, err)
