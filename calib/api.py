@@ -7,6 +7,8 @@ print(result.summary())                            # the text the CLI prints
 result.models["II"].parameters["tau"].median       # typed results, SI units
 calib.report(result, "out")                        # report.html, report.md, figures/
 trace = calib.simulate("II", {"tau": 2.0}, k=3500.0, drive=[(0.4e-6, 600.0)])
+record = calib.simulate("aging", {"a": 0.005, "b": 0.01, "Dc": 1e-5}, k=1e3,
+                        drive=[(1e-6, 10.0), (1e-5, 30.0)], t=range(41))
 """
 
 from __future__ import annotations
@@ -72,39 +74,79 @@ def simulate(
     params: Mapping[str, float] | None = None,
     *,
     k: float,
-    drive: Sequence[tuple[float, float]],
+    drive,
     t=None,
-    start: str = "rest",
+    start: str | None = None,
+    v_init: float | None = None,
 ):
     """Simulate a law under a drive history (SI in, SI out).
 
     Parameters
     ----------
     law : str or FrictionLaw
+        Models ``"I"``, ``"II"`` (boundary lubrication) or a dry rate-and-state law
+        (``"aging"``, ``"slip"``, ``"prz"``, ``"nagata"``; ``"aging-2sv"`` for two
+        state variables).
     params : mapping, optional
         Parameter values by name (SI); the law's defaults for the others.
     k : float
-        Stiffness (N/m for the boundary-lubrication laws).
-    drive : sequence of (velocity m/s, duration s)
+        Stiffness: N/m for models I and II; stiffness over normal stress, 1/m, for the
+        dry laws.
+    drive : sequence of (velocity m/s, duration s), or a DriveHistory
         Piecewise-constant load-point velocity.
     t : array, optional
-        Sample times (s); default 2000 points over the drive.
-    start : str
-        'rest' (frozen film, relaxed spring) or 'steady' (steady sliding at the first
-        velocity).
+        Sample times (s); default 2000 points (models I, II) or 1001 (dry laws).
+    start : str, optional
+        Models I, II: 'rest' (frozen film, relaxed spring; the default) or 'steady'
+        (steady sliding at the first velocity).
+    v_init : float, optional
+        Dry laws: steady sliding velocity before t = 0 (m/s; default v0).
 
     Returns
     -------
-    calib.simulation.protocols.Trajectory
+    calib.simulation.protocols.Trajectory (models I, II) or
+    calib.simulation.rate_state.RateStateTrajectory (dry laws)
     """
+    from calib.errors import InputError
     from calib.laws import get_law
     from calib.simulation.protocols import DriveHistory
-    from calib.simulation.protocols import simulate as _simulate
 
     law = get_law(law)
+    history = (
+        drive
+        if isinstance(drive, DriveHistory)
+        else DriveHistory(tuple(d for _, d in drive), tuple(v for v, _ in drive))
+    )
+    simulator = _SIMULATORS.get(law.family)
+    if simulator is None:
+        raise InputError(f"calib.simulate cannot run law {law.key} (family {law.family!r})")
+    return simulator(law, params, k, history, t, start, v_init)
+
+
+def _simulate_healing_melting(law, params, k, history, t, start, v_init):
+    from calib.errors import InputError
+    from calib.simulation.protocols import simulate as _simulate
+
+    if v_init is not None:
+        raise InputError("v_init is for the dry rate-and-state laws; models I, II take start")
     values = law.family_parameters(law.parameter_set(params or {}))
-    history = DriveHistory(tuple(d for _, d in drive), tuple(v for v, _ in drive))
-    return _simulate(law, values, k, history, start=start, sample_times=t)
+    return _simulate(law, values, k, history, start=start or "rest", sample_times=t)
+
+
+def _simulate_rate_state(law, params, k, history, t, start, v_init):
+    from calib.errors import InputError
+    from calib.simulation.rate_state import simulate as _simulate
+
+    if start is not None:
+        raise InputError("start is for models I, II; a dry law starts steady at v_init")
+    return _simulate(law, {**(params or {}), "k": k}, history, t, v_init=v_init)
+
+
+#: how each law family is simulated (keyed by the family a law declares)
+_SIMULATORS = {
+    "healing-melting": _simulate_healing_melting,
+    "rate-state": _simulate_rate_state,
+}
 
 
 def report(result, out_dir: str | Path):

@@ -2,7 +2,10 @@
 
 Every parameter of every registered law becomes an option ``--<name>`` (underscores
 as dashes) taking an SI number or a quantity with units; its help text, quantity and
-default come from the law's :class:`calib.laws.ParameterSpec`.
+default come from the law's :class:`calib.laws.ParameterSpec`. A law with per-state
+parameters (``state_parameters``, e.g. b and Dc of the dry rate-and-state laws) takes
+them as comma-separated lists, one value per state variable (``--b 0.01,0.005``): the
+lengths of the lists choose the number of state variables (:func:`law_from_args`).
 """
 
 from __future__ import annotations
@@ -54,13 +57,41 @@ def command_line(words: list[str], args: argparse.Namespace) -> str:
 
 def _specs(laws=None):
     """Parameter specs by name over ``laws`` (default: every registered law)."""
+    return {name: group[0][1] for name, group in _spec_groups(laws).items()}
+
+
+def _spec_groups(laws=None) -> dict[str, list]:
+    """name -> [(law names, spec)] over ``laws``: one entry per distinct meaning (a name
+    such as ``mass`` is a mass in one family and a mass per unit normal load in another)."""
     from calib.laws import get_law
 
-    specs = {}
+    groups: dict[str, list] = {}
     for name in laws or law_choices():
         for s in get_law(name).specs:
-            specs.setdefault(s.name, s)
-    return specs
+            entries = groups.setdefault(s.name, [])
+            for entry in entries:
+                if (entry[1].quantity, entry[1].description) == (s.quantity, s.description):
+                    entry[0].append(name)
+                    break
+            else:
+                entries.append(([name], s))
+    return groups
+
+
+def _help(name: str, group: list, per_state: bool) -> str:
+    def one(spec) -> str:
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        default = "" if spec.default is None else f"; default {spec.default:g}{unit}"
+        return f"{spec.description.replace('{i}', '1')}{unit if not default else ''}{default}"
+
+    if len(group) == 1:
+        text = one(group[0][1])
+    else:
+        text = "; ".join(f"{', '.join(laws)}: {one(spec)}" for laws, spec in group)
+    if per_state:
+        text = text.replace(" of state variable 1", "")
+        text += f" (a comma-separated list, one per state variable: {name}, {name}2, ...)"
+    return text
 
 
 def option_name(name: str) -> str:
@@ -75,42 +106,103 @@ def add_parameter_options(
     group = parser.add_argument_group(
         "law parameters (SI numbers or quantities with units; defaults: each law's own)"
     )
+    from calib.laws import get_law
+
     recorded = parser.get_default("_actions") if record else None
-    for name, spec in _specs(laws).items():
+    per_state = {
+        p for name in laws or law_choices() for p in getattr(get_law(name), "state_parameters", ())
+    }
+    for name, entries in _spec_groups(laws).items():
         if name in skip:
             continue
-        unit = f" [{spec.unit}]" if spec.unit else ""
-        default = "" if spec.default is None else f"; default {spec.default:g}{unit}"
         action = group.add_argument(
             option_name(name),
             *OPTION_ALIASES.get(name, ()),
             dest=f"param_{name}",
-            metavar="Q",
-            help=f"{spec.description}{default}",
+            metavar="Q[,Q...]" if name in per_state else "Q",
+            help=_help(name, entries, name in per_state),
         )
         if recorded is not None:
             recorded.append(action)
 
 
+def _given(args: argparse.Namespace) -> dict[str, str]:
+    return {
+        key[len("param_") :]: text
+        for key, text in vars(args).items()
+        if key.startswith("param_") and text is not None
+    }
+
+
+def _items(text: str) -> list[str]:
+    return [part.strip() for part in str(text).split(",")]
+
+
+def law_from_args(args: argparse.Namespace, name: str | None = None):
+    """The law of ``--model`` (or ``name``), with as many state variables as its
+    per-state list options give (``--b 0.01,0.005 --Dc 10um,50um``: two).
+
+    Raises InputError when the lists differ in length.
+    """
+    from calib.errors import InputError
+    from calib.laws import get_law
+
+    law = get_law(name if name is not None else args.model)
+    per_state = getattr(law, "state_parameters", ())
+    if not per_state:
+        return law
+    given = _given(args)
+    lengths = {p: len(_items(given[p])) for p in per_state if p in given}
+    if len(set(lengths.values())) > 1:
+        raise InputError(
+            "the per-state lists must have one value per state variable each, got "
+            + ", ".join(f"{option_name(p)} {n}" for p, n in lengths.items())
+        )
+    states = next(iter(lengths.values()), law.states)
+    return law if states == law.states else law.with_states(states)
+
+
 def parameter_values(args: argparse.Namespace, law) -> dict[str, float]:
-    """The parameter values given on the command line for ``law`` (SI)."""
+    """The parameter values given on the command line for ``law`` (SI); a per-state
+    option's list gives b, b2, ... (see :func:`law_from_args`)."""
     from calib.errors import InputError
     from calib.units import parse_quantity
 
     values = {}
     names = {s.name: s for s in law.specs}
-    for key, text in vars(args).items():
-        if not key.startswith("param_") or text is None:
+    per_state = getattr(law, "state_parameters", ())
+    problems = []
+    for name, text in _given(args).items():
+        if name in per_state:
+            parts = _items(text)
+            if len(parts) != law.states:
+                problems.append(
+                    f"{option_name(name)}: {len(parts)} value(s) for {law.states} state variable(s)"
+                )
+                continue
+            for i, part in enumerate(parts):
+                full = law.state_name(name, i)
+                try:
+                    values[full] = parse_quantity(
+                        part, names[full].quantity, name=f"{option_name(name)} (#{i + 1})"
+                    )
+                except InputError as exc:
+                    problems.append(str(exc))
             continue
-        name = key[len("param_") :]
         spec = names.get(name)
         if spec is None:
-            raise InputError(
+            problems.append(
                 f"{option_name(name)} is not a parameter of law {law.key} (its parameters: "
                 + ", ".join(names)
                 + ")"
             )
-        values[name] = parse_quantity(text, spec.quantity, name=option_name(name))
+            continue
+        try:
+            values[name] = parse_quantity(text, spec.quantity, name=option_name(name))
+        except InputError as exc:
+            problems.append(str(exc))
+    if problems:
+        raise InputError("; ".join(problems))
     return values
 
 

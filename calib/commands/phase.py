@@ -1,4 +1,5 @@
-"""``calib phase``: Hopf point and critical velocities at given stiffnesses."""
+"""``calib phase``: where steady sliding loses stability -- the Hopf point and critical
+velocities of models I, II; the critical stiffness and the period at it of a dry law."""
 
 from __future__ import annotations
 
@@ -6,9 +7,10 @@ import argparse
 
 from calib.commands.options import add_parameter_options, law_choices
 
-SUMMARY = "Hopf point, V_c(up), V_c(down) and k_max of model I or II at given stiffnesses"
+SUMMARY = "stability of steady sliding: V_H, V_c and k_max (models I, II); k_c (dry laws)"
 DESCRIPTION = """\
-Transition velocities between stick slip and steady sliding at each stiffness k.
+Models I and II: transition velocities between stick slip and steady sliding at each
+stiffness k.
 
 V_c(down) (lowering V, perturbed steady sliding starts to grow) is the Hopf point
 V_H of the linearised dynamics. V_c(up) (raising V, the block no longer resticks)
@@ -20,33 +22,70 @@ is the last velocity with a stable stick-slip cycle: model I has none above V_H
   --method ramp   the paper's protocol: steps of 0.001 in dimensionless V with a
                   dwell of 400 dimensionless time units, state carried over.
 
-example:  calib phase --model II --k "3.5 kN/m,35 kN/m" --json
+Dry rate-and-state laws (aging, slip, prz, nagata): the critical stiffness k_c over the
+normal stress (steady sliding at v is stable for k > k_c; Rice & Ruina 1983, with
+radiation damping --eta and mass --mass) and the period of the oscillation at k_c, at
+each sliding velocity --v (default v0). With --k, also the leading eigenvalue of the
+linearisation at that stiffness: growth rate and period of small oscillations.
+
+examples:
+  calib phase --model II --k "3.5 kN/m,35 kN/m" --json
+  calib phase --model aging --a 0.005 --b 0.01 --Dc "10 um" --v "1 um/s,100 um/s"
+  calib phase --model aging --a 0.012 --b 0.0185,0.0088 --Dc "5 um,50 um" --k "1e-3 1/um"
 """
 
 
+def _laws() -> list[str]:
+    return law_choices("critical_velocity") + law_choices("friction_record")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--model", choices=law_choices("critical_velocity"), default="II", help="friction law"
-    )
+    parser.add_argument("--model", choices=_laws(), default="II", help="friction law")
     parser.add_argument(
         "--k",
         action="append",
-        required=True,
         metavar="K[,K...]",
-        help="stiffness(es), e.g. '3.5 kN/m' or '700,3500' (N/m); may be repeated",
+        help="stiffness(es), e.g. '3.5 kN/m' or '700,3500' (N/m; required for models I, II); "
+        "for a dry law the stiffness over normal stress, e.g. '1e-3 1/um'; may be repeated",
     )
-    add_parameter_options(parser, laws=law_choices("critical_velocity"), skip=("mass",))
+    parser.add_argument(
+        "--v",
+        action="append",
+        metavar="V[,V...]",
+        help="dry laws: sliding velocities, e.g. '1 um/s,10 um/s' (default v0)",
+    )
+    add_parameter_options(parser, laws=_laws(), skip=("k",))
     parser.add_argument("--method", choices=["fast", "ramp"], default="fast")
     parser.add_argument("--json", action="store_true", help="print JSON (SI units)")
 
 
 def run(args: argparse.Namespace) -> int:
+    from calib.laws import HealingMeltingLaw, RateStateLaw, get_law
+
+    law = get_law(args.model)
+    runners = {HealingMeltingLaw: _run_healing_melting, RateStateLaw: _run_rate_state}
+    for family, runner in runners.items():
+        if isinstance(law, family):
+            return runner(args)
+    from calib.errors import InputError
+
+    raise InputError(f"calib phase cannot analyse law {law.key} (family {law.family!r})")
+
+
+def _run_healing_melting(args: argparse.Namespace) -> int:
     import json
 
     from calib.analysis.phase import phase_point
     from calib.commands.options import parameters_from_args, parse_stiffnesses
+    from calib.errors import InputError
     from calib.laws import get_law
 
+    if args.v:
+        raise InputError("--v: not an option for models I and II (give --k)")
+    if getattr(args, "param_mass", None) is not None:
+        raise InputError("--mass: calib phase analyses models I and II in the overdamped limit")
+    if not args.k:
+        raise InputError("--k: give at least one stiffness, e.g. --k '3.5 kN/m'")
     params = parameters_from_args(args, get_law(args.model))
     ks = parse_stiffnesses(args.k)
     points = [phase_point(args.model, params, k, method=args.method) for k in ks]
@@ -73,4 +112,77 @@ def run(args: argparse.Namespace) -> int:
     print(f"k_max = {points[0].k_max:.5g} N/m; tolerance of V_c(up): {tol:.2g} um/s")
     if any(p.V_H != p.V_H for p in points):
         print("(nan: steady sliding is stable at every V at this stiffness, k >= k_max)")
+    return 0
+
+
+def _quantities(texts, quantity: str, option: str) -> list[float]:
+    from calib.errors import InputError
+    from calib.units import parse_quantity
+
+    out = []
+    for text in texts or ():
+        for part in text.split(","):
+            if part.strip():
+                value = parse_quantity(part, quantity, name=option)
+                if not value > 0:
+                    raise InputError(f"{option}: must be positive, got {part.strip()!r}")
+                out.append(value)
+    return out
+
+
+def _run_rate_state(args: argparse.Namespace) -> int:
+    import json
+    import math
+
+    from calib.analysis.rate_state import stability_boundary
+    from calib.commands.options import law_from_args, parameter_values
+
+    law = law_from_args(args)
+    values = parameter_values(args, law)
+    ks = _quantities(args.k, law.spec("k").quantity, "--k")
+    params = law.parameter_set(values | {"k": ks[0] if ks else 1.0})
+    velocities = _quantities(args.v, "velocity", "--v") or [params["v0"]]
+    boundary = stability_boundary(law, params, velocities)
+    rows = []
+    for v, kc, period in zip(
+        boundary.velocities, boundary.critical_stiffness, boundary.period, strict=True
+    ):
+        row = {"v": float(v), "k_c": float(kc), "period_at_k_c": float(period)}
+        if ks:
+            row["at_k"] = []
+            for k in ks:
+                lead = law.stability_eigenvalues(params, float(v), k)[0]
+                row["at_k"].append(
+                    {
+                        "k": k,
+                        "stable": bool(lead.real < 0),
+                        "growth_rate": float(lead.real),
+                        "period": 2 * math.pi / abs(lead.imag) if lead.imag else math.nan,
+                    }
+                )
+        rows.append(row)
+    if args.json:
+        payload = {"law": law.key, "values": dict(params), "points": rows}
+        if not ks:
+            payload["values"].pop("k")
+        print(json.dumps(payload, indent=2))
+        return 0
+    shown = ", ".join(f"{s.name} = {params[s.name]:g}" for s in law.specs if s.name != "k")
+    print(f"law {law.key}: {shown} (SI)")
+    print(f"{'v [um/s]':>12} {'k_c [1/um]':>12} {'period at k_c [s]':>18}")
+    for row in rows:
+        print(f"{row['v'] * 1e6:12.5g} {row['k_c'] * 1e-6:12.5g} {row['period_at_k_c']:18.5g}")
+        for at in row.get("at_k", ()):
+            verdict = "stable" if at["stable"] else "unstable"
+            period = (
+                f"period {at['period']:.5g} s"
+                if math.isfinite(at["period"])
+                else "no oscillation (real eigenvalue)"
+            )
+            print(
+                f"{'':12} at k = {at['k'] * 1e-6:.5g} 1/um: {verdict}, growth rate "
+                f"{at['growth_rate']:.4g} 1/s, {period}"
+            )
+    if any(row["k_c"] == 0 for row in rows):
+        print("(k_c = 0: steady sliding is stable at every stiffness at that velocity)")
     return 0
