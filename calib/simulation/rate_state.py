@@ -19,6 +19,7 @@ state rate as a compiled function.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -62,6 +63,7 @@ class RateStateTrajectory:
         hand-side evaluations)
     forced_steps : steps taken at the resolution of time and accepted whatever their
         error (the arrest of a slider with mass; see :mod:`calib.simulation.rsf_kernel`)
+    method_switches : changes between DOP853 and RODAS4
     """
 
     t: np.ndarray
@@ -79,6 +81,7 @@ class RateStateTrajectory:
     rejected: int = 0
     evaluations: int = 0
     forced_steps: int = 0
+    method_switches: int = 0
 
     @property
     def states(self) -> int:
@@ -102,8 +105,9 @@ class BatchRun:
     mu, v, spring : (n_sets, n); theta : (n_sets, states, n); status : (n_sets,) int
     (0: ok; see :data:`calib.simulation.rsf_kernel.STATUS_TEXT`; -4: parameters outside
     the law's allowed region, not run); steps, rejected, evaluations : integrator
-    counts per set, forced : steps accepted at the resolution of time. Rows that failed
-    are NaN.
+    counts per set, forced : steps accepted at the resolution of time, switches :
+    changes of method (DOP853 <-> RODAS4); spring_start : (n_sets,) spring force over
+    normal stress in the steady sliding before t = 0. Rows that failed are NaN.
     """
 
     mu: np.ndarray
@@ -115,6 +119,8 @@ class BatchRun:
     rejected: np.ndarray
     evaluations: np.ndarray
     forced: np.ndarray
+    switches: np.ndarray
+    spring_start: np.ndarray
 
     @property
     def ok(self) -> np.ndarray:
@@ -234,6 +240,9 @@ class ForwardModel:
     imposed_velocity : bool
         The slider moves at the drive velocity itself (an infinitely stiff machine):
         only the states evolve. At v = 0 the friction is -inf (ln 0).
+    method : {'auto', 'rodas4', 'dop853'}
+        'auto' (default): DOP853 where the problem is not stiff, RODAS4 where it is,
+        switching on Hairer's stiffness test (:mod:`calib.simulation.rsf_kernel`).
     """
 
     def __init__(
@@ -246,6 +255,7 @@ class ForwardModel:
         atol: float = DEFAULT_ATOL,
         max_steps: int = DEFAULT_MAX_STEPS,
         imposed_velocity: bool = False,
+        method: str = "auto",
     ):
         self.law = as_rate_state_law(law)
         if not isinstance(drive, DriveHistory):
@@ -256,6 +266,8 @@ class ForwardModel:
                 problems.append(f"{name} must be a positive number, got {value!r}")
         if not (isinstance(max_steps, int) and max_steps > 0):
             problems.append(f"max_steps must be a positive integer, got {max_steps!r}")
+        if method not in _k.METHODS:
+            problems.append(f"method must be one of {', '.join(_k.METHODS)}, got {method!r}")
         if problems:
             raise InputError("; ".join(problems))
         self.drive = drive
@@ -265,50 +277,99 @@ class ForwardModel:
         self.atol = float(atol)
         self.max_steps = int(max_steps)
         self.imposed_velocity = bool(imposed_velocity)
+        self.method = _k.METHODS.get(method, _k.METHOD_AUTO)
+        self._defaults = self.law.defaults()
+        self._names = [s.name for s in self.law.specs]
+        self._low = np.array([[s.bounds[0]] for s in self.law.specs])
+        self._high = np.array([[s.bounds[1]] for s in self.law.specs])
+        self._names_no_k = [name != "k" for name in self._names]
+        self._b_names = [self.law.state_name("b", i) for i in range(self.law.states)]
+        self._dc_names = [self.law.state_name("Dc", i) for i in range(self.law.states)]
+        self._combination = (
+            type(self.law).invalid_combination is not RateStateLaw.invalid_combination
+        )
+        self.load_point = load_point_displacement(drive, self.t)
+        self.load_point_velocity = load_point_velocity(drive, self.t)
         # the cfunc object stays referenced by the law; the kernel gets its address
         self._rate = self.law.state_rate.cfunc.address
 
     def _pack(self, values: Mapping[str, object], v_init, n_sets: int):
+        """Kernel parameters, initial states, invalid rows, the steady spring force and
+        the values by name as (n_sets,) arrays."""
         law = self.law
-        d = {**law.defaults(), **values}
-        missing = [s.name for s in law.specs if s.name not in d]
-        if self.imposed_velocity and "k" in missing:
-            missing.remove("k")
+        d = {**self._defaults, **values}
+        if self.imposed_velocity:
             d["k"] = math.inf
+        missing = [name for name in self._names if name not in d]
         if missing:
             raise InputError(f"law {law.key} needs values for: {', '.join(missing)}")
-        arr = {name: np.broadcast_to(np.asarray(d[name], float), (n_sets,)) for name in d}
-        if self.imposed_velocity:
-            arr["k"] = np.full(n_sets, math.inf)
-        self._last_values = arr
+        # one (names, sets) block: bounds are checked in one comparison
+        block = np.empty((len(self._names), n_sets))
+        for row, name in enumerate(self._names):
+            block[row] = d[name]
+        arr = dict(zip(self._names, block, strict=True))
         v_init = (
             arr["v0"] if v_init is None else np.broadcast_to(np.asarray(v_init, float), (n_sets,))
         )
         n = law.states
         params = np.empty((n_sets, _k.P_STATES + _k.PER_STATE * n))
-        params[:, _k.P_MU0] = arr["mu0"]
-        params[:, _k.P_A] = arr["a"]
-        params[:, _k.P_LNV0] = np.log(arr["v0"])
-        params[:, _k.P_K] = arr["k"]
-        params[:, _k.P_ETA] = arr["eta"]
-        params[:, _k.P_MASS] = 0.0 if self.imposed_velocity else arr["mass"]
         y0 = np.zeros((n_sets, n + 2))
         with np.errstate(divide="ignore", invalid="ignore"):
-            y0[:, 0] = np.log(v_init)
+            lnv0 = np.log(arr["v0"])
+            lnvi = np.log(v_init)
+            params[:, _k.P_MU0] = arr["mu0"]
+            params[:, _k.P_A] = arr["a"]
+            params[:, _k.P_LNV0] = lnv0
+            params[:, _k.P_K] = arr["k"]
+            params[:, _k.P_ETA] = arr["eta"]
+            params[:, _k.P_MASS] = 0.0 if self.imposed_velocity else arr["mass"]
+            y0[:, 0] = lnvi
+            # mu_ss at v_init as the kernel computes mu (same terms, same order)
+            mu = arr["mu0"] + arr["a"] * (lnvi - lnv0)
             for i in range(n):
                 j = _k.P_STATES + _k.PER_STATE * i
-                dc = arr[law.state_name("Dc", i)]
-                params[:, j + _k.S_B] = arr[law.state_name("b", i)]
+                b = arr[self._b_names[i]]
+                dc = arr[self._dc_names[i]]
+                c = np.log(arr["v0"] / (law.theta_scale * dc))
+                params[:, j + _k.S_B] = b
                 params[:, j + _k.S_DC] = dc
-                params[:, j + _k.S_EXTRA] = np.broadcast_to(law.state_extra(arr, i), (n_sets,))
-                params[:, j + _k.S_C] = np.log(arr["v0"] / (law.theta_scale * dc))
+                params[:, j + _k.S_EXTRA] = law.state_extra(arr, i)
+                params[:, j + _k.S_C] = c
                 y0[:, 1 + i] = np.log(law.steady_state_theta(arr, v_init, i))
-            y0[:, n + 1] = law.steady_friction(arr, v_init) + arr["eta"] * v_init
-        bad = np.asarray(
-            law.invalid({k: arr[k] for k in arr if k != "k" or not self.imposed_velocity})
-        )
+                mu = mu + b * (y0[:, 1 + i] + c)
+            spring = mu + arr["eta"] * v_init
+            y0[:, n + 1] = spring
+        bad = np.any(~((block >= self._low) & (block <= self._high)), axis=0)
+        if self.imposed_velocity:
+            bad = np.any(~((block >= self._low) & (block <= self._high))[self._names_no_k], axis=0)
+        if self._combination:
+            extra = law.invalid_combination(arr)
+            if extra is not None:
+                bad = bad | np.asarray(extra, bool)
         bad = bad | ~(np.isfinite(v_init) & (v_init > 0)) | ~np.all(np.isfinite(y0), axis=1)
-        return params, y0, bad
+        return params, y0, bad, spring, arr
+
+    def _integrate(self, params, y0, mu, lnv, lnth, spring, counters) -> None:
+        _k.integrate_batch(
+            self._rate,
+            self.law.uses_friction_rate,
+            self.imposed_velocity,
+            self.law.states,
+            np.ascontiguousarray(params),
+            np.ascontiguousarray(y0),
+            self.edges,
+            self.velocities,
+            self.t,
+            self.rtol,
+            self.atol,
+            self.max_steps,
+            self.method,
+            mu,
+            lnv,
+            lnth,
+            spring,
+            counters,
+        )
 
     def run(self, values: Mapping[str, object], v_init=None) -> BatchRun:
         """Integrate every parameter set; ``values`` maps names to arrays (n_sets,) or
@@ -321,52 +382,36 @@ class ForwardModel:
         if len(sizes) > 1:
             raise InputError(f"parameter arrays must have one common length, got {sorted(sizes)}")
         n_sets = sizes.pop() if sizes else 1
-        params, y0, bad = self._pack(values, v_init, n_sets)
+        params, y0, bad, spring_start, arr = self._pack(values, v_init, n_sets)
         law = self.law
         n, ns = law.states, self.t.size
         good = np.nonzero(~bad)[0]
-        mu = np.full((n_sets, ns), np.nan)
-        lnv = np.full((n_sets, ns), np.nan)
-        lnth = np.full((n_sets, n, ns), np.nan)
-        spring = np.full((n_sets, ns), np.nan)
+        mu = np.empty((n_sets, ns))
+        lnv = np.empty((n_sets, ns))
+        lnth = np.empty((n_sets, n, ns))
+        spring = np.empty((n_sets, ns))
         counters = np.zeros((n_sets, _k.COUNTERS), np.int64)
-        counters[bad, _k.C_STATUS] = STATUS_INVALID
-        if good.size:
-            m = good.size
-            o_mu = np.empty((m, ns))
-            o_lnv = np.empty((m, ns))
-            o_th = np.empty((m, n, ns))
-            o_f = np.empty((m, ns))
-            o_c = np.zeros((m, _k.COUNTERS), np.int64)
-            _k.integrate_batch(
-                self._rate,
-                law.uses_friction_rate,
-                self.imposed_velocity,
-                n,
-                np.ascontiguousarray(params[good]),
-                np.ascontiguousarray(y0[good]),
-                self.edges,
-                self.velocities,
-                self.t,
-                self.rtol,
-                self.atol,
-                self.max_steps,
-                o_mu,
-                o_lnv,
-                o_th,
-                o_f,
-                o_c,
-            )
-            mu[good], lnv[good], lnth[good], spring[good] = o_mu, o_lnv, o_th, o_f
-            counters[good] = o_c
+        if good.size == n_sets:
+            # every set is valid: the kernel writes the outputs in place
+            self._integrate(params, y0, mu, lnv, lnth, spring, counters)
+        else:
+            for out in (mu, lnv, lnth, spring):
+                out.fill(np.nan)
+            counters[bad, _k.C_STATUS] = STATUS_INVALID
+            if good.size:
+                o_mu, o_lnv, o_th, o_f = mu[good], lnv[good], lnth[good], spring[good]
+                o_c = counters[good]
+                self._integrate(params[good], y0[good], o_mu, o_lnv, o_th, o_f, o_c)
+                mu[good], lnv[good], lnth[good], spring[good] = o_mu, o_lnv, o_th, o_f
+                counters[good] = o_c
         v = np.exp(lnv)
         theta = np.exp(lnth)
         if self.imposed_velocity and good.size:
             # the slider velocity is the drive's, the new one at a change of velocity
             # (the kernel records a boundary sample with the segment that ends there)
-            vlp = np.broadcast_to(load_point_velocity(self.drive, self.t), v.shape)
+            vlp = np.broadcast_to(self.load_point_velocity, v.shape)
             v = np.where(np.isnan(v), np.nan, vlp)
-            per_set = {k: np.asarray(x, float)[:, None] for k, x in self._last_values.items()}
+            per_set = {k: x[:, None] for k, x in arr.items()}
             with np.errstate(divide="ignore"):
                 mu = np.where(np.isnan(mu), np.nan, law.friction(per_set, v, theta.swapaxes(0, 1)))
         return BatchRun(
@@ -379,7 +424,26 @@ class ForwardModel:
             rejected=counters[:, _k.C_REJECTED].copy(),
             evaluations=counters[:, _k.C_EVALS].copy(),
             forced=counters[:, _k.C_FORCED].copy(),
+            switches=counters[:, _k.C_SWITCHES].copy(),
+            spring_start=spring_start,
         )
+
+
+@functools.lru_cache(maxsize=16)
+def _model(law, drive, t_key, rtol, atol, max_steps, imposed_velocity, method) -> ForwardModel:
+    """The forward model of one law, drive and sample grid (kept: loops of simulate() over
+    parameter values build it once)."""
+    t = None if t_key is None else np.frombuffer(t_key[0], float).reshape(t_key[1])
+    return ForwardModel(
+        law,
+        drive,
+        t,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
+        imposed_velocity=imposed_velocity,
+        method=method,
+    )
 
 
 def simulate(
@@ -393,6 +457,7 @@ def simulate(
     atol: float = DEFAULT_ATOL,
     max_steps: int = DEFAULT_MAX_STEPS,
     imposed_velocity: bool = False,
+    method: str = "auto",
 ) -> RateStateTrajectory:
     """Simulate a dry rate-and-state law under a load-point drive (SI in, SI out).
 
@@ -414,6 +479,8 @@ def simulate(
         Tolerances of the integrator.
     imposed_velocity : bool
         The slider moves at the drive velocity (no spring; k is not needed).
+    method : {'auto', 'rodas4', 'dop853'}
+        The integrator (see :class:`ForwardModel`).
 
     Raises
     ------
@@ -433,8 +500,16 @@ def simulate(
         checked = checked.replace(k=math.inf)
     else:
         checked = law.parameter_set(given)
-    model = ForwardModel(
-        law, drive, t, rtol=rtol, atol=atol, max_steps=max_steps, imposed_velocity=imposed_velocity
+    ts = None if t is None else np.ascontiguousarray(np.atleast_1d(np.asarray(t, float)))
+    model = _model(
+        law,
+        drive,
+        None if ts is None else (ts.tobytes(), ts.shape),
+        rtol,
+        atol,
+        max_steps,
+        imposed_velocity,
+        method,
     )
     if v_init is not None:
         v_init = float(v_init)
@@ -449,21 +524,17 @@ def simulate(
         )
     v0 = checked["v0"] if v_init is None else v_init
     ts = model.t
-    x_lp = load_point_displacement(drive, ts)
+    x_lp = model.load_point
     spring = run.spring[0]
-    if imposed_velocity:
-        slip = x_lp.copy()
-    else:
-        # the spring shortens by (f - f0)/k as the slider overtakes the load point
-        f0 = float(law.steady_friction(checked, v0)) + checked["eta"] * v0
-        slip = x_lp - (spring - f0) / checked["k"]
+    # the spring shortens by (f - f0)/k as the slider overtakes the load point
+    slip = x_lp.copy() if imposed_velocity else x_lp - (spring - run.spring_start[0]) / checked["k"]
     return RateStateTrajectory(
         t=ts,
         mu=run.mu[0],
         v=run.v[0],
         theta=run.theta[0],
-        load_point=x_lp,
-        load_point_velocity=load_point_velocity(drive, ts),
+        load_point=x_lp.copy(),
+        load_point_velocity=model.load_point_velocity.copy(),
         slip=slip,
         spring=spring,
         law=law.key,
@@ -473,4 +544,5 @@ def simulate(
         rejected=int(run.rejected[0]),
         evaluations=int(run.evaluations[0]),
         forced_steps=int(run.forced[0]),
+        method_switches=int(run.switches[0]),
     )

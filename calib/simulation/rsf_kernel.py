@@ -35,6 +35,7 @@ import numpy as np
 from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
+from scipy.integrate._ivp import dop853_coefficients as _dop853
 
 QUASI_STATIC, INERTIAL, IMPOSED = 0, 1, 2
 
@@ -79,8 +80,8 @@ S_B, S_DC, S_EXTRA, S_C = 0, 1, 2, 3
 PER_STATE = 4
 
 # counters per run
-C_STATUS, C_STEPS, C_REJECTED, C_EVALS, C_FORCED = 0, 1, 2, 3, 4
-COUNTERS = 5
+C_STATUS, C_STEPS, C_REJECTED, C_EVALS, C_FORCED, C_SWITCHES = 0, 1, 2, 3, 4, 5
+COUNTERS = 6
 #: consecutive steps at the resolution of time after which the run is declared failed
 MAX_FORCED = 10_000
 
@@ -127,13 +128,54 @@ _D31, _D32, _D33, _D34, _D35 = (
 )
 
 _EPS = 2.220446049250313e-16
+# the same RODAS4 coefficients as arrays (rows: stage), for the loops of _rodas_step
+_ROS_A = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [_A21, 0.0, 0.0, 0.0, 0.0],
+        [_A31, _A32, 0.0, 0.0, 0.0],
+        [_A41, _A42, _A43, 0.0, 0.0],
+        [_A51, _A52, _A53, _A54, 0.0],
+    ]
+)
+_ROS_C = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [_C21, 0.0, 0.0, 0.0, 0.0],
+        [_C31, _C32, 0.0, 0.0, 0.0],
+        [_C41, _C42, _C43, 0.0, 0.0],
+        [_C51, _C52, _C53, _C54, 0.0],
+        [_C61, _C62, _C63, _C64, _C65],
+    ]
+)
+_ROS_D2 = np.array([_D21, _D22, _D23, _D24, _D25])
+_ROS_D3 = np.array([_D31, _D32, _D33, _D34, _D35])
+
+# DOP853 (Hairer, Norsett & Wanner, Solving ODEs I, II.10; Hairer's dop853.f): the
+# coefficients as scipy ships them (scipy.integrate's DOP853, a dependency of calib)
+_DOP_A = np.ascontiguousarray(_dop853.A)
+_DOP_B = np.ascontiguousarray(_dop853.B)
+_DOP_E3 = np.ascontiguousarray(_dop853.E3)
+_DOP_E5 = np.ascontiguousarray(_dop853.E5)
+_DOP_D = np.ascontiguousarray(_dop853.D)
+#: h lambda above which a DOP853 step counts as limited by stability. dop853.f uses
+#: 6.1; measured here, DOP853 then crawled through the inertial relaxation of a slider
+#: with mass at rtol 1e-12 (two million steps, no switch): its stability-limited steps
+#: sat below 6.1
+_DOP_STIFF = 3.0
+_DOP_TOLERANCE = 1e-2  # DOP853 runs at rtol * this (see integrate_one)
+_DOP_TIGHTEST = 1e-13  # but not tighter than this (or rtol itself, if tighter)
+_STIFF_STEPS = 15  # stiff steps in a row that switch DOP853 -> RODAS4 (and back: calm ones)
+_CALM_STEPS = 6  # non-stiff DOP853 steps that reset the count
+
+METHOD_AUTO, METHOD_RODAS4, METHOD_DOP853 = 0, 1, 2
+METHODS = {"auto": METHOD_AUTO, "rodas4": METHOD_RODAS4, "dop853": METHOD_DOP853}
+
 _SAFETY = 0.9
 _FAC_MIN = 0.2  # smallest step-size ratio after a step
 _FAC_MAX = 6.0
 # Jacobian by forward differences (step ~sqrt(eps)): measured, central differences
-# (step ~eps^(1/3)) change neither the errors nor the step counts, at twice the cost
-CENTRAL_DIFFERENCES = False
-_FD_STEP = 6e-6
+# (step ~eps^(1/3)) changed neither the errors nor the step counts, at twice the cost
 _FD_STEP_FORWARD = 1.5e-8
 SECANT_STEPS = 12  # at most, for dmu/dt (one suffices for a rate affine in it)
 
@@ -306,6 +348,159 @@ def _initial_step(rate, uses_rate, mode, n, N, y, vlp, prm, rtol, atol, hmax, f0
     return min(100.0 * h0, h1, hmax)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _rodas_step(
+    rate, uses_rate, mode, n, N, y, v, prm, hh, jacobian_ok, J, E, piv, fy, ytmp, f1, g, K,
+    ynew, rtol, atol,
+):  # fmt: skip
+    """One RODAS4 attempt of size hh from y: stages in K[0..5], the solution in ynew.
+
+    Returns (error norm, right-hand sides evaluated); the Jacobian (and fy = f(y)) is
+    computed unless ``jacobian_ok``. The error is inf for a singular matrix or a
+    solution that is not finite.
+    """
+    evals = 0
+    if not jacobian_ok:
+        _rates(rate, uses_rate, mode, n, y, v, prm, fy, g)
+        first = 1 if mode == IMPOSED else 0  # ln v is not a variable then
+        for j in range(first, N):
+            yj = y[j]
+            for i in range(N):
+                ytmp[i] = y[i]
+            d = _FD_STEP_FORWARD * max(1.0, abs(yj))
+            ytmp[j] = yj + d
+            _rates(rate, uses_rate, mode, n, ytmp, v, prm, f1, g)
+            dd = (yj + d) - yj
+            for i in range(N):
+                J[i, j] = (f1[i] - fy[i]) / dd
+        if first == 1:
+            for i in range(N):
+                J[i, 0] = 0.0
+        evals += 1 + N - first
+    fac = 1.0 / (hh * _GAMMA)
+    for i in range(N):
+        for j in range(N):
+            E[i, j] = -J[i, j]
+        E[i, i] += fac
+    if not _lu(E, piv, N):
+        return math.inf, evals
+    ih = 1.0 / hh
+    for i in range(N):
+        K[0, i] = fy[i]
+    _solve(E, piv, K[0], N)
+    for st in range(1, 6):
+        for i in range(N):
+            acc = y[i] if st < 5 else ytmp[i]
+            if st < 5:
+                for j in range(st):
+                    acc += _ROS_A[st, j] * K[j, i]
+            else:
+                acc += K[4, i]  # stage 6 at Y5 + k5 (stiffly accurate)
+            ytmp[i] = acc
+        _rates(rate, uses_rate, mode, n, ytmp, v, prm, K[st], g)
+        for i in range(N):
+            acc = 0.0
+            for j in range(st):
+                acc += _ROS_C[st, j] * K[j, i]
+            K[st, i] += ih * acc
+        _solve(E, piv, K[st], N)
+    evals += 5
+    for i in range(N):
+        ynew[i] = ytmp[i] + K[5, i]
+        if not math.isfinite(ynew[i]):
+            return math.inf, evals
+    return _norm(N, n, mode, K[5], y, ynew, rtol, atol), evals
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rodas_dense(s, N, y, ynew, K, out):
+    """RODAS4's continuous output at fraction s of the step (order 3)."""
+    for i in range(N):
+        c3 = 0.0
+        c4 = 0.0
+        for j in range(5):
+            c3 += _ROS_D2[j] * K[j, i]
+            c4 += _ROS_D3[j] * K[j, i]
+        out[i] = y[i] * (1.0 - s) + s * (ynew[i] + (1.0 - s) * (c3 + s * c4))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _dop853_step(rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, ystiff, g, rtol, atol):
+    """One DOP853 attempt of size hh from y, KD[0] = f(y) given (first same as last).
+
+    Stages in KD[0..11], KD[12] = f(ynew), the solution in ynew, the stage-12 point in
+    ``ystiff`` (for the stiffness test). Returns the error norm (Hairer's 5th- and
+    3rd-order estimates combined, as in scipy's DOP853; inf if not finite).
+    """
+    for st in range(1, 12):
+        for i in range(N):
+            acc = 0.0
+            for j in range(st):
+                acc += _DOP_A[st, j] * KD[j, i]
+            ytmp[i] = y[i] + hh * acc
+        _rates(rate, uses_rate, mode, n, ytmp, v, prm, KD[st], g)
+    for i in range(N):
+        ystiff[i] = ytmp[i]
+        acc = 0.0
+        for j in range(12):
+            acc += _DOP_B[j] * KD[j, i]
+        ynew[i] = y[i] + hh * acc
+        if not math.isfinite(ynew[i]):
+            return math.inf
+    _rates(rate, uses_rate, mode, n, ynew, v, prm, KD[12], g)
+    e5 = 0.0
+    e3 = 0.0
+    m = 0
+    for i in range(N):
+        if mode == IMPOSED and i == 0:
+            continue
+        sk = rtol if i <= n else atol + rtol * max(abs(y[i]), abs(ynew[i]))
+        a5 = 0.0
+        a3 = 0.0
+        for j in range(13):
+            a5 += _DOP_E5[j] * KD[j, i]
+            a3 += _DOP_E3[j] * KD[j, i]
+        e5 += (a5 / sk) ** 2
+        e3 += (a3 / sk) ** 2
+        m += 1
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    err = abs(hh) * e5 / math.sqrt(max(m, 1) * (e5 + 0.01 * e3))
+    return err if math.isfinite(err) else math.inf
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _dop853_dense_setup(rate, uses_rate, mode, n, N, y, ynew, v, prm, hh, KD, F, ytmp, g):
+    """The three extra stages and the coefficients F (7, N) of DOP853's 7th-order output."""
+    for st in range(13, 16):
+        for i in range(N):
+            acc = 0.0
+            for j in range(st):
+                acc += _DOP_A[st, j] * KD[j, i]
+            ytmp[i] = y[i] + hh * acc
+        _rates(rate, uses_rate, mode, n, ytmp, v, prm, KD[st], g)
+    for i in range(N):
+        dy = ynew[i] - y[i]
+        F[0, i] = dy
+        F[1, i] = hh * KD[0, i] - dy
+        F[2, i] = 2.0 * dy - hh * (KD[12, i] + KD[0, i])
+        for r in range(4):
+            acc = 0.0
+            for j in range(16):
+                acc += _DOP_D[r, j] * KD[j, i]
+            F[3 + r, i] = hh * acc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _dop853_dense(x, N, y, F, out):
+    for i in range(N):
+        acc = 0.0
+        for r in range(6, -1, -1):
+            acc += F[r, i]
+            acc *= x if (6 - r) % 2 == 0 else 1.0 - x
+        out[i] = y[i] + acc
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def integrate_one(
     rate,
@@ -320,12 +515,16 @@ def integrate_one(
     rtol,
     atol,
     max_steps,
+    method,
     out_mu,
     out_lnv,
     out_th,
     out_f,
     counters,
     work,
+    K,
+    KD,
+    F,
     J,
     E,
     piv,
@@ -333,10 +532,14 @@ def integrate_one(
     """Integrate one parameter set over the drive; samples at times ``ts`` (sorted, in
     [edges[0], edges[-1]]). Fills the out_* rows and ``counters``; returns the status.
 
+    ``method``: METHOD_AUTO starts with DOP853 and switches to RODAS4 where the problem
+    is stiff (module docstring); METHOD_RODAS4 and METHOD_DOP853 use one method only.
+
     Compiled without numba's reference counting (``_nrt=False``): every array is
-    allocated by the caller (``work`` (14, >= N), ``J``, ``E`` (>= N, >= N), ``piv``).
-    With reference counting, the array arguments of the inlined helpers cost atomic
-    increments and decrements on every right-hand side (measured: 3x the whole step).
+    allocated by the caller (``work`` (8, >= N), ``K`` (6, >= N), ``KD`` (16, >= N),
+    ``F`` (7, >= N), ``J``, ``E`` (>= N, >= N), ``piv``). With reference counting, the
+    array arguments of the inlined helpers cost atomic increments and decrements on every
+    right-hand side (measured: 3x the whole step).
     """
     N = n + 2 if mode == INERTIAL else n + 1
     y = work[0]
@@ -344,14 +547,9 @@ def integrate_one(
     ytmp = work[2]
     fy = work[3]
     f1 = work[4]
-    f2 = work[5]
-    g = work[6]
-    k1 = work[7]
-    k2 = work[8]
-    k3 = work[9]
-    k4 = work[10]
-    k5 = work[11]
-    k6 = work[12]
+    g = work[5]
+    ystiff = work[6]
+    yout = work[7]
     for i in range(N):
         y[i] = y0[i]
     ns = ts.size
@@ -365,8 +563,17 @@ def integrate_one(
     evals = 0
     n_forced = 0
     run_forced = 0
+    switches = 0
     h = 0.0
     status = STATUS_OK
+    explicit = method != METHOD_RODAS4
+    # DOP853's steps are far more accurate than its error estimate, but its continuous
+    # output (order 7) on those long steps was up to 30 rtol off between them: it runs
+    # at a tighter tolerance, so that samples anywhere meet rtol (measured)
+    rtol_dop = max(rtol * _DOP_TOLERANCE, min(rtol, _DOP_TIGHTEST))
+    atol_dop = atol * rtol_dop / rtol
+    stiff_count = 0
+    calm_count = 0
     nseg = vlp.size
     for seg in range(nseg):
         v = vlp[seg]
@@ -381,107 +588,51 @@ def integrate_one(
         h = h_guess if h <= 0.0 else min(h, h_guess * 100.0, span)
         bad = 0
         jacobian_ok = False
+        fsal_ok = False  # KD[0] = f(y) for DOP853 (the drive velocity enters f)
         while t < t_end:
             if steps + rejected >= max_steps:
                 status = STATUS_MAX_STEPS
                 break
             # the resolution of time: a slider arresting under inertia drops ln v by tens
             # within less than it (v -> 0 linearly, ln v follows a log singularity); such a
-            # step is taken and accepted whatever its error (L-stability lands it on the
-            # slow manifold) and counted; many in a row mean unbounded growth of v
+            # step is taken by RODAS4 and accepted whatever its error (L-stability lands it
+            # on the slow manifold) and counted; many in a row mean unbounded growth of v
             hmin = 16.0 * _EPS * max(abs(t), span * 1e-3)
             forced = h <= hmin
             if forced:
                 h = hmin
+                if explicit and method == METHOD_AUTO:
+                    explicit = False
+                    switches += 1
+                    jacobian_ok = False
+                if explicit:
+                    status = STATUS_STEP_TOO_SMALL
+                    break
                 run_forced += 1
                 if run_forced > MAX_FORCED:
                     status = STATUS_STEP_TOO_SMALL
                     break
             last = t + h >= t_end - 1e-13 * span
             hh = t_end - t if last else h
-            if not jacobian_ok:
-                # Jacobian at y (kept through rejected steps), by differences
-                _rates(rate, uses_rate, mode, n, y, v, prm, fy, g)
-                first = 1 if mode == IMPOSED else 0  # ln v is not a variable then
-                for j in range(first, N):
-                    yj = y[j]
-                    for i in range(N):
-                        ytmp[i] = y[i]
-                    if CENTRAL_DIFFERENCES:
-                        d = _FD_STEP * max(1.0, abs(yj))
-                        ytmp[j] = yj + d
-                        _rates(rate, uses_rate, mode, n, ytmp, v, prm, f1, g)
-                        ytmp[j] = yj - d
-                        _rates(rate, uses_rate, mode, n, ytmp, v, prm, f2, g)
-                        dd = (yj + d) - (yj - d)
-                        evals += 2
-                    else:
-                        d = _FD_STEP_FORWARD * max(1.0, abs(yj))
-                        ytmp[j] = yj + d
-                        _rates(rate, uses_rate, mode, n, ytmp, v, prm, f1, g)
-                        for i in range(N):
-                            f2[i] = fy[i]
-                        dd = (yj + d) - yj
-                        evals += 1
-                    for i in range(N):
-                        J[i, j] = (f1[i] - f2[i]) / dd
-                if first == 1:
-                    for i in range(N):
-                        J[i, 0] = 0.0
-                evals += 1
-                jacobian_ok = True
-            fac = 1.0 / (hh * _GAMMA)
-            for i in range(N):
-                for j in range(N):
-                    E[i, j] = -J[i, j]
-                E[i, i] += fac
-            ok = _lu(E, piv, N)
-            if ok:
-                ih = 1.0 / hh
-                for i in range(N):
-                    k1[i] = fy[i]
-                _solve(E, piv, k1, N)
-                for i in range(N):
-                    ytmp[i] = y[i] + _A21 * k1[i]
-                _rates(rate, uses_rate, mode, n, ytmp, v, prm, k2, g)
-                for i in range(N):
-                    k2[i] += ih * _C21 * k1[i]
-                _solve(E, piv, k2, N)
-                for i in range(N):
-                    ytmp[i] = y[i] + _A31 * k1[i] + _A32 * k2[i]
-                _rates(rate, uses_rate, mode, n, ytmp, v, prm, k3, g)
-                for i in range(N):
-                    k3[i] += ih * (_C31 * k1[i] + _C32 * k2[i])
-                _solve(E, piv, k3, N)
-                for i in range(N):
-                    ytmp[i] = y[i] + _A41 * k1[i] + _A42 * k2[i] + _A43 * k3[i]
-                _rates(rate, uses_rate, mode, n, ytmp, v, prm, k4, g)
-                for i in range(N):
-                    k4[i] += ih * (_C41 * k1[i] + _C42 * k2[i] + _C43 * k3[i])
-                _solve(E, piv, k4, N)
-                for i in range(N):
-                    ytmp[i] = y[i] + _A51 * k1[i] + _A52 * k2[i] + _A53 * k3[i] + _A54 * k4[i]
-                _rates(rate, uses_rate, mode, n, ytmp, v, prm, k5, g)
-                for i in range(N):
-                    k5[i] += ih * (_C51 * k1[i] + _C52 * k2[i] + _C53 * k3[i] + _C54 * k4[i])
-                _solve(E, piv, k5, N)
-                for i in range(N):
-                    ytmp[i] += k5[i]
-                _rates(rate, uses_rate, mode, n, ytmp, v, prm, k6, g)
-                for i in range(N):
-                    k6[i] += ih * (
-                        _C61 * k1[i] + _C62 * k2[i] + _C63 * k3[i] + _C64 * k4[i] + _C65 * k5[i]
-                    )
-                _solve(E, piv, k6, N)
-                evals += 5
-                finite = True
-                for i in range(N):
-                    ynew[i] = ytmp[i] + k6[i]
-                    if not math.isfinite(ynew[i]):
-                        finite = False
-                err = _norm(N, n, mode, k6, y, ynew, rtol, atol) if finite else math.inf
+            if explicit:
+                if not fsal_ok:
+                    _rates(rate, uses_rate, mode, n, y, v, prm, KD[0], g)
+                    evals += 1
+                    fsal_ok = True
+                err = _dop853_step(
+                    rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, ystiff, g,
+                    rtol_dop, atol_dop,
+                )  # fmt: skip
+                evals += 12
+                exponent = -0.125
             else:
-                err = math.inf
+                err, e = _rodas_step(
+                    rate, uses_rate, mode, n, N, y, v, prm, hh, jacobian_ok, J, E, piv, fy,
+                    ytmp, f1, g, K, ynew, rtol, atol,
+                )  # fmt: skip
+                evals += e
+                jacobian_ok = True
+                exponent = -0.25
             if not math.isfinite(err):
                 bad += 1
                 rejected += 1
@@ -491,7 +642,7 @@ def integrate_one(
                 h = hh * 0.25
                 continue
             bad = 0
-            fac_new = min(_FAC_MAX, max(_FAC_MIN, _SAFETY * err**-0.25)) if err > 0 else _FAC_MAX
+            fac_new = min(_FAC_MAX, max(_FAC_MIN, _SAFETY * err**exponent)) if err > 0 else _FAC_MAX
             if err <= 1.0 or forced:
                 if forced:
                     n_forced += 1
@@ -499,20 +650,57 @@ def integrate_one(
                     run_forced = 0
                 t_new = t_end if last else t + hh
                 # samples in (t, t_new]: continuous output of the step
+                if isample < ns and ts[isample] <= t_new and explicit:
+                    _dop853_dense_setup(
+                        rate, uses_rate, mode, n, N, y, ynew, v, prm, hh, KD, F, ytmp, g
+                    )
+                    evals += 3
                 while isample < ns and ts[isample] <= t_new:
-                    s = (ts[isample] - t) / hh
-                    if s > 1.0:
-                        s = 1.0
-                    for i in range(N):
-                        c3 = (
-                            _D21 * k1[i] + _D22 * k2[i] + _D23 * k3[i] + _D24 * k4[i] + _D25 * k5[i]
-                        )
-                        c4 = (
-                            _D31 * k1[i] + _D32 * k2[i] + _D33 * k3[i] + _D34 * k4[i] + _D35 * k5[i]
-                        )
-                        ytmp[i] = y[i] * (1.0 - s) + s * (ynew[i] + (1.0 - s) * (c3 + s * c4))
-                    _record(mode, n, ytmp, v, prm, isample, out_mu, out_lnv, out_th, out_f)
+                    s = min((ts[isample] - t) / hh, 1.0)
+                    if explicit:
+                        _dop853_dense(s, N, y, F, yout)
+                    else:
+                        _rodas_dense(s, N, y, ynew, K, yout)
+                    _record(mode, n, yout, v, prm, isample, out_mu, out_lnv, out_th, out_f)
                     isample += 1
+                if explicit:
+                    # stiffness test (Hairer's DOP853): h lambda from two stages at t + h
+                    num = 0.0
+                    den = 0.0
+                    for i in range(N):
+                        num += (KD[12, i] - KD[11, i]) ** 2
+                        den += (ynew[i] - ystiff[i]) ** 2
+                    if den > 0.0 and hh * math.sqrt(num / den) > _DOP_STIFF:
+                        calm_count = 0
+                        stiff_count += 1
+                        if stiff_count >= _STIFF_STEPS and method == METHOD_AUTO:
+                            explicit = False
+                            switches += 1
+                            stiff_count = 0
+                    else:
+                        calm_count += 1
+                        if calm_count >= _CALM_STEPS:
+                            stiff_count = 0
+                    for i in range(N):
+                        KD[0, i] = KD[12, i]
+                elif method == METHOD_AUTO:
+                    # back to DOP853 once its stability would not limit this step size:
+                    # h ||J||_inf (a bound of the spectral radius) well inside its region
+                    norm_j = 0.0
+                    for i in range(N):
+                        row = 0.0
+                        for j in range(N):
+                            row += abs(J[i, j])
+                        norm_j = max(norm_j, row)
+                    if hh * norm_j < 0.5 * _DOP_STIFF:
+                        calm_count += 1
+                        if calm_count >= _STIFF_STEPS:
+                            explicit = True
+                            fsal_ok = False
+                            switches += 1
+                            calm_count = 0
+                    else:
+                        calm_count = 0
                 for i in range(N):
                     y[i] = ynew[i]
                 jacobian_ok = False
@@ -543,6 +731,7 @@ def integrate_one(
     counters[C_REJECTED] = rejected
     counters[C_EVALS] = evals
     counters[C_FORCED] = n_forced
+    counters[C_SWITCHES] = switches
     return status
 
 
@@ -559,6 +748,7 @@ def integrate_one(
         types.float64[::1],
         types.float64,
         types.float64,
+        types.int64,
         types.int64,
         types.float64[:, ::1],
         types.float64[:, ::1],
@@ -582,6 +772,7 @@ def integrate_batch(
     rtol,
     atol,
     max_steps,
+    method,
     out_mu,
     out_lnv,
     out_th,
@@ -599,7 +790,10 @@ def integrate_batch(
     ln theta; ``out_lnv``: ln v; ``out_f``: spring force over normal stress).
     """
     size = n + 2
-    work = np.zeros((14, size))
+    work = np.zeros((8, size))
+    K = np.zeros((6, size))
+    KD = np.zeros((16, size))
+    F = np.zeros((7, size))
     J = np.zeros((size, size))
     E = np.zeros((size, size))
     piv = np.zeros(size, np.int64)
@@ -624,12 +818,16 @@ def integrate_batch(
             rtol,
             atol,
             max_steps,
+            method,
             out_mu[r],
             out_lnv[r],
             out_th[r],
             out_f[r],
             counters[r],
             work,
+            K,
+            KD,
+            F,
             J,
             E,
             piv,

@@ -78,8 +78,9 @@ def test_simulate_writes_a_friction_record_and_a_plot(tmp_path, capsys):
     np.testing.assert_allclose(rows[:, 0], ref.t, rtol=1e-15)
     np.testing.assert_allclose(rows[:, 1], ref.load_point * 1e6, rtol=1e-14, atol=1e-12)
     np.testing.assert_allclose(rows[:, 2], ref.load_point_velocity * 1e6, rtol=1e-15)
-    # (the options' units round the parameters in the last digit: "20 um" is not 2e-5)
-    np.testing.assert_allclose(rows[:, 3], ref.mu, rtol=0, atol=1e-12)
+    # the options' units round the parameters in the last digit ("20 um" is not 2e-5),
+    # which changes the integrator's steps: both runs are within its tolerance
+    np.testing.assert_allclose(rows[:, 3], ref.mu, rtol=0, atol=1e-9)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -324,7 +324,7 @@ def test_stick_slip_with_mass_through_arrests_matches_radau():
     tr = simulate("prz", values, DriveHistory((725.0,), (vlp,)), ts, v_init=vi, rtol=1e-9)
     np.testing.assert_allclose(tr.spring, sol.y[2], rtol=0, atol=2e-8)
     np.testing.assert_allclose(tr.mu, mu(sol.y[0], sol.y[1]), rtol=0, atol=2e-8)
-    assert tr.forced_steps > 0
+    assert tr.method_switches > 0  # stiff phases on RODAS4, the rest on DOP853
 
 
 @pytest.mark.parametrize("law", ["aging", "nagata"])

@@ -173,9 +173,25 @@ def test_other_families_are_refused():
 
 def test_the_stiff_arrest_of_a_slider_with_mass_is_taken_at_the_resolution_of_time():
     """PRZ with a small mass: each slip event ends by an arrest in which ln v falls by
-    tens within less than the spacing of floating-point times; the run completes and
-    counts those steps."""
+    tens within less than the spacing of floating-point times; RODAS4 alone completes
+    the run and counts those steps."""
     values = {"a": 0.005, "b": 0.01, "Dc": 1e-5, "k": 300.0, "mass": 1e-4}
-    tr = simulate("prz", values, DriveHistory((725.0,), (1e-6,)), [0.0, 725.0],
-                  v_init=1.01e-6, rtol=1e-10)  # fmt: skip
+    drive = DriveHistory((725.0,), (1e-6,))
+    tr = simulate("prz", values, drive, [0.0, 725.0], v_init=1.01e-6, rtol=1e-10,
+                  method="rodas4")  # fmt: skip
     assert tr.forced_steps > 0 and math.isfinite(tr.mu[-1])
+
+
+def test_auto_switches_to_rodas4_where_the_problem_is_stiff():
+    """The inertial relaxation of v (rate a/(mass v) ~ 5e7 1/s here) makes DOP853 crawl;
+    'auto' detects it and switches, with the answer of RODAS4 alone."""
+    values = {"a": 0.005, "b": 0.01, "Dc": 1e-5, "k": 300.0, "mass": 1e-4}
+    drive = DriveHistory((725.0,), (1e-6,))
+    t = [0.0, 700.0, 725.0]
+    auto = simulate("prz", values, drive, t, v_init=1.01e-6, rtol=1e-9)
+    rodas = simulate("prz", values, drive, t, v_init=1.01e-6, rtol=1e-9, method="rodas4")
+    assert auto.method_switches > 0
+    np.testing.assert_allclose(auto.mu, rodas.mu, rtol=0, atol=1e-8)
+    # a non-stiff velocity step stays with DOP853
+    step = simulate("aging", law_values("aging"), DriveHistory((10.0, 30.0), (1e-6, 1e-5)))
+    assert step.method_switches == 0
