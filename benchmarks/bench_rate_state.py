@@ -67,7 +67,9 @@ def workloads(quick: bool):
 def _rsf_rhs(w, t, edges, velocities):
     mu0, a, b, dc, k, v0 = (PARAMS[n] for n in ("mu0", "a", "b", "Dc", "k", "v0"))
     mu, th = w
-    v = v0 * math.exp((mu - mu0 - b * math.log(v0 * th / dc)) / a)
+    # rsfmodel's math.exp raises OverflowError on LSODA's trial steps of the 10^4 s hold;
+    # clipping the exponent lets LSODA reject those steps instead
+    v = v0 * math.exp(min((mu - mu0 - b * math.log(v0 * th / dc)) / a, 700.0))
     i = bisect.bisect_right(edges, t) - 1  # LSODA steps a little past the last sample
     vlp = velocities[min(max(i, 0), len(velocities) - 1)]
     return [k * (vlp - v), 1.0 - v * th / dc]

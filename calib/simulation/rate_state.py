@@ -283,8 +283,14 @@ class ForwardModel:
         self._low = np.array([[s.bounds[0]] for s in self.law.specs])
         self._high = np.array([[s.bounds[1]] for s in self.law.specs])
         self._names_no_k = [name != "k" for name in self._names]
-        self._b_names = [self.law.state_name("b", i) for i in range(self.law.states)]
-        self._dc_names = [self.law.state_name("Dc", i) for i in range(self.law.states)]
+        states = range(self.law.states)
+        self._b_rows = [self._names.index(self.law.state_name("b", i)) for i in states]
+        self._dc_rows = [self._names.index(self.law.state_name("Dc", i)) for i in states]
+        # the family's own state_extra (0) and theta_ss (s Dc/v) are computed in one go
+        self._own_extra = type(self.law).state_extra is not RateStateLaw.state_extra
+        self._own_steady_state = (
+            type(self.law).steady_state_theta is not RateStateLaw.steady_state_theta
+        )
         self._combination = (
             type(self.law).invalid_combination is not RateStateLaw.invalid_combination
         )
@@ -313,6 +319,7 @@ class ForwardModel:
         )
         n = law.states
         params = np.empty((n_sets, _k.P_STATES + _k.PER_STATE * n))
+        per_state = params[:, _k.P_STATES :].reshape(n_sets, n, _k.PER_STATE)
         y0 = np.zeros((n_sets, n + 2))
         with np.errstate(divide="ignore", invalid="ignore"):
             lnv0 = np.log(arr["v0"])
@@ -324,24 +331,31 @@ class ForwardModel:
             params[:, _k.P_ETA] = arr["eta"]
             params[:, _k.P_MASS] = 0.0 if self.imposed_velocity else arr["mass"]
             y0[:, 0] = lnvi
-            # mu_ss at v_init as the kernel computes mu (same terms, same order)
-            mu = arr["mu0"] + arr["a"] * (lnvi - lnv0)
-            for i in range(n):
-                j = _k.P_STATES + _k.PER_STATE * i
-                b = arr[self._b_names[i]]
-                dc = arr[self._dc_names[i]]
-                c = np.log(arr["v0"] / (law.theta_scale * dc))
-                params[:, j + _k.S_B] = b
-                params[:, j + _k.S_DC] = dc
-                params[:, j + _k.S_EXTRA] = law.state_extra(arr, i)
-                params[:, j + _k.S_C] = c
-                y0[:, 1 + i] = np.log(law.steady_state_theta(arr, v_init, i))
-                mu = mu + b * (y0[:, 1 + i] + c)
+            b = block[self._b_rows]  # (states, sets)
+            dc = block[self._dc_rows]
+            c = lnv0 - np.log(law.theta_scale * dc)
+            per_state[:, :, _k.S_B] = b.T
+            per_state[:, :, _k.S_DC] = dc.T
+            per_state[:, :, _k.S_C] = c.T
+            if self._own_extra:
+                per_state[:, :, _k.S_EXTRA] = np.array(
+                    [np.broadcast_to(law.state_extra(arr, i), (n_sets,)) for i in range(n)]
+                ).T
+            else:
+                per_state[:, :, _k.S_EXTRA] = 0.0
+            if self._own_steady_state:
+                lnth = np.log(np.array([law.steady_state_theta(arr, v_init, i) for i in range(n)]))
+            else:
+                lnth = np.log(law.theta_scale * dc) - lnvi
+            y0[:, 1 : n + 1] = lnth.T
+            # mu_ss at v_init as the kernel computes mu (the same terms)
+            mu = arr["mu0"] + arr["a"] * (lnvi - lnv0) + np.sum(b * (lnth + c), axis=0)
             spring = mu + arr["eta"] * v_init
             y0[:, n + 1] = spring
-        bad = np.any(~((block >= self._low) & (block <= self._high)), axis=0)
+        inside = (block >= self._low) & (block <= self._high)
         if self.imposed_velocity:
-            bad = np.any(~((block >= self._low) & (block <= self._high))[self._names_no_k], axis=0)
+            inside = inside[self._names_no_k]  # k is infinite, on purpose
+        bad = ~np.all(inside, axis=0)
         if self._combination:
             extra = law.invalid_combination(arr)
             if extra is not None:

@@ -15,13 +15,27 @@ G_i(D) (quasi-static: alpha = a k (v_lp - v)/(a + eta v), beta = eta v/(a + eta 
 inertial: alpha = a d ln v/dt, beta = 1; imposed: alpha = 0, beta = 1); it is found
 by secant steps, exact after one for a rate affine in D.
 
-The integrator is RODAS4 (Hairer & Wanner, Solving ODEs II, section IV.7; the
-coefficients of their code rodas.f): a stiffly accurate, L-stable Rosenbrock method of
-order 4 with an embedded order-3 error estimate and a continuous output of order 3.
-The Jacobian is by forward differences. Integration runs
-segment by segment of the piecewise-constant load-point velocity, with the last step
-of each segment ending exactly on its boundary, so that no stage straddles a change
-of v_lp; samples inside a step come from the continuous output.
+Two integrators, both error-controlled, switched automatically (``method='auto'``, the
+default, as LSODA switches Adams and BDF):
+
+* DOP853 (Hairer, Norsett & Wanner, Solving ODEs I, II.10; scipy's coefficients), an
+  explicit Runge-Kutta pair of order 8 with a continuous output of order 7, where the
+  problem is not stiff: velocity steps and holds of lab records take tens to hundreds
+  of steps at rtol 1e-12 (RODAS4 alone took 4806 on rsfmodel's velocity step);
+* RODAS4 (Hairer & Wanner, Solving ODEs II, IV.7; the coefficients of their rodas.f), a
+  stiffly accurate, L-stable Rosenbrock method of order 4 with an embedded order-3
+  error estimate and a continuous output of order 3, where it is: the inertial
+  relaxation of a slider with mass (rate a/(mass v)), fast slip events, arrests. Its
+  Jacobian is by forward differences.
+
+DOP853 hands over to RODAS4 after 15 steps whose h lambda, estimated from two stages at
+t + h (Hairer's stiffness test), exceeds 3 (6 steps below it reset the count); RODAS4
+hands back after 15 steps in a row with h ||J||_inf < 1.5. DOP853 runs at rtol/100:
+its steps are far more accurate than its estimate, but its continuous output was up to
+30 rtol off between long steps. Integration runs segment by segment of the piecewise-constant
+load-point velocity, with the last step of each segment ending exactly on its
+boundary, so that no stage straddles a change of v_lp; samples inside a step come from
+the continuous output of the method that took it.
 
 Error control: the log components are controlled in absolute terms (that is, v and
 theta relatively) to ``rtol``; f to ``atol + rtol |f|``.
