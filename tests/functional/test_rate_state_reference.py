@@ -339,3 +339,33 @@ def test_the_error_follows_the_tolerance(law):
         tr = simulate(law, values, STEP, ts, rtol=rtol)
         err = max(np.max(np.abs(tr.v / v - 1)), np.max(np.abs(tr.theta[0] / th[0] - 1)))
         assert err < 5 * rtol, (rtol, err)
+
+
+def test_nagata_with_radiation_damping_matches_its_explicit_form():
+    """With damping the friction rate D and the state rates are coupled; for Nagata's
+    law (affine in D) the coupling solves by hand: D (1 + c + a/(eta v)) =
+    a k (v_lp - v)/(eta v) + b (1/theta - v/Dc), then dv/dt = (k (v_lp - v) - D)/eta.
+    The engine solves it numerically (secant steps) for any law."""
+    mu0, a, b, dc, k, c, eta = 0.6, 0.005, 0.01, 1e-5, 1e3, 1.2, 300.0
+
+    def rhs(t, y, vlp):
+        v, th = y
+        D = (a * k * (vlp - v) / (eta * v) + b * (1 / th - v / dc)) / (1 + c + a / (eta * v))
+        return [(k * (vlp - v) - D) / eta, 1 - v * th / dc - (c / b) * th * D]
+
+    ts = np.linspace(0.0, 40.0, 81)
+    y = [1e-6, dc / 1e-6]
+    rows = []
+    for (t0, t1), vlp in zip(((0.0, 10.0), (10.0, 40.0)), (1e-6, 1e-5), strict=True):
+        sel = ts[(ts >= t0) & ((ts < t1) | (t1 == 40.0))]
+        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-12, atol=1e-20,
+                        dense_output=True, args=(vlp,))  # fmt: skip
+        rows += [sol.sol(tt) for tt in sel]
+        y = sol.y[:, -1]
+    v, th = np.array(rows).T
+    mu = mu0 + a * np.log(v / 1e-6) + b * np.log(1e-6 * th / dc)
+    values = {"mu0": mu0, "a": a, "b": b, "Dc": dc, "k": k, "c": c, "eta": eta}
+    tr = simulate("nagata", values, STEP, ts, rtol=1e-11)
+    assert np.ptp(tr.v) > 1e-6  # a real transient, with eta v comparable to a
+    assert np.max(np.abs(tr.mu - mu)) < 1e-9
+    assert np.max(np.abs(tr.theta[0] / th - 1)) < 1e-8
