@@ -135,7 +135,7 @@ def run(quick: bool) -> list[Ratio]:
             t_odeint = t_calib = math.inf
             args = (drive, t, v_init)
             for _ in range(rounds):
-                t_odeint = min(t_odeint, best_time(lambda a=args, o=otol: odeint_run(*a, o), 1))
+                t_odeint = min(t_odeint, best_time(lambda a=args, o=otol: odeint_run(*a, o), 2))
                 t_calib = min(t_calib, best_time(lambda a=args, c=ctol: calib_run(*a, c), 5))
             # one forward run inside a likelihood: a batch of parameter sets
             model = ForwardModel("aging", drive, t, rtol=ctol)
@@ -152,7 +152,8 @@ def run(quick: bool) -> list[Ratio]:
                 + ("" if matched else " (no calib tolerance reached odeint's error)")
                 + f"\n      one forward run: {t_calib * 1e3:.3g} ms (simulate), "
                 f"{per_set * 1e6:.4g} us per set in a batch of {n_sets} "
-                f"({int(res.steps.mean())} steps); 10^5 runs: {1e5 * per_set:.3g} s"
+                f"({int(res.steps.mean())} steps, {t_odeint / per_set:.1f}x odeint); "
+                f"10^5 runs: {1e5 * per_set:.3g} s"
                 + f"\n      {load_before} at the start, {load_note()} now"
             )
             out.append(
