@@ -25,7 +25,7 @@ class HeaderValue:
     raw : str
         The value text as written (e.g. ``"100 +- 5 mN"``).
     value : float or str
-        SI value for the keys of :data:`calib.io.formats.HEADER_QUANTITIES`, else the text.
+        SI value for the keys of :func:`calib.io.formats.header_quantities`, else the text.
     error : float or None
         SI error (the ``+-`` part), ``None`` when none is written or the value is text.
     unit : str or None

@@ -24,7 +24,7 @@ import numpy as np
 
 from calib.atomic import atomic_open
 from calib.errors import InputError
-from calib.io.formats import COLUMNS, DIRECTIONS, HEADER_QUANTITIES
+from calib.io.formats import COLUMNS, DIRECTIONS, header_quantities
 from calib.units import SI_UNITS, parse_value_with_error, unit_factor
 
 _KEY_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -43,6 +43,7 @@ def _header_lines(
     comments: Iterable[str],
 ) -> list[str]:
     lines = [f"# kind = {kind}"]
+    quantities = header_quantities(kind)
     for text in comments:
         text = str(text)
         if "\n" in text or "\r" in text:
@@ -71,15 +72,15 @@ def _header_lines(
         if not isinstance(value, str):
             if not math.isfinite(value):
                 raise InputError(f"header: {key} = {value!r} is not finite")
-            quantity = HEADER_QUANTITIES.get(key)
+            quantity = quantities.get(key)
             unit = SI_UNITS[quantity] if quantity else ""
             value = f"{float(value)!r} {unit}".rstrip()
         value = value.strip()
         if not value or "\n" in value or "\r" in value:
             raise InputError(f"header: {key} = {value!r}; expected a non-empty, one-line value")
-        if key in HEADER_QUANTITIES:
+        if key in quantities:
             # a value the loader could not read back must fail here, not later
-            parse_value_with_error(value, HEADER_QUANTITIES[key], name=f"header: {key}")
+            parse_value_with_error(value, quantities[key], name=f"header: {key}")
         lines.append(f"# {key} = {value}")
     return lines
 
@@ -401,6 +402,61 @@ def write_trace(
     return _write_table(path, head, cols, {}, delimiter, digits)
 
 
+def write_friction_record(
+    path: str | PathLike,
+    t,
+    load_point_displacement,
+    mu,
+    *,
+    load_point_velocity=None,
+    header: Mapping[str, str | float] | None = None,
+    units: Mapping[str, str] | None = None,
+    comments: Iterable[str] = (),
+    delimiter: str = ",",
+    digits: Mapping[str, int] | None = None,
+) -> Path:
+    """Write a friction record (velocity steps, slide-hold-slide).
+
+    Parameters
+    ----------
+    path : str or path-like
+    t : array_like
+        Time, s (strictly increasing).
+    load_point_displacement : array_like
+        Load-point displacement, m.
+    mu : array_like
+        Friction coefficient.
+    load_point_velocity : array_like, optional
+        Load-point velocity, m/s (no column when omitted).
+    header, units, comments, delimiter, digits
+        As for :func:`write_vc_table` (e.g. ``units={"load_point_displacement": "um"}``;
+        header values may carry units, ``{"k": "0.001 1/um"}``).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    units = _check_units(units)
+    _check_delimiter(delimiter)
+    t_col = _column("t", t, None, units)
+    n = len(t_col[0])
+    if n > 1 and not (np.diff(t_col[0]) > 0).all():
+        i = int(np.flatnonzero(~(np.diff(t_col[0]) > 0))[0]) + 1
+        now, before = float(t_col[0][i]), float(t_col[0][i - 1])
+        raise InputError(f"t: must increase, got {now!r} at index {i} after {before!r}")
+    cols = {
+        "t": t_col,
+        "load_point_displacement": _column(
+            "load_point_displacement", load_point_displacement, n, units
+        ),
+    }
+    if load_point_velocity is not None:
+        cols["load_point_velocity"] = _column("load_point_velocity", load_point_velocity, n, units)
+    cols["mu"] = _column("mu", mu, n, units)
+    head = _header_lines("friction_record", header, {}, comments)
+    return _write_table(path, head, cols, {}, delimiter, digits)
+
+
 def _check_delimiter(delimiter: str) -> None:
     if delimiter not in (",", ";", "\t"):
         raise InputError(f"delimiter: {delimiter!r}; expected ',', ';' or a tab")
@@ -420,7 +476,7 @@ def _write_table(path, head, cols, text, delimiter, digits=None) -> Path:
     digits = _check_digits(digits)
     names, columns = [], []
     for name, (arr, unit, scale, offset) in cols.items():
-        names.append(f"{name} [{unit}]")
+        names.append(f"{name} [{unit}]" if unit else name)
         columns.append(("num", (arr, scale, offset, digits.get(name))))
     for name, values in text.items():
         names.append(name)
