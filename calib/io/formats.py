@@ -185,6 +185,14 @@ def header_quantities(kind: str | None) -> dict[str, str]:
     return out
 
 
+def any_header_keys() -> set[str]:
+    """Every header key that is known in a file of some kind (before its kind is known)."""
+    out: set[str] = set()
+    for kind in (None, *KIND_OBSERVABLES):
+        out |= known_header_keys(kind)
+    return out
+
+
 def known_header_keys(kind: str | None) -> set[str]:
     """Every header key that is not 'unknown' in a file of ``kind``."""
     return set(header_quantities(kind)) | set(HEADER_TEXT_KEYS) | set(PROVENANCE_KEYS)

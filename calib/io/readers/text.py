@@ -56,6 +56,7 @@ from calib.io.formats import (
     OPTIONAL,
     RECORD_ALIASES,
     REQUIRED,
+    any_header_keys,
     guess_kind,
     header_quantities,
     known_header_keys,
@@ -503,7 +504,7 @@ class TextReader:
             self.comments.append(stripped[1:].strip())
             return
         key, sep, raw = m.group(1), m.group(2), m.group(3).strip()
-        if sep == ":" and key not in known_header_keys("friction_record"):
+        if sep == ":" and key not in any_header_keys():
             # '# Note: ...' is a comment; '# T: 17 degC' probably meant a header
             self.comments.append(stripped[1:].strip())
             physical = set(header_quantities(None)) | set(header_quantities("friction_record"))
