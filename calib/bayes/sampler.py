@@ -7,7 +7,8 @@ and a log-likelihood callable. The target is the power posterior
 
 (``beta = 1`` is the posterior; other values are the rungs of thermodynamic
 integration). A run stops when the chain is longer than ``n_tau`` integrated
-autocorrelation times and the estimates of those times have settled, or when
+autocorrelation times and the estimates of those times have settled (to within a
+tolerance that grows with the chain's margin over ``n_tau``), or when
 the step cap is reached (then ``converged`` is False and the message says why).
 
 Chains are kept in memory and mirrored to an emcee HDF5 file (one named group
@@ -364,7 +365,9 @@ def sample_posterior(
         Required chain length in units of the largest autocorrelation time.
     tau_rtol : float
         Required relative change of every autocorrelation time between two
-        consecutive checks.
+        consecutive checks, for a chain just ``n_tau`` times long; a chain m times
+        longer than that is allowed m times the change (the estimate of tau would
+        have to be m times too small for the chain to fall short).
     ball_scale : float
         Relative size of the starting ball.
     backend_path : str or path, optional
@@ -495,12 +498,16 @@ def sample_posterior(
                 if previous_tau is None:
                     previous_tau = _autocorr(chain[: n - check_every])
                 change = np.max(np.abs(tau - previous_tau) / tau)
-                long_enough = n > n_tau * np.max(tau)
-                if long_enough and change < tau_rtol:
+                margin = n / (n_tau * np.max(tau))
+                long_enough = margin > 1.0
+                # a chain m times the required length tolerates an m times larger wobble
+                # of tau: tau would have to grow m-fold to bring the requirement back
+                allowed = tau_rtol * max(1.0, margin)
+                if long_enough and change < allowed:
                     converged = True
                     message = (
                         f"converged after {n} steps: chain = {n / np.max(tau):.0f} x max tau "
-                        f"(> {n_tau:g}), tau changed by {change:.2%} (< {tau_rtol:.0%})"
+                        f"(> {n_tau:g}), tau changed by {change:.2%} (< {allowed:.2%})"
                     )
                     break
                 previous_tau = tau
@@ -510,7 +517,7 @@ def sample_posterior(
                         reasons.append(
                             f"chain = {n / np.max(tau):.1f} x max tau, {n_tau:g} required"
                         )
-                    if not change < tau_rtol:
+                    if not change < tau_rtol * max(1.0, margin):
                         reasons.append(f"tau still changing by {change:.1%} between checks")
                     message = (
                         f"not converged: step cap max_steps={max_steps} hit ({'; '.join(reasons)})"
