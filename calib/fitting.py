@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -46,6 +46,7 @@ from calib.results import (
     ModelResult,
     PosteriorParameter,
     StageFit,
+    StepRecord,
     StopStartEstimate,
     ThermodynamicEvidence,
     ValueWithError,
@@ -55,6 +56,11 @@ from calib.results import (
 log = logging.getLogger(__name__)
 
 SUMMARY_NAME = "summary.json"
+
+
+def record_name(i: int) -> str:
+    """The file of the i-th (from 1) friction-record window's curves in the output."""
+    return f"record_{i}.csv"
 
 
 def chains_name(key: str) -> str:
@@ -91,6 +97,27 @@ class FitSettings(BaseModel):
         Continue an interrupted run from its HDF5 chains.
     posterior : bool
         Run the Bayesian stage (posteriors, evidence); estimators only if False.
+    states : tuple of int
+        Numbers of state variables of the laws that have several (each is its own law:
+        ``aging`` and ``aging-2sv``).
+    free : tuple of str
+        Header parameters to estimate as well (e.g. ``k``, a machine stiffness the
+        record's header does not state).
+    steps, joint : tuple of int or None, bool
+        Friction records: which velocity steps to fit one by one (None: all), and
+        whether to fit the whole record in one simulation with shared parameters. With
+        several steps the posterior is that of the whole record.
+    trend : {'none', 'linear'}
+        Friction records: fit a linear trend of mu in load-point displacement.
+    noise : {'auto', 'white', 'ar1'}
+        Friction records' noise model ('auto': AR(1) when the least-squares residuals'
+        lag-1 autocorrelation says so).
+    evidence : {'auto', 'ladder', 'importance'}
+        How ln Z is computed: the thermodynamic-integration ladder (with stepping
+        stones), or importance sampling from proposals fitted to the posterior
+        ensembles (:mod:`calib.bayes.importance`). 'auto': importance sampling when an
+        observable simulates at every evaluation (a ladder would cost ~20 posteriors),
+        the ladder otherwise.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", arbitrary_types_allowed=True)
@@ -108,6 +135,13 @@ class FitSettings(BaseModel):
     scheduler: str | None = None
     resume: bool = False
     posterior: bool = True
+    states: tuple[int, ...] = (1,)
+    free: tuple[str, ...] = ()
+    steps: tuple[int, ...] | None = None
+    joint: bool = False
+    trend: Literal["none", "linear"] = "none"
+    noise: Literal["auto", "white", "ar1"] = "auto"
+    evidence: Literal["auto", "ladder", "importance"] = "auto"
 
     @field_validator("models")
     @classmethod
@@ -117,6 +151,13 @@ class FitSettings(BaseModel):
         if not value:
             raise ValueError("give at least one law")
         return tuple(get_law(v).key for v in value)
+
+    @field_validator("states")
+    @classmethod
+    def _valid_states(cls, value):
+        if not value or any(n < 1 for n in value):
+            raise ValueError(f"states must be whole numbers >= 1, got {value!r}")
+        return tuple(dict.fromkeys(value))
 
     @field_validator("priors")
     @classmethod
@@ -146,12 +187,17 @@ class _Data:
     vc: Any = None
     stop_tables: list = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: per record: the windows fitted one by one by least squares (velocity steps)
+    step_windows: list = field(default_factory=list)
 
 
-def _observables(experiment, out: Path | None) -> _Data:
-    """Observables from the loaded data sets (traces first reduced to tables)."""
+def _observables(experiment, out: Path | None, settings: FitSettings | None = None) -> _Data:
+    """Observables from the loaded data sets (traces first reduced to tables; friction
+    records cut into windows: one per step, and the window the posterior fits)."""
     from calib.observables import CriticalVelocities, StopStartSpikes
+    from calib.observables.friction_record import record_windows
 
+    settings = settings or FitSettings()
     data = _Data(experiment, notes=list(experiment.warnings))
     vc_tables = list(experiment.vc_tables)
     stop_tables = list(experiment.stop_start_tables)
@@ -174,8 +220,22 @@ def _observables(experiment, out: Path | None) -> _Data:
             data.observables.append(StopStartSpikes.from_table(table))
         except ValueError as exc:
             data.notes.append(f"{table.path}: {exc}; not in the posterior")
+    for record in getattr(experiment, "friction_records", ()):
+        trend = settings.trend == "linear"
+        steps = "all" if settings.steps is None else settings.steps
+        windows = record_windows(record, steps=steps, trend=trend, joint=settings.joint)
+        main = windows
+        if len(windows) > 1:
+            main = record_windows(record, trend=trend, joint=True)
+            data.notes.append(
+                f"{record.path}: {len(windows)} steps, each fitted by least squares; the "
+                "posterior and evidence are those of the whole record (shared parameters)"
+            )
+        data.step_windows.append(windows if len(windows) > 1 else [])
+        data.observables.extend(main)
     if not data.observables and not data.stop_tables:
-        raise CalibError("no critical-velocity or stop-start data among the files")
+        raise CalibError("no friction data among the files (critical velocities, stop-start "
+                         "tables, traces, friction records)")
     return data
 
 
@@ -230,6 +290,18 @@ def _trace_features(traces, out: Path | None, notes: list[str]):
         if not feats.transitions and not feats.stop_spikes:
             notes.append(f"{trace.path}: no transition and no stop found in the trace")
     return vc, stops
+
+
+def _with_states(keys, settings: FitSettings) -> tuple[str, ...]:
+    """Law keys with every number of state variables asked for (laws that have them)."""
+    out = []
+    for key in keys:
+        law = get_law(key)
+        if hasattr(law, "with_states"):
+            out += [law.with_states(n).key for n in settings.states]
+        else:
+            out.append(law.key)
+    return tuple(dict.fromkeys(out))
 
 
 def default_models(observables) -> tuple[str, ...]:
@@ -299,6 +371,10 @@ class _Run:
     samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     predictive: dict[str, np.ndarray] = field(default_factory=dict)
     stop_start_curves: dict[str, np.ndarray] = field(default_factory=dict)
+    steps: list[StepRecord] = field(default_factory=list)
+    #: per friction-record window of the posterior: its columns (data, and per law the
+    #: best fit, residuals and band), written to record_<i>.csv
+    records: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
 
     def warn(self, message: str) -> None:
         if message not in self.warnings:
@@ -321,6 +397,7 @@ class _Run:
             stop_start=list(self.stop_start),
             models=dict(self.models),
             bayes_factors=dict(self.bayes_factors),
+            steps=list(self.steps),
             posterior_samples=dict(self.samples),
         )
 
@@ -332,6 +409,8 @@ class _Run:
 
         if self.predictive:
             write_columns(self.out / "predictive.csv", self.predictive)
+        for i, cols in self.records.items():
+            write_columns(self.out / record_name(i), cols)
         if self.stop_start_curves:
             write_columns(self.out / "stop_start_fit.csv", self.stop_start_curves)
         atomic_write_text(self.out / SUMMARY_NAME, self.result().to_json())
@@ -380,15 +459,15 @@ def fit(
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
     run = _Run(settings, command, out)
-    data = _observables(experiment, out)
+    data = _observables(experiment, out, settings)
     for note in data.notes:
         run.warn(note)
-    run.laws = settings.models or default_models(data.observables)
+    run.laws = _with_states(settings.models or default_models(data.observables), settings)
     run.files = _file_records(experiment, out)
     run.save()
     problems = _problems(run, data)
     with _fft_workers(settings.workers):
-        if data.vc is not None:
+        if any(o.name != "stop_start" or o.has_closed_form for o in data.observables):
             _estimate(run, data, problems)
             run.save()
         if data.stop_tables:
@@ -499,6 +578,7 @@ def _problems(run: _Run, data: _Data) -> dict[str, Problem]:
             header,
             {k: v for k, v in run.settings.priors.items() if k in names},
             {k: v for k, v in run.settings.fixed.items() if k in names},
+            free=frozenset(n for n in run.settings.free if n in names),
         )
     return problems
 
@@ -514,39 +594,223 @@ def _least_squares_problem(problem: Problem, stage: str) -> Problem:
 
 
 def _estimate(run: _Run, data: _Data, problems: dict[str, Problem]) -> None:
-    from calib.estimators import fit_least_squares, fit_power_law
+    """Least squares per law: the closed forms (where the observables have them), then the
+    simulation; the steps of friction records one by one; then the noise model of the
+    records from the residuals, and the power law of V_c(k)."""
+    from dataclasses import replace
+
+    from calib.estimators import fit_power_law
 
     fits = {}
     for key, problem in problems.items():
-        analytic_p = _least_squares_problem(problem, "analytic")
-        simulation_p = _least_squares_problem(problem, "simulation")
+        stages = _least_squares(key, problem)
+        simulation = stages["simulation"]
+        check = _emulator_check(_least_squares_problem(problem, "simulation"), simulation)
+        if check is not None:
+            simulation = stages["simulation"] = replace(simulation, emulator_check=check)
+        stages |= _step_fits(key, problem, data, run.settings.noise)
+        fits[key] = (_least_squares_problem(problem, "simulation"), simulation)
+        shift = {}
+        if "analytic" in stages:
+            shift = {
+                name: simulation[name].value / stages["analytic"][name].value - 1.0
+                for name in simulation.parameters
+            }
+        run.estimates[key] = LawEstimates(stages, shift)
+        for fit in stages.values():
+            for flag in fit.flagged:
+                run.warn(f"law {key}: {flag}")
+    _choose_noise_models(run, problems)
+    run.steps = _step_table(run, data, problems)
+    if data.vc is not None:
+        try:
+            run.power_law = fit_power_law(data.vc, fits=fits)
+        except CalibError as exc:
+            run.warn(f"power law not fitted: {exc}")
+
+
+def _least_squares(key: str, problem: Problem) -> dict[str, StageFit]:
+    """The closed-form stage (when every observable has one) and the simulation stage."""
+    from calib.estimators import fit_least_squares
+
+    simulation_p = _least_squares_problem(problem, "simulation")
+    stages = {}
+    start = None
+    if all(o.has_closed_form for o in simulation_p.observables):
         log.info("law %s: closed-form fit", key)
-        analytic = fit_least_squares(analytic_p)
-        log.info("law %s: simulation-refined fit", key)
-        simulation = fit_least_squares(simulation_p, start=analytic.x)
-        # the refined fit may also sit elsewhere: try its own grid of starts too
+        stages["analytic"] = fit_least_squares(_least_squares_problem(problem, "analytic"))
+        start = stages["analytic"].x
+    log.info("law %s: least squares on the simulation", key)
+    if start is not None:
+        simulation = fit_least_squares(simulation_p, start=start)
+        # the refined fit may also sit elsewhere: try its own search for starts too
         alt = fit_least_squares(simulation_p, profile=False)
         if alt.chi2 < simulation.chi2 - 1e-6:
             simulation = fit_least_squares(simulation_p, start=alt.x)
-        check = _emulator_check(simulation_p, simulation)
-        if check is not None:
-            from dataclasses import replace
+    else:
+        simulation = fit_least_squares(simulation_p)
+    stages["simulation"] = simulation
+    return stages
 
-            simulation = replace(simulation, emulator_check=check)
-        fits[key] = (simulation_p, simulation)
-        run.estimates[key] = LawEstimates(
-            {"analytic": analytic, "simulation": simulation},
-            {
-                name: simulation[name].value / analytic[name].value - 1.0
-                for name in simulation.parameters
-            },
+
+def _step_fits(key: str, problem: Problem, data: _Data, requested: str) -> dict[str, StageFit]:
+    """Each velocity step of a friction record fitted on its own (the step table); the
+    standard errors allow for correlated residuals as the whole record's do."""
+    from dataclasses import replace
+
+    from calib.estimators import fit_least_squares
+
+    out = {}
+    if not problem.law.supports("friction_record"):
+        return out
+    for windows in data.step_windows:
+        for w in windows:
+            log.info("law %s: least squares, %s", key, w.window)
+            step_p = problem.with_observables([w]).with_stage("simulation")
+            fit = fit_least_squares(step_p)
+            chosen = _noise_choice(step_p, fit, requested)
+            if chosen.noise_model == "ar1":
+                fit = _inflated(step_p, fit, chosen.residual_correlation)
+            name = f"{w.path}: {w.window}" if len(data.step_windows) > 1 else w.window
+            out[name] = replace(fit, stage=w.window)
+    return out
+
+
+def _step_table(run: _Run, data: _Data, problems: dict[str, Problem]) -> list[StepRecord]:
+    """The steps and holds of the friction records with each law's velocity dependence
+    of steady friction across each step, from its own least-squares fit (a record of one
+    step: the main fit)."""
+    first = next(iter(problems.values()), None)
+    if first is None:
+        return []
+    singles = [o for o in first.observables if o.name == "friction_record" and o.kind != "record"]
+    entries = [(w, w.window if len(data.step_windows) == 1 else f"{w.path}: {w.window}")
+               for windows in data.step_windows for w in windows]
+    entries += [(w, "simulation") for w in singles if not any(data.step_windows)]
+    rows = []
+    for w, stage in entries:
+        per_law = {}
+        for key, problem in problems.items():
+            est = run.estimates.get(key)
+            fit = est.stages.get(stage) if est is not None else None
+            if fit is None or w.kind == "hold":
+                continue
+            dep = _velocity_dependence(problem.law, fit, w.v_init, w.v_after)
+            if dep is not None:
+                per_law[key] = dep
+        rows.append(StepRecord(w.path, w.window, w.kind, float(w.v_init), float(w.v_after),
+                               float(w.t_change), float(w.duration), per_law))
+    return rows
+
+
+def _velocity_dependence(law, fit: StageFit, v1: float, v2: float) -> ValueWithError | None:
+    """(mu_ss(v2) - mu_ss(v1)) / ln(v2/v1) at the fit, with its error by the delta
+    method over the fit's covariance (standard errors and correlations)."""
+    names = list(fit.parameters)
+    if not (v1 > 0 and v2 > 0 and v1 != v2):
+        return None
+    base = {n: e.value for n, e in fit.parameters.items()}
+
+    def dependence(values):
+        full = {**law.defaults(), **values}
+        return float((law.steady_friction(full, v2) - law.steady_friction(full, v1))
+                     / math.log(v2 / v1))
+
+    value = dependence(base)
+    grad = np.zeros(len(names))
+    for i, n in enumerate(names):
+        h = 1e-6 * (abs(base[n]) or 1.0)
+        up, down = dict(base), dict(base)
+        up[n] += h
+        down[n] -= h
+        grad[i] = (dependence(up) - dependence(down)) / (2 * h)
+    sd = np.array([fit.parameters[n].stderr for n in names])
+    corr = np.eye(len(names))
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            if i != j:
+                corr[i, j] = fit.correlations.get(f"{a}:{b}", fit.correlations.get(f"{b}:{a}", 0.0))
+    cov = corr * np.outer(sd, sd)
+    err = float(math.sqrt(max(grad @ cov @ grad, 0.0))) if np.all(np.isfinite(sd)) else math.nan
+    return ValueWithError(value, err)
+
+
+def _noise_choice(problem: Problem, fit: StageFit, requested: str):
+    """The problem's (one) friction-record window with its noise model chosen from the
+    residuals of ``fit``."""
+    from calib.estimators import _LeastSquares
+
+    ls = _LeastSquares(_least_squares_problem(problem, "simulation"))
+    values = ls.values(np.array([fit.x]))
+    window = problem.observables[0]
+    r, _, _ = window.residuals(problem.law, values, "simulation")
+    return window.with_noise_model(r[0], requested)
+
+
+def _inflated(problem: Problem, fit: StageFit, rho: float) -> StageFit:
+    """Least-squares errors for AR(1) residuals of lag-1 correlation rho: the standard
+    errors times sqrt((1 + rho)/(1 - rho)) (the variance of the mean of an AR(1)
+    series), and the 95 % intervals widened about the estimate by the same factor (in
+    log10 for a log-scale parameter). The estimates stay ordinary least squares."""
+    from dataclasses import replace
+
+    if not rho > 0:
+        return fit
+    factor = math.sqrt((1 + rho) / (1 - rho))
+    scales = {c.spec.name: c.spec.scale for c in problem.coordinates}
+    params = {}
+    for name, e in fit.parameters.items():
+        lo, hi = e.ci95
+        if scales.get(name) == "log" and e.value > 0 and lo > 0 and hi > 0:
+            ci = (e.value * (lo / e.value) ** factor, e.value * (hi / e.value) ** factor)
+        else:
+            ci = (e.value + factor * (lo - e.value), e.value + factor * (hi - e.value))
+        params[name] = replace(e, stderr=e.stderr * factor, ci95=ci)
+    note = (
+        f"errors and 95 % intervals widened by {factor:.3g} = sqrt((1 + rho)/(1 - rho)) for "
+        f"AR(1) residuals (lag-1 correlation rho = {rho:.2f}); the estimates are ordinary "
+        "least squares"
+    )
+    return replace(fit, parameters=params, notes=(*fit.notes, note))
+
+
+def _choose_noise_models(run: _Run, problems: dict[str, Problem]) -> None:
+    """The noise model of each friction-record window, from its least-squares residuals.
+
+    One choice per window for every law (so that their evidences compare like with
+    like): AR(1) when any law's residuals are correlated beyond the threshold (or when
+    asked). The least-squares errors are then widened (:func:`_inflated`).
+    """
+    if not problems:
+        return
+    first = next(iter(problems.values()))
+    windows = [i for i, o in enumerate(first.observables) if o.name == "friction_record"]
+    if not windows:
+        return
+    chosen = {}
+    for i in windows:
+        choices = [
+            _noise_choice(problem.with_observables([problem.observables[i]]),
+                          run.estimates[key]["simulation"], run.settings.noise)
+            for key, problem in problems.items()
+        ]
+        ar1 = [c for c in choices if c.noise_model == "ar1"]
+        pick = max(ar1, key=lambda c: c.residual_correlation) if ar1 else choices[0]
+        chosen[i] = pick
+        run.warn(
+            f"{pick.path}: {pick.window}: noise model {pick.noise_model} (lag-1 correlation of "
+            f"the least-squares residuals {pick.residual_correlation:.2f}; requested: "
+            f"{run.settings.noise})"
         )
-        for flag in analytic.flagged + simulation.flagged:
-            run.warn(f"law {key}: {flag}")
-    try:
-        run.power_law = fit_power_law(data.vc, fits=fits)
-    except CalibError as exc:
-        run.warn(f"power law not fitted: {exc}")
+    rho = max((c.residual_correlation for c in chosen.values() if c.noise_model == "ar1"),
+              default=None)
+    for key, problem in problems.items():
+        observables = [chosen.get(i, o) for i, o in enumerate(problem.observables)]
+        problems[key] = problem.with_observables(observables)
+        if rho is not None:
+            stages = dict(run.estimates[key].stages)
+            stages["simulation"] = _inflated(problem, stages["simulation"], rho)
+            run.estimates[key] = LawEstimates(stages, run.estimates[key].shift)
 
 
 def _emulator_check(problem: Problem, fit: StageFit) -> EmulatorCheck | None:
@@ -771,6 +1035,10 @@ def _collect(run: _Run, key: str, outcome: _Outcome) -> None:
     run.models[key] = outcome.model
     run.samples[key] = outcome.samples
     run.predictive |= outcome.predictive
+    for i, cols in outcome.records.items():
+        shared = {k: v for k, v in cols.items() if k in RECORD_DATA_COLUMNS}
+        run.records.setdefault(i, dict(shared))
+        run.records[i] |= {f"{key} {k}": v for k, v in cols.items() if k not in shared}
     for w in outcome.warnings:
         run.warn(w)
 
@@ -783,6 +1051,11 @@ class _Outcome:
     samples: dict[str, np.ndarray]
     warnings: list[str]
     predictive: dict[str, np.ndarray]
+    records: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+
+
+#: the columns of a record's curves that are data (shared by the laws)
+RECORD_DATA_COLUMNS = ("t [s]", "load_point [m]", "mu")
 
 
 #: independent posterior ensembles per law (split-R-hat needs at least two)
@@ -806,8 +1079,15 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
     x0 = _start_point(problem, fit)
     post_rng, ev_rng, mode_rng, start_rng = rng.spawn(4)
     density = PosteriorDensity(problem, problem.prior)
+    economical = evidence_method(problem, settings) == "importance"
     log.info("law %s: global search for the posterior's modes", key)
-    search = find_modes(density, problem.prior, rng=mode_rng, extra_starts=np.atleast_2d(x0))
+    search = find_modes(
+        density,
+        problem.prior,
+        rng=mode_rng,
+        extra_starts=np.atleast_2d(x0),
+        **(ECONOMICAL_SEARCH if economical else {}),
+    )
     starts = overdispersed_starts(
         search,
         density,
@@ -816,9 +1096,14 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
         nwalkers=settings.walkers,
         rng=start_rng,
     )
-    runs = _ensembles(key, problem, starts, settings, post_rng, out, progress, pool)
-    ev = _evidence(key, problem, x0, settings, ev_rng, out, progress, pool)
-    lap = laplace_evidence(problem, problem.prior, search.best.location, vectorize=True)
+    moves = _laplace_moves(search) if economical else None
+    runs = _ensembles(key, problem, starts, settings, post_rng, out, progress, pool, moves)
+    if economical:
+        ev = _importance(key, problem, runs, ev_rng)
+        lap = _search_laplace(problem, search)
+    else:
+        ev = _evidence(key, problem, x0, settings, ev_rng, out, progress, pool)
+        lap = laplace_evidence(problem, problem.prior, search.best.location, vectorize=True)
     pooled = _Pooled.of(runs)
     exact = _exact_check(problem, pooled, post_rng)
     best_x = _best_point(density, search, lap, pooled)
@@ -842,10 +1127,73 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
     if out is not None:
         _write_samples(out / f"samples_{key}.csv", problem, pooled)
     phys = _physical_samples(problem, pooled.samples)
-    return _Outcome(model, phys, notes, _predictive(key, problem, pooled, fit, rng))
+    records = _record_curves(problem, pooled, best_x, rng)
+    return _Outcome(model, phys, notes, _predictive(key, problem, pooled, fit, rng), records)
 
 
-def _ensembles(key, problem, starts, settings, rng, out, progress, pool) -> list:
+def _record_curves(problem: Problem, post, best_x, rng, n_draws: int = 200) -> dict:
+    """Each observable's report columns (friction records: data, best fit, band), by the
+    observable's rank (from 1) among those that have them."""
+    idx = rng.choice(post.samples.shape[0], size=min(n_draws, post.samples.shape[0]),
+                     replace=False)
+    draws = problem.physical(post.samples[idx])
+    best = {k: float(v[0]) for k, v in problem.physical(best_x[None, :]).items()}
+    out = {}
+    for o in problem.observables:
+        cols = o.predictive(problem.law, best, draws)
+        if cols is not None:
+            out[len(out) + 1] = cols
+    return out
+
+
+#: the global mode search where every evaluation simulates (economical: fewer local
+#: optimisations and generations; the least-squares fit, already searched globally, is
+#: one of the starts)
+ECONOMICAL_SEARCH = {"n_starts": 3, "n_candidates": 256, "maxiter": 60,
+                     "max_local_evaluations": 1500}
+
+
+def _laplace_moves(search):
+    """The stretch move mixed with independence proposals from the best mode's Laplace
+    approximation (:mod:`calib.bayes.moves`), or None (stretch only) without one."""
+    from calib.bayes.moves import laplace_moves
+
+    best = search.best
+    if best.unit_covariance is None:
+        return None
+    u = np.asarray(best.unit_location, float)
+    eps = 1e-6
+    jac = np.array([
+        (search.box.from_unit((u + eps * e)[None, :])[0]
+         - search.box.from_unit((u - eps * e)[None, :])[0])[i] / (2 * eps)
+        for i, e in enumerate(np.eye(u.size))
+    ])
+    cov = best.unit_covariance * np.outer(jac, jac)
+    return laplace_moves(np.asarray(best.location, float), cov)
+
+
+def _search_laplace(problem: Problem, search):
+    """The Laplace estimate of the global search's best mode (its Hessian, its mass),
+    in the form of :func:`calib.bayes.laplace_evidence`'s result: no second optimisation
+    where every evaluation simulates."""
+    from calib.bayes import LaplaceResult
+
+    best = search.best
+    x = np.asarray(best.location, float)
+    ok = best.log_mass is not None
+    return LaplaceResult(
+        best.log_mass,
+        x,
+        float(best.log_density),
+        float(np.asarray(problem(x[None, :]))[0]),
+        np.full((x.size, x.size), np.nan),
+        ok,
+        "Laplace approximation at the best mode of the global search"
+        if ok else "the best mode's Hessian is not positive definite: no Laplace estimate",
+    )
+
+
+def _ensembles(key, problem, starts, settings, rng, out, progress, pool, moves=None) -> list:
     """The posterior ensembles, each from its own overdispersed start."""
     from calib.bayes import sample_posterior
 
@@ -875,6 +1223,7 @@ def _ensembles(key, problem, starts, settings, rng, out, progress, pool) -> list
                 progress_label=f"law {key} posterior {i + 1}/{len(starts)}",
                 pool=pool,
                 vectorize=True,
+                moves=moves,
             )
         )
     return runs
@@ -909,6 +1258,21 @@ def _evidence(key, problem, x0, settings, rng, out, progress, pool):
     if ladder_file is not None:
         ladder_file.unlink(missing_ok=True)
     return ev
+
+
+def evidence_method(problem: Problem, settings: FitSettings) -> str:
+    """'ladder' or 'importance' (see :class:`FitSettings`)."""
+    if settings.evidence != "auto":
+        return settings.evidence
+    return "importance" if any(o.simulates for o in problem.observables) else "ladder"
+
+
+def _importance(key, problem, runs, rng):
+    """ln Z by importance sampling, one Student-t proposal per posterior ensemble."""
+    from calib.bayes.importance import importance_evidence
+
+    log.info("law %s: evidence by importance sampling", key)
+    return importance_evidence(problem, problem.prior, [r.samples for r in runs], rng)
 
 
 @dataclass(frozen=True)
@@ -949,11 +1313,11 @@ def _convergence(runs, ev, lap, search, density, best_x):
     """
     from calib.bayes import diagnostics as dg
 
-    estimates = dg.evidence_estimates(ev, lap)
+    estimates = _evidence_estimates(ev, lap)
     report = dg.assess_convergence(
         runs,
-        ladder_posterior=ev.posterior,
-        evidence=estimates[:2],
+        ladder_posterior=getattr(ev, "posterior", None),
+        evidence=estimates[:-1] if lap is not None else estimates,
         modes=search,
         best_fit=best_x,
         best_fit_log_density=float(density(best_x[None, :])[0]),
@@ -961,6 +1325,25 @@ def _convergence(runs, ev, lap, search, density, best_x):
     laplace = dg.check_evidence_agreement(estimates)
     note = "" if laplace.passed else laplace.message
     return report, note
+
+
+def _evidence_estimates(ev, lap):
+    """The estimates checked against each other: the ladder's two (TI, stepping stone)
+    or one per importance-sampling proposal; Laplace last."""
+    from calib.bayes import diagnostics as dg
+    from calib.bayes.importance import ImportanceEvidence
+
+    if not isinstance(ev, ImportanceEvidence):
+        return dg.evidence_estimates(ev, lap)
+    out = [
+        dg.EvidenceEstimate(f"importance sampling (proposal {i + 1})", e.log_evidence, e.error)
+        for i, e in enumerate(ev.estimates)
+    ]
+    if lap is not None:
+        out.append(
+            dg.EvidenceEstimate("Laplace", lap.log_evidence, None, dg.LAPLACE_ASSUMPTION)
+        )
+    return tuple(out)
 
 
 #: posterior draws at which the fast likelihood is checked against the exact one
@@ -1073,21 +1456,35 @@ def _model_result(key, problem, pooled, runs, ev, lap, best_x, report, search, e
             emulator_points_outside_table=int(diag.get("emulator_points_outside_table", 0)),
             extra=extra,
         ),
-        evidence=EvidenceEstimates(
-            thermodynamic=ThermodynamicEvidence(
-                ev.log_evidence, ev.error, ev.mc_error, ev.discretisation_error
-            ),
-            stepping_stone=ValueWithError(ev.stepping_stone, ev.stepping_stone_error),
-            laplace=lap.log_evidence,
-            bic=bic_evidence(max_ll, problem.ndim, problem.n_data),
-            ladder=Ladder(
-                list(map(float, ev.betas)),
-                list(map(float, ev.mean_log_likelihood)),
-                list(map(float, ev.mean_log_likelihood_error)),
-            ),
-        ),
+        evidence=_evidence_record(ev, lap, bic_evidence(max_ll, problem.ndim, problem.n_data)),
     )
     return model, notes
+
+
+def _evidence_record(ev, lap, bic) -> EvidenceEstimates:
+    from calib.bayes.importance import ImportanceEvidence
+
+    if isinstance(ev, ImportanceEvidence):
+        return EvidenceEstimates(
+            laplace=lap.log_evidence,
+            bic=bic,
+            importance=ValueWithError(ev.log_evidence, ev.error),
+            importance_details=ev.to_dict(),
+            method="importance sampling",
+        )
+    return EvidenceEstimates(
+        laplace=lap.log_evidence,
+        bic=bic,
+        thermodynamic=ThermodynamicEvidence(
+            ev.log_evidence, ev.error, ev.mc_error, ev.discretisation_error
+        ),
+        stepping_stone=ValueWithError(ev.stepping_stone, ev.stepping_stone_error),
+        ladder=Ladder(
+            list(map(float, ev.betas)),
+            list(map(float, ev.mean_log_likelihood)),
+            list(map(float, ev.mean_log_likelihood_error)),
+        ),
+    )
 
 
 def _physical_samples(problem: Problem, samples: np.ndarray) -> dict[str, np.ndarray]:

@@ -470,11 +470,7 @@ def convergence_problems(model) -> list[str]:
 def _estimates_of_evidence(model) -> list[tuple[str, float, float]]:
     """(method, ln Z, standard error) of every evidence estimate recorded (error 0:
     none stated)."""
-    ev = model.evidence
-    out = [("thermodynamic integration", ev.thermodynamic.value, ev.thermodynamic.err)]
-    out.append(("stepping stone", ev.stepping_stone.value, ev.stepping_stone.err))
-    if ev.laplace is not None:
-        out.append(("Laplace", ev.laplace, 0.0))
+    out = model.evidence.estimates()
     return [(name, float(v), float(e) if _finite(e) else 0.0) for name, v, e in out if _finite(v)]
 
 
@@ -556,36 +552,41 @@ def summary_text(result) -> str:
 
 
 def _estimate_lines(law, est) -> list[str]:
-    stages = list(est.stages.values())
-    names = list(stages[-1].parameters) if stages else []
+    """One row per parameter, one column per estimator stage (closed form, simulation,
+    each step of a friction record)."""
+    stages = list(est.stages.items())
+    words = STAGE_WORDS if "analytic" in est.stages else {"simulation": "least squares"}
+    names = list(stages[-1][1].parameters) if stages else []
     views = law_views(law, names)
-    columns = []  # (heading, view, si)
+    rows = []  # (heading, view, si)
     for name in names:
         view = views[name]
-        columns.append((view.heading, view, False))
-        if view.converted:
-            columns.append((view.si_heading, view, True))
-    width = 26
-    headings = "".join(f"{h:>{width}}" for h, _, _ in columns)
-    lines = ["  " + f"{'estimate':<19}" + headings + "  chi2/points"]
-    for stage, fit in est.stages.items():
+        rows.append((view.heading, view, False))
+        if _renamed(view):
+            rows.append((view.si_heading, view, True))
+    width = max([24] + [len(words.get(s, s)) + 2 for s, _ in stages])
+    first = max([12] + [len(h) for h, _, _ in rows]) + 2
+    lines = ["  " + f"{'estimate':<{first}}"
+             + "".join(f"{words.get(s, s):>{width}}" for s, _ in stages)]
+    for heading, view, si in rows:
         cells = []
-        for _, view, si in columns:
+        for _, fit in stages:
             e = fit.parameters.get(view.name)
             if e is None:
-                cells.append(f"{'-':>{width}}")
-                continue
-            text = (
-                view.si_measurement(e.value, e.stderr, unit=False)
-                if si
-                else view.measurement(e.value, e.stderr, unit=False)
-            )
+                text = "-"
+            elif si:
+                text = view.si_measurement(e.value, e.stderr, unit=False)
+            else:
+                text = view.measurement(e.value, e.stderr, unit=False)
             cells.append(f"{text:>{width}}")
-        lines.append(
-            f"  {STAGE_WORDS.get(stage, stage):<19}"
-            + "".join(cells)
-            + f"  {format_number(fit.chi2, 4)}/{fit.n_points}"
-        )
+        lines.append("  " + f"{heading:<{first}}" + "".join(cells))
+    lines.append(
+        "  " + f"{'chi2/points':<{first}}"
+        + "".join(f"{format_number(fit.chi2, 4) + '/' + str(fit.n_points):>{width}}"
+                  for _, fit in stages)
+    )
+    notes = dict.fromkeys(n for _, fit in stages for n in fit.notes)
+    lines += [f"  note: {n}" for n in notes]
     if est.shift:
         lines.append(
             "  shift (simulation-refined vs closed form): "
@@ -594,21 +595,32 @@ def _estimate_lines(law, est) -> list[str]:
     return lines
 
 
+def _renamed(view) -> bool:
+    """Whether the shown quantity is another one than the fitted (1/alpha for alpha): then
+    the summary shows both; a mere change of unit (Dc in um) shows the shown one only."""
+    return view.inverse or view.label != view.name
+
+
 def _model_lines(law, model) -> list[str]:
     views = law_views(law, model.parameters, {n: p.unit for n, p in model.parameters.items()})
     parts = []
     for name, p in model.parameters.items():
         view = views[name]
         text = f"{view.label} = {view.interval(p.median, p.q025, p.q975)}"
-        if view.converted:
+        if _renamed(view):
             text += f" ({view.name} = {view.si_interval(p.median, p.q025, p.q975)})"
         parts.append(text)
     lines = ["  posterior (median [95 %]): " + "; ".join(parts)]
     ev = model.evidence
+    others = [
+        f"{name} {format_measurement(v, e) if e is not None else format_number(v, 5)}"
+        for name, v, e in ev.estimates()
+        if name != ev.method
+    ]
+    others.append(f"BIC {format_number(ev.bic, 5)}")
     lines.append(
-        f"  ln Z = {format_measurement(model.log_evidence, model.log_evidence_err)} "
-        f"(stepping stone {format_measurement(ev.stepping_stone.value, ev.stepping_stone.err)}, "
-        f"Laplace {format_number(ev.laplace, 5)}, BIC {format_number(ev.bic, 5)})"
+        f"  ln Z = {format_measurement(model.log_evidence, model.log_evidence_err)} by "
+        f"{ev.method} ({', '.join(others)})"
     )
     for gap in evidence_disagreements(model):
         lines.append(f"  evidence estimates disagree: {gap}")

@@ -35,7 +35,7 @@ class Coordinate:
 
     name: str
     spec: ParameterSpec
-    source: str  # 'law', 'nuisance' or 'header'
+    source: str  # 'law', 'free' (a header parameter given a prior), 'nuisance' or 'header'
 
 
 def make_prior(spec: ParameterSpec, prior: PriorSpec | None, header: HeaderValue | None = None):
@@ -44,13 +44,19 @@ def make_prior(spec: ParameterSpec, prior: PriorSpec | None, header: HeaderValue
     Log-scale coordinates (log10 of the value) take 'log-uniform' priors only (uniform
     in log10). Linear coordinates take 'uniform', 'log-uniform', 'normal' and
     'truncated-normal' (both cut to the parameter's bounds). Without a prior, a header
-    value with an error becomes N(value, error) cut to the bounds.
+    value with an error becomes N(value, error) cut to the bounds (in log10, with the
+    error propagated, for a log-scale parameter).
     """
     from calib.priors import LogUniform, TruncatedNormal, Uniform
 
     where = f"prior of {spec.name}"
     if prior is None and header is not None and header.error is not None:
         lo, hi = spec.bounds
+        if spec.scale == "log":
+            # a measured value +- error of a parameter sampled in log10 (delta method)
+            sd = header.error / (header.value * math.log(10.0))
+            low = math.log10(lo) if lo > 0 else -math.inf
+            return TruncatedNormal(math.log10(header.value), sd, low, math.log10(hi))
         return TruncatedNormal(header.value, header.error, lo, hi)
     prior = prior if prior is not None else spec.prior
     if prior is None:
@@ -88,6 +94,9 @@ class Problem:
         is sampled).
     fixed : mapping name -> float
         Parameters held at a value (SI), fitted ones included: they are not sampled.
+    free : collection of str
+        Header parameters estimated like fitted ones (least squares and posterior), from
+        their spec's prior or one given in ``priors`` (e.g. a machine stiffness).
     stage : {'analytic', 'simulation'}
         How the observables predict (closed forms, or the simulation).
     """
@@ -98,14 +107,23 @@ class Problem:
     priors: Mapping[str, PriorSpec] = field(default_factory=dict)
     fixed: Mapping[str, float] = field(default_factory=dict)
     stage: str = "simulation"
+    free: frozenset = frozenset()
 
     def __post_init__(self):
         object.__setattr__(self, "observables", tuple(self.observables))
+        implied = {}
+        for o in self.observables:
+            implied.update(o.fixed_values(self.law))
+        if implied:
+            object.__setattr__(self, "fixed", {**implied, **dict(self.fixed)})
         problems = []
         known = {s.name for s in self.law.specs} | {
             s.name for o in self.observables for s in o.nuisance()
         }
-        for where, names in (("prior", self.priors), ("fixed value", self.fixed)):
+        object.__setattr__(self, "free", frozenset(self.free))
+        for where, names in (
+            ("prior", self.priors), ("fixed value", self.fixed), ("free parameter", self.free)
+        ):
             problems += [
                 f"{where} for unknown parameter {n!r} of law {self.law.key} (known: "
                 f"{', '.join(sorted(known))})"
@@ -117,6 +135,14 @@ class Problem:
                 o.check_law(self.law)
             except InputError as exc:
                 problems.append(str(exc))
+        given = set(self.fixed) | set(self.header) | set(self.free)
+        for s in self.law.specs:
+            if s.default is None and s.name not in given:
+                problems.append(
+                    f"law {self.law.key} needs {s.name} ({s.description}, {s.unit or 'a number'}):"
+                    f" state it in a file header ('# {s.name} = ...'), hold it at a value"
+                    f" (calib fit --fix {s.name}=Q), or estimate it (--free {s.name})"
+                )
         if problems:
             raise InputError("; ".join(problems))
         object.__setattr__(self, "coordinates", tuple(self._coordinates()))
@@ -132,17 +158,22 @@ class Problem:
                 if s.name not in seen and s.name not in self.fixed:
                     seen.add(s.name)
                     nuisance.append(s)
+        sampled = [
+            s for s in self.law.header_parameters if s.sampleable and s.name not in self.fixed
+        ]
+        free = [s for s in sampled if s.name in self.free]
         header = [
             s
-            for s in self.law.header_parameters
-            if s.sampleable
-            and s.name not in self.fixed
+            for s in sampled
+            if s.name not in self.free
             and (
                 s.name in self.priors
                 or (s.name in self.header and self.header[s.name].error is not None)
             )
         ]
-        for source, specs in (("law", fitted), ("nuisance", nuisance), ("header", header)):
+        for source, specs in (
+            ("law", fitted), ("free", free), ("nuisance", nuisance), ("header", header)
+        ):
             for s in specs:
                 yield Coordinate(s.sampled_name, s, source)
 

@@ -253,6 +253,27 @@ class StopStartEstimate:
     chi2_simulation: float | None = None
 
 
+@dataclass(frozen=True)
+class StepRecord:
+    """One velocity step or hold of a friction record, fitted on its own by least squares.
+
+    ``window`` names the stage of ``estimates.<law>`` that holds the fit. ``a_minus_b``
+    is, per law, the velocity dependence of steady friction across the step,
+    (mu_ss(v_after) - mu_ss(v_before)) / ln(v_after / v_before), which is a - b for the
+    aging and slip laws with one state variable (a - b - b2 with two), with its standard
+    error from the fit's covariance; a hold has none.
+    """
+
+    path: str
+    window: str
+    kind: str
+    v_before: float
+    v_after: float
+    t_change: float
+    duration: float
+    a_minus_b: dict[str, ValueWithError] = field(default_factory=dict)
+
+
 # ----------------------------------------------------------------------------------------
 # posteriors and evidence
 
@@ -293,13 +314,37 @@ class Ladder:
 
 @dataclass(frozen=True)
 class EvidenceEstimates:
-    """ln Z by thermodynamic integration, with stepping stone, Laplace and BIC beside it."""
+    """ln Z by the adopted method, with the others beside it.
 
-    thermodynamic: ThermodynamicEvidence
-    stepping_stone: ValueWithError
+    ``method`` is 'thermodynamic integration' (the power-posterior ladder, with its
+    stepping-stone estimate: ``thermodynamic``, ``stepping_stone``, ``ladder``) or
+    'importance sampling' (from proposals fitted to the posterior ensembles:
+    ``importance``, with per-proposal details in ``importance_details``); Laplace and
+    BIC are approximations without errors, always given when they exist.
+    """
+
     laplace: float | None
     bic: float | None
-    ladder: Ladder
+    thermodynamic: ThermodynamicEvidence | None = None
+    stepping_stone: ValueWithError | None = None
+    ladder: Ladder | None = None
+    importance: ValueWithError | None = None
+    importance_details: dict[str, Any] = field(default_factory=dict)
+    method: str = "thermodynamic integration"
+
+    def estimates(self) -> list[tuple[str, float, float | None]]:
+        """(method, ln Z, standard error or None) of every estimate recorded."""
+        out = []
+        if self.thermodynamic is not None:
+            out.append(("thermodynamic integration", self.thermodynamic.value,
+                        self.thermodynamic.err))
+        if self.stepping_stone is not None:
+            out.append(("stepping stone", self.stepping_stone.value, self.stepping_stone.err))
+        if self.importance is not None:
+            out.append(("importance sampling", self.importance.value, self.importance.err))
+        if self.laplace is not None:
+            out.append(("Laplace", self.laplace, None))
+        return out
 
 
 @dataclass(frozen=True)
@@ -381,6 +426,8 @@ class FitResult:
     stop_start: list[StopStartEstimate] = field(default_factory=list)
     models: dict[str, ModelResult] = field(default_factory=dict)
     bayes_factors: dict[str, BayesFactorRecord] = field(default_factory=dict)
+    #: friction records: each step and hold fitted on its own
+    steps: list[StepRecord] = field(default_factory=list)
     schema_version: int = SCHEMA_VERSION
     #: posterior samples by law and parameter (SI); in memory only, not in summary.json
     posterior_samples: dict[str, dict[str, Any]] = field(

@@ -7,7 +7,8 @@ import argparse
 SUMMARY = "fit friction laws to data files: estimators, posteriors, evidence, report"
 DESCRIPTION = """\
 Calibrate friction laws on the files of one experiment (critical-velocity
-tables V_c(k), stop-start tables, traces) and say which law the data favour.
+tables V_c(k), stop-start tables, traces, friction records of velocity steps
+and slide-hold-slide tests) and say which law the data favour.
 
 Stages, each saved in the output directory as soon as it is done:
   1. closed-form estimates (for models I and II: eqs. 17 and 25 of Batista &
@@ -22,7 +23,16 @@ An interrupted run keeps the stages it finished; --resume continues the chains.
 One run at a time per output directory: a second run on a directory in use stops
 at once (exit status 2) and names the run that holds it (DIR/.calib.lock).
 
-example:  calib fit data/hexadecane.csv            (writes reports/hexadecane/)
+Friction records (mu against time, with the load-point displacement) are fitted
+sample by sample on the simulated slider: each velocity step alone by least
+squares (the step table), the whole record in the posterior; the noise is white
+or AR(1) (chosen from the least-squares residuals unless --noise says), and a
+machine stiffness the file does not state is fitted with --free k.
+
+examples:
+  calib fit data/hexadecane.csv            (writes reports/hexadecane/)
+  calib fit data/velstep4_BRAVA_expb819_basalt.txt --model aging,slip --free k
+  calib fit RECORD --model aging --states 1,2 --fix k=0.005/um --trend linear
 """
 
 
@@ -64,6 +74,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue interrupted chains")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+    group = parser.add_argument_group("parameters")
+    group.add_argument(
+        "--fix",
+        action="append",
+        metavar="NAME=Q",
+        help="hold a parameter at a value (SI number or quantity with units; repeatable), "
+        "e.g. --fix k=0.005/um --fix v0=1um/s",
+    )
+    group.add_argument(
+        "--k",
+        metavar="Q|free",
+        help="the machine stiffness over the normal stress: a value (e.g. 0.005/um), or 'free' "
+        "to fit it; default: the file header's (shorthand for --fix k=Q and --free k)",
+    )
+    group.add_argument(
+        "--free",
+        metavar="NAME[,NAME...]",
+        help="estimate a parameter the data files would state, e.g. 'k' (a machine "
+        "stiffness), with its law's prior",
+    )
+    group.add_argument(
+        "--states",
+        default="1",
+        metavar="N[,N...]",
+        help="numbers of state variables of the laws that take several; each is its own "
+        "law in the comparison, e.g. '1,2' fits aging and aging-2sv (default 1)",
+    )
+    records = parser.add_argument_group("friction records")
+    records.add_argument(
+        "--steps",
+        default="all",
+        metavar="N[,N...]|all",
+        help="which velocity steps and holds (numbered from 1) to fit one by one (default all)",
+    )
+    records.add_argument(
+        "--joint",
+        action="store_true",
+        help="fit the whole record in one simulation only (no step-by-step table)",
+    )
+    records.add_argument(
+        "--trend",
+        choices=("none", "linear"),
+        default="none",
+        help="fit a linear trend of mu in load-point displacement (default none)",
+    )
+    records.add_argument(
+        "--noise",
+        choices=("auto", "white", "ar1"),
+        default="auto",
+        help="noise model of mu: white, AR(1), or auto: AR(1) when the lag-1 correlation of "
+        "the least-squares residuals exceeds 0.2 (default auto)",
+    )
     add_columns_option(parser)
 
 
@@ -75,7 +137,9 @@ def run(args: argparse.Namespace) -> int:
     from calib.commands.options import (
         fit_settings_from,
         parse_columns_option,
+        parse_fixed,
         parse_models,
+        parse_whole_numbers,
         progress_reporter,
     )
     from calib.errors import InputError
@@ -86,8 +150,11 @@ def run(args: argparse.Namespace) -> int:
     missing = [f for f in args.files if not Path(f).is_file()]
     if missing:
         raise InputError("no such file: " + ", ".join(missing))
+    models = parse_models(args.model)
+    k_free = ("k",) if (args.k or "").strip().lower() == "free" else ()
+    k_fix = [f"k={args.k}"] if args.k and not k_free else []
     settings = fit_settings_from(
-        models=parse_models(args.model),
+        models=models,
         walkers=args.walkers,
         max_steps=args.max_steps,
         temperatures=args.temperatures,
@@ -96,6 +163,14 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         resume=args.resume,
         posterior=not args.no_posterior,
+        fixed=parse_fixed([*(args.fix or ()), *k_fix], models),
+        free=tuple(p.strip() for p in (args.free or "").split(",") if p.strip()) + k_free,
+        states=parse_whole_numbers(args.states, "--states"),
+        steps=None if args.steps.strip().lower() == "all"
+        else parse_whole_numbers(args.steps, "--steps"),
+        joint=args.joint,
+        trend=args.trend,
+        noise=args.noise,
     )
     command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
     try:

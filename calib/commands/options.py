@@ -229,6 +229,48 @@ def parse_models(text: str | None) -> tuple[str, ...] | None:
     return tuple(get_law(n).key for n in names)
 
 
+def parse_whole_numbers(text: str, name: str) -> tuple[int, ...]:
+    """'1,2' -> (1, 2); anything else than whole numbers >= 1 is an InputError."""
+    from calib.errors import InputError
+
+    parts = [p.strip() for p in str(text).split(",") if p.strip()]
+    if not parts or not all(p.isdigit() and int(p) >= 1 for p in parts):
+        raise InputError(f"{name} {text!r}: give whole numbers >= 1, comma-separated (e.g. '1,2')")
+    return tuple(int(p) for p in parts)
+
+
+def parse_fixed(items, laws=None) -> dict[str, float]:
+    """``--fix NAME=Q`` options -> {name: SI value}, each quantity parsed as the
+    parameter's spec among ``laws`` (default: every law) says."""
+    from calib.errors import InputError
+
+    out: dict[str, float] = {}
+    groups = _spec_groups(laws)
+    for item in items or ():
+        name, sep, text = str(item).partition("=")
+        name, text = name.strip(), text.strip()
+        if not sep or not name or not text:
+            raise InputError(f"--fix {item!r}: give NAME=VALUE, e.g. --fix k=0.005/um")
+        entries = groups.get(name) or _spec_groups().get(name)  # e.g. Dc2 of aging-2sv
+        if entries is None:
+            raise InputError(
+                f"--fix {name}: not a parameter of "
+                + (", ".join(laws) if laws else "any law")
+                + f" (known: {', '.join(sorted(groups))})"
+            )
+        quantities = {spec.quantity for _, spec in entries}
+        if len(quantities) > 1:
+            raise InputError(
+                f"--fix {name}: a different quantity in different laws ("
+                + "; ".join(f"{', '.join(ls)}: {spec.quantity}" for ls, spec in entries)
+                + "); choose the laws with --model"
+            )
+        if name in out:
+            raise InputError(f"--fix {name} given twice")
+        out[name] = parse_option_quantity(text, quantities.pop(), f"--fix {name}")
+    return out
+
+
 def fit_settings_from(**values):
     """FitSettings, with validation errors as one InputError naming each option."""
     from pydantic import ValidationError

@@ -220,7 +220,16 @@ class ParameterSpec:
         """The same specification under another name (a second state variable's b2, Dc2)."""
         from dataclasses import replace
 
-        return replace(self, name=name, description=description or self.description)
+        display = self.display
+        if display is not None and display.label == self.name:
+            display = replace(display, label=name)
+        return replace(
+            self,
+            name=name,
+            description=description or self.description,
+            symbol=name if self.symbol == self.name else self.symbol,
+            display=display,
+        )
 
 
 @dataclass(frozen=True)

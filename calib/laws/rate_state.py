@@ -205,6 +205,11 @@ K = ParameterSpec(
     "stiffness of the loading system over the normal stress",
     bounds=(_TINY, math.inf),
     role="header",
+    scale="log",
+    # used when k is fitted (calib fit --k free): 1e-5 to 100 1/um covers soft gouge
+    # layers in biaxial machines to stiff SFA springs at low normal stress
+    prior=PriorSpec("log-uniform", 1e1, 1e8),
+    search=(1e2, 1e7),
     symbol="k",
     display=Display("1/um", 1e-6),
     header_unit="1/um",
@@ -281,6 +286,8 @@ class RateStateLaw(FrictionLaw, abstract=True):
     def __init__(self, states: int = 1):
         self.states = int(states)
         self._specs = self._expand_specs()
+        if self.states > 1:
+            self.title = f"{type(self).title}, {self.states} state variables"
 
     @classmethod
     def _check_family(cls) -> list[str]:

@@ -85,11 +85,23 @@ class Observable(abc.ABC):
 
     #: whether the 'analytic' stage is cheap closed forms (least-squares starting grids)
     has_closed_form: ClassVar[bool] = False
+    #: whether every likelihood evaluation simulates the law (no table, no surrogate):
+    #: then the evidence is by importance sampling unless a ladder is asked for
+    simulates: ClassVar[bool] = False
 
     @abc.abstractmethod
     def noise_scale(self) -> tuple[np.ndarray, bool]:
         """(scale, stated): the stated errors (stated True), or the base that an estimated
         noise scale multiplies (the data for a relative error, ones for an absolute one)."""
+
+    def predictive(self, law, best: Mapping[str, float], draws: Mapping[str, np.ndarray]):
+        """Columns the report draws for this observable at the best fit and over
+        posterior draws (by column name), or None when it draws nothing of its own."""
+        return None
+
+    def fixed_values(self, law) -> dict[str, float]:
+        """Parameters this observable's data fix (e.g. a reference velocity), by name."""
+        return {}
 
     def identifiability(self, law) -> list[str]:
         """Why this observable alone cannot identify the law's parameters (none known)."""

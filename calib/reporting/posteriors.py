@@ -243,44 +243,47 @@ def verdict(b: Builder) -> Verdict | None:
 
 def evidence_section(b: Builder, verdict: Verdict | None) -> Section:
     r = b.result
+    models = {key: r.models[key] for key in b.laws if key in r.models}
+    methods = list(
+        dict.fromkeys(name for m in models.values() for name, _, _ in m.evidence.estimates())
+    )
     rows, ladders = [], {}
-    for key in b.laws:
-        model = r.models.get(key)
-        if model is None:
-            continue
+    for key, model in models.items():
         ev = model.evidence
+        found = {name: (v, e) for name, v, e in ev.estimates()}
+        cells = [
+            (format_measurement(*found[m]) if found[m][1] is not None
+             else format_number(found[m][0], 5)) if m in found else MISSING
+            for m in methods
+        ]
         rows.append(
             (
                 f"law {key}",
                 format_measurement(model.log_evidence, model.log_evidence_err),
-                format_measurement(ev.thermodynamic.value, ev.thermodynamic.err),
-                format_measurement(ev.stepping_stone.value, ev.stepping_stone.err),
-                format_number(ev.laplace, 5),
+                ev.method,
+                *cells,
                 format_number(ev.bic, 5),
             )
         )
-        beta = np.asarray(ev.ladder.beta, float)
-        mean = np.asarray(ev.ladder.mean_log_likelihood, float)
-        err = np.asarray(ev.ladder.err, float)
-        if beta.size > 1 and beta.size == mean.size:
-            ladders[key] = figures.LadderCurve(
-                beta, mean, err if err.size == beta.size else None, b.colours[key]
-            )
+        if ev.ladder is not None:
+            beta = np.asarray(ev.ladder.beta, float)
+            mean = np.asarray(ev.ladder.mean_log_likelihood, float)
+            err = np.asarray(ev.ladder.err, float)
+            if beta.size > 1 and beta.size == mean.size:
+                ladders[key] = figures.LadderCurve(
+                    beta, mean, err if err.size == beta.size else None, b.colours[key]
+                )
     blocks: list[Block] = [verdict] if verdict is not None else []
     blocks.append(
         Table(
             title="Log-evidence ln Z per law",
-            columns=(
-                "law",
-                "ln Z (adopted)",
-                "thermodynamic integration",
-                "stepping stone",
-                "Laplace",
-                "BIC",
-            ),
+            columns=("law", "ln Z (adopted)", "adopted method", *methods, "BIC"),
             rows=tuple(rows),
-            note="The adopted ln Z is thermodynamic integration's. Laplace (a Gaussian at the "
-            "mode) and BIC (-BIC/2) are approximations without errors, for comparison.",
+            note="The adopted ln Z is that of the method named (thermodynamic integration "
+            "over the temperature ladder, or importance sampling from Student-t proposals "
+            "fitted to the posterior ensembles, when every likelihood evaluation simulates). "
+            "Laplace (a Gaussian at the mode) and BIC (-BIC/2) are approximations without "
+            "errors, for comparison.",
         )
     )
     if r.bayes_factors:
@@ -329,7 +332,7 @@ def diagnostics_section(b: Builder) -> Section:
         rows = [
             ("converged", yes_no(not fmt.convergence_problems(model))),
             ("posterior sampler", d.message or MISSING),
-            ("evidence ladder", d.evidence_message or MISSING),
+            ("evidence", d.evidence_message or MISSING),
             ("mean acceptance fraction", format_number(d.acceptance_fraction, 2)),
             ("steps", str(d.n_steps)),
             (
@@ -342,19 +345,30 @@ def diagnostics_section(b: Builder) -> Section:
             (f"autocorrelation time of {sampled_label(n)} [steps]", format_number(v, 3))
             for n, v in d.autocorr_time.items()
         ]
-        rows.append(
-            (
-                "error of ln Z by thermodynamic integration",
-                f"{format_number(ti.err, 2)} (Monte Carlo {format_number(ti.mc_err, 2)}, "
-                f"discretisation of the ladder {format_number(ti.discretisation_err, 2)})",
+        if ti is not None:
+            rows.append(
+                (
+                    "error of ln Z by thermodynamic integration",
+                    f"{format_number(ti.err, 2)} (Monte Carlo {format_number(ti.mc_err, 2)}, "
+                    f"discretisation of the ladder {format_number(ti.discretisation_err, 2)})",
+                )
             )
-        )
-        rows.append(
-            (
-                "V_c(up) emulator: evaluations outside its table",
-                str(d.emulator_points_outside_table),
+        for i, p in enumerate(model.evidence.importance_details.get("proposals", ()), 1):
+            rows.append(
+                (
+                    f"importance sampling, proposal {i}",
+                    f"ln Z {format_measurement(p['log_evidence'], p['error'])}, Pareto k "
+                    f"{format_number(p['pareto_k'], 2)}, effective draws "
+                    f"{format_number(p['ess'], 3)} of {p['n_draws']}",
+                )
             )
-        )
+        if b.result.power_law is not None:  # the V_c(k) data went through the emulator
+            rows.append(
+                (
+                    "V_c(up) emulator: evaluations outside its table",
+                    str(d.emulator_points_outside_table),
+                )
+            )
         rows += _extra_rows(d.extra)
         rows += [
             (

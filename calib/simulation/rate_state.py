@@ -102,7 +102,9 @@ class RateStateTrajectory:
 class BatchRun:
     """Outputs of :meth:`ForwardModel.run` for n_sets parameter sets and n samples.
 
-    mu, v, spring : (n_sets, n); theta : (n_sets, states, n); status : (n_sets,) int
+    mu, v, spring : (n_sets, n); theta : (n_sets, states, n) (v and theta computed
+    from their logarithms when first asked for: a fit that reads only the spring
+    force skips the exponentials); status : (n_sets,) int
     (0: ok; see :data:`calib.simulation.rsf_kernel.STATUS_TEXT`; -4: parameters outside
     the law's allowed region, not run); steps, rejected, evaluations : integrator
     counts per set, forced : steps accepted at the resolution of time, switches :
@@ -111,8 +113,8 @@ class BatchRun:
     """
 
     mu: np.ndarray
-    v: np.ndarray
-    theta: np.ndarray
+    log_v: np.ndarray
+    log_theta: np.ndarray
     spring: np.ndarray
     status: np.ndarray
     steps: np.ndarray
@@ -121,6 +123,16 @@ class BatchRun:
     forced: np.ndarray
     switches: np.ndarray
     spring_start: np.ndarray
+
+    @functools.cached_property
+    def v(self) -> np.ndarray:
+        with np.errstate(over="ignore"):
+            return np.exp(self.log_v)
+
+    @functools.cached_property
+    def theta(self) -> np.ndarray:
+        with np.errstate(over="ignore"):
+            return np.exp(self.log_theta)
 
     @property
     def ok(self) -> np.ndarray:
@@ -418,20 +430,20 @@ class ForwardModel:
                 self._integrate(params[good], y0[good], o_mu, o_lnv, o_th, o_f, o_c)
                 mu[good], lnv[good], lnth[good], spring[good] = o_mu, o_lnv, o_th, o_f
                 counters[good] = o_c
-        v = np.exp(lnv)
-        theta = np.exp(lnth)
         if self.imposed_velocity and good.size:
             # the slider velocity is the drive's, the new one at a change of velocity
             # (the kernel records a boundary sample with the segment that ends there)
-            vlp = np.broadcast_to(self.load_point_velocity, v.shape)
-            v = np.where(np.isnan(v), np.nan, vlp)
+            vlp = np.broadcast_to(self.load_point_velocity, lnv.shape)
+            with np.errstate(divide="ignore", over="ignore"):
+                lnv = np.where(np.isnan(lnv), np.nan, np.log(vlp))
+                v, theta = np.exp(lnv), np.exp(lnth)
             per_set = {k: x[:, None] for k, x in arr.items()}
             with np.errstate(divide="ignore"):
                 mu = np.where(np.isnan(mu), np.nan, law.friction(per_set, v, theta.swapaxes(0, 1)))
         return BatchRun(
             mu=mu,
-            v=v,
-            theta=theta,
+            log_v=lnv,
+            log_theta=lnth,
             spring=spring,
             status=counters[:, _k.C_STATUS].copy(),
             steps=counters[:, _k.C_STEPS].copy(),

@@ -214,11 +214,11 @@ def fake_result(truth_model: str):
 
     def model(alpha, log_z):
         ev = EvidenceEstimates(
-            ThermodynamicEvidence(log_z, 0.1, 0.1, 0.0),
-            ValueWithError(log_z, 0.1),
-            None,
-            None,
-            Ladder([], [], []),
+            laplace=None,
+            bic=None,
+            thermodynamic=ThermodynamicEvidence(log_z, 0.1, 0.1, 0.0),
+            stepping_stone=ValueWithError(log_z, 0.1),
+            ladder=Ladder([], [], []),
         )
         diag = Diagnostics(0.5, {}, 100, 50.0, "", "")
         return ModelResult(

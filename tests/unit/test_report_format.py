@@ -137,10 +137,13 @@ def test_alpha_is_shown_as_the_melting_length_in_um():
 
 
 def _model(ti=(10.0, 0.5), ss=(10.2, 0.3), laplace=9.8, converged=True, extra=None, msg=""):
-    evidence = SimpleNamespace(
-        thermodynamic=SimpleNamespace(value=ti[0], err=ti[1]),
-        stepping_stone=SimpleNamespace(value=ss[0], err=ss[1]),
+    from calib.results import EvidenceEstimates, ThermodynamicEvidence, ValueWithError
+
+    evidence = EvidenceEstimates(
         laplace=laplace,
+        bic=None,
+        thermodynamic=ThermodynamicEvidence(ti[0], ti[1], ti[1], 0.0),
+        stepping_stone=ValueWithError(ss[0], ss[1]),
     )
     diagnostics = SimpleNamespace(extra=extra or {}, message=msg, evidence_message="")
     return SimpleNamespace(evidence=evidence, diagnostics=diagnostics, converged=converged)

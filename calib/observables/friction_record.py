@@ -1,0 +1,341 @@
+"""Friction records: mu(t) in velocity steps and slide-hold-slide tests, fitted sample by sample.
+
+A window of a record (one velocity step with the steady sliding before it, or the whole
+record) is simulated with the law's compiled forward model
+(:class:`calib.simulation.rate_state.ForwardModel`): steady sliding at the velocity
+before the window, then the load-point velocities of the record's segments
+(:func:`calib.io.segments.record_segments`), transitions and holds included. The
+prediction is what the load cell measures: the spring force over the normal stress
+(mu plus radiation damping and inertia when the law has them). ``v0`` is held at the
+window's first velocity, so ``mu0`` is the steady friction before the step.
+
+Options per window: a linear trend in load-point displacement, fitted, never removed
+beforehand (xlook's lin_term; off by default); and the noise model:
+
+* ``white`` -- independent Gaussian errors of scale ``sigma_mu`` (a nuisance parameter
+  with the proper N ln sigma term, so its scale is constrained);
+* ``ar1`` -- Gaussian AR(1) errors: lag-1 correlation ``phi`` and marginal scale
+  ``sigma_mu`` (the exact likelihood of a stationary AR(1), sample to sample). Real
+  residuals are correlated: 10^4 samples are not 10^4 independent points.
+
+Least squares (the point estimates calib compares with xlook and RSFit3000) are
+ordinary least squares whatever the noise model.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import ClassVar
+
+import numpy as np
+
+from calib.laws.base import ParameterSpec, PriorSpec
+from calib.likelihood import LOG_2PI, gaussian_log_likelihood
+from calib.observables.base import Observable
+
+NOISE_MODELS = ("white", "ar1")
+
+#: the noise of mu, absolute (a nuisance parameter)
+SIGMA = ParameterSpec(
+    "sigma_mu",
+    "dimensionless",
+    "noise of the friction coefficient (marginal standard deviation)",
+    bounds=(0.0, math.inf),
+    scale="log",
+    prior=PriorSpec("log-uniform", 1e-6, 0.1),
+    symbol="sigma_mu",
+)
+#: lag-1 autocorrelation of the noise (AR(1) model)
+PHI = ParameterSpec(
+    "phi",
+    "dimensionless",
+    "lag-1 autocorrelation of the noise of mu (AR(1), sample to sample)",
+    bounds=(0.0, 0.999),
+    prior=PriorSpec("uniform", 0.0, 0.999),
+    symbol="phi",
+)
+#: a linear trend of mu in load-point displacement (fitted when asked)
+TREND = ParameterSpec(
+    "trend",
+    "inverse_length",
+    "linear trend of mu per unit load-point displacement",
+    bounds=(-math.inf, math.inf),
+    prior=PriorSpec("uniform", -1e3, 1e3),
+    search=(-10.0, 10.0),
+    symbol="d mu/d x",
+)
+
+#: lag-1 autocorrelation of least-squares residuals above which the AR(1) model is chosen
+AR1_THRESHOLD = 0.2
+
+
+@dataclass(frozen=True, eq=False)
+class FrictionRecordWindow(Observable):
+    """A window of a friction record, with its load-point drive (SI).
+
+    Attributes
+    ----------
+    t : ndarray
+        Sample times from the window's start, s.
+    mu : ndarray
+        Measured friction coefficient.
+    load_point : ndarray
+        Measured load-point displacement from the window's start, m.
+    drive : DriveHistory
+        The load-point velocity the simulation follows (the record's fitted segments).
+    v_init : float
+        Steady sliding velocity before the window, m/s (v0 of the fit).
+    path, window : str
+        The file and which part of it ('step 1 (3 -> 10 um/s)', 'whole record').
+    trend : bool
+        Fit a linear trend in load-point displacement.
+    noise_model : {'white', 'ar1'}
+    """
+
+    t: np.ndarray
+    mu: np.ndarray
+    load_point: np.ndarray
+    drive: object
+    v_init: float
+    path: str = ""
+    window: str = ""
+    trend: bool = False
+    noise_model: str = "white"
+    residual_correlation: float = math.nan
+    #: the change the window is about: 'step_up', 'step_down', 'hold', or 'record'
+    kind: str = "record"
+    #: load-point velocity after the change (0 for a hold), m/s
+    v_after: float = math.nan
+    #: record time of the change, and how long the segment after it lasts, s
+    t_change: float = math.nan
+    duration: float = math.nan
+
+    name: ClassVar[str] = "friction_record"
+    label: ClassVar[str] = "friction record"
+    simulates: ClassVar[bool] = True
+
+    def __post_init__(self):
+        if self.noise_model not in NOISE_MODELS:
+            raise ValueError(f"noise_model must be one of {NOISE_MODELS}, got {self.noise_model!r}")
+        for a in (self.t, self.mu, self.load_point):
+            a.setflags(write=False)
+
+    @property
+    def n(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def description(self) -> str:
+        noise = "AR(1) noise" if self.noise_model == "ar1" else "white noise"
+        trend = ", linear trend" if self.trend else ""
+        where = f"{self.path}: " if self.path else ""
+        return f"{where}{self.window} ({self.n} samples, {noise}{trend})"
+
+    def nuisance(self) -> tuple[ParameterSpec, ...]:
+        specs = [SIGMA]
+        if self.noise_model == "ar1":
+            specs.append(PHI)
+        if self.trend:
+            specs.append(TREND)
+        return tuple(specs)
+
+    def fixed_values(self, law) -> dict[str, float]:
+        """v0 is the window's first velocity: mu0 is then the steady friction before it."""
+        return {"v0": float(self.v_init)} if any(s.name == "v0" for s in law.specs) else {}
+
+    def identifiability(self, law) -> list[str]:
+        velocities = {round(v, 15) for v in self.drive.velocities} | {round(self.v_init, 15)}
+        if len(velocities) < 2:
+            return [f"{self.window}: the load point never changes velocity; a rate-and-state "
+                    "law is not identifiable from steady sliding alone"]
+        return []
+
+    # ----- predictions ------------------------------------------------------------------
+    def _model(self, law):
+        return _forward_model(law, self)
+
+    def predict(self, law, values: Mapping[str, np.ndarray], stage: str) -> np.ndarray:
+        """The spring force over the normal stress at the samples, shape (n_sets, n)."""
+        model = self._model(law)
+        names = {s.name for s in law.specs}
+        run = model.run({k: np.asarray(v, float) for k, v in values.items() if k in names},
+                        v_init=self.v_init)
+        pred = np.where(run.ok[:, None], run.spring, np.nan)
+        if self.trend:
+            pred = pred + np.asarray(values["trend"], float)[:, None] * self.load_point[None, :]
+        return pred
+
+    # ----- likelihood -------------------------------------------------------------------
+    def log_likelihood(self, law, values, stage: str) -> np.ndarray:
+        pred = self.predict(law, values, stage)
+        sigma = np.asarray(values["sigma_mu"], float)[:, None]
+        if self.noise_model == "white":
+            ll = gaussian_log_likelihood(self.mu[None, :], pred, sigma)
+        else:
+            ll = ar1_log_likelihood(self.mu[None, :] - pred, sigma[:, 0],
+                                    np.asarray(values["phi"], float))
+        return np.where(np.isfinite(ll), ll, -np.inf)
+
+    def noise_scale(self):
+        return np.ones(self.n), False
+
+    def residuals(self, law, values, stage: str):
+        pred = self.predict(law, values, stage)
+        r = self.mu[None, :] - pred
+        return np.where(np.isfinite(r), r, 1e3), np.ones(self.n), False
+
+    def chi2(self, law, values, stage: str) -> float:
+        r = self.mu - self.predict(law, values, stage)[0]
+        sigma = float(np.asarray(values["sigma_mu"], float).ravel()[0])
+        return float(np.sum((r / sigma) ** 2))
+
+    # ----- what the report draws ---------------------------------------------------------
+    def predictive(self, law, best: Mapping[str, float], draws: Mapping[str, np.ndarray]):
+        """Columns for the report: the data, the prediction at ``best`` and its residuals,
+        and the 2.5/50/97.5 % band of the predicted curve over posterior ``draws`` (the
+        model's uncertainty; the noise, sigma_mu, is not added)."""
+        at_best = self.predict(law, {k: np.atleast_1d(v) for k, v in best.items()},
+                               "simulation")[0]
+        curves = self.predict(law, draws, "simulation")
+        curves = curves[np.all(np.isfinite(curves), axis=1)]
+        cols = {
+            "t [s]": self.t,
+            "load_point [m]": self.load_point,
+            "mu": self.mu,
+            "best": at_best,
+            "residual": self.mu - at_best,
+        }
+        if curves.shape[0]:
+            lo, mid, hi = np.quantile(curves, [0.025, 0.5, 0.975], axis=0)
+            cols |= {"q025": lo, "median": mid, "q975": hi}
+        return cols
+
+    # ----- the noise model from the residuals -------------------------------------------
+    def with_noise_model(self, residuals: np.ndarray, requested: str = "auto"):
+        """A copy with the noise model chosen: AR(1) when ``requested`` says so, or, for
+        'auto', when the lag-1 autocorrelation of the least-squares residuals exceeds
+        :data:`AR1_THRESHOLD` (and its noise, 2/sqrt(n))."""
+        r = np.asarray(residuals, float)
+        r = r - np.mean(r)
+        rho = float(np.sum(r[1:] * r[:-1]) / np.sum(r * r)) if r.size > 2 else 0.0
+        if requested == "auto":
+            chosen = "ar1" if rho > max(AR1_THRESHOLD, 2.0 / math.sqrt(max(r.size, 1))) else "white"
+        else:
+            chosen = requested
+        return replace(self, noise_model=chosen, residual_correlation=rho)
+
+    def with_trend(self, trend: bool) -> FrictionRecordWindow:
+        return replace(self, trend=bool(trend))
+
+
+def ar1_log_likelihood(residuals: np.ndarray, sigma: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Exact ln L of stationary Gaussian AR(1) residuals, per row.
+
+    r_1 ~ N(0, sigma^2), r_t | r_{t-1} ~ N(phi r_{t-1}, sigma^2 (1 - phi^2)): sigma is the
+    marginal standard deviation, phi the lag-1 correlation (0 <= phi < 1).
+    """
+    r = np.asarray(residuals, float)
+    sigma = np.asarray(sigma, float)[:, None]
+    phi = np.asarray(phi, float)[:, None]
+    n = r.shape[-1]
+    innovation = r[:, 1:] - phi * r[:, :-1]
+    s2 = sigma**2
+    one_minus = 1.0 - phi**2
+    quad = r[:, :1] ** 2 / s2 + np.sum(innovation**2, axis=1, keepdims=True) / (s2 * one_minus)
+    log_det = n * np.log(s2) + (n - 1) * np.log(one_minus)
+    return (-0.5 * (n * LOG_2PI + log_det + quad))[:, 0]
+
+
+@functools.lru_cache(maxsize=64)
+def _forward_model(law, window: FrictionRecordWindow):
+    """The compiled forward model of a law over a window (built once per process)."""
+    from calib.simulation.rate_state import ForwardModel
+
+    return ForwardModel(law, window.drive, window.t)
+
+
+# ----------------------------------------------------------------------------------------
+# windows of a record
+
+
+def record_windows(record, *, steps="all", trend: bool = False, joint: bool = False,
+                   history=None) -> list[FrictionRecordWindow]:
+    """The windows of a friction record to fit.
+
+    Parameters
+    ----------
+    record : calib.io.FrictionRecord
+    steps : 'all' or sequence of int
+        Which velocity steps (1-based, in the order of the record) to fit, each with the
+        segment before it.
+    trend : bool
+        Fit a linear trend in load-point displacement.
+    joint : bool
+        One window over the whole record instead (all steps and holds in one
+        simulation, sharing the law's parameters).
+    history : LoadPointHistory, optional
+        The record's segments (default: detected, :func:`calib.io.segments.record_segments`).
+    """
+    from calib.errors import InputError
+    from calib.io.segments import record_segments
+
+    history = history if history is not None else record_segments(record)
+    segs = list(history.segments)
+    changes = [i for i, s in enumerate(segs) if i > 0 and s.kind in ("step_up", "step_down",
+                                                                     "hold")]
+    if joint or not changes:
+        return [_window(record, segs, 0, len(segs) - 1, "whole record", trend)]
+    numbered = list(enumerate(changes, 1))
+    if steps != "all":
+        wanted = {int(s) for s in steps}
+        unknown = sorted(wanted - {n for n, _ in numbered})
+        if unknown:
+            raise InputError(
+                f"{record.path}: no step {', '.join(map(str, unknown))}; the record has "
+                f"{len(changes)} (velocity steps and holds, numbered from 1)"
+            )
+        numbered = [(n, i) for n, i in numbered if n in wanted]
+    out = []
+    for n, i in numbered:
+        before = max(j for j in range(i) if segs[j].kind != "transition")
+        following = [j for j in range(i + 1, len(segs)) if segs[j].kind != "transition"]
+        end = following[0] - 1 if following else len(segs) - 1
+        v0, v1 = segs[before].velocity, segs[i].velocity
+        label = f"step {n} ({v0 * 1e6:.3g} -> {v1 * 1e6:.3g} um/s)"
+        hold = segs[i].kind == "hold"
+        if hold:
+            label = f"step {n} (hold after {v0 * 1e6:.3g} um/s)"
+        window = _window(record, segs, before, end, label, trend)
+        out.append(replace(window, kind=segs[i].kind, v_after=0.0 if hold else float(v1),
+                           t_change=float(segs[i].t_change), duration=float(segs[i].duration)))
+    return out
+
+
+def _window(record, segs, first: int, last: int, label: str, trend: bool):
+    """Samples from the start of segment ``first`` to the end of segment ``last``."""
+    from calib.simulation.protocols import DriveHistory
+
+    i0, i1 = segs[first].i_start, segs[last].i_end
+    t = np.asarray(record.t[i0:i1], float)
+    t0 = t[0]
+    edges = [t0] + [max(s.t_change, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]
+    velocities = [0.0 if s.kind == "hold" else max(s.velocity, 0.0)
+                  for s in segs[first : last + 1]]
+    durations = np.diff(edges)
+    keep = durations > 0
+    drive = DriveHistory(tuple(float(d) for d in durations[keep]),
+                         tuple(float(v) for v, k in zip(velocities, keep, strict=True) if k))
+    lp = np.asarray(record.load_point_displacement[i0:i1], float)
+    return FrictionRecordWindow(
+        t=t - t0,
+        mu=np.asarray(record.mu[i0:i1], float),
+        load_point=lp - lp[0],
+        drive=drive,
+        v_init=float(velocities[0]) if velocities[0] > 0 else float(segs[first].velocity),
+        path=str(record.path),
+        window=label,
+        trend=trend,
+    )
