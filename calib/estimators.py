@@ -40,7 +40,7 @@ def _check_identifiable(problem: Problem) -> None:
         why = problem.observables[0].identifiability(problem.law)
         if why:
             raise CalibError("; ".join(why))
-    n_fit = sum(c.source in ("law", "free") for c in problem.coordinates)
+    n_fit = sum(c.source in FITTED_SOURCES for c in problem.coordinates)
     if problem.n_data < n_fit:
         raise CalibError(
             f"cannot fit {n_fit} parameters of law {problem.law.key} to {problem.n_data} "
@@ -48,12 +48,17 @@ def _check_identifiable(problem: Problem) -> None:
         )
 
 
+#: the coordinates least squares fit: the law's, header parameters set free, and nuisance
+#: parameters that enter the prediction
+FITTED_SOURCES = ("law", "free", "model")
+
+
 class _LeastSquares:
     """Residuals of a Problem over the law's fitted coordinates (others held)."""
 
     def __init__(self, problem: Problem):
         self.problem = problem
-        self.coords = [c for c in problem.coordinates if c.source in ("law", "free")]
+        self.coords = [c for c in problem.coordinates if c.source in FITTED_SOURCES]
         self.names = [c.name for c in self.coords]
         self.stated = None
 

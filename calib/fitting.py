@@ -778,8 +778,10 @@ def _choose_noise_models(run: _Run, problems: dict[str, Problem]) -> None:
     """The noise model of each friction-record window, from its least-squares residuals.
 
     One choice per window for every law (so that their evidences compare like with
-    like): AR(1) when any law's residuals are correlated beyond the threshold (or when
-    asked). The least-squares errors are then widened (:func:`_inflated`).
+    like), from the residuals of the law that fits the window best (least sum of
+    squares): a law that misfits leaves correlated residuals whatever the noise. AR(1)
+    when those residuals are correlated beyond the threshold (or when asked). The
+    least-squares errors are then widened (:func:`_inflated`).
     """
     if not problems:
         return
@@ -794,8 +796,7 @@ def _choose_noise_models(run: _Run, problems: dict[str, Problem]) -> None:
                           run.estimates[key]["simulation"], run.settings.noise)
             for key, problem in problems.items()
         ]
-        ar1 = [c for c in choices if c.noise_model == "ar1"]
-        pick = max(ar1, key=lambda c: c.residual_correlation) if ar1 else choices[0]
+        pick = min(choices, key=lambda c: c.residual_sum_of_squares)
         chosen[i] = pick
         run.warn(
             f"{pick.path}: {pick.window}: noise model {pick.noise_model} (lag-1 correlation of "

@@ -27,8 +27,11 @@ def gaussian_log_likelihood(observed, predicted, sigma) -> np.ndarray:
     shape, or broadcastable); returns shape (n_sets,).
     """
     r = (observed - predicted) / sigma
-    n = np.shape(predicted)[-1]
-    return -0.5 * np.sum(r * r, axis=-1) - np.sum(np.log(sigma), axis=-1) - 0.5 * n * LOG_2PI
+    n = np.shape(r)[-1]
+    # one ln sigma per sample, also when sigma is given once per row: dropping the
+    # N ln sigma term leaves the noise scale unconstrained (MCRASTA's likelihood)
+    log_sigma = np.broadcast_to(np.log(sigma), np.shape(r))
+    return -0.5 * np.sum(r * r, axis=-1) - np.sum(log_sigma, axis=-1) - 0.5 * n * LOG_2PI
 
 
 def log_interval_probability(lo, hi, mean, sigma) -> np.ndarray:

@@ -35,7 +35,9 @@ class Coordinate:
 
     name: str
     spec: ParameterSpec
-    source: str  # 'law', 'free' (a header parameter given a prior), 'nuisance' or 'header'
+    #: 'law', 'free' (a header parameter given a prior), 'model' (a nuisance parameter that
+    #: enters the prediction, e.g. a trend: least squares fit it too), 'nuisance' or 'header'
+    source: str
 
 
 def make_prior(spec: ParameterSpec, prior: PriorSpec | None, header: HeaderValue | None = None):
@@ -108,14 +110,20 @@ class Problem:
     fixed: Mapping[str, float] = field(default_factory=dict)
     stage: str = "simulation"
     free: frozenset = frozenset()
+    #: names in ``fixed`` that the observables implied (not given): another set of
+    #: observables (:meth:`with_observables`) implies its own
+    implied: frozenset = frozenset()
 
     def __post_init__(self):
         object.__setattr__(self, "observables", tuple(self.observables))
+        given = {k: v for k, v in dict(self.fixed).items() if k not in self.implied}
         implied = {}
         for o in self.observables:
-            implied.update(o.fixed_values(self.law))
-        if implied:
-            object.__setattr__(self, "fixed", {**implied, **dict(self.fixed)})
+            for name, value in o.fixed_values(self.law).items():
+                implied.setdefault(name, value)  # the first observable's reference
+        implied = {k: v for k, v in implied.items() if k not in given}
+        object.__setattr__(self, "fixed", {**implied, **given})
+        object.__setattr__(self, "implied", frozenset(implied))
         problems = []
         known = {s.name for s in self.law.specs} | {
             s.name for o in self.observables for s in o.nuisance()
@@ -152,12 +160,13 @@ class Problem:
     def _coordinates(self):
         fitted = [s for s in self.law.fitted if s.name not in self.fixed]
         seen = set()
-        nuisance = []
+        nuisance, model = [], []
         for o in self.observables:
+            in_model = {s.name for s in o.model_nuisance()}
             for s in o.nuisance():
                 if s.name not in seen and s.name not in self.fixed:
                     seen.add(s.name)
-                    nuisance.append(s)
+                    (model if s.name in in_model else nuisance).append(s)
         sampled = [
             s for s in self.law.header_parameters if s.sampleable and s.name not in self.fixed
         ]
@@ -172,7 +181,11 @@ class Problem:
             )
         ]
         for source, specs in (
-            ("law", fitted), ("free", free), ("nuisance", nuisance), ("header", header)
+            ("law", fitted),
+            ("free", free),
+            ("model", model),
+            ("nuisance", nuisance),
+            ("header", header),
         ):
             for s in specs:
                 yield Coordinate(s.sampled_name, s, source)

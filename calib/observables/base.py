@@ -50,6 +50,12 @@ class Observable(abc.ABC):
         """Parameters of the noise model that are estimated beside the law's (none)."""
         return ()
 
+    def model_nuisance(self) -> tuple[ParameterSpec, ...]:
+        """The nuisance parameters that enter the prediction (not only the noise), such
+        as a trend: least squares fit them beside the law's (a subset of
+        :meth:`nuisance`; none)."""
+        return ()
+
     def check_law(self, law: FrictionLaw) -> None:
         """Refuse a law that cannot predict this observable."""
         from calib.errors import InputError

@@ -105,6 +105,7 @@ class FrictionRecordWindow(Observable):
     trend: bool = False
     noise_model: str = "white"
     residual_correlation: float = math.nan
+    residual_sum_of_squares: float = math.nan
     #: the change the window is about: 'step_up', 'step_down', 'hold', or 'record'
     kind: str = "record"
     #: load-point velocity after the change (0 for a hold), m/s
@@ -141,6 +142,9 @@ class FrictionRecordWindow(Observable):
         if self.trend:
             specs.append(TREND)
         return tuple(specs)
+
+    def model_nuisance(self) -> tuple[ParameterSpec, ...]:
+        return (TREND,) if self.trend else ()
 
     def fixed_values(self, law) -> dict[str, float]:
         """v0 is the window's first velocity: mu0 is then the steady friction before it."""
@@ -225,7 +229,8 @@ class FrictionRecordWindow(Observable):
             chosen = "ar1" if rho > max(AR1_THRESHOLD, 2.0 / math.sqrt(max(r.size, 1))) else "white"
         else:
             chosen = requested
-        return replace(self, noise_model=chosen, residual_correlation=rho)
+        return replace(self, noise_model=chosen, residual_correlation=rho,
+                       residual_sum_of_squares=float(np.sum(np.asarray(residuals, float) ** 2)))
 
     def with_trend(self, trend: bool) -> FrictionRecordWindow:
         return replace(self, trend=bool(trend))
@@ -265,12 +270,18 @@ def record_windows(record, *, steps="all", trend: bool = False, joint: bool = Fa
                    history=None) -> list[FrictionRecordWindow]:
     """The windows of a friction record to fit.
 
+    A window is one change of the load-point velocity: a velocity step, or a hold with
+    the slide that follows it (slide-hold-slide). It starts halfway through the slide
+    before the change, where sliding is taken to be steady (as xlook's and RSFit3000's
+    users pick a window that starts in steady state), and ends where the next change
+    begins. The whole record (``joint``) starts at its first sample, in steady sliding at
+    the first velocity.
+
     Parameters
     ----------
     record : calib.io.FrictionRecord
     steps : 'all' or sequence of int
-        Which velocity steps (1-based, in the order of the record) to fit, each with the
-        segment before it.
+        Which changes (1-based, in the order of the record: steps and holds) to fit.
     trend : bool
         Fit a linear trend in load-point displacement.
     joint : bool
@@ -284,8 +295,17 @@ def record_windows(record, *, steps="all", trend: bool = False, joint: bool = Fa
 
     history = history if history is not None else record_segments(record)
     segs = list(history.segments)
-    changes = [i for i, s in enumerate(segs) if i > 0 and s.kind in ("step_up", "step_down",
-                                                                     "hold")]
+    slides = [i for i, s in enumerate(segs) if s.kind not in ("transition", "hold")]
+    changes = []
+    for i, s in enumerate(segs):
+        if i == 0 or s.kind not in ("step_up", "step_down", "hold"):
+            continue
+        previous = [j for j in range(i) if segs[j].kind != "transition"]
+        if s.kind != "hold" and previous and segs[previous[-1]].kind == "hold":
+            continue  # the slide after a hold belongs to the hold's window
+        if not any(j < i for j in slides):
+            continue  # nothing steady before it
+        changes.append(i)
     if joint or not changes:
         return [_window(record, segs, 0, len(segs) - 1, "whole record", trend)]
     numbered = list(enumerate(changes, 1))
@@ -300,25 +320,32 @@ def record_windows(record, *, steps="all", trend: bool = False, joint: bool = Fa
         numbered = [(n, i) for n, i in numbered if n in wanted]
     out = []
     for n, i in numbered:
-        before = max(j for j in range(i) if segs[j].kind != "transition")
-        following = [j for j in range(i + 1, len(segs)) if segs[j].kind != "transition"]
+        before = max(j for j in slides if j < i)
+        hold = segs[i].kind == "hold"
+        last = i
+        if hold:  # the hold and the slide after it
+            after = [j for j in slides if j > i]
+            last = after[0] if after else i
+        following = [j for j in range(last + 1, len(segs)) if segs[j].kind != "transition"]
         end = following[0] - 1 if following else len(segs) - 1
         v0, v1 = segs[before].velocity, segs[i].velocity
         label = f"step {n} ({v0 * 1e6:.3g} -> {v1 * 1e6:.3g} um/s)"
-        hold = segs[i].kind == "hold"
         if hold:
-            label = f"step {n} (hold after {v0 * 1e6:.3g} um/s)"
-        window = _window(record, segs, before, end, label, trend)
+            label = f"step {n} (hold of {segs[i].duration:.3g} s at {v0 * 1e6:.3g} um/s)"
+        start = segs[before].i_start + (segs[before].i_end - segs[before].i_start) // 2
+        window = _window(record, segs, before, end, label, trend, i_first=start)
         out.append(replace(window, kind=segs[i].kind, v_after=0.0 if hold else float(v1),
                            t_change=float(segs[i].t_change), duration=float(segs[i].duration)))
     return out
 
 
-def _window(record, segs, first: int, last: int, label: str, trend: bool):
-    """Samples from the start of segment ``first`` to the end of segment ``last``."""
+def _window(record, segs, first: int, last: int, label: str, trend: bool, i_first=None):
+    """Samples from the start of segment ``first`` (or sample ``i_first`` inside it) to
+    the end of segment ``last``."""
     from calib.simulation.protocols import DriveHistory
 
-    i0, i1 = segs[first].i_start, segs[last].i_end
+    i0 = segs[first].i_start if i_first is None else int(i_first)
+    i1 = segs[last].i_end
     t = np.asarray(record.t[i0:i1], float)
     t0 = t[0]
     edges = [t0] + [max(s.t_change, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]

@@ -1,0 +1,223 @@
+"""Fits of friction records recover the parameters of records made by an independent simulator.
+
+The records are made here with scipy's Radau (rtol 1e-10) on the quasi-static spring-slider
+with the aging law, written as calib CSV files and read back, never through calib's own
+engine: a fit that reproduced a bug of that engine would not recover these parameters.
+Noise: white, or Gaussian AR(1); optionally a linear trend in load-point displacement.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from calib.fitting import FitSettings, fit
+from calib.io.writers import write_friction_record
+
+TRUTH = {"mu0": 0.6, "a": 0.010, "b": 0.013, "Dc": 8e-6}
+K = 2e4  # 1/m (0.02 1/um): stiff enough for a stable step of a - b < 0
+V0 = 1e-6
+
+
+def aging_record(drive, dt, k=K, params=TRUTH):
+    """t, load-point displacement, mu of the aging law (quasi-static), steady sliding at
+    the first velocity before t = 0, by Radau on (ln v, ln theta)."""
+    mu0, a, b, dc = params["mu0"], params["a"], params["b"], params["Dc"]
+    v_init = drive[0][0]
+
+    def rhs(_, y, vlp):
+        lnv, lnth = y
+        v, theta = math.exp(lnv), math.exp(lnth)
+        dlnth = (1.0 - v * theta / dc) / theta
+        # d mu/dt = k (vlp - v) = a dlnv/dt + b dlnth/dt
+        return [(k * (vlp - v) - b * dlnth) / a, dlnth]
+
+    y = [math.log(v_init), math.log(dc / v_init)]
+    t_all, lnv_all, lnth_all = [], [], []
+    t0 = 0.0
+    for vlp, duration in drive:
+        ts = np.arange(math.ceil(t0 / dt - 1e-9), math.floor((t0 + duration) / dt + 1e-9) + 1) * dt
+        ts = ts[(ts >= t0) & (ts <= t0 + duration)]
+        if t_all and ts.size and abs(ts[0] - t_all[-1][-1]) < 1e-12:
+            ts = ts[1:]
+        sol = solve_ivp(rhs, (t0, t0 + duration), y, method="Radau", args=(vlp,),
+                        rtol=1e-10, atol=1e-12, dense_output=True)
+        assert sol.success, sol.message
+        t_all.append(ts)
+        lnv_all.append(sol.sol(ts)[0])
+        lnth_all.append(sol.sol(ts)[1])
+        y = sol.y[:, -1]
+        t0 += duration
+    t = np.concatenate(t_all)
+    v, theta = np.exp(np.concatenate(lnv_all)), np.exp(np.concatenate(lnth_all))
+    mu = mu0 + a * np.log(v / V0) + b * np.log(V0 * theta / dc)
+    edges = np.cumsum([0.0] + [d for _, d in drive])
+    velocities = np.array([vel for vel, _ in drive])
+    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(drive) - 1)
+    lp = np.concatenate([[0.0], np.cumsum(velocities * np.diff(edges))])[seg] + velocities[seg] * (
+        t - edges[seg]
+    )
+    return t, lp, mu
+
+
+def ar1_noise(rng, n, sigma, phi):
+    e = rng.standard_normal(n) * sigma * math.sqrt(1 - phi**2)
+    out = np.empty(n)
+    out[0] = rng.standard_normal() * sigma
+    for i in range(1, n):
+        out[i] = phi * out[i - 1] + e[i]
+    return out
+
+
+def write_record(path, t, lp, mu, k=K, header_k=True):
+    header = {"kind": "friction_record", "source": "synthetic: scipy Radau, aging law (test)"}
+    if header_k:
+        header["k"] = f"{k * 1e-6:.12g} 1/um"
+    write_friction_record(path, t, lp, mu, header=header, units={"load_point_displacement": "um"},
+                          digits={"mu": 9, "t": 10, "load_point_displacement": 10})
+    return path
+
+
+ONE_STEP = [(1e-6, 40.0), (3e-6, 60.0)]
+
+
+def _within(fit, name, truth, n_sigma=3.0):
+    e = fit[name]
+    assert abs(e.value - truth) < n_sigma * e.stderr, (name, e.value, e.stderr, truth)
+
+
+@pytest.mark.timeout(300)
+def test_white_noise_step_recovers_the_aging_law(tmp_path, rng):
+    t, lp, mu = aging_record(ONE_STEP, 0.05)
+    mu = mu + rng.normal(0, 2e-4, t.size)
+    path = write_record(tmp_path / "step.csv", t, lp, mu)
+    res = fit([path], FitSettings(models=("aging",), posterior=False))
+    est = res.estimates["aging"]["simulation"]
+    for name in ("a", "b", "Dc"):
+        _within(est, name, TRUTH[name])
+    # the residuals are white: the noise model says so
+    assert any("noise model white" in w for w in res.warnings)
+    # the step table: a - b across the step, with an error from the covariance
+    (row,) = res.steps
+    assert row.kind == "step_up" and row.v_before == pytest.approx(1e-6, rel=1e-3)
+    dep = row.a_minus_b["aging"]
+    assert abs(dep.value - (TRUTH["a"] - TRUTH["b"])) < 3 * dep.err
+    # a - b is far better determined than a and b (their errors are correlated)
+    assert dep.err < 0.5 * est["a"].stderr
+
+
+@pytest.mark.timeout(300)
+def test_ar1_noise_is_detected_and_widens_the_errors(tmp_path):
+    rng = np.random.default_rng(7)
+    t, lp, mu = aging_record(ONE_STEP, 0.05)
+    mu = mu + ar1_noise(rng, t.size, 3e-4, 0.8)
+    path = write_record(tmp_path / "ar1.csv", t, lp, mu)
+    res = fit([path], FitSettings(models=("aging",), posterior=False))
+    assert any("noise model ar1" in w for w in res.warnings)
+    est = res.estimates["aging"]["simulation"]
+    assert any("sqrt((1 + rho)/(1 - rho))" in n for n in est.notes)
+    white = fit([path], FitSettings(models=("aging",), posterior=False, noise="white"))
+    ratio = est["a"].stderr / white.estimates["aging"]["simulation"]["a"].stderr
+    # rho ~ 0.8: sqrt(1.8/0.2) = 3
+    assert 2.3 < ratio < 3.7
+    for name in ("a", "b", "Dc"):
+        _within(est, name, TRUTH[name])
+
+
+@pytest.mark.timeout(300)
+def test_a_trend_is_fitted_only_when_asked(tmp_path, rng):
+    t, lp, mu = aging_record(ONE_STEP, 0.05)
+    trend = 50.0  # per m of load-point displacement: 0.0115 over the record
+    mu = mu + trend * lp + rng.normal(0, 2e-4, t.size)
+    path = write_record(tmp_path / "trend.csv", t, lp, mu)
+    with_trend = fit([path], FitSettings(models=("aging",), posterior=False, trend="linear"))
+    est = with_trend.estimates["aging"]["simulation"]
+    _within(est, "trend", trend)
+    for name in ("a", "b", "Dc"):
+        _within(est, name, TRUTH[name])
+    without = fit([path], FitSettings(models=("aging",), posterior=False, noise="white"))
+    # without the trend the fit is worse by far more than the noise
+    assert without.estimates["aging"]["simulation"].noise > 2 * est.noise
+
+
+@pytest.mark.timeout(300)
+def test_k_fitted_when_the_header_has_none(tmp_path, rng):
+    t, lp, mu = aging_record(ONE_STEP, 0.05)
+    mu = mu + rng.normal(0, 1e-4, t.size)
+    path = write_record(tmp_path / "nok.csv", t, lp, mu, header_k=False)
+    from calib.errors import InputError
+
+    with pytest.raises(InputError, match="needs k"):
+        fit([path], FitSettings(models=("aging",), posterior=False))
+    res = fit([path], FitSettings(models=("aging",), posterior=False, free=("k",)))
+    est = res.estimates["aging"]["simulation"]
+    _within(est, "k", K)
+    _within(est, "Dc", TRUTH["Dc"])
+    held = fit([path], FitSettings(models=("aging",), posterior=False, fixed={"k": K}))
+    assert "k" not in held.estimates["aging"]["simulation"].parameters
+
+
+@pytest.mark.timeout(600)
+def test_two_steps_each_fitted_and_the_posterior_covers_the_truth(tmp_path, rng):
+    drive = [(1e-6, 40.0), (3e-6, 50.0), (1e-6, 60.0)]
+    t, lp, mu = aging_record(drive, 0.1)
+    mu = mu + rng.normal(0, 2e-4, t.size)
+    path = write_record(tmp_path / "two.csv", t, lp, mu)
+    settings = FitSettings(models=("aging", "slip"), walkers=24, seed=2)
+    res = fit([path], settings, out_dir=tmp_path / "out")
+    stages = res.estimates["aging"].stages
+    assert {"simulation", "step 1 (1 -> 3 um/s)", "step 2 (3 -> 1 um/s)"} <= set(stages)
+    assert [r.kind for r in res.steps] == ["step_up", "step_down"]
+    for r in res.steps:
+        dep = r.a_minus_b["aging"]
+        assert abs(dep.value - (TRUTH["a"] - TRUTH["b"])) < 3 * dep.err
+    model = res.models["aging"]
+    assert model.converged, model.diagnostics.message
+    assert model.evidence.method == "importance sampling"
+    for name in ("a", "b", "Dc"):
+        p = model.parameters[name]
+        assert p.q025 < TRUTH[name] < p.q975, (name, p)
+    # the data were made with the aging law: the evidence does not favour slip
+    assert res.bayes_factors["slip_vs_aging"].log < 0, res.bayes_factors["slip_vs_aging"]
+    # the fit wrote the curves the report draws
+    cols = (tmp_path / "out" / "record_1.csv").read_text().splitlines()[0].split(",")
+    assert {"mu", "aging best", "aging q025", "slip q975"} <= set(cols)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_importance_sampling_agrees_with_the_ladder_on_a_record(tmp_path, rng):
+    """The two evidence methods, on one small record: independent estimates of ln Z."""
+    t, lp, mu = aging_record(ONE_STEP, 0.2)
+    mu = mu + rng.normal(0, 3e-4, t.size)
+    path = write_record(tmp_path / "small.csv", t, lp, mu)
+    common = {"models": ("aging",), "walkers": 24, "seed": 4, "temperatures": 12}
+    imp = fit([path], FitSettings(**common, evidence="importance")).models["aging"]
+    ladder = fit([path], FitSettings(**common, evidence="ladder")).models["aging"]
+    gap = abs(imp.log_evidence - ladder.log_evidence)
+    assert gap < max(1.0, 3 * math.hypot(imp.log_evidence_err, ladder.log_evidence_err)), (
+        imp.log_evidence, ladder.log_evidence
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_least_squares_intervals_cover_the_truth_over_replicas(tmp_path):
+    """95 % intervals of a, b, Dc over 30 noise replicas: a count below 24 of 30 has
+    probability < 0.2 % for a true 95 % coverage (binomial), so the test fails for an
+    interval that is too narrow, not by chance."""
+    t, lp, mu = aging_record(ONE_STEP, 0.1)
+    covered = {n: 0 for n in ("a", "b", "Dc")}
+    n_rep = 30
+    for i in range(n_rep):
+        noisy = mu + np.random.default_rng(100 + i).normal(0, 3e-4, t.size)
+        path = write_record(tmp_path / f"rep{i}.csv", t, lp, noisy)
+        est = fit([path], FitSettings(models=("aging",), posterior=False, noise="white"))
+        fit_ = est.estimates["aging"]["simulation"]
+        for n in covered:
+            lo, hi = fit_[n].ci95
+            covered[n] += lo <= TRUTH[n] <= hi
+    assert all(c >= 24 for c in covered.values()), covered
