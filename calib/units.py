@@ -27,6 +27,9 @@ SI_UNITS = {
     "mass": "kg",
     "pressure": "Pa",
     "pressure_per_length": "Pa/m",
+    # dry rate-and-state laws: radiation damping and mass, each per unit normal load
+    "damping": "s/m",
+    "inertia": "s^2/m",
 }
 
 #: unit spellings of lab exports that pint does not know, and what they mean

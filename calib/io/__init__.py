@@ -27,7 +27,12 @@ from calib.io.datasets import (
 from calib.io.formats import KINDS
 from calib.io.loaders import load_experiment, load_file, load_files, merge_metadata
 from calib.io.segments import LoadPointHistory, LoadPointSegment, detect_segments, record_segments
-from calib.io.writers import write_stop_start, write_trace, write_vc_table
+from calib.io.writers import (
+    write_friction_record,
+    write_stop_start,
+    write_trace,
+    write_vc_table,
+)
 
 __all__ = [
     "KINDS",
@@ -50,6 +55,7 @@ __all__ = [
     "merge_metadata",
     "parse_column_mapping",
     "record_segments",
+    "write_friction_record",
     "write_stop_start",
     "write_trace",
     "write_vc_table",

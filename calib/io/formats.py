@@ -22,38 +22,34 @@ KIND_TITLES = {
     "friction_record": "friction record (velocity steps / slide-hold-slide)",
 }
 
-#: physical quantity (a key of :data:`calib.units.SI_UNITS`) of each known header key;
-#: any other key is kept as text
-HEADER_QUANTITIES = {
-    "load": "force",
-    "beta": "viscous",
-    "theta_M": "dimensionless",
-    "theta_m": "dimensionless",
+#: physical quantity (a key of :data:`calib.units.SI_UNITS`) of the header keys that
+#: describe the experiment (not a law's parameters: those come from the laws, see
+#: :func:`header_quantities`); any other key is kept as text
+EXPERIMENT_HEADER_QUANTITIES = {
     "k": "stiffness",
     "V": "velocity",
     "temperature": "temperature",
-    "mass": "mass",
-    "tau": "time",
-    "alpha": "inverse_length",
 }
 
 #: header quantities that differ, or exist only, in one kind of file. A friction
 #: record's ``k`` is the machine stiffness over the normal stress (1/length), as in
-#: rate-and-state fits; ``a``, ``b``, ``Dc``... record the truth of synthetic records
+#: rate-and-state fits
 KIND_HEADER_QUANTITIES = {
     "friction_record": {
         "k": "inverse_length",
         "normal_stress": "pressure",
-        "v0": "velocity",
         "layer_thickness": "length",
-        "mu0": "dimensionless",
-        "a": "dimensionless",
-        "b": "dimensionless",
-        "b2": "dimensionless",
-        "Dc": "length",
-        "Dc2": "length",
         "dt": "time",
     },
+}
+
+#: the observable (:mod:`calib.observables`) that reads each kind of file: the laws that
+#: predict it declare the parameters such a file's header may state
+KIND_OBSERVABLES = {
+    "vc_table": "critical_velocity",
+    "stop_start": "stop_start",
+    "trace": "trace",
+    "friction_record": "friction_record",
 }
 
 #: header keys that are text by definition (any unknown key is text too, with a warning)
@@ -158,10 +154,42 @@ HEADER_SYNONYMS = {
 }
 
 
+def _law_quantities(observable: str | None) -> dict[str, str]:
+    """Parameter name -> quantity of every registered law that predicts ``observable``
+    (every law of the healing-melting family's kinds when None, as before a kind is
+    known)."""
+    from calib.laws import available_laws, get_law
+
+    out: dict[str, str] = {}
+    for name in available_laws():
+        law = get_law(name)
+        if observable is None and law.supports("friction_record"):
+            continue
+        if observable is not None and not law.supports(observable):
+            continue
+        for spec in law.specs:
+            out.setdefault(spec.name, spec.quantity)
+    return out
+
+
 def header_quantities(kind: str | None) -> dict[str, str]:
-    """Header key -> quantity for files of ``kind`` (``None``: the common keys)."""
-    out = dict(HEADER_QUANTITIES)
+    """Header key -> quantity for files of ``kind`` (``None``: the common keys).
+
+    A header may state any parameter of a law that predicts what the file holds (its
+    quantity from the law's :class:`~calib.laws.ParameterSpec`), and the experiment's
+    own keys (stiffness, speed, temperature...).
+    """
+    out = _law_quantities(KIND_OBSERVABLES.get(kind) if kind else None)
+    out.update(EXPERIMENT_HEADER_QUANTITIES)
     out.update(KIND_HEADER_QUANTITIES.get(kind or "", {}))
+    return out
+
+
+def any_header_keys() -> set[str]:
+    """Every header key that is known in a file of some kind (before its kind is known)."""
+    out: set[str] = set()
+    for kind in (None, *KIND_OBSERVABLES):
+        out |= known_header_keys(kind)
     return out
 
 

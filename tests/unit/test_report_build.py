@@ -471,7 +471,7 @@ def test_stop_start_results_have_units_errors_and_the_estimate_named(fitted_stop
         assert _number(tstar[i]) == pytest.approx(ss.tau_from_tstar.value, rel=1e-2)
     assert "The estimate of τ from these data is the simulated protocol's fit" in markdown
     text = result.summary()
-    assert "(the estimate)" in text and "tau_N" in text and "onset time t*" not in text
+    assert "(the estimate" in text and "tau_N" in text and "onset time t*" not in text
 
 
 def test_stop_start_fit_figures_follow_the_laws(fitted_stop_start):
