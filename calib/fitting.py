@@ -563,15 +563,26 @@ def _file_records(experiment, out: Path | None) -> list[FileRecord]:
 def _problems(run: _Run, data: _Data) -> dict[str, Problem]:
     """One Problem per law over every observable (built first: bad priors fail early)."""
     problems = {}
+    nuisances = {s.name for o in data.observables for s in (*o.nuisance(), *o.model_nuisance())}
+    known = nuisances | {s.name for key in run.laws for s in get_law(key).specs}
+    for option, given in (("--fix", run.settings.fixed), ("--free", run.settings.free),
+                          ("a prior on", run.settings.priors)):
+        unknown = sorted(set(given) - known)
+        if unknown:
+            raise InputError(
+                f"{option} {', '.join(unknown)}: not a parameter of "
+                + ", ".join(get_law(k).title for k in run.laws)
+                + " or of the data's noise model (parameters: "
+                + ", ".join(sorted(known))
+                + ")"
+            )
     for key in run.laws:
         law = get_law(key)
         notes: list[str] = []
         header = header_values(law, data.experiment, notes)
         for note in notes:
             run.warn(note)
-        names = {s.name for s in law.specs} | {
-            s.name for o in data.observables for s in o.nuisance()
-        }
+        names = {s.name for s in law.specs} | nuisances
         problems[key] = Problem(
             law,
             tuple(data.observables),

@@ -117,6 +117,18 @@ class SamplerTable(_Table):
 class EvidenceTable(_Table):
     temperatures: int = Field(default_factory=lambda: _fit_default("temperatures"), ge=2)
     exponent: float = Field(default_factory=lambda: _fit_default("exponent"), gt=0)
+    method: Literal["auto", "ladder", "importance"] = "auto"
+
+
+class RecordsTable(_Table):
+    """Friction records (velocity steps, slide-hold-slide): as `calib fit`'s options."""
+
+    states: list[int] = Field(default_factory=lambda: [1])
+    free: list[str] = Field(default_factory=list)
+    steps: Literal["all"] | list[int] = "all"
+    joint: bool = False
+    trend: Literal["none", "linear"] = "none"
+    noise: Literal["auto", "white", "ar1"] = "auto"
 
 
 class OutputTable(_Table):
@@ -131,6 +143,7 @@ class _Common(_Table):
     fixed: dict[str, QuantityText] = Field(default_factory=dict)
     sampler: SamplerTable = SamplerTable()
     evidence: EvidenceTable = EvidenceTable()
+    records: RecordsTable = RecordsTable()
 
 
 class FitDocument(_Common):
@@ -397,6 +410,13 @@ def _settings(doc: _Common, problems: _Problems, **extra):
         scheduler=doc.sampler.scheduler or None,
         temperatures=doc.evidence.temperatures,
         exponent=doc.evidence.exponent,
+        evidence=doc.evidence.method,
+        states=tuple(doc.records.states),
+        free=tuple(doc.records.free),
+        steps=None if doc.records.steps == "all" else tuple(doc.records.steps),
+        joint=doc.records.joint,
+        trend=doc.records.trend,
+        noise=doc.records.noise,
         **extra,
     )
     try:

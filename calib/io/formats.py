@@ -92,14 +92,14 @@ PROVENANCE_KEYS = frozenset(
     }
 )
 
-#: header keys whose value must be > 0 (SI); beta and the thetas must be >= 0
+#: header keys whose value must be > 0 (SI); beta, the thetas, a mass and radiation
+#: damping must be >= 0 (a mass of 0 is the quasi-static or overdamped slider)
 HEADER_POSITIVE = frozenset(
     {
         "load",
         "k",
         "V",
         "temperature",
-        "mass",
         "tau",
         "alpha",
         "normal_stress",
@@ -110,7 +110,7 @@ HEADER_POSITIVE = frozenset(
         "dt",
     }
 )
-HEADER_NONNEGATIVE = frozenset({"beta", "theta_M", "theta_m"})
+HEADER_NONNEGATIVE = frozenset({"beta", "theta_M", "theta_m", "mass", "eta"})
 
 #: what each header key is, as an example of how to write it (for did-you-mean messages)
 HEADER_EXAMPLES = {

@@ -434,8 +434,11 @@ class _Scale:
     """The long-run factor F(b): variance of the mean of b consecutive noise samples over
     sigma^2/b, measured on the record from block means (1 for white noise)."""
 
-    def __init__(self, t: np.ndarray, y: np.ndarray, degree: int, sigma: float):
+    def __init__(self, t: np.ndarray, y: np.ndarray, degree: int, sigma: float, floor=0.0):
         self.sigma = sigma
+        # the resolution of the record's numbers: a noise-free record is not infinitely
+        # precise, and an expected error of exactly 0 would make every fit look bad
+        self.floor = float(floor)
         sizes, factors = [1.0], [1.0]
         b = 2
         while y.size // b >= 64 and sigma > 0:
@@ -452,8 +455,9 @@ class _Scale:
         return float(np.interp(math.log(max(b, 1.0)), self.log_sizes, self.factors))
 
     def variance(self, b: float) -> float:
-        """Long-run variance at scale b: b times the variance of a mean of b samples."""
-        return self.sigma**2 * self(b)
+        """Long-run variance at scale b: b times the variance of a mean of b samples
+        (never below the square of the record's resolution)."""
+        return max(self.sigma**2 * self(b), self.floor**2)
 
 
 @dataclass
@@ -615,7 +619,7 @@ def detect_segments(
     sigma = _noise(t, y, degree)
     span = float(np.ptp(y)) or 1.0
     floor = 1e-9 * span + 1e-300
-    scale = _Scale(t, y, degree, sigma)
+    scale = _Scale(t, y, degree, sigma, floor)
     factor = scale(LONG_RUN_BLOCK)
     var = max(sigma * sigma * factor, floor * floor)
     if n >= 2 * min_samples:

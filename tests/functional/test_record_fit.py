@@ -221,3 +221,13 @@ def test_least_squares_intervals_cover_the_truth_over_replicas(tmp_path):
             lo, hi = fit_[n].ci95
             covered[n] += lo <= TRUTH[n] <= hi
     assert all(c >= 24 for c in covered.values()), covered
+
+
+def test_unknown_parameter_names_are_refused(tmp_path):
+    from calib.errors import InputError
+
+    t, lp, mu = aging_record(ONE_STEP, 1.0)
+    path = write_record(tmp_path / "one.csv", t, lp, mu)
+    for settings in ({"free": ("Dc3",)}, {"fixed": {"tau": 2.0}}):
+        with pytest.raises(InputError, match="not a parameter of aging law"):
+            fit([path], FitSettings(models=("aging",), posterior=False, **settings))

@@ -94,6 +94,24 @@ def test_noise_free_record_is_exact():
     assert [s.velocity for s in h.segments] == pytest.approx([1e-6, 1e-5], rel=1e-9)
 
 
+def test_noise_free_slide_hold_slide_finds_every_hold():
+    # a simulated record's displacement is exact: its holds (v ~ 1e-35 m/s from the
+    # rounding of the integral) are holds, and a 3 s hold between 30 s slides is neither
+    # merged away nor taken for a glitch
+    t = np.arange(0, 623, 0.01)
+    holds = [3, 10, 30, 100, 300]
+    breaks, vs, start = [], [1e-5], 30.0
+    for hold in holds:
+        breaks += [start, start + hold]
+        vs += [0.0, 1e-5]
+        start += hold + 30.0
+    x = piecewise(t, breaks, vs)
+    h = detect_segments(t, displacement=x)
+    assert [s.kind for s in h.segments] == ["initial"] + ["hold", "step_up"] * 5
+    assert [s.t_start for s in h.segments[1:]] == pytest.approx(breaks, abs=1e-9)
+    assert h.hold_velocity == pytest.approx(1e-8)
+
+
 def test_a_ramp_between_two_velocities_is_a_transition(rng):
     # the machine takes 3 s to go from 1 to 10 um/s
     t = np.arange(0, 300, 0.1)

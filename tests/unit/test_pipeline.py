@@ -98,9 +98,31 @@ def test_shipped_hexadecane_is_calib_fit_defaults():
     assert [f.resolve() for f in p.files] == [(PIPELINES.parent / "data/hexadecane.csv")]
 
 
+def test_shipped_velocity_step_is_its_calib_fit_command():
+    # calib fit data/velstep4_BRAVA_expb819_basalt.txt --model aging,slip --k free
+    p = load_pipeline(PIPELINES / "velocity_step.toml", check_files=False)
+    assert p.settings == FitSettings(models=("aging", "slip"), free=("k",))
+    assert [f.name for f in p.files] == ["velstep4_BRAVA_expb819_basalt.txt"]
+
+
+def test_records_table_maps_to_fit_settings(tmp_path, data_file):
+    body = (
+        'kind = "fit"\n[data]\nfiles = ["vc.csv"]\n[models]\nfit = ["aging"]\n[records]\nstates = [1, 2]\nfree = ["k"]\n'
+        'steps = [1, 3]\njoint = true\ntrend = "linear"\nnoise = "ar1"\n'
+        '[evidence]\nmethod = "ladder"\n'
+    )
+    s = load_pipeline(write(tmp_path, body)).settings
+    assert (s.states, s.free, s.steps, s.joint, s.trend, s.noise, s.evidence) == (
+        (1, 2), ("k",), (1, 3), True, "linear", "ar1", "ladder"
+    )
+
+
 @pytest.mark.parametrize(
     ("body", "message"),
     [
+        ("[records]\nsteps = 'some'", r"\[records\] steps"),
+        ("[records]\nnoise = 'pink'", r"\[records\] noise: expected one of"),
+        ("[evidence]\nmethod = 'guess'", r"\[evidence\] method: expected one of"),
         (
             "[sampler]\nwalkers = 'many'",
             r"x\.toml: \[sampler\] walkers: expected an integer, got 'many'",
