@@ -16,7 +16,9 @@ Stages, each saved in the output directory as soon as it is done:
   2. the same refined on the simulation (V_c(up) from the stick-slip dynamics),
   3. power law V_c ~ k^-gamma, and tau from the stop-start onset via t* (eq. 5),
   4. emcee posteriors and the Bayesian evidence of each law (thermodynamic
-     integration, stepping stone, Laplace, BIC) and the Bayes factor of every pair,
+     integration with stepping stone and a nested-sampling check, or importance
+     sampling when every likelihood evaluation simulates; Laplace and BIC beside
+     them) and the Bayes factor of every pair,
   5. report.html / report.md with figures, summary.json, samples and chains.
 
 An interrupted run keeps the stages it finished; --resume continues the chains.
@@ -31,7 +33,7 @@ machine stiffness the file does not state is fitted with --free k.
 
 examples:
   calib fit data/hexadecane.csv            (writes reports/hexadecane/)
-  calib fit data/velstep4_BRAVA_expb819_basalt.txt --model aging,slip --free k
+  calib fit data/velstep4_BRAVA_expb819_basalt.txt --model aging,slip --k free
   calib fit RECORD --model aging --states 1,2 --fix k=0.005/um --trend linear
 """
 
@@ -59,6 +61,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-steps", type=int, default=20_000, help="step cap per chain (20000)")
     parser.add_argument(
         "--temperatures", type=int, default=20, help="rungs of the evidence ladder (20)"
+    )
+    parser.add_argument(
+        "--evidence",
+        choices=("auto", "ladder", "importance"),
+        default="auto",
+        help="how ln Z is computed: the thermodynamic-integration ladder, or importance "
+        "sampling from proposals fitted to the posterior; auto (default): importance "
+        "sampling when every likelihood evaluation simulates (friction records)",
     )
     parser.add_argument(
         "--workers",
@@ -171,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
         joint=args.joint,
         trend=args.trend,
         noise=args.noise,
+        evidence=args.evidence,
     )
     command = "calib fit " + " ".join(shlex.quote(a) for a in sys.argv[2:] or args.files)
     try:
