@@ -708,6 +708,12 @@ def advance(
 ):
     """Integrate at constant drive V~ from ``state`` up to time ``t_end``.
 
+    Why it is one long function: it is the compiled event loop of the stick-slip
+    integrator (slip steps, stick phases, event detection, sampling, stopping rules),
+    and splitting the loop across numba calls would pass its state through arrays on
+    every step; the separable pieces (the stages, the stick closed forms, the event
+    roots) are helpers already.
+
     Parameters
     ----------
     state : float64[7]

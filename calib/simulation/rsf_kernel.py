@@ -554,6 +554,11 @@ def integrate_one(
     ``F`` (7, >= N), ``J``, ``E`` (>= N, >= N), ``piv``). With reference counting, the
     array arguments of the inlined helpers cost atomic increments and decrements on every
     right-hand side (measured: 3x the whole step).
+
+    Why it is one long function: it is the compiled inner loop (segment by segment, step
+    by step, with the switch between the two methods and the dense output), and the
+    per-step state stays in registers only while it is in one numba frame; the pieces
+    that are separable (the stages, the error norm, the Jacobian) are helpers already.
     """
     N = n + 2 if mode == INERTIAL else n + 1
     y = work[0]
