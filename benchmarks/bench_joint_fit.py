@@ -8,8 +8,9 @@ Two figures, each measured in this run:
   the surrogate's largest error at random sets of the posterior region and random stop
   times (half of them within 5 % of each set's onset) in the note;
 * the whole job (both laws: estimators, surrogates, posteriors, evidence ladder, nested
-  sampling, report) against the issue's budget of 45 s, with the time of each stage and
-  the machine's load in the note. ``--quick`` caps the samplers at 2000 steps (then
+  sampling, report) against the issue's budget of 45 s, with the time of each stage (from
+  the job's progress log, :class:`benchmarks.common.StageClock`) and the machine's load
+  in the note. ``--quick`` caps the samplers at 2000 steps (then
   the evidence need not converge: the time is for the stages, not the answer).
 """
 
@@ -18,12 +19,11 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Ratio, best_time, load_note
+from benchmarks.common import FIT_STAGES, Ratio, StageClock, best_time, load_note
 
 ROOT = Path(__file__).resolve().parent.parent
 FILES = [ROOT / "data" / "hexadecane.csv", ROOT / "data" / "hexadecane_stopstart.csv"]
@@ -71,57 +71,25 @@ def _surrogate_ratio() -> Ratio:
 
 
 def _fit_breakdown(quick: bool) -> Ratio:
-    import calib.fitting as fitting
-    import calib.reporting
     from calib.fitting import FitSettings
     from calib.jobs import fit_and_report
 
-    timings: dict[str, float] = {}
-
-    def timed(name, func):
-        def wrapper(*args, **kwargs):
-            t0 = time.perf_counter()
-            try:
-                return func(*args, **kwargs)
-            finally:
-                timings[name] = timings.get(name, 0.0) + time.perf_counter() - t0
-
-        return wrapper
-
-    stages = {
-        "_estimate": "V_c estimators",
-        "_estimate_stop_start": "stop-start estimators",
-        "_bayes_problem": "stop-start surrogates",
-        "_ensembles": "posterior ensembles",
-        "_evidence": "evidence ladder",
-        "_nested": "nested sampling",
-    }
-    originals = {name: getattr(fitting, name) for name in stages}
-    for name, label in stages.items():
-        setattr(fitting, name, timed(label, originals[name]))
-    original_report = calib.reporting.build_report
-    calib.reporting.build_report = timed("report", original_report)
     out = Path(tempfile.mkdtemp(prefix="calib-bench-"))
     load = load_note()
     try:
         settings = FitSettings(max_steps=2000 if quick else 20_000)
-        t0 = time.perf_counter()
-        fit_and_report(FILES, settings, out_dir=out)
-        total = time.perf_counter() - t0
+        with StageClock(FIT_STAGES, first="loading, observables") as clock:
+            fit_and_report(FILES, settings, out_dir=out)
     finally:
-        for name, func in originals.items():
-            setattr(fitting, name, func)
-        calib.reporting.build_report = original_report
         shutil.rmtree(out, ignore_errors=True)
-    parts = ", ".join(f"{k} {v:.1f} s" for k, v in sorted(timings.items(), key=lambda kv: -kv[1]))
     return Ratio(
         name="calib fit data/hexadecane.csv data/hexadecane_stopstart.csv (both laws, report)",
         baseline=f"the {BUDGET:g} s budget of issue 13",
         baseline_seconds=BUDGET,
         candidate="the whole run" + (" (quick: step cap 2000)" if quick else ""),
-        candidate_seconds=total,
+        candidate_seconds=clock.total,
         target=1.0,
-        note=f"where the time goes: {parts}; {load} at the start",
+        note=f"where the time goes: {clock.breakdown()}; {load} at the start",
     )
 
 
