@@ -8,7 +8,7 @@ Two figures, each measured in this run:
   evidence) against the target of 60 s, with the time of each stage from the job's
   progress log (:class:`benchmarks.common.StageClock`) in the note. ``--quick`` fits the
   aging law alone with a short posterior (16 walkers, step cap 300): its time is for
-  the stages, not the answer, and is not the target's job (the note says so);
+  the stages, not the answer, and is not the target's job (no verdict then);
 * the forward model of one parameter set of the aging law over the window the
   posterior fits (the record's samples and its load-point drive): calib's compiled
   :class:`calib.simulation.rate_state.ForwardModel` (a batch of sets, what a likelihood
@@ -62,7 +62,7 @@ def _fit(quick: bool):
         baseline_seconds=TARGET,
         candidate=f"measured ({what})",
         candidate_seconds=clock.total,
-        target=1.0,
+        target=None if quick else 1.0,
         note=f"where the time goes: {clock.breakdown()}\n      {evidence}; {load} at the start",
     )
     return ratio, result
@@ -143,8 +143,8 @@ def _forward_ratio(quick: bool, estimate) -> Ratio:
         mu = radau_aging(p, window.drive, window.t, window.v_init)
         t_scipy = min(t_scipy, time.perf_counter() - t0)
         worst = max(worst, float(np.max(np.abs(batch.spring[i] - mu))))
-    sigma = estimate.parameters.get("sigma_mu")
-    noise = float(sigma.value) if sigma is not None else math.nan
+    at_best = model.run({n: np.array([v]) for n, v in best.items()}, v_init=window.v_init)
+    rms = float(np.sqrt(np.mean((window.mu - at_best.spring[0]) ** 2)))
     return Ratio(
         name=f"aging-law forward model of one parameter set over {window.window!r} "
         f"({window.n} samples, {len(window.drive.durations)} drive segments)",
@@ -152,8 +152,8 @@ def _forward_ratio(quick: bool, estimate) -> Ratio:
         baseline_seconds=t_scipy,
         candidate=f"calib ForwardModel.run, per set in a batch of {n_sets}",
         candidate_seconds=t_calib,
-        note=f"max |mu calib - mu Radau| over {n_scipy} sets: {worst:.2e} (the fit's noise "
-        f"sigma_mu {noise:.2e}); calib {int(batch.steps.mean())} steps per set; "
+        note=f"max |mu calib - mu Radau| over {n_scipy} sets: {worst:.2e} (rms residual of "
+        f"the least-squares fit {rms:.2e}); calib {int(batch.steps.mean())} steps per set; "
         f"{load_note()}",
     )
 
