@@ -4,7 +4,8 @@
 :class:`~calib.results.FitResult` and the arrays beside it) into a
 :class:`~calib.reporting.blocks.ReportContent`: sections of tables, figures (PNG
 bytes), paragraphs and alerts (:mod:`calib.reporting.blocks`), all text plain and
-unescaped. The run and data sections are built here, the estimators in
+unescaped. The run and data sections are built here, the friction records and their
+velocity steps in :mod:`calib.reporting.records`, the estimators in
 :mod:`calib.reporting.estimates`, the posteriors, verdict, evidence and diagnostics in
 :mod:`calib.reporting.posteriors`. The HTML and Markdown renderers walk the same
 content, so both files say the same thing; escaping is theirs to do.
@@ -49,6 +50,7 @@ from calib.reporting.builder import (
 )
 from calib.reporting.estimates import estimator_section
 from calib.reporting.posteriors import diagnostics_section, evidence_section, law_section, verdict
+from calib.reporting.records import record_section
 from calib.reporting.results import SavedRun
 
 __all__ = [
@@ -217,7 +219,10 @@ def _data_section(b: Builder) -> Section:
         )
         blocks += [block] if block else []
     if files and not vc and not ss:
-        blocks.append(Paragraph("No SI copy of the data was saved, so the data are not plotted."))
+        drawn = " here; the friction records are drawn with the fits below" if b.run.records else ""
+        blocks.append(
+            Paragraph(f"No SI copy of the data was saved, so the data are not plotted{drawn}.")
+        )
     return Section("data", "Data", tuple(blocks))
 
 
@@ -258,6 +263,9 @@ def build_content(run: SavedRun, rebuilt: bool = False) -> ReportContent:
     b = Builder(run)
     r = run.result
     sections = [_run_section(b, rebuilt), _data_section(b)]
+    records = record_section(b)
+    if records is not None:
+        sections.append(records)
     estimators = estimator_section(b)
     if estimators is not None:
         sections.append(estimators)

@@ -46,17 +46,20 @@ __all__ = [
     "data_vc_figure",
     "greek",
     "predictive_figure",
+    "record_figure",
     "split_column",
     "stop_start_fit_figure",
     "thermodynamic_integrand_figure",
     "to_png",
     "trace_figure",
     "vc_directions",
+    "velocity_dependence_figure",
 ]
 
 #: factor from SI to display unit, and the display unit's name
 VELOCITY_SCALE, VELOCITY_UNIT = 1e6, "µm/s"
 FORCE_SCALE, FORCE_UNIT = 1e3, "mN"
+DISPLACEMENT_SCALE, DISPLACEMENT_UNIT = 1e6, "µm"
 
 K_LABEL = "stiffness k [N/m]"
 VC_LABEL = f"critical velocity $V_c$ [{VELOCITY_UNIT}]"
@@ -482,6 +485,137 @@ def stop_start_fit_figure(
         ax.set_xlabel(STOP_LABEL)
         ax.set_ylabel(SPIKE_LABEL)
         ax.set_title(title)
+        ax.legend()
+    return fig
+
+
+def record_figure(record: pd.DataFrame, colours: Mapping[str, str], title: str) -> Figure:
+    """Friction against load-point displacement with each law's fit, and the residuals.
+
+    Parameters
+    ----------
+    record : pandas.DataFrame
+        A ``record_<i>.csv``: ``load_point [m]``, ``mu`` and, per law key ``L`` of
+        ``colours``, ``L best`` and optionally ``L q025`` and ``L q975`` (the 95 % band
+        of the model curve).
+    colours : mapping of str to str
+        Law key -> colour, in the order the laws are drawn; a law without a
+        ``L best`` column is skipped.
+    title : str
+
+    Notes
+    -----
+    Upper panel: the data as small grey points, each law's best fit as a line over its
+    shaded band. Lower panel (shared x): data minus each law's best fit.
+    """
+    x = record["load_point [m]"].to_numpy(float) * DISPLACEMENT_SCALE
+    mu = record["mu"].to_numpy(float)
+    with report_style():
+        fig = _new_figure((FIGSIZE[0], FIGSIZE[1] * 1.35))
+        ax, ax_res = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1.3])
+        ax.plot(
+            x,
+            mu,
+            linestyle="none",
+            marker=".",
+            markersize=2.0,
+            color="0.55",
+            label="data",
+            zorder=1,
+        )
+        ax_res.axhline(0.0, color=OKABE_ITO["black"], linewidth=0.8)
+        for key, colour in colours.items():
+            if f"{key} best" not in record:
+                continue
+            best = record[f"{key} best"].to_numpy(float)
+            band = (f"{key} q025", f"{key} q975")
+            if all(c in record for c in band):
+                ax.fill_between(
+                    x,
+                    record[band[0]].to_numpy(float),
+                    record[band[1]].to_numpy(float),
+                    color=colour,
+                    alpha=0.25,
+                    linewidth=0,
+                    label=f"law {key}: 95 % band",
+                    zorder=2,
+                )
+            ax.plot(x, best, color=colour, linewidth=1.3, label=f"law {key}: best fit", zorder=3)
+            ax_res.plot(
+                x,
+                mu - best,
+                linestyle="none",
+                marker=".",
+                markersize=1.5,
+                color=colour,
+                alpha=0.6,
+                label=f"law {key}",
+            )
+        ax.set_ylabel(r"friction coefficient $\mu$")
+        ax.set_title(title)
+        ax.legend(fontsize=8, ncols=2, markerscale=3)
+        ax_res.set_xlabel(f"load-point displacement [{DISPLACEMENT_UNIT}]")
+        ax_res.set_ylabel(r"data − fit [$\mu$]")
+        ax_res.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    return fig
+
+
+@dataclass(frozen=True)
+class StepDependence:
+    """One law's velocity dependence a - b across the velocity steps."""
+
+    v_after: np.ndarray
+    value: np.ndarray
+    err: np.ndarray
+    colour: str
+
+
+#: markers of the laws in the a - b figure, in the order they are drawn
+LAW_MARKERS = ("o", "s", "D", "^", "v", "P")
+#: horizontal spread of the laws' markers at one velocity (factor between neighbours)
+DODGE = 1.04
+
+
+def velocity_dependence_figure(laws: Mapping[str, StepDependence]) -> Figure:
+    """a - b of each velocity step against the velocity after it (log x), error bars.
+
+    Parameters
+    ----------
+    laws : mapping of str to StepDependence
+        Per law key, in the order drawn; velocities in m/s (shown in µm/s).
+
+    Notes
+    -----
+    The laws' markers at one velocity are spread by factors of :data:`DODGE` so that
+    their error bars do not hide each other. The line a - b = 0 is drawn when it lies
+    within one data range of the points.
+    """
+    with report_style():
+        fig = _new_figure()
+        ax = fig.add_subplot()
+        centre = (len(laws) - 1) / 2
+        for i, (key, dep) in enumerate(laws.items()):
+            ax.errorbar(
+                dep.v_after * VELOCITY_SCALE * DODGE ** (i - centre),
+                dep.value,
+                yerr=dep.err,
+                linestyle="none",
+                marker=LAW_MARKERS[i % len(LAW_MARKERS)],
+                color=dep.colour,
+                label=f"law {key}",
+                zorder=3,
+            )
+        low, high = ax.get_ylim()
+        if low - (high - low) < 0.0 < high + (high - low):
+            # a - b = 0 (velocity neutral), when it is near the points; far from them it
+            # would squeeze them into a line
+            ax.axhline(0.0, color=OKABE_ITO["black"], linewidth=0.8)
+        ax.set_xscale("log")
+        _plain_log_labels(ax.xaxis)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        ax.set_xlabel(f"velocity after the step [{VELOCITY_UNIT}]")
+        ax.set_ylabel(r"$a - b$")
+        ax.set_title("Velocity dependence of steady friction")
         ax.legend()
     return fig
 

@@ -17,10 +17,15 @@ Layout of a results directory ``DIR`` (as :func:`calib.fitting.run_fit` writes i
                                    down and q in median, q025, q975, analytic
     DIR/data/...                   SI copies of the data (FileRecord.si_copy, relative)
     DIR/stop_start_fit.csv         "stop_time [s]" and "spike_<law> [N]"
+    DIR/record_<i>.csv             friction-record windows of the posterior (i from 1):
+                                   "t [s]", "load_point [m]", "mu", and per law
+                                   "<law> best", "<law> residual", "<law> q025",
+                                   "<law> median", "<law> q975"
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from calib.errors import CalibError
-from calib.fitting import chains_name
+from calib.fitting import chains_name, record_name
 from calib.results import FileRecord, FitResult
 
 __all__ = ["Chain", "SavedRun", "load_results"]
@@ -36,6 +41,10 @@ __all__ = ["Chain", "SavedRun", "load_results"]
 SUMMARY_NAME = "summary.json"
 PREDICTIVE_NAME = "predictive.csv"
 STOP_START_FIT_NAME = "stop_start_fit.csv"
+#: the columns every record_<i>.csv must have to be drawn
+RECORD_COLUMNS = ("load_point [m]", "mu")
+#: the name calib.fitting.record_name gives the i-th record file
+_RECORD_FILE = re.compile(r"record_([0-9]+)\.csv")
 
 
 @dataclass(frozen=True)
@@ -73,6 +82,8 @@ class SavedRun:
         Each law's spike curve for the stop-start data.
     chains : dict of str to Chain
         Posterior chains per law key from ``chains_<law>.h5``.
+    records : list of (str, pandas.DataFrame)
+        Each ``record_<i>.csv`` (file name, curves), in the order of i.
     missing : list of str
         Optional inputs that are absent, one sentence each.
     problems : list of str
@@ -86,6 +97,7 @@ class SavedRun:
     data: list[tuple[FileRecord, pd.DataFrame | None]] = field(default_factory=list)
     stop_start_fit: pd.DataFrame | None = None
     chains: dict[str, Chain] = field(default_factory=dict)
+    records: list[tuple[str, pd.DataFrame]] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
 
@@ -184,6 +196,28 @@ def _read_data(directory: Path, result: FitResult, missing: list[str], problems:
     return data
 
 
+def _read_records(directory: Path, problems: list[str]) -> list[tuple[str, pd.DataFrame]]:
+    """Every ``record_<i>.csv`` of the directory, in the order of i."""
+    found = []
+    for path in directory.iterdir():
+        match = _RECORD_FILE.fullmatch(path.name)
+        if match and path.is_file() and path.name == record_name(int(match.group(1))):
+            found.append((int(match.group(1)), path))
+    records = []
+    for _, path in sorted(found):
+        frame = _read_csv(path, problems)
+        if frame is None:
+            continue
+        absent = [c for c in RECORD_COLUMNS if c not in frame.columns]
+        if absent:
+            problems.append(
+                f"{path.name} has no column {', '.join(map(repr, absent))}; it is left out"
+            )
+            continue
+        records.append((path.name, frame))
+    return records
+
+
 def load_results(directory: str | Path) -> SavedRun:
     """Read a results directory.
 
@@ -252,6 +286,7 @@ def load_results(directory: str | Path) -> SavedRun:
         data=_read_data(directory, result, missing, problems),
         stop_start_fit=stop_start_fit,
         chains=chains,
+        records=_read_records(directory, problems),
         missing=missing,
         problems=problems,
     )

@@ -1,0 +1,157 @@
+"""The friction-record part of the report: each record window with the laws' fits and
+their residuals, and the velocity steps with each law's a - b.
+
+Read only from what the fit wrote: the ``record_<i>.csv`` curves
+(:attr:`calib.reporting.results.SavedRun.records`) and the steps of ``summary.json``
+(:class:`calib.results.StepRecord`). Nothing is simulated here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from calib.presentation import format_measurement
+from calib.reporting import figures
+from calib.reporting.blocks import Block, Section, Table
+from calib.reporting.builder import MISSING, Builder, file_name, format_number
+
+__all__ = ["record_section"]
+
+#: what the kind of a step says, as a reader calls it
+KIND_WORDS = {
+    "step_up": "velocity step up",
+    "step_down": "velocity step down",
+    "hold": "hold",
+    "record": "whole record",
+}
+
+
+def record_section(b: Builder) -> Section | None:
+    """The friction-record section, or None when the run has no record curves and no
+    velocity steps."""
+    steps = list(b.result.steps)
+    records = list(b.run.records)
+    if not steps and not records:
+        b.missing.append("no friction-record figures or velocity steps (no friction records)")
+        return None
+    blocks: list[Block] = []
+    for i, (name, frame) in enumerate(records, start=1):
+        block = _record_figure(b, i, name, frame)
+        blocks += [block] if block else []
+    if not records and any(f.kind == "friction_record" for f in b.result.files):
+        b.missing.append(
+            "no record_<i>.csv: the fit computed no posterior, so no record is drawn with its fits"
+        )
+    if steps:
+        blocks.append(_steps_table(b, steps))
+        block = _dependence_figure(b, steps)
+        blocks += [block] if block else []
+    return Section("records", "Friction records", tuple(blocks))
+
+
+# --------------------------------------------------------------------------- records
+
+
+def _record_laws(b: Builder, frame: pd.DataFrame) -> dict[str, str]:
+    return {k: c for k, c in b.colours.items() if f"{k} best" in frame.columns}
+
+
+def _record_figure(b: Builder, i: int, name: str, frame: pd.DataFrame):
+    laws = _record_laws(b, frame)
+    single = len(b.result.files) == 1
+    source = file_name(b.result.files[0].path) if single else name
+    title = f"Friction record {i}: {source}"
+    return b.figure(
+        f"record_{i}",
+        title,
+        _record_caption(name, frame, laws),
+        lambda: figures.record_figure(frame, laws, title),
+    )
+
+
+def _record_caption(name: str, frame: pd.DataFrame, laws) -> str:
+    t = frame["t [s]"].to_numpy(float) if "t [s]" in frame.columns else None
+    span = (
+        f" from t = {format_number(np.nanmin(t))} s to {format_number(np.nanmax(t))} s"
+        if t is not None and np.isfinite(t).any()
+        else ""
+    )
+    banded = [k for k in laws if {f"{k} q025", f"{k} q975"} <= set(frame.columns)]
+    text = (
+        f"Friction coefficient μ (dimensionless) against load-point displacement [µm], "
+        f"{len(frame)} points{span} ({name}). Grey points: the data."
+    )
+    if laws:
+        text += (
+            " Lines: each law's best fit ("
+            + ", ".join(f"law {k}" for k in laws)
+            + ", colours as in the legend)."
+        )
+    if banded:
+        text += (
+            " Shaded: the 95 % band of the model curve over posterior draws "
+            "(parameter uncertainty only; the measurement noise is not added)."
+        )
+    if laws:
+        text += " Lower panel, same x axis: residual, data minus each law's best fit, in μ."
+    return text
+
+
+# ----------------------------------------------------------------------------- steps
+
+
+def _steps_table(b: Builder, steps) -> Table:
+    laws = [k for k in b.laws if any(k in s.a_minus_b for s in steps)]
+    several_files = len({s.path for s in steps}) > 1
+    columns = ["step", "kind", "time of the change [s]", "velocity before → after [µm/s]"]
+    columns += [f"a − b, law {k}" for k in laws]
+    rows = []
+    scale = figures.VELOCITY_SCALE
+    for s in steps:
+        label = f"{file_name(s.path)}: {s.window}" if several_files else s.window
+        cells = [
+            label,
+            KIND_WORDS.get(s.kind, s.kind),
+            format_number(s.t_change),
+            f"{format_number(s.v_before * scale)} → {format_number(s.v_after * scale)}",
+        ]
+        for k in laws:
+            dep = s.a_minus_b.get(k)
+            cells.append(MISSING if dep is None else format_measurement(dep.value, dep.err))
+        rows.append(tuple(cells))
+    return Table(
+        title="Velocity steps",
+        columns=tuple(columns),
+        rows=tuple(rows),
+        note="Each step is fitted on its own by least squares (its stage in the "
+        "estimator tables). a − b: the velocity dependence of steady friction across the "
+        "step, (μ_ss(v_after) − μ_ss(v_before)) / ln(v_after / v_before), at that fit, "
+        "± its standard error from the fit's covariance; with two state variables it is "
+        "a − b − b2. A hold has none (—).",
+    )
+
+
+def _dependence_figure(b: Builder, steps):
+    laws: dict[str, figures.StepDependence] = {}
+    for key in b.laws:
+        points = [
+            (s.v_after, s.a_minus_b[key].value, s.a_minus_b[key].err)
+            for s in steps
+            if key in s.a_minus_b
+        ]
+        if points:
+            v, value, err = (np.asarray(c, float) for c in zip(*points, strict=True))
+            laws[key] = figures.StepDependence(v, value, err, b.colours[key])
+    if not laws:
+        return None
+    return b.figure(
+        "velocity_dependence",
+        "a − b against the velocity after each step",
+        "a − b of each velocity step (table above) against the velocity after the step "
+        "[µm/s], log x; one marker per law, bars: ± the standard error. The laws' "
+        f"markers at one velocity are spread by a factor of {figures.DODGE} in velocity "
+        "so that they do not hide each other. a − b < 0: steady friction weakens with "
+        "velocity (velocity weakening, potentially unstable); a − b > 0: it strengthens.",
+        lambda: figures.velocity_dependence_figure(laws),
+    )
