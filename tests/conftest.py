@@ -88,3 +88,71 @@ def fitted_stop_start(tmp_path_factory):
     return _report_fit(
         tmp_path_factory, "stopstart", ["hexadecane.csv", "hexadecane_stopstart.csv"]
     )
+
+
+#: the record of `fitted_record`: steady sliding at 1 µm/s, a step up to 3 µm/s, one back
+RECORD_SIMULATION = (
+    "--model",
+    "aging",
+    "--k",
+    "0.02 1/um",
+    "--mu0",
+    "0.6",
+    "--a",
+    "0.01",
+    "--b",
+    "0.013",
+    "--Dc",
+    "8 um",
+    "--v0",
+    "1 um/s",
+    "--drive",
+    "1 um/s:10 s,3 um/s:20 s,1 um/s:25 s",
+    "--dt",
+    "0.25 s",
+)
+
+
+@pytest.fixture(scope="session")
+def fitted_record(tmp_path_factory):
+    """Results directory of ``calib fit`` (posterior on, short chains) of a synthetic
+    friction record with two velocity steps, laws aging and slip.
+
+    The record is simulated by ``calib simulate`` (aging law) and written again with
+    seeded white noise of 3e-4 in mu; what the report tests check is the report against
+    the fit's own output, not the physics (tests/functional/test_record_fit.py does that).
+    """
+    import pandas as pd
+
+    from calib.cli import main
+    from calib.io.writers import write_friction_record
+
+    folder = tmp_path_factory.mktemp("record")
+    clean = folder / "clean.csv"
+    assert main(["simulate", *RECORD_SIMULATION, "--out", str(clean)]) == 0
+    frame = pd.read_csv(clean, comment="#")
+    noise = np.random.default_rng(20261215).normal(0.0, 3e-4, len(frame))
+    path = write_friction_record(
+        folder / "velocity_steps.csv",
+        frame["t [s]"].to_numpy(float),
+        frame["load_point_displacement [um]"].to_numpy(float) * 1e-6,
+        frame["mu"].to_numpy(float) + noise,
+        header={
+            "kind": "friction_record",
+            "source": "synthetic (calib simulate) + noise",
+            "k": "0.02 1/um",
+        },
+        units={"load_point_displacement": "um"},
+        digits={"mu": 9, "t": 10, "load_point_displacement": 10},
+    )
+    return _report_fit(
+        tmp_path_factory,
+        "record",
+        [str(path)],
+        "--model",
+        "aging,slip",
+        "--walkers",
+        "16",
+        "--max-steps",
+        "100",
+    )

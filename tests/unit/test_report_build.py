@@ -541,6 +541,141 @@ def test_figure_warnings_become_notes_not_terminal_output(fitted_vc, tmp_path, c
     )
 
 
+# ------------------------------------------------------------- friction records
+
+
+@pytest.fixture(scope="module")
+def record_drawn(fitted_record):
+    """The report content of ``fitted_record`` and, per figure title (its first axes'
+    title), the axes as drawn: read by a spy on :func:`figures.to_png` before it clears
+    them."""
+    from calib.reporting import figures
+    from calib.reporting.content import build_content
+    from calib.reporting.results import load_results
+
+    seen: dict[str, list] = {}
+    real = figures.to_png
+
+    def spy(fig, *args, **kwargs):
+        axes = []
+        for ax in fig.axes:
+            lines = {ln.get_label(): (ln.get_xdata(), ln.get_ydata()) for ln in ax.get_lines()}
+            bands = {c.get_label(): c.get_paths()[0].vertices.copy() for c in ax.collections}
+            bars = {
+                c.get_label(): (c.lines[0].get_xdata(), c.lines[0].get_ydata())
+                for c in ax.containers
+            }
+            axes.append({"lines": lines, "bands": bands, "bars": bars, "xlabel": ax.get_xlabel()})
+        seen[fig.axes[0].get_title()] = axes
+        return real(fig, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(figures, "to_png", spy)
+        content = build_content(load_results(fitted_record))
+    return content, seen
+
+
+def test_a_record_fit_writes_the_record_columns_the_report_reads(fitted_record):
+    result = FitResult.read(fitted_record / "summary.json")
+    assert result.laws == ["aging", "slip"] and result.models and len(result.steps) == 2
+    record = pd.read_csv(fitted_record / "record_1.csv")
+    assert list(record.columns[:3]) == ["t [s]", "load_point [m]", "mu"]
+    for key in result.laws:
+        for column in ("best", "residual", "q025", "median", "q975"):
+            assert f"{key} {column}" in record.columns
+    names = {p.name for p in (fitted_record / "figures").glob("*.png")}
+    assert {"record_1.png", "velocity_dependence.png"} <= names
+
+
+def test_the_record_figure_draws_the_data_each_fit_its_band_and_residuals(
+    fitted_record, record_drawn
+):
+    content, seen = record_drawn
+    record = pd.read_csv(fitted_record / "record_1.csv")
+    upper, lower = seen["Friction record 1: velocity_steps.csv"]
+    x = record["load_point [m]"].to_numpy() * 1e6  # displacement in µm
+    assert "[µm]" in lower["xlabel"]
+    np.testing.assert_allclose(upper["lines"]["data"][0], x)
+    np.testing.assert_allclose(upper["lines"]["data"][1], record["mu"])
+    for key in ("aging", "slip"):
+        bx, best = upper["lines"][f"law {key}: best fit"]
+        np.testing.assert_allclose(bx, x)
+        np.testing.assert_allclose(best, record[f"{key} best"])
+        band = upper["bands"][f"law {key}: 95 % band"]
+        assert band[:, 1].min() == pytest.approx(record[f"{key} q025"].min())
+        assert band[:, 1].max() == pytest.approx(record[f"{key} q975"].max())
+        # the residual panel against the residuals the fit wrote itself
+        np.testing.assert_allclose(
+            lower["lines"][f"law {key}"][1], record[f"{key} residual"], rtol=1e-9, atol=1e-12
+        )
+    section = next(s for s in content.sections if s.anchor == "records")
+    caption = next(b for b in section.blocks if getattr(b, "name", "") == "record_1").caption
+    assert "load-point displacement [µm]" in caption and "95 % band" in caption
+    assert "data minus each law's best fit" in caption
+
+
+def test_the_step_table_states_summary_json(fitted_record):
+    result = FitResult.read(fitted_record / "summary.json")
+    _, markdown = _read(fitted_record)
+    assert "## Friction records" in markdown
+    table = _section(markdown, "### Velocity steps")
+    header = _md_rows(table, "step")[0]
+    assert header[-2:] == ["a − b, law aging", "a − b, law slip"]
+    rows = _md_rows(table, "step ")
+    assert len(rows) == len(result.steps) == 2
+    kinds = {"step_up": "velocity step up", "step_down": "velocity step down"}
+    for row, step in zip(rows, result.steps, strict=True):
+        assert row[0] == step.window.replace("_", "\\_")
+        assert row[1] == kinds[step.kind]
+        assert _number(row[2]) == pytest.approx(step.t_change, rel=1e-3)
+        before, after = row[3].split(" → ")
+        assert _number(before) == pytest.approx(step.v_before * 1e6, rel=1e-3)
+        assert _number(after) == pytest.approx(step.v_after * 1e6, rel=1e-3)
+        for cell, key in zip(row[4:], ("aging", "slip"), strict=True):
+            dep = step.a_minus_b[key]
+            # '-0.002997 ± 0.000024' or '(-2.997 ± 0.024) × 10^-3': the error to two
+            # significant figures, the value to the same decimal
+            shown_err = _number(cell.partition(" ± ")[2])
+            assert shown_err == pytest.approx(dep.err, rel=0.05)
+            assert abs(_number(cell) - dep.value) <= 0.05 * dep.err
+
+
+def test_the_a_minus_b_figure_has_one_marker_per_law_at_each_step(fitted_record, record_drawn):
+    from calib.reporting.figures import DODGE
+
+    _, seen = record_drawn
+    result = FitResult.read(fitted_record / "summary.json")
+    (axes,) = seen["Velocity dependence of steady friction"]
+    assert set(axes["bars"]) == {"law aging", "law slip"}
+    v_after = np.array([s.v_after for s in result.steps]) * 1e6
+    for key, (x, y) in axes["bars"].items():
+        law = key.removeprefix("law ")
+        np.testing.assert_allclose(y, [s.a_minus_b[law].value for s in result.steps])
+        # at the velocity after the step, spread by at most one DODGE factor
+        assert np.all(np.abs(np.log(np.asarray(x) / v_after)) <= np.log(DODGE) + 1e-12)
+
+
+def test_without_record_curves_the_steps_are_still_reported(fitted_record, tmp_path):
+    directory = copy_run(fitted_record, tmp_path)
+    (directory / "record_1.csv").unlink()
+    shutil.rmtree(directory / "figures")
+    for path in [*directory.glob("samples_*.csv"), *directory.glob("chains_*.h5")]:
+        path.unlink()  # their figures are not the point here, and slow to draw
+    names = [p.name for p in build_report(directory).figures]
+    assert "record_1.png" not in names and "velocity_dependence.png" in names
+    _, markdown = _read(directory)
+    assert "### Velocity steps" in markdown
+    assert "no record\\_<i>.csv" in markdown.replace("\\<", "<")
+
+
+def test_a_vc_fit_has_no_friction_record_section(fitted_vc):
+    html, markdown = _read(fitted_vc)
+    assert "Friction records" not in markdown and 'id="records"' not in html
+    names = {p.name for p in (fitted_vc / "figures").glob("*.png")}
+    assert not {n for n in names if n.startswith(("record_", "velocity_dependence"))}
+    assert "no friction-record figures or velocity steps" in markdown
+
+
 # ------------------------------------------------------------- partial and broken
 
 
