@@ -319,7 +319,48 @@ def sample_ladder(
     """
     started = time.perf_counter()
     betas = np.asarray(betas, dtype=float)
-    ndim = prior.ndim
+    _check_settings(
+        betas, prior.ndim, nwalkers, max_steps, check_every, n_prior_samples, min_steps,
+        swap_every, n_tau, tau_rtol, resume, backend_path,
+    )  # fmt: skip
+    evaluate = _Evaluator(log_likelihood, prior, vectorize, pool)
+    hot = betas[1:]  # the sampled rungs
+    # trapezoid weights in beta of the sampled rungs (their share of ln Z)
+    weights = (np.diff(betas, append=betas[-1]) + np.diff(betas, prepend=betas[0]))[1:] / 2
+    store = _Store(backend_path, f"{backend_group}/ladder") if backend_path is not None else None
+    if resume and store is not None and store.exists():
+        state = _resumed_state(store, betas, nwalkers, prior.ndim)
+    else:
+        state = _fresh_state(prior, evaluate, betas, rng, nwalkers, n_prior_samples, store)
+    rule = _Rule(n_tau, tau_rtol, max_steps, min_steps, check_every, swap_every)
+    mixing = bool(swap_every) and len(hot) > 1
+    checkpoint = _Checkpoint(store, state.generator)
+    last_check = -1 if not resume else state.chain.n - 1  # a stored last row was already checked
+    _run(
+        state,
+        evaluate,
+        hot,
+        weights,
+        rule,
+        mixing,
+        checkpoint,
+        last_check,
+        progress,
+        progress_label,
+    )
+    where = (
+        dict(backend_path=str(backend_path), backend_group=f"{backend_group}/ladder")
+        if backend_path is not None
+        else {}
+    )
+    return _ladder_result(state, prior, hot, nwalkers, rule, mixing, started, where)
+
+
+def _check_settings(
+    betas, ndim, nwalkers, max_steps, check_every, n_prior_samples, min_steps, swap_every,
+    n_tau, tau_rtol, resume, backend_path,
+) -> None:  # fmt: skip
+    """Raise one :class:`~calib.errors.InputError` naming every bad setting at once."""
     problems: list[str] = []
     check_positive_int("nwalkers", nwalkers, problems)
     if not problems and nwalkers < 2 * ndim:
@@ -343,131 +384,239 @@ def sample_ladder(
     if problems:
         raise InputError("sample_ladder: " + "; ".join(problems))
 
-    evaluate = _Evaluator(log_likelihood, prior, vectorize, pool)
-    hot = betas[1:]  # the sampled rungs
-    # trapezoid weights in beta of the sampled rungs (their share of ln Z)
-    weights = (np.diff(betas, append=betas[-1]) + np.diff(betas, prepend=betas[0]))[1:] / 2
-    n_rungs = len(hot)
-    store = _Store(backend_path, f"{backend_group}/ladder") if backend_path is not None else None
+
+@dataclass(frozen=True)
+class _Rule:
+    """The run's stopping and exchange settings, as passed to :func:`sample_ladder`."""
+
+    n_tau: float
+    tau_rtol: float
+    max_steps: int
+    min_steps: int
+    check_every: int
+    swap_every: int
+
+
+@dataclass
+class _LadderState:
+    """What a ladder run carries from step to step; a checkpoint stores all of it.
+
+    Attributes
+    ----------
+    chain : _Chain
+        Row 0 is the start, row i the ensembles after step i.
+    prior_draws, prior_log_like : numpy.ndarray
+        Rung 0: the exact prior draws and their ln L.
+    generator : numpy.random.Generator
+        The sampler's own generator (stretch moves and exchanges).
+    accepted : numpy.ndarray, shape (n_rungs, nwalkers)
+        Accepted stretch moves of each walker.
+    swaps_tried, swaps_taken : numpy.ndarray, shape (n_rungs - 1,)
+        Proposed and accepted exchanges between rungs i and i + 1.
+    converged_at : numpy.ndarray, shape (n_rungs,)
+        Step at which each rung converged, -1 while it has not.
+    previous_tau : numpy.ndarray, shape (n_rungs, ndim)
+        Each rung's autocorrelation times at its last check (NaN before one).
+    tau_at : numpy.ndarray, shape (n_rungs,)
+        Step of that check, -1 before one.
+    """
+
+    chain: _Chain
+    prior_draws: np.ndarray
+    prior_log_like: np.ndarray
+    generator: np.random.Generator
+    accepted: np.ndarray
+    swaps_tried: np.ndarray
+    swaps_taken: np.ndarray
+    converged_at: np.ndarray
+    previous_tau: np.ndarray
+    tau_at: np.ndarray
+
+    @property
+    def steps_done(self) -> int:
+        """Steps made so far (row 0 of the chain is the start)."""
+        return self.chain.n - 1
+
+
+def _resumed_state(store, betas, nwalkers, ndim) -> _LadderState:
+    """The state stored in ``store``, to carry on exactly where it stopped."""
+    stored = store.load(betas, nwalkers, ndim)
+    chain = _Chain(len(betas) - 1, nwalkers, ndim)
+    chain.extend(stored["chain"], stored["log_like"], stored["log_prior"])
+    return _LadderState(
+        chain=chain,
+        prior_draws=stored["prior_draws"],
+        prior_log_like=stored["prior_log_like"],
+        generator=_rng_from_words(stored["rng"]),
+        accepted=stored["accepted"],
+        swaps_tried=stored["swaps"][0],
+        swaps_taken=stored["swaps"][1],
+        converged_at=stored["converged_at"],
+        previous_tau=stored["previous_tau"],
+        tau_at=stored["tau_at"],
+    )
+
+
+def _fresh_state(prior, evaluate, betas, rng, nwalkers, n_prior_samples, store) -> _LadderState:
+    """Rung 0's prior draws, every other rung's walkers from the prior, and a new store group.
+
+    Draws rung 0 from ``rng``, then seeds the sampler's own generator from it,
+    which starts the walkers.
+    """
+    n_rungs, ndim = len(betas) - 1, prior.ndim
     chain = _Chain(n_rungs, nwalkers, ndim)
-
-    if resume and store is not None and store.exists():
-        state = store.load(betas, nwalkers, ndim)
-        chain.extend(state["chain"], state["log_like"], state["log_prior"])
-        prior_draws, prior_log_like = state["prior_draws"], state["prior_log_like"]
-        generator = _rng_from_words(state["rng"])
-        accepted, swaps_tried, swaps_taken = state["accepted"], state["swaps"][0], state["swaps"][1]
-        converged_at, previous_tau = state["converged_at"], state["previous_tau"]
-        tau_at = state["tau_at"]
-    else:
-        prior_draws = prior.sample(rng, n_prior_samples)
-        _, prior_log_like = evaluate(prior_draws)
-        finite = np.flatnonzero(np.isfinite(prior_log_like))
-        if len(finite) < nwalkers:
-            raise InputError(
-                f"only {len(finite)} of {n_prior_samples} prior draws have a finite likelihood; "
-                f"at least nwalkers={nwalkers} are needed (is the prior far too wide?)"
-            )
-        generator = np.random.default_rng(rng.integers(2**63))
-        walkers, walker_like, walker_prior = _prior_start(
-            prior, evaluate, generator, n_rungs * nwalkers
+    prior_draws = prior.sample(rng, n_prior_samples)
+    _, prior_log_like = evaluate(prior_draws)
+    finite = np.flatnonzero(np.isfinite(prior_log_like))
+    if len(finite) < nwalkers:
+        raise InputError(
+            f"only {len(finite)} of {n_prior_samples} prior draws have a finite likelihood; "
+            f"at least nwalkers={nwalkers} are needed (is the prior far too wide?)"
         )
-        shape = (n_rungs, nwalkers)
-        chain.append(
-            walkers.reshape(*shape, ndim), walker_like.reshape(shape), walker_prior.reshape(shape)
-        )
-        accepted = np.zeros(shape, dtype=np.int64)
-        swaps_tried = np.zeros(max(n_rungs - 1, 0), dtype=np.int64)
-        swaps_taken = np.zeros_like(swaps_tried)
-        converged_at = np.full(n_rungs, -1, dtype=np.int64)
-        previous_tau = np.full((n_rungs, ndim), np.nan)
-        tau_at = np.full(n_rungs, -1, dtype=np.int64)
-        if store is not None:
-            store.create(betas, nwalkers, ndim, prior_draws, prior_log_like)
+    generator = np.random.default_rng(rng.integers(2**63))
+    walkers, walker_like, walker_prior = _prior_start(
+        prior, evaluate, generator, n_rungs * nwalkers
+    )
+    shape = (n_rungs, nwalkers)
+    chain.append(
+        walkers.reshape(*shape, ndim), walker_like.reshape(shape), walker_prior.reshape(shape)
+    )
+    swaps_tried = np.zeros(max(n_rungs - 1, 0), dtype=np.int64)
+    state = _LadderState(
+        chain=chain,
+        prior_draws=prior_draws,
+        prior_log_like=prior_log_like,
+        generator=generator,
+        accepted=np.zeros(shape, dtype=np.int64),
+        swaps_tried=swaps_tried,
+        swaps_taken=np.zeros_like(swaps_tried),
+        converged_at=np.full(n_rungs, -1, dtype=np.int64),
+        previous_tau=np.full((n_rungs, ndim), np.nan),
+        tau_at=np.full(n_rungs, -1, dtype=np.int64),
+    )
+    if store is not None:
+        store.create(betas, nwalkers, ndim, prior_draws, prior_log_like)
+    return state
 
+
+class _Checkpoint:
+    """Writes the state to the store (if any) with the generator state of the last whole step.
+
+    The generator words are taken after each completed step, so a run
+    interrupted inside a step resumes from the last stored row with the draws
+    that followed it.
+    """
+
+    def __init__(self, store, generator):
+        self.store = store
+        self.saved = store.saved if store is not None else 0
+        self.rng_words = _rng_words(generator)
+
+    def step_done(self, generator) -> None:
+        """Remember the generator state after a completed step."""
+        self.rng_words = _rng_words(generator)
+
+    def __call__(self, state: _LadderState) -> None:
+        if self.store is None:
+            return
+        self.store.append(
+            state.chain,
+            self.saved,
+            state.accepted,
+            state.swaps_tried,
+            state.swaps_taken,
+            state.converged_at,
+            state.previous_tau,
+            state.tau_at,
+        )
+        self.store.write_rng(self.rng_words)
+        self.saved = state.chain.n
+
+
+def _run(state, evaluate, hot, weights, rule, mixing, checkpoint, last_check, progress, label):
+    """Step every rung, checking convergence on schedule, until all converged or the cap.
+
+    Updates ``state`` in place; checkpoints at every check and when it stops,
+    also on an exception.
+    """
+    chain = state.chain
     position = chain.positions[chain.n - 1].copy()
     log_like = chain.log_like[chain.n - 1].copy()
     log_prior = chain.log_prior[chain.n - 1].copy()
     beta_col = hot[:, None]
-    mixing = bool(swap_every) and n_rungs > 1
-    half = nwalkers // 2
-    saved = store.saved if store is not None else 0
-    rng_words = _rng_words(generator)
-    last_check = -1 if not resume else chain.n - 1  # a stored last row was already checked
-
-    def steps_done():
-        return chain.n - 1  # row 0 is the start
-
-    def checkpoint():
-        nonlocal saved
-        if store is None:
-            return
-        store.append(
-            chain, saved, accepted, swaps_tried, swaps_taken, converged_at, previous_tau, tau_at
-        )
-        store.write_rng(rng_words)
-        saved = chain.n
-
+    half = position.shape[1] // 2
     try:
         while True:
-            n = steps_done()
-            due = n >= max(min_steps, 2 * check_every) and n % check_every == 0
+            n = state.steps_done
+            due = n >= max(rule.min_steps, 2 * rule.check_every) and n % rule.check_every == 0
             if due and n != last_check:
                 last_check = n
-                # the FFTs dominate the cost of a check: skip rungs that are far too
-                # short by their last estimate (this can only delay convergence)
-                hopeless = n < min(0.5 * n_tau, EVIDENCE_MIN_TAU) * np.max(previous_tau, axis=1)
-                open_rungs = np.flatnonzero((converged_at < 0) & ~hopeless)
-                if len(open_rungs):
-                    positions = chain.positions[1 : chain.n]
-                    tau = _rung_tau(positions, open_rungs, mixing)
-                    stale = tau_at[open_rungs] != n - check_every
-                    if stale.any():
-                        previous_tau[open_rungs[stale]] = _rung_tau(
-                            positions[: n - check_every], open_rungs[stale], mixing
-                        )
-                    change = np.max(np.abs(tau - previous_tau[open_rungs]) / tau, axis=1)
-                    longest = np.max(tau, axis=1)
-                    done = (n > n_tau * longest) & (
-                        (change < tau_rtol) | (n > LONG_CHAIN * n_tau * longest)
-                    )
-                    done |= (n > EVIDENCE_MIN_TAU * longest) & (
-                        weights[open_rungs]
-                        * _mean_error(chain.log_like[1 + n // 2 : chain.n, open_rungs], mixing)
-                        < EVIDENCE_RUNG_ERROR
-                    )
-                    converged_at[open_rungs[done]] = n
-                    previous_tau[open_rungs] = tau
-                    tau_at[open_rungs] = n
-                checkpoint()
-            if np.all(converged_at >= 0) or n >= max_steps:
+                _check_rungs(state, n, weights, rule, mixing)
+                checkpoint(state)
+            if np.all(state.converged_at >= 0) or n >= rule.max_steps:
                 break
             for first in (True, False):
                 _half_step(
-                    position, log_like, log_prior, beta_col, half, first, generator,
-                    evaluate, accepted,
+                    position, log_like, log_prior, beta_col, half, first, state.generator,
+                    evaluate, state.accepted,
                 )  # fmt: skip
-            if swap_every and n_rungs > 1 and (n + 1) % swap_every == 0:
-                _swap(position, log_like, log_prior, hot, generator, swaps_tried, swaps_taken)
+            if rule.swap_every and len(hot) > 1 and (n + 1) % rule.swap_every == 0:
+                _swap(
+                    position, log_like, log_prior, hot, state.generator, state.swaps_tried,
+                    state.swaps_taken,
+                )  # fmt: skip
             chain.append(position, log_like, log_prior)
-            rng_words = _rng_words(generator)
+            checkpoint.step_done(state.generator)
             if progress is not None:
-                progress(progress_label, steps_done(), max_steps)
+                progress(label, state.steps_done, rule.max_steps)
     finally:
-        checkpoint()
+        checkpoint(state)
 
-    n = steps_done()
-    rungs = [_prior_rung(prior, prior_draws, prior_log_like, nwalkers, started)]
+
+def _check_rungs(state, n, weights, rule, mixing) -> None:
+    """Convergence check at step ``n`` of every open rung; marks converged ones in ``state``."""
+    chain = state.chain
+    converged_at, previous_tau, tau_at = state.converged_at, state.previous_tau, state.tau_at
+    # the FFTs dominate the cost of a check: skip rungs that are far too
+    # short by their last estimate (this can only delay convergence)
+    hopeless = n < min(0.5 * rule.n_tau, EVIDENCE_MIN_TAU) * np.max(previous_tau, axis=1)
+    open_rungs = np.flatnonzero((converged_at < 0) & ~hopeless)
+    if not len(open_rungs):
+        return
+    positions = chain.positions[1 : chain.n]
+    tau = _rung_tau(positions, open_rungs, mixing)
+    stale = tau_at[open_rungs] != n - rule.check_every
+    if stale.any():
+        previous_tau[open_rungs[stale]] = _rung_tau(
+            positions[: n - rule.check_every], open_rungs[stale], mixing
+        )
+    change = np.max(np.abs(tau - previous_tau[open_rungs]) / tau, axis=1)
+    longest = np.max(tau, axis=1)
+    done = (n > rule.n_tau * longest) & (
+        (change < rule.tau_rtol) | (n > LONG_CHAIN * rule.n_tau * longest)
+    )
+    done |= (n > EVIDENCE_MIN_TAU * longest) & (
+        weights[open_rungs] * _mean_error(chain.log_like[1 + n // 2 : chain.n, open_rungs], mixing)
+        < EVIDENCE_RUNG_ERROR
+    )
+    converged_at[open_rungs[done]] = n
+    previous_tau[open_rungs] = tau
+    tau_at[open_rungs] = n
+
+
+def _ladder_result(state, prior, hot, nwalkers, rule, mixing, started, where) -> LadderResult:
+    """Every rung's ChainResult (rung 0 from the prior draws) and the exchange rates."""
+    chain = state.chain
+    n = state.steps_done
+    n_rungs = len(hot)
+    rungs = [_prior_rung(prior, state.prior_draws, state.prior_log_like, nwalkers, started)]
     positions = chain.positions[1 : chain.n]
     like_chain = chain.log_like[1 : chain.n]
     prior_chain = chain.log_prior[1 : chain.n]
     all_tau = (
-        _rung_tau(positions, np.arange(n_rungs), mixing) if n > 1 else np.full((n_rungs, ndim), 1.0)
-    )
-    where = (
-        dict(backend_path=str(backend_path), backend_group=f"{backend_group}/ladder")
-        if backend_path is not None
-        else {}
+        _rung_tau(positions, np.arange(n_rungs), mixing)
+        if n > 1
+        else np.full((n_rungs, prior.ndim), 1.0)
     )
     for k in range(n_rungs):
         rungs.append(
@@ -476,25 +625,25 @@ def sample_ladder(
                 like_chain[:, k],
                 prior_chain[:, k],
                 all_tau[k],
-                accepted[k],
-                converged_at[k],
+                state.accepted[k],
+                state.converged_at[k],
                 prior,
                 hot[k],
                 dict(
-                    n_tau=n_tau,
-                    tau_rtol=tau_rtol,
-                    max_steps=max_steps,
-                    previous_tau=previous_tau[k],
+                    n_tau=rule.n_tau,
+                    tau_rtol=rule.tau_rtol,
+                    max_steps=rule.max_steps,
+                    previous_tau=state.previous_tau[k],
                     mixing=mixing,
                 ),
                 started,
                 where,
             )
         )
-    swap_acceptance = swaps_taken / np.maximum(swaps_tried, 1)
+    swap_acceptance = state.swaps_taken / np.maximum(state.swaps_tried, 1)
     return LadderResult(
         rungs=tuple(rungs),
-        log_likelihood_prior_draws=prior_log_like,
+        log_likelihood_prior_draws=state.prior_log_like,
         swap_acceptance=swap_acceptance,
         n_steps=n,
         seconds=time.perf_counter() - started,
