@@ -292,6 +292,67 @@ def thermodynamic_integration(
     """
     started = time.perf_counter()
     betas = temperature_ladder(n_temperatures, exponent)
+    _check_settings(prior, x0, prior_sampling, method)
+    settings = dict(
+        nwalkers=nwalkers,
+        max_steps=max_steps,
+        min_steps=min_steps,
+        check_every=check_every,
+        n_tau=n_tau,
+        tau_rtol=tau_rtol,
+        resume=resume,
+        pool=pool,
+        vectorize=vectorize,
+    )
+    if method == "ladder":
+        ladder = sample_ladder(
+            log_likelihood,
+            prior,
+            betas,
+            rng=rng,
+            n_prior_samples=n_prior_samples,
+            swap_every=swap_every,
+            backend_path=backend_path,
+            backend_group=backend_group,
+            progress=progress,
+            progress_label=progress_label,
+            **settings,
+        )
+        rungs = list(ladder.rungs)
+        log_like_prior_all = ladder.log_likelihood_prior_draws
+    else:
+        rungs, log_like_prior_all = _sequential_rungs(
+            log_likelihood, prior, np.asarray(x0, dtype=float), betas, rng, prior_sampling,
+            n_prior_samples, backend_path, backend_group, progress, progress_label, settings,
+        )  # fmt: skip
+    quadrature = _Quadrature.of(rungs, betas, float(exponent), log_like_prior_all)
+    ss, ss_var = _stepping_stone(rungs, betas, quadrature.effective_sample_size, log_like_prior_all)
+    failed = tuple(i for i, r in enumerate(rungs) if not r.converged)
+    error = math.hypot(quadrature.mc_error, quadrature.discretisation_error)
+    return EvidenceResult(
+        log_evidence=quadrature.log_evidence,
+        error=error,
+        mc_error=quadrature.mc_error,
+        discretisation_error=quadrature.discretisation_error,
+        log_evidence_trapezoid=quadrature.trapezoid,
+        log_prior_mass_finite=quadrature.log_mass,
+        stepping_stone=ss,
+        stepping_stone_error=math.sqrt(ss_var),
+        betas=betas,
+        mean_log_likelihood=quadrature.mean,
+        mean_log_likelihood_error=np.sqrt(quadrature.var_mean),
+        var_log_likelihood=quadrature.var,
+        effective_sample_size=quadrature.effective_sample_size,
+        rungs=tuple(rungs),
+        converged=not failed,
+        failed_rungs=failed,
+        message=_message(rungs, betas, failed, quadrature, ss, ss_var),
+        seconds=time.perf_counter() - started,
+    )
+
+
+def _check_settings(prior: JointPrior, x0, prior_sampling: str, method: str) -> None:
+    """Raise :class:`~calib.errors.InputError` for a bad start, rung-0 sampling or method."""
     if prior_sampling not in ("exact", "mcmc"):
         raise InputError(f"prior_sampling must be 'exact' or 'mcmc', got {prior_sampling!r}")
     x0 = np.asarray(x0, dtype=float)
@@ -306,114 +367,138 @@ def thermodynamic_integration(
             f"prior_sampling={prior_sampling!r} needs method='sequential'; "
             "the ladder always draws rung 0 exactly"
         )
-    if method == "ladder":
-        ladder = sample_ladder(
-            log_likelihood,
-            prior,
-            betas,
-            rng=rng,
-            nwalkers=nwalkers,
-            n_prior_samples=n_prior_samples,
-            max_steps=max_steps,
-            min_steps=min_steps,
-            check_every=check_every,
-            n_tau=n_tau,
-            tau_rtol=tau_rtol,
-            swap_every=swap_every,
-            backend_path=backend_path,
-            backend_group=backend_group,
-            resume=resume,
-            progress=progress,
-            progress_label=progress_label,
-            pool=pool,
-            vectorize=vectorize,
-        )
-        rungs = list(ladder.rungs)
-        log_like_prior_all = ladder.log_likelihood_prior_draws
-    else:
-        children = rng.spawn(len(betas))
-        settings = dict(
-            nwalkers=nwalkers,
-            max_steps=max_steps,
-            min_steps=min_steps,
-            check_every=check_every,
-            n_tau=n_tau,
-            tau_rtol=tau_rtol,
-            resume=resume,
-            pool=pool,
-            vectorize=vectorize,
-        )
 
-        rungs: list[ChainResult] = []
-        log_like_prior_all = None
-        start = x0
-        for i, beta in enumerate(betas):
-            if i == 0 and prior_sampling == "exact":
-                rung, log_like_prior_all = prior_draws_result(
-                    log_likelihood,
-                    prior,
-                    rng=children[0],
-                    n_samples=n_prior_samples,
-                    nwalkers=nwalkers,
-                    pool=pool,
-                    vectorize=vectorize,
-                )
-            else:
-                rung = sample_posterior(
-                    log_likelihood,
-                    prior,
-                    start,
-                    rng=children[i],
-                    temperature_beta=float(beta),
-                    backend_path=backend_path,
-                    backend_group=f"{backend_group}/rung_{i:02d}",
-                    progress=progress,
-                    progress_label=f"{progress_label}: rung {i + 1}/{len(betas)} beta={beta:.3g}",
-                    **settings,
-                )
-            rungs.append(rung)
-            start = rung.final_walkers
 
-    # E, Var of ln L per rung with their sampling (co)variances
-    stats = np.array([_moments(r.log_likelihood, r.effective_sample_size) for r in rungs])
-    mean, var, var_mean, var_var, cov_mean_var = stats.T
-    ess = np.array([r.effective_sample_size for r in rungs])
+def _sequential_rungs(
+    log_likelihood, prior, x0, betas, rng, prior_sampling, n_prior_samples, backend_path,
+    backend_group, progress, progress_label, settings,
+) -> tuple[list[ChainResult], np.ndarray | None]:  # fmt: skip
+    """One emcee run per rung, each warm-started from the previous rung's final walkers.
 
-    log_mass, var_log_mass = 0.0, 0.0
-    if log_like_prior_all is not None:
-        n_all = len(log_like_prior_all)
-        fraction = np.count_nonzero(np.isfinite(log_like_prior_all)) / n_all
-        log_mass = math.log(fraction)
-        var_log_mass = (1.0 - fraction) / (fraction * n_all)
-
-    t = np.arange(len(betas)) / (len(betas) - 1)
-    p = float(exponent)
-
-    def integrate(nodes):
-        a, b = _hermite_weights(t[nodes], p)
-        value = float(a @ mean[nodes] + b @ var[nodes])
-        variance = float(
-            np.sum(
-                a * a * var_mean[nodes] + b * b * var_var[nodes] + 2 * a * b * cov_mean_var[nodes]
+    Returns
+    -------
+    rungs : list of ChainResult
+        One per beta.
+    log_like_prior_all : numpy.ndarray or None
+        ln L of every exact prior draw of rung 0 (``-inf`` where L = 0); None
+        when rung 0 is an MCMC run.
+    """
+    children = rng.spawn(len(betas))
+    rungs: list[ChainResult] = []
+    log_like_prior_all = None
+    start = x0
+    for i, beta in enumerate(betas):
+        if i == 0 and prior_sampling == "exact":
+            rung, log_like_prior_all = prior_draws_result(
+                log_likelihood,
+                prior,
+                rng=children[0],
+                n_samples=n_prior_samples,
+                nwalkers=settings["nwalkers"],
+                pool=settings["pool"],
+                vectorize=settings["vectorize"],
             )
+        else:
+            rung = sample_posterior(
+                log_likelihood,
+                prior,
+                start,
+                rng=children[i],
+                temperature_beta=float(beta),
+                backend_path=backend_path,
+                backend_group=f"{backend_group}/rung_{i:02d}",
+                progress=progress,
+                progress_label=f"{progress_label}: rung {i + 1}/{len(betas)} beta={beta:.3g}",
+                **settings,
+            )
+        rungs.append(rung)
+        start = rung.final_walkers
+    return rungs, log_like_prior_all
+
+
+@dataclass(frozen=True)
+class _Quadrature:
+    """ln Z from the rungs' moments of ln L by the end-corrected trapezoid rule in t, with errors.
+
+    Attributes
+    ----------
+    log_evidence, mc_error, discretisation_error, trapezoid, log_mass : float
+        As ``log_evidence``, ``mc_error``, ``discretisation_error``,
+        ``log_evidence_trapezoid`` and ``log_prior_mass_finite`` of
+        :class:`EvidenceResult`, in nats.
+    mean, var, var_mean, effective_sample_size : numpy.ndarray, shape (K,)
+        Per rung: E_beta[ln L], Var_beta[ln L], the sampling variance of the
+        mean, and the effective sample size.
+    """
+
+    log_evidence: float
+    mc_error: float
+    discretisation_error: float
+    trapezoid: float
+    log_mass: float
+    mean: np.ndarray
+    var: np.ndarray
+    var_mean: np.ndarray
+    effective_sample_size: np.ndarray
+
+    @classmethod
+    def of(cls, rungs, betas, p: float, log_like_prior_all) -> _Quadrature:
+        """Integrate the rungs on the ladder ``betas = t**p``; see the module docstring."""
+        # E, Var of ln L per rung with their sampling (co)variances
+        stats = np.array([_moments(r.log_likelihood, r.effective_sample_size) for r in rungs])
+        mean, var, var_mean, var_var, cov_mean_var = stats.T
+        ess = np.array([r.effective_sample_size for r in rungs])
+        log_mass, var_log_mass = _log_prior_mass(log_like_prior_all)
+        t = np.arange(len(betas)) / (len(betas) - 1)
+
+        def integrate(nodes):
+            a, b = _hermite_weights(t[nodes], p)
+            value = float(a @ mean[nodes] + b @ var[nodes])
+            variance = float(
+                np.sum(
+                    a * a * var_mean[nodes]
+                    + b * b * var_var[nodes]
+                    + 2 * a * b * cov_mean_var[nodes]
+                )
+            )
+            return value, variance
+
+        full_nodes = np.arange(len(betas))
+        sub_nodes = np.unique(np.concatenate([[0], np.arange(len(betas) - 1, -1, -2)]))
+        integral, integral_var = integrate(full_nodes)
+        sub_integral, _ = integrate(sub_nodes)
+        # Batch means over time: the per-rung errors above miss the correlation that walker
+        # swaps create between neighbouring rungs (measured: the spread over seeds was 1.8x
+        # the per-rung estimate). Integrating contiguous time blocks of every rung at once
+        # keeps those correlations; the larger of the two estimates is reported.
+        batch_var = _batch_means_variance(rungs, t, p, n_batches=10)
+        return cls(
+            log_evidence=log_mass + integral,
+            mc_error=math.sqrt(max(integral_var, batch_var) + var_log_mass),
+            discretisation_error=abs(integral - sub_integral),
+            trapezoid=log_mass + float(np.sum(np.diff(betas) * (mean[1:] + mean[:-1]) / 2.0)),
+            log_mass=log_mass,
+            mean=mean,
+            var=var,
+            var_mean=var_mean,
+            effective_sample_size=ess,
         )
-        return value, variance
 
-    full_nodes = np.arange(len(betas))
-    sub_nodes = np.unique(np.concatenate([[0], np.arange(len(betas) - 1, -1, -2)]))
-    integral, integral_var = integrate(full_nodes)
-    sub_integral, _ = integrate(sub_nodes)
-    log_evidence = log_mass + integral
-    # Batch means over time: the per-rung errors above miss the correlation that walker
-    # swaps create between neighbouring rungs (measured: the spread over seeds was 1.8x
-    # the per-rung estimate). Integrating contiguous time blocks of every rung at once
-    # keeps those correlations; the larger of the two estimates is reported.
-    batch_var = _batch_means_variance(rungs, t, p, n_batches=10)
-    mc_error = math.sqrt(max(integral_var, batch_var) + var_log_mass)
-    discretisation_error = abs(integral - sub_integral)
-    trapezoid = log_mass + float(np.sum(np.diff(betas) * (mean[1:] + mean[:-1]) / 2.0))
 
-    # stepping stones: ln Z = sum_i ln E_{beta_i}[L**(beta_{i+1} - beta_i)]
+def _log_prior_mass(log_like_prior_all) -> tuple[float, float]:
+    """ln of the prior mass where L > 0, from the prior draws, and its variance (0, 0 without)."""
+    if log_like_prior_all is None:
+        return 0.0, 0.0
+    n_all = len(log_like_prior_all)
+    fraction = np.count_nonzero(np.isfinite(log_like_prior_all)) / n_all
+    return math.log(fraction), (1.0 - fraction) / (fraction * n_all)
+
+
+def _stepping_stone(rungs, betas, ess, log_like_prior_all) -> tuple[float, float]:
+    """Stepping-stone ln Z = sum_i ln E_{beta_i}[L**(beta_{i+1} - beta_i)] and its variance.
+
+    Xie et al. (2011); rung 0 uses every exact prior draw when there are any.
+    """
     ss, ss_var = 0.0, 0.0
     for i, step in enumerate(np.diff(betas)):
         if i == 0 and log_like_prior_all is not None:
@@ -424,41 +509,25 @@ def thermodynamic_integration(
         ss += float(special.logsumexp(x) - math.log(len(x)))
         weights = np.exp(x - np.max(x))
         ss_var += float(np.var(weights) / (n_eff * np.mean(weights) ** 2))
+    return ss, ss_var
 
-    failed = tuple(i for i, r in enumerate(rungs) if not r.converged)
+
+def _message(rungs, betas, failed, quadrature: _Quadrature, ss: float, ss_var: float) -> str:
+    """The one-line summary of :class:`EvidenceResult`: the failed rungs, or ln Z and errors."""
     if failed:
-        message = (
+        return (
             f"NOT converged: rungs {list(failed)} (beta = "
             f"{', '.join(f'{betas[i]:.3g}' for i in failed)}) hit their step cap; "
             f"first: {rungs[failed[0]].message}"
         )
-    else:
-        message = (
-            f"all {len(betas)} rungs converged; ln Z = "
-            f"{format_measurement(log_evidence, math.hypot(mc_error, discretisation_error))} "
-            f"(MC {format_number(mc_error, 2)}, discretisation "
-            f"{format_number(discretisation_error, 2)}); stepping stone "
-            f"{format_measurement(ss, math.sqrt(ss_var))}"
-        )
-    return EvidenceResult(
-        log_evidence=log_evidence,
-        error=math.hypot(mc_error, discretisation_error),
-        mc_error=mc_error,
-        discretisation_error=discretisation_error,
-        log_evidence_trapezoid=trapezoid,
-        log_prior_mass_finite=log_mass,
-        stepping_stone=ss,
-        stepping_stone_error=math.sqrt(ss_var),
-        betas=betas,
-        mean_log_likelihood=mean,
-        mean_log_likelihood_error=np.sqrt(var_mean),
-        var_log_likelihood=var,
-        effective_sample_size=ess,
-        rungs=tuple(rungs),
-        converged=not failed,
-        failed_rungs=failed,
-        message=message,
-        seconds=time.perf_counter() - started,
+    mc_error, discretisation_error = quadrature.mc_error, quadrature.discretisation_error
+    error = math.hypot(mc_error, discretisation_error)
+    return (
+        f"all {len(betas)} rungs converged; ln Z = "
+        f"{format_measurement(quadrature.log_evidence, error)} "
+        f"(MC {format_number(mc_error, 2)}, discretisation "
+        f"{format_number(discretisation_error, 2)}); stepping stone "
+        f"{format_measurement(ss, math.sqrt(ss_var))}"
     )
 
 
