@@ -409,38 +409,17 @@ def sample_posterior(
     """
     started = time.perf_counter()
     ndim = prior.ndim
-    problems: list[str] = []
-    check_positive_int("nwalkers", nwalkers, problems)
-    if not problems and nwalkers < 2 * ndim:
-        problems.append(f"nwalkers={nwalkers} is below 2 * ndim = {2 * ndim} for {ndim} parameters")
-    for name, value in (("max_steps", max_steps), ("check_every", check_every)):
-        check_positive_int(name, value, problems)
-    check_positive_int("min_steps", min_steps, problems, minimum=0)
-    if not 0.0 <= float(temperature_beta) <= 1.0:
-        problems.append(f"temperature_beta must be in [0, 1], got {temperature_beta!r}")
-    if not float(n_tau) > 0 or not float(tau_rtol) > 0:
-        problems.append(f"n_tau and tau_rtol must be > 0, got {n_tau!r} and {tau_rtol!r}")
-    if resume and backend_path is None:
-        problems.append("resume=True needs a backend_path")
-    if problems:
-        raise InputError("sample_posterior: " + "; ".join(problems))
-
+    _check_settings(
+        ndim, nwalkers, max_steps, check_every, min_steps, temperature_beta, n_tau, tau_rtol,
+        resume, backend_path,
+    )  # fmt: skip
     log_posterior = LogPosterior(log_likelihood, prior, float(temperature_beta), bool(vectorize))
     target: Callable = log_posterior
     emcee_pool = pool
     if vectorize and pool is not None:
         target = PooledVectorised(log_posterior, pool, max(1, int(getattr(pool, "size", 2))))
         emcee_pool = None
-
-    if backend_path is not None:
-        backend = BufferedHDFBackend(backend_path, backend_group, flush_every=check_every)
-        resuming = resume and backend.stored_iteration > 0
-    else:
-        backend = emcee.backends.Backend()
-        resuming = False
-
-    if resuming:
-        backend.load()  # before emcee sees the backend: emcee resets one not yet initialised
+    backend, resuming = _open_backend(backend_path, backend_group, check_every, resume)
     sampler = emcee.EnsembleSampler(
         nwalkers,
         ndim,
@@ -459,24 +438,9 @@ def sample_posterior(
             )
         state = backend.get_last_sample()
     else:
-        walkers = _initial_walkers(x0, prior, nwalkers, rng, ball_scale)
-        values = evaluate(log_posterior, walkers, pool if not vectorize else None)
-        # a walker of a ball where ln L = -inf is redrawn; a warm start must be valid as given
-        for _ in range(100):
-            dead = ~np.isfinite(values[:, 0])
-            if not dead.any() or np.asarray(x0).ndim == 2:
-                break
-            fresh = _initial_walkers(x0, prior, nwalkers, rng, ball_scale)[dead]
-            walkers[dead] = fresh
-            values[dead] = evaluate(log_posterior, fresh, pool if not vectorize else None)
-        dead = ~np.isfinite(values[:, 0])
-        if dead.any():
-            first = dict(zip(prior.names, walkers[np.argmax(dead)].tolist(), strict=True))
-            raise InputError(
-                f"the log-likelihood is -inf at {int(dead.sum())} of {nwalkers} starting walkers "
-                f"(first: {first}); "
-                "start inside the region where the model is defined"
-            )
+        walkers, values = _valid_start(
+            x0, prior, nwalkers, rng, ball_scale, log_posterior, pool if not vectorize else None
+        )
         if isinstance(backend, BufferedHDFBackend):
             backend.reset(nwalkers, ndim)
         state = emcee.State(
@@ -485,57 +449,10 @@ def sample_posterior(
             blobs=values[:, 1],
             random_state=np.random.RandomState(int(rng.integers(2**32))).get_state(),
         )
-
-    converged = False
-    message = ""
-    previous_tau: np.ndarray | None = None
-    try:
-        while True:
-            n = backend.iteration
-            if n >= max(min_steps, 2 * check_every):
-                chain = backend.get_chain()
-                tau = _autocorr(chain)
-                if previous_tau is None:
-                    previous_tau = _autocorr(chain[: n - check_every])
-                change = np.max(np.abs(tau - previous_tau) / tau)
-                margin = n / (n_tau * np.max(tau))
-                long_enough = margin > 1.0
-                # a chain m times the required length tolerates an m times larger wobble
-                # of tau: tau would have to grow m-fold to bring the requirement back
-                allowed = tau_rtol * max(1.0, margin)
-                if long_enough and change < allowed:
-                    converged = True
-                    message = (
-                        f"converged after {n} steps: chain = {n / np.max(tau):.0f} x max tau "
-                        f"(> {n_tau:g}), tau changed by {change:.2%} (< {allowed:.2%})"
-                    )
-                    break
-                previous_tau = tau
-                if n >= max_steps:
-                    reasons = []
-                    if not long_enough:
-                        reasons.append(
-                            f"chain = {n / np.max(tau):.1f} x max tau, {n_tau:g} required"
-                        )
-                    if not change < tau_rtol * max(1.0, margin):
-                        reasons.append(f"tau still changing by {change:.1%} between checks")
-                    message = (
-                        f"not converged: step cap max_steps={max_steps} hit ({'; '.join(reasons)})"
-                    )
-                    break
-            elif n >= max_steps:
-                message = f"not converged: step cap max_steps={max_steps} hit before any check"
-                break
-            steps = min(check_every - n % check_every, max_steps - n)
-            for new_state in sampler.sample(state, iterations=steps, store=True):
-                last = new_state
-                if progress is not None:
-                    progress(progress_label, backend.iteration, max_steps)
-            state = last
-    finally:
-        if isinstance(backend, BufferedHDFBackend):
-            backend.flush()
-
+    rule = _StopRule(n_tau, tau_rtol, max_steps, min_steps, check_every)
+    converged, message = _sample_until_converged(
+        sampler, backend, state, rule, progress, progress_label
+    )
     return _summarise(
         backend,
         prior,
@@ -546,6 +463,160 @@ def sample_posterior(
         backend_path=None if backend_path is None else str(backend_path),
         backend_group=backend_group if backend_path is not None else None,
     )
+
+
+def _check_settings(
+    ndim, nwalkers, max_steps, check_every, min_steps, temperature_beta, n_tau, tau_rtol, resume,
+    backend_path,
+) -> None:  # fmt: skip
+    """Raise one :class:`~calib.errors.InputError` naming every bad setting at once."""
+    problems: list[str] = []
+    check_positive_int("nwalkers", nwalkers, problems)
+    if not problems and nwalkers < 2 * ndim:
+        problems.append(f"nwalkers={nwalkers} is below 2 * ndim = {2 * ndim} for {ndim} parameters")
+    for name, value in (("max_steps", max_steps), ("check_every", check_every)):
+        check_positive_int(name, value, problems)
+    check_positive_int("min_steps", min_steps, problems, minimum=0)
+    if not 0.0 <= float(temperature_beta) <= 1.0:
+        problems.append(f"temperature_beta must be in [0, 1], got {temperature_beta!r}")
+    if not float(n_tau) > 0 or not float(tau_rtol) > 0:
+        problems.append(f"n_tau and tau_rtol must be > 0, got {n_tau!r} and {tau_rtol!r}")
+    if resume and backend_path is None:
+        problems.append("resume=True needs a backend_path")
+    if problems:
+        raise InputError("sample_posterior: " + "; ".join(problems))
+
+
+def _open_backend(backend_path, backend_group, check_every, resume):
+    """The emcee backend (HDF5 if a path is given, else memory) and whether it is resumed.
+
+    A resumed backend is loaded here, before emcee sees it: emcee resets a
+    backend that is not yet initialised.
+    """
+    if backend_path is not None:
+        backend = BufferedHDFBackend(backend_path, backend_group, flush_every=check_every)
+        resuming = resume and backend.stored_iteration > 0
+    else:
+        backend = emcee.backends.Backend()
+        resuming = False
+    if resuming:
+        backend.load()
+    return backend, resuming
+
+
+def _valid_start(x0, prior, nwalkers, rng, ball_scale, log_posterior, pool):
+    """Starting walkers with finite ln posterior and their ``(ln posterior, ln L)`` values.
+
+    A walker of a ball where ln L = -inf is redrawn (up to 100 times); a warm
+    start must be valid as given.
+
+    Raises
+    ------
+    calib.errors.InputError
+        Some walkers still have ln L = -inf.
+    """
+    walkers = _initial_walkers(x0, prior, nwalkers, rng, ball_scale)
+    values = evaluate(log_posterior, walkers, pool)
+    for _ in range(100):
+        dead = ~np.isfinite(values[:, 0])
+        if not dead.any() or np.asarray(x0).ndim == 2:
+            break
+        fresh = _initial_walkers(x0, prior, nwalkers, rng, ball_scale)[dead]
+        walkers[dead] = fresh
+        values[dead] = evaluate(log_posterior, fresh, pool)
+    dead = ~np.isfinite(values[:, 0])
+    if dead.any():
+        first = dict(zip(prior.names, walkers[np.argmax(dead)].tolist(), strict=True))
+        raise InputError(
+            f"the log-likelihood is -inf at {int(dead.sum())} of {nwalkers} starting walkers "
+            f"(first: {first}); "
+            "start inside the region where the model is defined"
+        )
+    return walkers, values
+
+
+@dataclass(frozen=True)
+class _StopRule:
+    """The convergence settings of :func:`sample_posterior`, as passed to it."""
+
+    n_tau: float
+    tau_rtol: float
+    max_steps: int
+    min_steps: int
+    check_every: int
+
+
+def _sample_until_converged(sampler, backend, state, rule: _StopRule, progress, label):
+    """Run ``sampler`` from ``state`` in blocks of ``check_every`` steps until converged or the cap.
+
+    Returns
+    -------
+    converged : bool
+    message : str
+        Why the run stopped.
+    """
+    previous_tau: np.ndarray | None = None
+    try:
+        while True:
+            n = backend.iteration
+            if n >= max(rule.min_steps, 2 * rule.check_every):
+                converged, message, previous_tau = _check(
+                    backend.get_chain(), n, previous_tau, rule
+                )
+                if message:
+                    return converged, message
+            elif n >= rule.max_steps:
+                message = f"not converged: step cap max_steps={rule.max_steps} hit before any check"
+                return False, message
+            steps = min(rule.check_every - n % rule.check_every, rule.max_steps - n)
+            for new_state in sampler.sample(state, iterations=steps, store=True):
+                last = new_state
+                if progress is not None:
+                    progress(label, backend.iteration, rule.max_steps)
+            state = last
+    finally:
+        if isinstance(backend, BufferedHDFBackend):
+            backend.flush()
+
+
+def _check(chain, n, previous_tau, rule: _StopRule):
+    """Convergence check after ``n`` steps of ``chain``, shape (n, nwalkers, ndim).
+
+    Converged when the chain is longer than ``n_tau`` autocorrelation times and
+    tau changed by less than ``tau_rtol`` (times the margin) since the previous check.
+
+    Returns
+    -------
+    converged : bool
+    message : str
+        Why the run stops, or "" to carry on.
+    tau : numpy.ndarray, shape (ndim,)
+        This check's autocorrelation times, the ``previous_tau`` of the next.
+    """
+    tau = _autocorr(chain)
+    if previous_tau is None:
+        previous_tau = _autocorr(chain[: n - rule.check_every])
+    change = np.max(np.abs(tau - previous_tau) / tau)
+    margin = n / (rule.n_tau * np.max(tau))
+    long_enough = margin > 1.0
+    # a chain m times the required length tolerates an m times larger wobble
+    # of tau: tau would have to grow m-fold to bring the requirement back
+    allowed = rule.tau_rtol * max(1.0, margin)
+    if long_enough and change < allowed:
+        message = (
+            f"converged after {n} steps: chain = {n / np.max(tau):.0f} x max tau "
+            f"(> {rule.n_tau:g}), tau changed by {change:.2%} (< {allowed:.2%})"
+        )
+        return True, message, tau
+    if n < rule.max_steps:
+        return False, "", tau
+    reasons = []
+    if not long_enough:
+        reasons.append(f"chain = {n / np.max(tau):.1f} x max tau, {rule.n_tau:g} required")
+    if not change < rule.tau_rtol * max(1.0, margin):
+        reasons.append(f"tau still changing by {change:.1%} between checks")
+    message = f"not converged: step cap max_steps={rule.max_steps} hit ({'; '.join(reasons)})"
+    return False, message, tau
 
 
 def _summarise(backend, prior, beta, converged, message, started, **where) -> ChainResult:
