@@ -143,166 +143,20 @@ class XlookReader(Reader):
     def read(
         self, path: str, data: bytes, *, columns: dict[str, ColumnRef] | None = None
     ) -> DataSet:
-        from calib.io.readers.text import readonly
         from calib.io.records import build_friction_record
 
-        size = len(data)
-        if not _looks_like_xlook(data):
-            raise DataError(
-                path,
-                [
-                    f"not an xlook file: {size} bytes, without a plausible 36-byte header "
-                    "(20-byte title, int32 nrec, nchan in 1..32, swp, float32 dtime) and "
-                    "16 channel headers"
-                ],
-            )
-        layouts = {}
-        for slots in SLOT_COUNTS:
-            parsed = parse_header(data, slots)
-            if parsed is not None:
-                layouts[slots] = (parsed, expected_size(slots, parsed[5]))
-        match = [s for s, (_, exp) in layouts.items() if exp == size]
-        if not match:
-            plausible = {
-                s: v
-                for s, v in layouts.items()
-                if all(
-                    0 <= c.nelem <= size // 4 and _plausible_text(c.name.encode("latin-1"))
-                    for c in v[0][5]
-                )
-            } or layouts
-            details = "; ".join(
-                f"{s} slots: {len(p[5])} channels of {sum(c.nelem for c in p[5])} values "
-                f"need {exp} bytes"
-                if s in plausible
-                else f"{s} slots: the channel headers do not parse"
-                for s, (p, exp) in layouts.items()
-            )
-            near, (_, exp) = min(plausible.items(), key=lambda kv: abs(kv[1][1] - size))
-            why = (
-                f"closest is the {near}-slot layout, {exp - size} bytes short: a truncated file?"
-                if size < exp
-                else f"closest is the {near}-slot layout, with {size - exp} bytes too many: a "
-                "damaged file, or not xlook"
-            )
-            raise DataError(
-                path, [f"xlook file of {size} bytes matches neither layout ({details}); {why}"]
-            )
-        slots = match[0]
-        (title, nrec, nchan, swp, dtime, channels), _ = layouts[slots]
+        slots, (title, nrec, nchan, swp, dtime, channels) = _layout(path, data)
         warnings: list[str] = []
         problems: list[str] = []
         if len(channels) != nchan:
             warnings.append(
                 f"the header says {nchan} channels in use, {len(channels)} slots have names"
             )
-        # the data of each channel, in file order
-        offset = HEADER_BYTES + SLOT_BYTES * slots
-        values = {}
-        for c in channels:
-            if c.nelem < 0:
-                problems.append(f"channel {c.number} '{c.name}': nelem = {c.nelem} < 0")
-                continue
-            raw = np.frombuffer(data, dtype=">f4", count=c.nelem, offset=offset)
-            values[c.number] = (raw.astype(np.float64), offset)
-            offset += 4 * c.nelem
+        values = _channel_data(data, channels, HEADER_BYTES + SLOT_BYTES * slots, problems)
         mapping = dict(columns or {})
-        used: dict[str, XlookChannel] = {}
-        how: dict[str, str] = {}
-        for field, ref in mapping.items():
-            hit = [
-                c
-                for c in channels
-                if (ref.position == c.number)
-                or (ref.position is None and ref.column.strip().lower() == c.name.lower())
-            ]
-            if not hit:
-                problems.append(
-                    f"the column mapping {ref.text!r} names no channel of this file (channels: "
-                    + ", ".join(f"{c.number} '{c.name}' [{c.units}]" for c in channels)
-                    + ")"
-                )
-                continue
-            used[field], how[field] = hit[0], "mapped"
-        for c in channels:
-            if c in used.values():
-                continue
-            field = resolve_column(c.name)
-            if field is None or field not in RECORD_FIELDS or field in used:
-                warnings.append(
-                    f"channel {c.number} '{c.name}' [{c.units}] is not a field calib knows; "
-                    "ignored (map it with --columns FIELD=NAME[unit] if it is one)"
-                )
-                continue
-            used[field], how[field] = c, "column"
-        arrays: dict[str, np.ndarray] = {}
-        sources: dict[str, ColumnSource] = {}
-        lengths = {}
-        for field, c in used.items():
-            quantity = COLUMNS[field].quantity
-            ref = mapping.get(field)
-            unit = ref.unit if ref is not None and ref.unit is not None else c.units
-            try:
-                if field == "mu" and unit.strip().lower() in _MU_UNITS:
-                    scale, offset_si = 1.0, 0.0
-                elif ref is not None and ref.unit is not None:
-                    scale, offset_si = scaled_unit_factor(unit, quantity)
-                else:
-                    scale, offset_si = unit_factor(unit, quantity)
-            except InputError as exc:
-                short = {"load_point_displacement": "disp", "shear_stress": "tau"}.get(field, field)
-                typical = {"length": "um", "pressure": "MPa", "time": "s", "velocity": "um/s"}
-                example = f"0.1 {typical.get(quantity, SI_UNITS[quantity])}".strip()
-                problems.append(
-                    f"channel {c.number} '{c.name}' is in {c.units!r}, which calib cannot "
-                    f"read as {field} ({exc}); channels in um, MPa, s or a dimensionless mu "
-                    f"map directly, others need their scale in a column mapping: one "
-                    f"{c.units or 'count'} is how much? e.g. --columns "
-                    f"'{short}={c.name}[{example}]' if one {c.units or 'count'} is {example}"
-                )
-                continue
-            if c.number not in values:
-                continue
-            x, start = values[c.number]
-            bad = np.flatnonzero(~np.isfinite(x))
-            if bad.size:
-                i = int(bad[0])
-                problems.append(
-                    f"channel {c.number} '{c.name}', record {i + 1} (byte {start + 4 * i}): "
-                    f"not a finite number ({bad.size} such value(s) in the channel)"
-                )
-                continue
-            arrays[field] = readonly(x * scale + offset_si)
-            lengths[field] = x.size
-            sources[field] = ColumnSource(
-                field,
-                c.name,
-                c.number,
-                unit,
-                False,
-                how[field],
-                f"gain {c.gain:g} in the file, not applied"
-                + (f"; by the column mapping {ref.text!r}" if ref is not None else ""),
-            )
-        if len(set(lengths.values())) > 1:
-            problems.append(
-                "the channels used hold different numbers of records: "
-                + ", ".join(f"{f} {n}" for f, n in lengths.items())
-            )
-        elif lengths and next(iter(lengths.values())) != nrec:
-            warnings.append(
-                f"the header says nrec = {nrec}, the channels hold "
-                f"{next(iter(lengths.values()))} records"
-            )
-        t = arrays.get("t")
-        if t is not None and t.size > 1 and not problems:
-            bad = np.flatnonzero(~(np.diff(t) > 0)) + 1
-            if bad.size:
-                i = int(bad[0])
-                problems.append(
-                    f"channel '{used['t'].name}', record {i + 1}: time must increase, got "
-                    f"{t[i]:.6g} s after {t[i - 1]:.6g} s ({bad.size} such record(s))"
-                )
+        used, how = _assign_fields(channels, mapping, problems, warnings)
+        arrays, sources, lengths = _si_arrays(used, how, mapping, values, problems)
+        _check_records(arrays, used, lengths, nrec, problems, warnings)
         if problems:
             raise DataError(path, problems)
         header = {
@@ -339,3 +193,221 @@ class XlookReader(Reader):
             where=f"xlook channels ({listing})",
             path=path,
         )
+
+
+def _layout(path: str, data: bytes):
+    """The slot count whose layout matches the file size, and the header parsed with it.
+
+    Returns
+    -------
+    slots : int
+        16 or 32.
+    parsed : tuple
+        ``(title, nrec, nchan, swp, dtime, channels)`` as from :func:`parse_header`.
+
+    Raises
+    ------
+    DataError
+        Not an xlook header, or no layout matches the size (saying which is
+        closest and by how many bytes).
+    """
+    size = len(data)
+    if not _looks_like_xlook(data):
+        raise DataError(
+            path,
+            [
+                f"not an xlook file: {size} bytes, without a plausible 36-byte header "
+                "(20-byte title, int32 nrec, nchan in 1..32, swp, float32 dtime) and "
+                "16 channel headers"
+            ],
+        )
+    layouts = {}
+    for slots in SLOT_COUNTS:
+        parsed = parse_header(data, slots)
+        if parsed is not None:
+            layouts[slots] = (parsed, expected_size(slots, parsed[5]))
+    match = [s for s, (_, exp) in layouts.items() if exp == size]
+    if not match:
+        raise DataError(path, [_no_layout_message(size, layouts)])
+    slots = match[0]
+    return slots, layouts[slots][0]
+
+
+def _no_layout_message(size: int, layouts: dict) -> str:
+    """Why a file of ``size`` bytes fits none of ``layouts`` (slots -> (parsed, expected size))."""
+    plausible = {
+        s: v
+        for s, v in layouts.items()
+        if all(
+            0 <= c.nelem <= size // 4 and _plausible_text(c.name.encode("latin-1")) for c in v[0][5]
+        )
+    } or layouts
+    details = "; ".join(
+        f"{s} slots: {len(p[5])} channels of {sum(c.nelem for c in p[5])} values need {exp} bytes"
+        if s in plausible
+        else f"{s} slots: the channel headers do not parse"
+        for s, (p, exp) in layouts.items()
+    )
+    near, (_, exp) = min(plausible.items(), key=lambda kv: abs(kv[1][1] - size))
+    why = (
+        f"closest is the {near}-slot layout, {exp - size} bytes short: a truncated file?"
+        if size < exp
+        else f"closest is the {near}-slot layout, with {size - exp} bytes too many: a "
+        "damaged file, or not xlook"
+    )
+    return f"xlook file of {size} bytes matches neither layout ({details}); {why}"
+
+
+def _channel_data(data: bytes, channels, offset: int, problems: list[str]) -> dict:
+    """Channel number -> (float64 values, byte offset), reading the channels in file order.
+
+    A channel with a negative ``nelem`` is reported in ``problems`` and skipped.
+    """
+    values = {}
+    for c in channels:
+        if c.nelem < 0:
+            problems.append(f"channel {c.number} '{c.name}': nelem = {c.nelem} < 0")
+            continue
+        raw = np.frombuffer(data, dtype=">f4", count=c.nelem, offset=offset)
+        values[c.number] = (raw.astype(np.float64), offset)
+        offset += 4 * c.nelem
+    return values
+
+
+def _assign_fields(channels, mapping: dict, problems: list[str], warnings: list[str]):
+    """Which channel gives which record field: the mapping first, then channels by name.
+
+    Returns
+    -------
+    used : dict
+        Field -> :class:`XlookChannel`.
+    how : dict
+        Field -> ``"mapped"`` or ``"column"``.
+    """
+    used: dict[str, XlookChannel] = {}
+    how: dict[str, str] = {}
+    for field, ref in mapping.items():
+        hit = [
+            c
+            for c in channels
+            if (ref.position == c.number)
+            or (ref.position is None and ref.column.strip().lower() == c.name.lower())
+        ]
+        if not hit:
+            problems.append(
+                f"the column mapping {ref.text!r} names no channel of this file (channels: "
+                + ", ".join(f"{c.number} '{c.name}' [{c.units}]" for c in channels)
+                + ")"
+            )
+            continue
+        used[field], how[field] = hit[0], "mapped"
+    for c in channels:
+        if c in used.values():
+            continue
+        field = resolve_column(c.name)
+        if field is None or field not in RECORD_FIELDS or field in used:
+            warnings.append(
+                f"channel {c.number} '{c.name}' [{c.units}] is not a field calib knows; "
+                "ignored (map it with --columns FIELD=NAME[unit] if it is one)"
+            )
+            continue
+        used[field], how[field] = c, "column"
+    return used, how
+
+
+def _si_arrays(used: dict, how: dict, mapping: dict, values: dict, problems: list[str]):
+    """Each used channel's values in SI, with where it came from.
+
+    Returns
+    -------
+    arrays : dict
+        Field -> read-only SI array.
+    sources : dict
+        Field -> :class:`ColumnSource`.
+    lengths : dict
+        Field -> number of records.
+    """
+    from calib.io.readers.text import readonly
+
+    arrays: dict[str, np.ndarray] = {}
+    sources: dict[str, ColumnSource] = {}
+    lengths = {}
+    for field, c in used.items():
+        ref = mapping.get(field)
+        unit = ref.unit if ref is not None and ref.unit is not None else c.units
+        conversion = _si_conversion(field, c, ref, unit, problems)
+        if conversion is None or c.number not in values:
+            continue
+        scale, offset_si = conversion
+        x, start = values[c.number]
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            i = int(bad[0])
+            problems.append(
+                f"channel {c.number} '{c.name}', record {i + 1} (byte {start + 4 * i}): "
+                f"not a finite number ({bad.size} such value(s) in the channel)"
+            )
+            continue
+        arrays[field] = readonly(x * scale + offset_si)
+        lengths[field] = x.size
+        sources[field] = ColumnSource(
+            field,
+            c.name,
+            c.number,
+            unit,
+            False,
+            how[field],
+            f"gain {c.gain:g} in the file, not applied"
+            + (f"; by the column mapping {ref.text!r}" if ref is not None else ""),
+        )
+    return arrays, sources, lengths
+
+
+def _si_conversion(field: str, c: XlookChannel, ref, unit: str, problems: list[str]):
+    """``(scale, offset)`` from ``unit`` to SI for ``field``, or None (reported) if impossible.
+
+    A friction coefficient in a dimensionless-looking unit is taken as is; a
+    unit given in a column mapping may carry a scale (``[0.25 um]``).
+    """
+    quantity = COLUMNS[field].quantity
+    try:
+        if field == "mu" and unit.strip().lower() in _MU_UNITS:
+            return 1.0, 0.0
+        if ref is not None and ref.unit is not None:
+            return scaled_unit_factor(unit, quantity)
+        return unit_factor(unit, quantity)
+    except InputError as exc:
+        short = {"load_point_displacement": "disp", "shear_stress": "tau"}.get(field, field)
+        typical = {"length": "um", "pressure": "MPa", "time": "s", "velocity": "um/s"}
+        example = f"0.1 {typical.get(quantity, SI_UNITS[quantity])}".strip()
+        problems.append(
+            f"channel {c.number} '{c.name}' is in {c.units!r}, which calib cannot "
+            f"read as {field} ({exc}); channels in um, MPa, s or a dimensionless mu "
+            f"map directly, others need their scale in a column mapping: one "
+            f"{c.units or 'count'} is how much? e.g. --columns "
+            f"'{short}={c.name}[{example}]' if one {c.units or 'count'} is {example}"
+        )
+        return None
+
+
+def _check_records(arrays, used, lengths, nrec, problems: list[str], warnings: list[str]):
+    """The channels used hold equally many records (as the header says) and time increases."""
+    if len(set(lengths.values())) > 1:
+        problems.append(
+            "the channels used hold different numbers of records: "
+            + ", ".join(f"{f} {n}" for f, n in lengths.items())
+        )
+    elif lengths and next(iter(lengths.values())) != nrec:
+        warnings.append(
+            f"the header says nrec = {nrec}, the channels hold "
+            f"{next(iter(lengths.values()))} records"
+        )
+    t = arrays.get("t")
+    if t is not None and t.size > 1 and not problems:
+        bad = np.flatnonzero(~(np.diff(t) > 0)) + 1
+        if bad.size:
+            i = int(bad[0])
+            problems.append(
+                f"channel '{used['t'].name}', record {i + 1}: time must increase, got "
+                f"{t[i]:.6g} s after {t[i - 1]:.6g} s ({bad.size} such record(s))"
+            )
