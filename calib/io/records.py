@@ -64,11 +64,54 @@ def build_friction_record(
     DataError
         When a required field is missing, naming what is needed and how to map it.
     """
-    problems = []
     t = arrays.get("t")
     n = 0 if t is None else t.size
     disp = arrays.get("load_point_displacement")
     vel = arrays.get("load_point_velocity")
+    problems = _missing_motion(t, disp, vel, where)
+    normal = _column_or_header("normal_stress", "Pa", arrays, header, n, sources)
+    thickness = _column_or_header("layer_thickness", "m", arrays, header, n, sources)
+    shear = arrays.get("shear_stress")
+    mu = _friction_coefficient(
+        arrays.get("mu"), shear, normal, n, where, sources, problems, warnings
+    )
+    if t is not None and n < 2:
+        problems.append(f"a friction record needs at least 2 samples, got {n}")
+    if problems:
+        raise DataError(path, problems)
+    if disp is None:
+        disp = _displacement_from_velocity(t, vel, sources)
+    if vel is None:
+        vel = _velocity_from_displacement(t, disp, n, sources)
+    info = FileInfo(
+        **info_fields,
+        warnings=tuple(warnings),
+        column_sources=MappingProxyType(dict(sources)),
+    )
+    bad_mu = np.flatnonzero(~np.isfinite(mu))
+    if bad_mu.size:
+        raise DataError(
+            path,
+            [
+                f"mu = shear_stress / normal_stress is not finite at {bad_mu.size} sample(s) "
+                f"(first: sample {int(bad_mu[0]) + 1})"
+            ],
+        )
+    return FrictionRecord(
+        info=info,
+        t=_readonly(t),
+        load_point_displacement=_readonly(disp),
+        load_point_velocity=_readonly(vel),
+        mu=_readonly(mu),
+        normal_stress=None if normal is None else _readonly(normal),
+        layer_thickness=None if thickness is None else _readonly(thickness),
+        shear_stress=None if shear is None else _readonly(shear),
+    )
+
+
+def _missing_motion(t, disp, vel, where: str) -> list[str]:
+    """Problems for a missing time column and a missing displacement-or-velocity column."""
+    problems = []
     if t is None:
         problems.append(f"{where}: missing the time column (e.g. 'Time (s)'); {HOW_TO_MAP}")
     if disp is None and vel is None:
@@ -76,22 +119,38 @@ def build_friction_record(
             f"{where}: missing a load-point displacement or velocity column (e.g. 'Displ "
             f"(um)', 'lp_disp [um]' or 'Velocity (um/s)'); {HOW_TO_MAP}"
         )
-    normal = arrays.get("normal_stress")
-    if normal is None and "normal_stress" in header and not header["normal_stress"].is_text:
-        hv = header["normal_stress"]
-        normal = np.full(n, float(hv.value))
-        sources["normal_stress"] = ColumnSource(
-            "normal_stress", None, None, "Pa", False, "header", f"line {hv.line}: {hv.raw}"
+    return problems
+
+
+def _column_or_header(field: str, unit: str, arrays, header, n: int, sources: dict):
+    """The column ``field``, else a constant from a numeric header line (noted in ``sources``).
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of ``field``, as recorded in its :class:`ColumnSource`.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        None when neither the columns nor the header give it.
+    """
+    values = arrays.get(field)
+    if values is None and field in header and not header[field].is_text:
+        hv = header[field]
+        values = np.full(n, float(hv.value))
+        sources[field] = ColumnSource(
+            field, None, None, unit, False, "header", f"line {hv.line}: {hv.raw}"
         )
-    thickness = arrays.get("layer_thickness")
-    if thickness is None and "layer_thickness" in header and not header["layer_thickness"].is_text:
-        hv = header["layer_thickness"]
-        thickness = np.full(n, float(hv.value))
-        sources["layer_thickness"] = ColumnSource(
-            "layer_thickness", None, None, "m", False, "header", f"line {hv.line}: {hv.raw}"
-        )
-    mu = arrays.get("mu")
-    shear = arrays.get("shear_stress")
+    return values
+
+
+def _friction_coefficient(mu, shear, normal, n, where, sources, problems, warnings):
+    """mu as given (warning if shear / normal disagrees), else shear / normal stress.
+
+    Appends to ``problems`` when neither mu nor both stresses are there, and
+    returns None then.
+    """
     if mu is None:
         if shear is not None and normal is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -118,58 +177,38 @@ def build_friction_record(
                 f"mu and shear_stress / normal_stress differ by up to {worst:.3g}; using mu "
                 "as given"
             )
-    if t is not None and n < 2:
-        problems.append(f"a friction record needs at least 2 samples, got {n}")
-    if problems:
-        raise DataError(path, problems)
+    return mu
 
-    if disp is None:
-        disp = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * np.diff(t))])
-        sources["load_point_displacement"] = ColumnSource(
-            "load_point_displacement",
-            None,
-            None,
-            "m",
-            False,
-            "derived",
-            "cumulative trapezoid integral of load_point_velocity, 0 at the first sample",
-        )
-    if vel is None:
-        from calib.io.segments import detect_segments
 
-        history = detect_segments(t, displacement=disp)
-        vel = history.velocity_at(n)
-        sources["load_point_velocity"] = ColumnSource(
-            "load_point_velocity",
-            None,
-            None,
-            "m/s",
-            False,
-            "derived",
-            f"slope of the piecewise-linear fit of the displacement "
-            f"({len(history.segments)} segment(s); calib.io.segments)",
-        )
-    info = FileInfo(
-        **info_fields,
-        warnings=tuple(warnings),
-        column_sources=MappingProxyType(dict(sources)),
+def _displacement_from_velocity(t, vel, sources: dict) -> np.ndarray:
+    """Cumulative trapezoid integral of the load-point velocity, 0 at the first sample, m."""
+    disp = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * np.diff(t))])
+    sources["load_point_displacement"] = ColumnSource(
+        "load_point_displacement",
+        None,
+        None,
+        "m",
+        False,
+        "derived",
+        "cumulative trapezoid integral of load_point_velocity, 0 at the first sample",
     )
-    bad_mu = np.flatnonzero(~np.isfinite(mu))
-    if bad_mu.size:
-        raise DataError(
-            path,
-            [
-                f"mu = shear_stress / normal_stress is not finite at {bad_mu.size} sample(s) "
-                f"(first: sample {int(bad_mu[0]) + 1})"
-            ],
-        )
-    return FrictionRecord(
-        info=info,
-        t=_readonly(t),
-        load_point_displacement=_readonly(disp),
-        load_point_velocity=_readonly(vel),
-        mu=_readonly(mu),
-        normal_stress=None if normal is None else _readonly(normal),
-        layer_thickness=None if thickness is None else _readonly(thickness),
-        shear_stress=None if shear is None else _readonly(shear),
+    return disp
+
+
+def _velocity_from_displacement(t, disp, n: int, sources: dict) -> np.ndarray:
+    """Load-point velocity, m/s: the slopes of a piecewise-linear fit of the displacement."""
+    from calib.io.segments import detect_segments
+
+    history = detect_segments(t, displacement=disp)
+    vel = history.velocity_at(n)
+    sources["load_point_velocity"] = ColumnSource(
+        "load_point_velocity",
+        None,
+        None,
+        "m/s",
+        False,
+        "derived",
+        f"slope of the piecewise-linear fit of the displacement "
+        f"({len(history.segments)} segment(s); calib.io.segments)",
     )
+    return vel
