@@ -270,10 +270,15 @@ def fit_least_squares(
         - float(np.sum(np.log(base * noise if rel else base)))
     )
     n_par = n_fit + (1 if rel else 0)
+    labels = dict.fromkeys(
+        o.noise_label for o, (_, stated) in zip(problem.observables, scales, strict=True)
+        if not stated
+    )
     return StageFit(
         stage=problem.stage,
         parameters=estimates,
         noise=noise,
+        noise_label="; ".join(labels) if rel else "",
         chi2=float(chi2),
         n_points=n,
         aic=float(2 * n_par - 2 * loglike),

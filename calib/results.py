@@ -146,7 +146,7 @@ class StageFit:
     ``parameters`` maps each fitted parameter to its estimate; ``x`` is the optimum in
     the fit's coordinates ``coordinates`` (log10 of log-scale parameters). ``noise`` is
     the noise scale fitted from the residuals when the data state no errors (relative
-    for V_c tables).
+    for V_c tables); ``noise_label`` says what it is (from the observables).
     """
 
     stage: str
@@ -162,6 +162,7 @@ class StageFit:
     x: tuple[float, ...] = ()
     coordinates: tuple[str, ...] = ()
     emulator_check: EmulatorCheck | None = None
+    noise_label: str = ""
 
     def __getitem__(self, name: str) -> Estimate:
         return self.parameters[name]
@@ -179,6 +180,7 @@ class StageFit:
         "x",
         "coordinates",
         "emulator_check",
+        "noise_label",
     )
 
     def _to_json(self) -> dict:

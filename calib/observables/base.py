@@ -94,6 +94,9 @@ class Observable(abc.ABC):
     #: whether every likelihood evaluation simulates the law (no table, no surrogate):
     #: then the evidence is by importance sampling unless a ladder is asked for
     simulates: ClassVar[bool] = False
+    #: what the noise scale fitted from the least-squares residuals is, for tables
+    #: (when the data state no errors): e.g. a relative error, or an absolute one in SI
+    noise_label: ClassVar[str] = "noise scale fitted from the residuals"
 
     @abc.abstractmethod
     def noise_scale(self) -> tuple[np.ndarray, bool]:

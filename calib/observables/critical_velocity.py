@@ -226,6 +226,8 @@ class CriticalVelocities(Observable):
 
     has_closed_form: ClassVar[bool] = True
 
+    noise_label = "relative noise of V_c fitted from the residuals"
+
     def noise_scale(self):
         return (self.Vc_err, True) if self.Vc_err is not None else (self.Vc, False)
 

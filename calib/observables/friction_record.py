@@ -183,6 +183,8 @@ class FrictionRecordWindow(Observable):
                                     np.asarray(values["phi"], float))
         return np.where(np.isfinite(ll), ll, -np.inf)
 
+    noise_label = "noise of mu fitted from the residuals (their rms)"
+
     def noise_scale(self):
         return np.ones(self.n), False
 

@@ -598,6 +598,8 @@ class StopStartSpikes(Observable):
         pred = self.predict(law, values, stage)
         return gaussian_log_likelihood(self.spike[None, :], pred, self.spike_err[None, :])
 
+    noise_label = "noise of the spikes fitted from the residuals [N]"
+
     def noise_scale(self):
         stated = self.spike_err is not None
         return (self.spike_err if stated else np.ones(self.n)), stated

@@ -43,26 +43,30 @@ def _estimator_tables(b: Builder, key: str, est) -> list[Block]:
     stages = list(est.stages.items())
     names = list(dict.fromkeys(n for _, fit in stages for n in fit.parameters))
     views = b.views(key, names)
+    analytic = "analytic" in est.stages
+    words = STAGE_WORDS if analytic else {"simulation": "least squares"}
     columns = ["parameter"]
     for stage, _ in stages:
-        columns += [STAGE_WORDS.get(stage, stage), "95 % interval"]
-    columns.append("shift")
+        columns += [words.get(stage, stage), "95 % interval"]
+    if analytic:
+        columns.append("shift")
     rows = []
     for name in names:
         view = views[name]
-        rows.append(_estimate_row(view, stages, si=False, shift=None))
+        rows.append(_estimate_row(view, stages, si=False, shift=None, analytic=analytic))
         if view.converted:
-            rows.append(_estimate_row(view, stages, si=True, shift=est.shift.get(name)))
-    rows += _stage_statistics(stages)
+            rows.append(
+                _estimate_row(
+                    view, stages, si=True, shift=est.shift.get(name), analytic=analytic
+                )
+            )
+    rows += _stage_statistics(stages, analytic)
     blocks: list[Block] = [
         Table(
             title=f"{b.law_title(key)}: least-squares estimates",
             columns=tuple(columns),
             rows=tuple(rows),
-            note="closed form: the law's closed-form V_c (its Hopf point) fitted to the data; "
-            "simulation-refined: V_c predicted by simulating the law, started from the "
-            "closed-form optimum. ± is the standard error; the 95 % interval is the profile "
-            "likelihood's. shift: change of the simulation-refined value from the closed form.",
+            note=_estimator_note(stages, analytic),
         )
     ]
     flags: dict[str, list[str]] = {}
@@ -74,7 +78,30 @@ def _estimator_tables(b: Builder, key: str, est) -> list[Block]:
     return blocks
 
 
-def _estimate_row(view: ParameterView, stages, si: bool, shift) -> tuple[str, ...]:
+def _estimator_note(stages, analytic: bool) -> str:
+    """What each column of the estimator table is (the stages present say which)."""
+    if analytic:
+        text = (
+            "closed form: the law's closed-form V_c (its Hopf point) fitted to the data; "
+            "simulation-refined: V_c predicted by simulating the law, started from the "
+            "closed-form optimum."
+        )
+    else:
+        text = "least squares: the simulated law fitted to all the data at once."
+    if any(stage not in ("analytic", "simulation") for stage, _ in stages):
+        text += (
+            " Each step column: that velocity step's window of the record alone (from halfway "
+            "through the slide before the change, assumed steady, to the next change)."
+        )
+    text += " ± is the standard error; the 95 % interval is the profile likelihood's."
+    if analytic:
+        text += " shift: change of the simulation-refined value from the closed form."
+    return text
+
+
+def _estimate_row(
+    view: ParameterView, stages, si: bool, shift, analytic: bool = True
+) -> tuple[str, ...]:
     cells = [f"{view.si_heading}, the fitted quantity" if si else view.heading]
     shown = []
     for _, fit in stages:
@@ -93,18 +120,20 @@ def _estimate_row(view: ParameterView, stages, si: bool, shift) -> tuple[str, ..
         finite = np.isfinite([lo, hi]).all()
         cells.append(fmt.format_bounds(lo, hi, precision=err) if finite else MISSING)
         shown.append(value)
-    if shift is None and len(shown) >= 2 and shown[0] and shown[-1] is not None:
-        shift = shown[-1] / shown[0] - 1.0
+    if not analytic:
+        return tuple(cells)
+    if shift is None and len(shown) >= 2 and shown[0] and shown[1] is not None:
+        shift = shown[1] / shown[0] - 1.0  # simulation-refined against the closed form
     cells.append(fmt.format_percent(shift) if shift is not None else MISSING)
     return tuple(cells)
 
 
-def _stage_statistics(stages) -> list[tuple[str, ...]]:
+def _stage_statistics(stages, analytic: bool = True) -> list[tuple[str, ...]]:
     def row(label, values):
         out = [label]
         for v in values:
             out += [v, ""]
-        return (*out, "")
+        return (*out, "") if analytic else tuple(out)
 
     rows = [
         row("χ² / points", [f"{format_number(f.chi2)} / {f.n_points}" for _, f in stages]),
@@ -112,9 +141,10 @@ def _stage_statistics(stages) -> list[tuple[str, ...]]:
         row("BIC", [format_number(f.bic) for _, f in stages]),
     ]
     if any(f.noise is not None for _, f in stages):
+        labels = [f.noise_label for _, f in stages if f.noise_label]
         rows.append(
             row(
-                "relative noise of V_c fitted from the residuals",
+                labels[0] if labels else "noise scale fitted from the residuals",
                 [format_number(f.noise, 3) if f.noise is not None else MISSING for _, f in stages],
             )
         )
