@@ -210,19 +210,29 @@ def _record_summary(history, record, path: str) -> str:
             f"{s.t_start:12.8g} {s.t_end:12.8g} {s.displacement_start * 1e6:15.6g} "
             f"{s.displacement_end * 1e6:14.6g}"
         )
+    def speed(v: float) -> str:
+        """A velocity in um/s; one below the hold threshold is 0 (its fitted value is the
+        rounding of a held load point)."""
+        return "0" if abs(v) <= history.hold_velocity else f"{v * 1e6:.4g}"
+
     steps = history.steps
     if steps:
         lines.append("velocity steps:")
+        kinds = {s.index: s.kind for s in history.segments}
         for s in steps:
             began = f", the change began at t = {s.t_change:g} s" if s.t_change != s.t_start else ""
+            before = [k for i, k in kinds.items() if i < s.index and k != "transition"]
+            start = "hold" if before and before[-1] == "hold" else speed(s.velocity_before)
             lines.append(
-                f"  {s.velocity_before * 1e6:.4g} -> {s.velocity * 1e6:.4g} um/s at t = "
+                f"  {start} -> {speed(s.velocity)} um/s at t = "
                 f"{s.t_start:g} s (segment {s.index}{began})"
             )
     if history.holds:
         lines.append(
             "holds: "
-            + ", ".join(f"{s.duration:.4g} s at t = {s.t_start:g} s" for s in history.holds)
+            + ", ".join(
+                f"{s.time_at_velocity:.4g} s at t = {s.t_start:g} s" for s in history.holds
+            )
         )
     for note in history.notes:
         lines.append(f"note: {note}")

@@ -93,6 +93,15 @@ class LoadPointSegment:
     t_change : float
         When the velocity began to change towards this segment's, s: the start of the
         transition segments just before it, else ``t_start``.
+    t_next : float
+        When the next segment begins, s: the time of its first sample (for the last
+        segment, ``t_end`` plus the segment's median sample interval).
+
+    Notes
+    -----
+    :attr:`duration` spans the segment's own samples, one interval short of the time the
+    load point kept this velocity; :attr:`time_at_velocity` is that time (for a hold:
+    the hold time, e.g. 10 s for a 10 s hold sampled every 0.1 s, not 9.9 s).
     """
 
     index: int
@@ -107,6 +116,7 @@ class LoadPointSegment:
     i_start: int
     i_end: int
     t_change: float
+    t_next: float
 
     @property
     def n_samples(self) -> int:
@@ -114,8 +124,17 @@ class LoadPointSegment:
 
     @property
     def duration(self) -> float:
-        """t_end - t_start, s."""
+        """t_end - t_start: the time between the segment's first and last samples, s
+        (one sample interval less than :attr:`time_at_velocity`)."""
         return self.t_end - self.t_start
+
+    @property
+    def time_at_velocity(self) -> float:
+        """How long the load point kept this segment's velocity, s: from its first sample
+        to the next segment's first sample (``t_next - t_start``; the velocity changes
+        between the two samples at each end, so this is the time between the changes to
+        within one sample interval). For a hold, the hold time."""
+        return self.t_next - self.t_start
 
     @property
     def is_hold(self) -> bool:
@@ -162,6 +181,12 @@ class LoadPointHistory:
     def holds(self) -> tuple[LoadPointSegment, ...]:
         return tuple(s for s in self.segments if s.kind == "hold")
 
+    @property
+    def hold_times(self) -> tuple[float, ...]:
+        """How long each hold held the load point, s (:attr:`LoadPointSegment.time_at_velocity`
+        of :attr:`holds`)."""
+        return tuple(s.time_at_velocity for s in self.holds)
+
     def velocity_at(self, n: int) -> np.ndarray:
         """The fitted velocity (m/s) at each of the ``n`` samples (piecewise constant)."""
         out = np.empty(n)
@@ -186,7 +211,9 @@ class LoadPointHistory:
         out = clean(asdict(self))
         for seg, d in zip(self.segments, out["segments"], strict=True):
             d["duration"] = seg.duration
+            d["time_at_velocity"] = seg.time_at_velocity
             d["n_samples"] = seg.n_samples
+        out["hold_times"] = list(self.hold_times)
         return out
 
 
@@ -194,8 +221,29 @@ class LoadPointHistory:
 # prefix sums and least-squares costs
 
 
+def _prefix(x: np.ndarray) -> np.ndarray:
+    """``[0, x0, x0 + x1, ...]``, summed pairwise: the rounding error of each prefix grows
+    as log2(n) (a sequential ``cumsum``'s grows as n, and on an exact record it does)."""
+    n = x.size
+    if n <= 16:
+        return np.concatenate([np.zeros(1), np.cumsum(x)])
+    m = n // 2
+    p = _prefix(x[0 : 2 * m : 2] + x[1 : 2 * m : 2])  # p[i]: the first 2 i samples
+    out = np.empty(n + 1)
+    out[0 : 2 * m + 1 : 2] = p
+    out[1 : 2 * m : 2] = p[:-1] + x[0 : 2 * m : 2]
+    if n % 2:
+        out[n] = p[m] + x[n - 1]
+    return out
+
+
 class _Sums:
-    """Prefix sums of 1, t, t^2, y, t y, y^2 (t and y centred) for O(1) segment fits."""
+    """Prefix sums of 1, t, t^2, y, t y, y^2 (t and y centred) for O(1) segment fits.
+
+    A cost from prefix sums is a difference of large numbers: its rounding error is of
+    order eps times the sums up to the segment, not eps times the segment's own residual.
+    :meth:`sse_resolution` bounds that error; below it, :func:`_segment_sse` computes the
+    residual from the samples (a noise-free record has residuals far below it)."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray):
         self.t0, self.y0 = float(t[0]), float(y[0])
@@ -205,13 +253,47 @@ class _Sums:
         self.ts = float(np.max(np.abs(tc))) or 1.0
         tc = tc / self.ts
         self.tc, self.yc = tc, yc
-        zero = np.zeros(1)
         self.n = np.arange(t.size + 1, dtype=float)
-        self.st = np.concatenate([zero, np.cumsum(tc)])
-        self.stt = np.concatenate([zero, np.cumsum(tc * tc)])
-        self.sy = np.concatenate([zero, np.cumsum(yc)])
-        self.sty = np.concatenate([zero, np.cumsum(tc * yc)])
-        self.syy = np.concatenate([zero, np.cumsum(yc * yc)])
+        self.st = _prefix(tc)
+        self.stt = _prefix(tc * tc)
+        self.sy = _prefix(yc)
+        self.sty = _prefix(tc * yc)
+        self.syy = _prefix(yc * yc)
+        # sums of the absolute terms (t >= 0 here), for the rounding-error bounds
+        self.ay = _prefix(np.abs(yc))
+        self.aty = _prefix(np.abs(tc * yc))
+        # relative rounding error of a prefix: pairwise levels, the cumsum of <= 16 at
+        # the bottom, and a factor 2 to spare
+        self.acc = 2.0 * (2.0 * math.log2(max(t.size, 2)) + 17.0) * np.finfo(float).eps
+
+    def sse_resolution(self, a, b, degree: int):
+        """An upper bound (first order in eps) on the rounding error of :meth:`sse` for
+        samples [a, b)."""
+        eps, acc = np.finfo(float).eps, self.acc
+        n = self.n[b] - self.n[a]
+        sy = self.sy[b] - self.sy[a]
+        syy = self.syy[b] - self.syy[a]
+        dsy = acc * (self.ay[b] + self.ay[a])
+        dsyy = acc * (self.syy[b] + self.syy[a])
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            out = dsyy + 2.0 * np.abs(sy) * dsy / n + 4.0 * eps * syy
+            if degree == 1:
+                st = self.st[b] - self.st[a]
+                stt = self.stt[b] - self.stt[a]
+                sty = self.sty[b] - self.sty[a]
+                dst = acc * (self.st[b] + self.st[a])
+                dstt = acc * (self.stt[b] + self.stt[a])
+                dsty = acc * (self.aty[b] + self.aty[a])
+                sxx = stt - st * st / n
+                sxy = sty - st * sy / n
+                dsxx = dstt + 2.0 * st * dst / n + 4.0 * eps * stt
+                dsxy = dsty + (st * dsy + np.abs(sy) * dst) / n + 4.0 * eps * np.abs(sty)
+                out = out + np.where(
+                    sxx > dsxx,
+                    2.0 * np.abs(sxy) * dsxy / sxx + sxy * sxy * dsxx / (sxx * sxx),
+                    np.inf,
+                )
+        return np.nan_to_num(out, nan=np.inf)
 
     def sse(self, a, b, degree: int):
         """Sum of squared residuals of a polynomial of ``degree`` (0 or 1) fitted to
@@ -229,6 +311,18 @@ class _Sums:
                 sxy = sty - st * sy / n
                 out = out - np.where(sxx > 0, sxy * sxy / np.where(sxx > 0, sxx, 1.0), 0.0)
         return np.maximum(out, 0.0)
+
+    def accurate_sse(self, a, b, degree: int):
+        """:meth:`sse`, computed from the samples where the prefix sums cannot resolve it
+        (arrays)."""
+        a, b = np.broadcast_arrays(np.asarray(a), np.asarray(b))
+        out = np.array(self.sse(a, b, degree), dtype=float, ndmin=1)
+        a, b = a.ravel(), b.ravel()
+        out = out.ravel()
+        for k in np.flatnonzero(out <= self.sse_resolution(a, b, degree)):
+            out[k] = _segment_sse(self.tc, self.yc, int(a[k]), int(b[k]), degree)
+        return out
+
 
     def slope(self, a, b):
         """Slope (in y per unscaled t) and sxx (scaled) of the line fitted to [a, b)."""
@@ -265,6 +359,18 @@ class _Sums:
         left = fit(0, n - 2 * h + 1, h, n - h + 1)  # samples [i - h, i)
         right = fit(h, n - h + 1, 2 * h, n + 1)  # samples [i, i + h)
         return left, right
+
+
+def _segment_sse(t: np.ndarray, y: np.ndarray, a: int, b: int, degree: int) -> float:
+    """Sum of squared residuals of a polynomial of ``degree`` fitted to samples [a, b),
+    from the samples about their own means."""
+    yy = y[a:b] - y[a:b].mean()
+    if degree == 1 and b - a > 1:
+        tt = t[a:b] - t[a:b].mean()
+        sxx = float(np.dot(tt, tt))
+        if sxx > 0:
+            yy = yy - (float(np.dot(tt, yy)) / sxx) * tt
+    return float(np.dot(yy, yy))
 
 
 def _noise(t: np.ndarray, y: np.ndarray, degree: int) -> float:
@@ -345,7 +451,7 @@ def _select(
         if not ok.any():
             continue
         i = i[ok]
-        cost = best[i] + sums.sse(pos[i], pos[j], degree) / var + penalty
+        cost = best[i] + sums.accurate_sse(pos[i], pos[j], degree) / var + penalty
         k = int(np.argmin(cost))
         best[j], prev[j] = cost[k], i[k]
     cuts = []
@@ -509,8 +615,10 @@ def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) ->
         var_res = sse / max(n - len(seg.groups) - 1, 1)
         tm0, ym0 = stats[0][0], stats[0][1]
         tm1, ym1 = stats[-1][0], stats[-1][1]
-        seg.y0 = float(ym0 + v * (t[seg.groups[0][0][0]] - tm0))
-        seg.y1 = float(ym1 + v * (t[seg.groups[-1][-1][1] - 1] - tm1))
+        # the ends of the segment, not of its groups: a glitch left out at an end of the
+        # segment is covered by the line of the group next to it
+        seg.y0 = float(ym0 + v * (t[seg.a] - tm0))
+        seg.y1 = float(ym1 + v * (t[seg.b - 1] - tm1))
         white = 1.0 / sxx if sxx > 0 else math.nan
     # correlated noise: the long-run variance is the larger of the residuals' variance
     # times their AR(1) factor and the record's long-run variance at a third of the
@@ -526,7 +634,7 @@ def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) ->
     return seg
 
 
-def _jumps(left: _Seg, right: _Seg, t, y, v: float, sigma: float, scale: _Scale) -> bool:
+def _jumps(left: _Seg, right: _Seg, t, y, v: float, scale: _Scale) -> bool:
     """Whether the record jumps between ``left`` and ``right`` (a glitch between them left
     out): the mean residuals of up to 50 samples on either side, about a common line of
     slope ``v``, differ by more than 4 of their long-run errors."""
@@ -538,7 +646,9 @@ def _jumps(left: _Seg, right: _Seg, t, y, v: float, sigma: float, scale: _Scale)
     tr, yr = t[ra : ra + m], y[ra : ra + m]
     ref = t[lb - 1]
     jump = float(np.mean(yr - v * (tr - ref)) - np.mean(yl - v * (tl - ref)))
-    err = sigma * math.sqrt(2.0 * scale(m) / m)
+    # the long-run variance, never below the record's resolution (a noise-free record's
+    # rounding is no jump)
+    err = math.sqrt(2.0 * scale.variance(m) / m)
     return abs(jump) > 4.0 * err
 
 
@@ -669,7 +779,7 @@ def detect_segments(
             first = [list(g) for g in s.groups]
             if skip is not None and degree == 1 and len(kept) == 2:
                 trial = _fit(_Seg(kept[0].a, s.b, groups + first), t, y, degree, scale)
-                separate = _jumps(kept[0], s, t, y, trial.v, sigma, scale)
+                separate = _jumps(kept[0], s, t, y, trial.v, scale)
             else:
                 separate = False
             if separate:
@@ -759,6 +869,11 @@ def detect_segments(
     t_change = None
     for index, s in enumerate(segs):
         y0, y1 = s.y0, s.y1
+        if index + 1 < len(segs):
+            t_next = float(t[segs[index + 1].a])
+        else:
+            interval = float(np.median(np.diff(t[s.a : s.b]))) if s.b - s.a > 1 else 0.0
+            t_next = float(t[s.b - 1]) + interval
         if degree == 0:
             y0, y1 = float(disp[s.a]), float(disp[s.b - 1])
         if is_hold(s):
@@ -783,6 +898,7 @@ def detect_segments(
                 i_start=int(s.a),
                 i_end=int(s.b),
                 t_change=float(t[s.a]) if t_change is None else t_change,
+                t_next=t_next,
             )
         )
         if kind == "transition":

@@ -110,7 +110,8 @@ class FrictionRecordWindow(Observable):
     kind: str = "record"
     #: load-point velocity after the change (0 for a hold), m/s
     v_after: float = math.nan
-    #: record time of the change, and how long the segment after it lasts, s
+    #: record time of the change, and how long the segment after it lasts (from the
+    #: change to the next segment's first sample: for a hold, the hold time), s
     t_change: float = math.nan
     duration: float = math.nan
 
@@ -331,11 +332,13 @@ def record_windows(record, *, steps="all", trend: bool = False, joint: bool = Fa
         v0, v1 = segs[before].velocity, segs[i].velocity
         label = f"step {n} ({v0 * 1e6:.3g} -> {v1 * 1e6:.3g} um/s)"
         if hold:
-            label = f"step {n} (hold of {segs[i].duration:.3g} s at {v0 * 1e6:.3g} um/s)"
+            held = segs[i].time_at_velocity
+            label = f"step {n} (hold of {held:.3g} s at {v0 * 1e6:.3g} um/s)"
         start = segs[before].i_start + (segs[before].i_end - segs[before].i_start) // 2
         window = _window(record, segs, before, end, label, trend, i_first=start)
         out.append(replace(window, kind=segs[i].kind, v_after=0.0 if hold else float(v1),
-                           t_change=float(segs[i].t_change), duration=float(segs[i].duration)))
+                           t_change=float(segs[i].t_change),
+                           duration=float(segs[i].t_next - segs[i].t_change)))
     return out
 
 
