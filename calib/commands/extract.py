@@ -210,6 +210,7 @@ def _record_summary(history, record, path: str) -> str:
             f"{s.t_start:12.8g} {s.t_end:12.8g} {s.displacement_start * 1e6:15.6g} "
             f"{s.displacement_end * 1e6:14.6g}"
         )
+
     def speed(v: float) -> str:
         """A velocity in um/s; one below the hold threshold is 0 (its fitted value is the
         rounding of a held load point)."""
@@ -230,9 +231,7 @@ def _record_summary(history, record, path: str) -> str:
     if history.holds:
         lines.append(
             "holds: "
-            + ", ".join(
-                f"{s.time_at_velocity:.4g} s at t = {s.t_start:g} s" for s in history.holds
-            )
+            + ", ".join(f"{s.time_at_velocity:.4g} s at t = {s.t_start:g} s" for s in history.holds)
         )
     for note in history.notes:
         lines.append(f"note: {note}")

@@ -242,8 +242,8 @@ class _Sums:
 
     A cost from prefix sums is a difference of large numbers: its rounding error is of
     order eps times the sums up to the segment, not eps times the segment's own residual.
-    :meth:`sse_resolution` bounds that error; below it, :func:`_segment_sse` computes the
-    residual from the samples (a noise-free record has residuals far below it)."""
+    :meth:`sse_resolution` bounds that error (a noise-free record's residuals are far
+    below it, and so is the floor of the variance, the record's resolution)."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray):
         self.t0, self.y0 = float(t[0]), float(y[0])
@@ -312,17 +312,11 @@ class _Sums:
                 out = out - np.where(sxx > 0, sxy * sxy / np.where(sxx > 0, sxx, 1.0), 0.0)
         return np.maximum(out, 0.0)
 
-    def accurate_sse(self, a, b, degree: int):
-        """:meth:`sse`, computed from the samples where the prefix sums cannot resolve it
-        (arrays)."""
-        a, b = np.broadcast_arrays(np.asarray(a), np.asarray(b))
-        out = np.array(self.sse(a, b, degree), dtype=float, ndmin=1)
-        a, b = a.ravel(), b.ravel()
-        out = out.ravel()
-        for k in np.flatnonzero(out <= self.sse_resolution(a, b, degree)):
-            out[k] = _segment_sse(self.tc, self.yc, int(a[k]), int(b[k]), degree)
-        return out
-
+    def resolved_sse(self, a, b, degree: int):
+        """:meth:`sse`, with a value at or below its :meth:`sse_resolution` taken as 0: a
+        line through the samples as far as the prefix sums can tell (arrays allowed)."""
+        out = self.sse(a, b, degree)
+        return np.where(out > self.sse_resolution(a, b, degree), out, 0.0)
 
     def slope(self, a, b):
         """Slope (in y per unscaled t) and sxx (scaled) of the line fitted to [a, b)."""
@@ -359,18 +353,6 @@ class _Sums:
         left = fit(0, n - 2 * h + 1, h, n - h + 1)  # samples [i - h, i)
         right = fit(h, n - h + 1, 2 * h, n + 1)  # samples [i, i + h)
         return left, right
-
-
-def _segment_sse(t: np.ndarray, y: np.ndarray, a: int, b: int, degree: int) -> float:
-    """Sum of squared residuals of a polynomial of ``degree`` fitted to samples [a, b),
-    from the samples about their own means."""
-    yy = y[a:b] - y[a:b].mean()
-    if degree == 1 and b - a > 1:
-        tt = t[a:b] - t[a:b].mean()
-        sxx = float(np.dot(tt, tt))
-        if sxx > 0:
-            yy = yy - (float(np.dot(tt, yy)) / sxx) * tt
-    return float(np.dot(yy, yy))
 
 
 def _noise(t: np.ndarray, y: np.ndarray, degree: int) -> float:
@@ -451,7 +433,7 @@ def _select(
         if not ok.any():
             continue
         i = i[ok]
-        cost = best[i] + sums.accurate_sse(pos[i], pos[j], degree) / var + penalty
+        cost = best[i] + sums.resolved_sse(pos[i], pos[j], degree) / var + penalty
         k = int(np.argmin(cost))
         best[j], prev[j] = cost[k], i[k]
     cuts = []

@@ -125,3 +125,42 @@ def test_extract_a_slide_hold_slide_record(tmp_path, capsys):
     holds = [s for s in obj["segments"] if s["kind"] == "hold"]
     assert [h["t_start"] for h in holds] == pytest.approx([30, 70], abs=0.1)
     assert [h["duration"] for h in holds] == pytest.approx([10, 30], abs=0.2)
+    assert [h["time_at_velocity"] for h in holds] == pytest.approx([10, 30], abs=0.06)
+    assert obj["hold_times"] == pytest.approx([10, 30], abs=0.06)
+
+
+def test_extract_an_exact_simulated_slide_hold_slide(tmp_path, capsys):
+    # `calib simulate --out` writes the load point exactly (piecewise linear, 12
+    # significant digits): no excursion is left out, every segment starts and ends on
+    # the drive's line, the holds last 10, 30 and 100 s and the reslides come from holds
+    import numpy as np
+
+    path = tmp_path / "shs.csv"
+    drive = "1 um/s:40 s,0:10 s,1 um/s:40 s,0:30 s,1 um/s:40 s,0:100 s,1 um/s:60 s"
+    argv = ["simulate", "--model", "aging", "--k", "0.02 1/um", "--mu0", "0.6", "--a", "0.01",
+            "--b", "0.013", "--Dc", "8 um", "--v0", "1 um/s", "--drive", drive, "--dt", "0.1 s",
+            "--out", str(path)]  # fmt: skip
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(["extract", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "left out" not in out
+    for t in (50, 120, 260):
+        assert f"  hold -> 1 um/s at t = {t} s" in out
+    assert "holds: 10 s at t = 40 s, 30 s at t = 90 s, 100 s at t = 160 s" in out
+    assert main(["extract", str(path), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert [s["kind"] for s in obj["segments"]] == ["initial"] + ["hold", "step_up"] * 3
+    assert not any("left out" in note for note in obj["notes"])
+    edges = np.array([0.0, 40, 50, 90, 120, 160, 260])
+    velocities = np.array([1, 0, 1, 0, 1, 0, 1]) * 1e-6
+    starts = np.concatenate([[0.0], np.cumsum(np.diff(edges) * velocities[:-1])])
+
+    def exact(t):
+        k = np.searchsorted(edges, t, side="right") - 1
+        return starts[k] + velocities[k] * (t - edges[k])
+
+    for s in obj["segments"]:
+        assert s["displacement_start"] == pytest.approx(exact(s["t_start"]), rel=1e-9)
+        assert s["displacement_end"] == pytest.approx(exact(s["t_end"]), rel=1e-9)
+    assert obj["hold_times"] == pytest.approx([10.0, 30.0, 100.0], abs=1e-9)

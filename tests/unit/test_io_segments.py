@@ -67,6 +67,7 @@ def test_slide_hold_slide(rng):
     assert kinds == ["initial"] + ["hold", "step_up"] * 4
     holds = h.holds
     assert [round(s.t_end - s.t_start) for s in holds] == [3, 10, 30, 100]
+    assert h.hold_times == pytest.approx([3, 10, 30, 100], abs=0.03)
     for s in holds:
         assert abs(s.velocity) < 3 * s.velocity_err + 1e-9
     for s in h.steps:
@@ -110,6 +111,58 @@ def test_noise_free_slide_hold_slide_finds_every_hold():
     assert [s.kind for s in h.segments] == ["initial"] + ["hold", "step_up"] * 5
     assert [s.t_start for s in h.segments[1:]] == pytest.approx(breaks, abs=1e-9)
     assert h.hold_velocity == pytest.approx(1e-8)
+
+
+#: slide-hold-slide at 1 um/s with holds of 10, 30 and 100 s (the drive of the
+#: `calib simulate` example in the docs), its change times and velocities
+SHS_BREAKS = [40.0, 50.0, 90.0, 120.0, 160.0, 260.0]
+SHS_VELOCITIES = [1e-6, 0.0, 1e-6, 0.0, 1e-6, 0.0, 1e-6]
+
+
+def shs_displacement(t):
+    """Closed-form load-point displacement (m) of the SHS drive at times ``t``."""
+    edges = np.concatenate([[0.0], SHS_BREAKS])
+    starts = np.concatenate([[0.0], np.cumsum(np.diff(edges) * SHS_VELOCITIES[:-1])])
+    k = np.searchsorted(edges, t, side="right") - 1
+    return starts[k] + np.asarray(SHS_VELOCITIES)[k] * (t - edges[k])
+
+
+@pytest.mark.parametrize("written", [False, True])
+def test_exact_slide_hold_slide_record_is_exact(written):
+    # noise-free: no short excursion is found, every segment starts and ends on the
+    # drive's line, and the holds last 10, 30 and 100 s (not 9.9, 29.9, 99.9)
+    t = np.arange(3201) / 10.0
+    x = piecewise(t, SHS_BREAKS, SHS_VELOCITIES)
+    if written:  # as a file holds it: um to 12 significant digits
+        x = np.array([float(f"{v:.12g}") for v in x * 1e6]) * 1e-6
+    h = detect_segments(t, displacement=x)
+    assert [s.kind for s in h.segments] == ["initial"] + ["hold", "step_up"] * 3
+    assert not any("left out" in note for note in h.notes), h.notes
+    assert [s.t_start for s in h.segments[1:]] == pytest.approx(SHS_BREAKS, abs=1e-9)
+    for s in h.segments:
+        assert s.displacement_start == pytest.approx(shs_displacement(s.t_start), rel=1e-9)
+        assert s.displacement_end == pytest.approx(shs_displacement(s.t_end), rel=1e-9)
+    assert h.hold_times == pytest.approx([10.0, 30.0, 100.0], abs=1e-9)
+    assert [s.time_at_velocity for s in h.segments] == pytest.approx(
+        [40.0, 10.0, 40.0, 30.0, 40.0, 100.0, 60.1], abs=1e-9
+    )
+    assert [s.duration for s in h.holds] == pytest.approx([9.9, 29.9, 99.9], abs=1e-9)
+
+
+def test_a_glitch_left_out_at_the_end_of_a_slide_keeps_its_end(rng):
+    # a sensor excursion in the last 0.1 s of a slide is left out and joined to the
+    # slide; the slide's fitted end is on its line at t_end, not at the last sample
+    # before the excursion
+    t = np.arange(0, 100, 0.01)
+    x = piecewise(t, [50.0], [3e-6, 0.0]) + rng.normal(0, 1.5e-7, t.size)
+    glitch = (t >= 49.9) & (t < 50.0)
+    x[glitch] += np.linspace(0.5e-6, 3e-6, glitch.sum())
+    h = detect_segments(t, displacement=x)
+    assert [s.kind for s in h.segments] == ["initial", "hold"]
+    assert any("left out" in note for note in h.notes)
+    slide = h.segments[0]
+    assert slide.displacement_start == pytest.approx(0.0, abs=0.03e-6)
+    assert slide.displacement_end == pytest.approx(3e-6 * slide.t_end, abs=0.03e-6)
 
 
 def test_a_ramp_between_two_velocities_is_a_transition(rng):
@@ -184,6 +237,8 @@ def test_as_dict_is_json_ready():
     assert [s["kind"] for s in payload["segments"]] == ["initial", "step_up"]
     assert payload["segments"][0]["velocity_before"] is None
     assert payload["source"] == "displacement"
+    assert [s["time_at_velocity"] for s in payload["segments"]] == pytest.approx([5.0, 5.0])
+    assert payload["hold_times"] == []
 
 
 def test_input_errors():
