@@ -24,6 +24,13 @@ Method (all steps work on the samples themselves, with gaps in time allowed):
    long-run variance) + (d + 2) ln(n) per segment (BIC: slope, intercept and
    location; d = 0 for a velocity record), with segments of at least
    ``min_samples`` samples.
+
+   Costs and window slopes come from prefix sums (pairwise, so their rounding grows
+   as log n), whose differences lose the digits the record's values share: each has a
+   first-order bound on its rounding. A candidate's change needs its standard error
+   and that bound; a cost at or below its bound is recomputed from the samples. A
+   noise-free record (whose variance is only the floor of its resolution) so gets
+   neither spurious candidates nor spurious segments.
 4. **Refinement.** Each breakpoint moves to the sample that minimises the
    squared residual of a continuous two-line (hinge) fit between its neighbouring
    breakpoints (a jump, for a velocity record).
@@ -32,6 +39,10 @@ Method (all steps work on the samples themselves, with gaps in time allowed):
    lag-1 autocorrelation rho (AR(1)). Neighbours whose velocities differ by less
    than 3 combined standard errors, or by less than ``min_relative_change`` of the
    larger, are merged, and so are two neighbouring holds.
+
+Each segment records ``t_next``, when the next one begins: ``time_at_velocity`` (for a
+hold, the hold time) runs from its first sample to the next segment's, one sample
+interval more than ``duration``, which spans its own samples.
 
 A segment is a **hold** when its velocity is within 3 standard errors of zero or
 below ``hold_velocity`` (default: 1e-3 of the largest |velocity| of the record);
@@ -242,8 +253,8 @@ class _Sums:
 
     A cost from prefix sums is a difference of large numbers: its rounding error is of
     order eps times the sums up to the segment, not eps times the segment's own residual.
-    :meth:`sse_resolution` bounds that error (a noise-free record's residuals are far
-    below it, and so is the floor of the variance, the record's resolution)."""
+    :meth:`sse_resolution` bounds that error; below it, :meth:`accurate_sse` computes the
+    residual from the samples (a noise-free record's residuals are far below it)."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray):
         self.t0, self.y0 = float(t[0]), float(y[0])
@@ -312,12 +323,6 @@ class _Sums:
                 out = out - np.where(sxx > 0, sxy * sxy / np.where(sxx > 0, sxx, 1.0), 0.0)
         return np.maximum(out, 0.0)
 
-    def resolved_sse(self, a, b, degree: int):
-        """:meth:`sse`, with a value at or below its :meth:`sse_resolution` taken as 0: a
-        line through the samples as far as the prefix sums can tell (arrays allowed)."""
-        out = self.sse(a, b, degree)
-        return np.where(out > self.sse_resolution(a, b, degree), out, 0.0)
-
     def slope(self, a, b):
         """Slope (in y per unscaled t) and sxx (scaled) of the line fitted to [a, b)."""
         n = self.n[b] - self.n[a]
@@ -353,6 +358,51 @@ class _Sums:
         left = fit(0, n - 2 * h + 1, h, n - h + 1)  # samples [i - h, i)
         right = fit(h, n - h + 1, 2 * h, n + 1)  # samples [i, i + h)
         return left, right
+
+    def slope_resolution(self, a, b):
+        """An upper bound (first order in eps) on the rounding error of :meth:`slope` for
+        samples [a, b), in y per unscaled t (arrays)."""
+        eps, acc = np.finfo(float).eps, self.acc
+        n = self.n[b] - self.n[a]
+        st = self.st[b] - self.st[a]
+        stt = self.stt[b] - self.stt[a]
+        sy = self.sy[b] - self.sy[a]
+        sty = self.sty[b] - self.sty[a]
+        dst = acc * (self.st[b] + self.st[a])
+        dsy = acc * (self.ay[b] + self.ay[a])
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            sxx = stt - st * st / n
+            slope = (sty - st * sy / n) / sxx
+            dsxx = acc * (self.stt[b] + self.stt[a]) + 2.0 * st * dst / n + 4.0 * eps * stt
+            dsxy = acc * (self.aty[b] + self.aty[a])
+            dsxy = dsxy + (st * dsy + np.abs(sy) * dst) / n + 4.0 * eps * np.abs(sty)
+            err = np.where(sxx > dsxx, (dsxy + np.abs(slope) * dsxx) / sxx, np.inf)
+        return np.nan_to_num(err, nan=np.inf) / self.ts
+
+    def mean_resolution(self, a, b):
+        """An upper bound on the rounding error of :meth:`mean` for samples [a, b)."""
+        return self.acc * (self.ay[b] + self.ay[a]) / (self.n[b] - self.n[a])
+
+    def accurate_sse(self, a, b, degree: int):
+        """:meth:`sse`, recomputed from the samples where the prefix sums cannot resolve it
+        (a noise-free record's lines, short segments of a long record)."""
+        a, b = np.broadcast_arrays(np.atleast_1d(a), np.atleast_1d(b))
+        out = np.array(self.sse(a, b, degree), dtype=float)
+        for k in np.flatnonzero(out <= self.sse_resolution(a, b, degree)):
+            out[k] = _segment_sse(self.tc, self.yc, int(a[k]), int(b[k]), degree)
+        return out
+
+
+def _segment_sse(t: np.ndarray, y: np.ndarray, a: int, b: int, degree: int) -> float:
+    """Sum of squared residuals of a polynomial of ``degree`` fitted to samples [a, b),
+    from the samples about their own means."""
+    yy = y[a:b] - y[a:b].mean()
+    if degree == 1 and b - a > 1:
+        tt = t[a:b] - t[a:b].mean()
+        sxx = float(np.dot(tt, tt))
+        if sxx > 0:
+            yy = yy - (float(np.dot(tt, yy)) / sxx) * tt
+    return float(np.dot(yy, yy))
 
 
 def _noise(t: np.ndarray, y: np.ndarray, degree: int) -> float:
@@ -394,12 +444,26 @@ def _candidates(sums: _Sums, n: int, degree: int, var: float, min_samples: int) 
         if degree == 1:
             (s_left, sxx_l), (s_right, sxx_r) = sums.window_slopes(h)
             with np.errstate(invalid="ignore", divide="ignore"):
-                z = np.abs(s_right - s_left) / np.sqrt(var / sxx_l + var / sxx_r)
+                change = np.abs(s_right - s_left)
+                noise = var / sxx_l + var / sxx_r
         else:
-            m_left = sums.mean(i - h, i)
-            m_right = sums.mean(i, i + h)
-            z = np.abs(m_right - m_left) / math.sqrt(2.0 * var / h)
+            change = np.abs(sums.mean(i, i + h) - sums.mean(i - h, i))
+            noise = np.full(i.size, 2.0 * var / h)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = change / np.sqrt(noise)
         z = np.nan_to_num(z, nan=0.0, posinf=1e300)
+        # where it would count, the change's rounding bound joins its standard error (a
+        # noise-free record's changes below it are the prefix sums' rounding)
+        big = np.flatnonzero(z > CANDIDATE_Z)
+        if big.size:
+            at = i[big]
+            if degree == 1:
+                rounding = sums.slope_resolution(at - h, at) + sums.slope_resolution(at, at + h)
+            else:
+                rounding = sums.mean_resolution(at - h, at) + sums.mean_resolution(at, at + h)
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                zb = change[big] / np.sqrt(noise[big] + rounding**2)
+            z[big] = np.nan_to_num(zb, nan=0.0, posinf=1e300)
         # local maxima within +-h/2, above the threshold
         if z.size:
             from scipy.ndimage import maximum_filter1d
@@ -433,7 +497,7 @@ def _select(
         if not ok.any():
             continue
         i = i[ok]
-        cost = best[i] + sums.resolved_sse(pos[i], pos[j], degree) / var + penalty
+        cost = best[i] + sums.accurate_sse(pos[i], pos[j], degree) / var + penalty
         k = int(np.argmin(cost))
         best[j], prev[j] = cost[k], i[k]
     cuts = []
