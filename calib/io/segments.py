@@ -24,6 +24,13 @@ Method (all steps work on the samples themselves, with gaps in time allowed):
    long-run variance) + (d + 2) ln(n) per segment (BIC: slope, intercept and
    location; d = 0 for a velocity record), with segments of at least
    ``min_samples`` samples.
+
+   Costs and window slopes come from prefix sums (pairwise, so their rounding grows
+   as log n), whose differences lose the digits the record's values share: each has a
+   first-order bound on its rounding. A candidate's change needs its standard error
+   and that bound; a cost at or below its bound is recomputed from the samples. A
+   noise-free record (whose variance is only the floor of its resolution) so gets
+   neither spurious candidates nor spurious segments.
 4. **Refinement.** Each breakpoint moves to the sample that minimises the
    squared residual of a continuous two-line (hinge) fit between its neighbouring
    breakpoints (a jump, for a velocity record).
@@ -32,6 +39,10 @@ Method (all steps work on the samples themselves, with gaps in time allowed):
    lag-1 autocorrelation rho (AR(1)). Neighbours whose velocities differ by less
    than 3 combined standard errors, or by less than ``min_relative_change`` of the
    larger, are merged, and so are two neighbouring holds.
+
+Each segment records ``t_next``, when the next one begins: ``time_at_velocity`` (for a
+hold, the hold time) runs from its first sample to the next segment's, one sample
+interval more than ``duration``, which spans its own samples.
 
 A segment is a **hold** when its velocity is within 3 standard errors of zero or
 below ``hold_velocity`` (default: 1e-3 of the largest |velocity| of the record);
@@ -93,6 +104,15 @@ class LoadPointSegment:
     t_change : float
         When the velocity began to change towards this segment's, s: the start of the
         transition segments just before it, else ``t_start``.
+    t_next : float
+        When the next segment begins, s: the time of its first sample (for the last
+        segment, ``t_end`` plus the segment's median sample interval).
+
+    Notes
+    -----
+    :attr:`duration` spans the segment's own samples, one interval short of the time the
+    load point kept this velocity; :attr:`time_at_velocity` is that time (for a hold:
+    the hold time, e.g. 10 s for a 10 s hold sampled every 0.1 s, not 9.9 s).
     """
 
     index: int
@@ -107,6 +127,7 @@ class LoadPointSegment:
     i_start: int
     i_end: int
     t_change: float
+    t_next: float
 
     @property
     def n_samples(self) -> int:
@@ -114,8 +135,17 @@ class LoadPointSegment:
 
     @property
     def duration(self) -> float:
-        """t_end - t_start, s."""
+        """t_end - t_start: the time between the segment's first and last samples, s
+        (one sample interval less than :attr:`time_at_velocity`)."""
         return self.t_end - self.t_start
+
+    @property
+    def time_at_velocity(self) -> float:
+        """How long the load point kept this segment's velocity, s: from its first sample
+        to the next segment's first sample (``t_next - t_start``; the velocity changes
+        between the two samples at each end, so this is the time between the changes to
+        within one sample interval). For a hold, the hold time."""
+        return self.t_next - self.t_start
 
     @property
     def is_hold(self) -> bool:
@@ -162,6 +192,12 @@ class LoadPointHistory:
     def holds(self) -> tuple[LoadPointSegment, ...]:
         return tuple(s for s in self.segments if s.kind == "hold")
 
+    @property
+    def hold_times(self) -> tuple[float, ...]:
+        """How long each hold held the load point, s (:attr:`LoadPointSegment.time_at_velocity`
+        of :attr:`holds`)."""
+        return tuple(s.time_at_velocity for s in self.holds)
+
     def velocity_at(self, n: int) -> np.ndarray:
         """The fitted velocity (m/s) at each of the ``n`` samples (piecewise constant)."""
         out = np.empty(n)
@@ -186,7 +222,9 @@ class LoadPointHistory:
         out = clean(asdict(self))
         for seg, d in zip(self.segments, out["segments"], strict=True):
             d["duration"] = seg.duration
+            d["time_at_velocity"] = seg.time_at_velocity
             d["n_samples"] = seg.n_samples
+        out["hold_times"] = list(self.hold_times)
         return out
 
 
@@ -194,8 +232,29 @@ class LoadPointHistory:
 # prefix sums and least-squares costs
 
 
+def _prefix(x: np.ndarray) -> np.ndarray:
+    """``[0, x0, x0 + x1, ...]``, summed pairwise: the rounding error of each prefix grows
+    as log2(n) (a sequential ``cumsum``'s grows as n, and on an exact record it does)."""
+    n = x.size
+    if n <= 16:
+        return np.concatenate([np.zeros(1), np.cumsum(x)])
+    m = n // 2
+    p = _prefix(x[0 : 2 * m : 2] + x[1 : 2 * m : 2])  # p[i]: the first 2 i samples
+    out = np.empty(n + 1)
+    out[0 : 2 * m + 1 : 2] = p
+    out[1 : 2 * m : 2] = p[:-1] + x[0 : 2 * m : 2]
+    if n % 2:
+        out[n] = p[m] + x[n - 1]
+    return out
+
+
 class _Sums:
-    """Prefix sums of 1, t, t^2, y, t y, y^2 (t and y centred) for O(1) segment fits."""
+    """Prefix sums of 1, t, t^2, y, t y, y^2 (t and y centred) for O(1) segment fits.
+
+    A cost from prefix sums is a difference of large numbers: its rounding error is of
+    order eps times the sums up to the segment, not eps times the segment's own residual.
+    :meth:`sse_resolution` bounds that error; below it, :meth:`accurate_sse` computes the
+    residual from the samples (a noise-free record's residuals are far below it)."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray):
         self.t0, self.y0 = float(t[0]), float(y[0])
@@ -205,13 +264,47 @@ class _Sums:
         self.ts = float(np.max(np.abs(tc))) or 1.0
         tc = tc / self.ts
         self.tc, self.yc = tc, yc
-        zero = np.zeros(1)
         self.n = np.arange(t.size + 1, dtype=float)
-        self.st = np.concatenate([zero, np.cumsum(tc)])
-        self.stt = np.concatenate([zero, np.cumsum(tc * tc)])
-        self.sy = np.concatenate([zero, np.cumsum(yc)])
-        self.sty = np.concatenate([zero, np.cumsum(tc * yc)])
-        self.syy = np.concatenate([zero, np.cumsum(yc * yc)])
+        self.st = _prefix(tc)
+        self.stt = _prefix(tc * tc)
+        self.sy = _prefix(yc)
+        self.sty = _prefix(tc * yc)
+        self.syy = _prefix(yc * yc)
+        # sums of the absolute terms (t >= 0 here), for the rounding-error bounds
+        self.ay = _prefix(np.abs(yc))
+        self.aty = _prefix(np.abs(tc * yc))
+        # relative rounding error of a prefix: pairwise levels, the cumsum of <= 16 at
+        # the bottom, and a factor 2 to spare
+        self.acc = 2.0 * (2.0 * math.log2(max(t.size, 2)) + 17.0) * np.finfo(float).eps
+
+    def sse_resolution(self, a, b, degree: int):
+        """An upper bound (first order in eps) on the rounding error of :meth:`sse` for
+        samples [a, b)."""
+        eps, acc = np.finfo(float).eps, self.acc
+        n = self.n[b] - self.n[a]
+        sy = self.sy[b] - self.sy[a]
+        syy = self.syy[b] - self.syy[a]
+        dsy = acc * (self.ay[b] + self.ay[a])
+        dsyy = acc * (self.syy[b] + self.syy[a])
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            out = dsyy + 2.0 * np.abs(sy) * dsy / n + 4.0 * eps * syy
+            if degree == 1:
+                st = self.st[b] - self.st[a]
+                stt = self.stt[b] - self.stt[a]
+                sty = self.sty[b] - self.sty[a]
+                dst = acc * (self.st[b] + self.st[a])
+                dstt = acc * (self.stt[b] + self.stt[a])
+                dsty = acc * (self.aty[b] + self.aty[a])
+                sxx = stt - st * st / n
+                sxy = sty - st * sy / n
+                dsxx = dstt + 2.0 * st * dst / n + 4.0 * eps * stt
+                dsxy = dsty + (st * dsy + np.abs(sy) * dst) / n + 4.0 * eps * np.abs(sty)
+                out = out + np.where(
+                    sxx > dsxx,
+                    2.0 * np.abs(sxy) * dsxy / sxx + sxy * sxy * dsxx / (sxx * sxx),
+                    np.inf,
+                )
+        return np.nan_to_num(out, nan=np.inf)
 
     def sse(self, a, b, degree: int):
         """Sum of squared residuals of a polynomial of ``degree`` (0 or 1) fitted to
@@ -266,6 +359,51 @@ class _Sums:
         right = fit(h, n - h + 1, 2 * h, n + 1)  # samples [i, i + h)
         return left, right
 
+    def slope_resolution(self, a, b):
+        """An upper bound (first order in eps) on the rounding error of :meth:`slope` for
+        samples [a, b), in y per unscaled t (arrays)."""
+        eps, acc = np.finfo(float).eps, self.acc
+        n = self.n[b] - self.n[a]
+        st = self.st[b] - self.st[a]
+        stt = self.stt[b] - self.stt[a]
+        sy = self.sy[b] - self.sy[a]
+        sty = self.sty[b] - self.sty[a]
+        dst = acc * (self.st[b] + self.st[a])
+        dsy = acc * (self.ay[b] + self.ay[a])
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            sxx = stt - st * st / n
+            slope = (sty - st * sy / n) / sxx
+            dsxx = acc * (self.stt[b] + self.stt[a]) + 2.0 * st * dst / n + 4.0 * eps * stt
+            dsxy = acc * (self.aty[b] + self.aty[a])
+            dsxy = dsxy + (st * dsy + np.abs(sy) * dst) / n + 4.0 * eps * np.abs(sty)
+            err = np.where(sxx > dsxx, (dsxy + np.abs(slope) * dsxx) / sxx, np.inf)
+        return np.nan_to_num(err, nan=np.inf) / self.ts
+
+    def mean_resolution(self, a, b):
+        """An upper bound on the rounding error of :meth:`mean` for samples [a, b)."""
+        return self.acc * (self.ay[b] + self.ay[a]) / (self.n[b] - self.n[a])
+
+    def accurate_sse(self, a, b, degree: int):
+        """:meth:`sse`, recomputed from the samples where the prefix sums cannot resolve it
+        (a noise-free record's lines, short segments of a long record)."""
+        a, b = np.broadcast_arrays(np.atleast_1d(a), np.atleast_1d(b))
+        out = np.array(self.sse(a, b, degree), dtype=float)
+        for k in np.flatnonzero(out <= self.sse_resolution(a, b, degree)):
+            out[k] = _segment_sse(self.tc, self.yc, int(a[k]), int(b[k]), degree)
+        return out
+
+
+def _segment_sse(t: np.ndarray, y: np.ndarray, a: int, b: int, degree: int) -> float:
+    """Sum of squared residuals of a polynomial of ``degree`` fitted to samples [a, b),
+    from the samples about their own means."""
+    yy = y[a:b] - y[a:b].mean()
+    if degree == 1 and b - a > 1:
+        tt = t[a:b] - t[a:b].mean()
+        sxx = float(np.dot(tt, tt))
+        if sxx > 0:
+            yy = yy - (float(np.dot(tt, yy)) / sxx) * tt
+    return float(np.dot(yy, yy))
+
 
 def _noise(t: np.ndarray, y: np.ndarray, degree: int) -> float:
     """Robust sample noise sigma of a piecewise-linear (degree 1) or piecewise-constant
@@ -306,12 +444,26 @@ def _candidates(sums: _Sums, n: int, degree: int, var: float, min_samples: int) 
         if degree == 1:
             (s_left, sxx_l), (s_right, sxx_r) = sums.window_slopes(h)
             with np.errstate(invalid="ignore", divide="ignore"):
-                z = np.abs(s_right - s_left) / np.sqrt(var / sxx_l + var / sxx_r)
+                change = np.abs(s_right - s_left)
+                noise = var / sxx_l + var / sxx_r
         else:
-            m_left = sums.mean(i - h, i)
-            m_right = sums.mean(i, i + h)
-            z = np.abs(m_right - m_left) / math.sqrt(2.0 * var / h)
+            change = np.abs(sums.mean(i, i + h) - sums.mean(i - h, i))
+            noise = np.full(i.size, 2.0 * var / h)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = change / np.sqrt(noise)
         z = np.nan_to_num(z, nan=0.0, posinf=1e300)
+        # where it would count, the change's rounding bound joins its standard error (a
+        # noise-free record's changes below it are the prefix sums' rounding)
+        big = np.flatnonzero(z > CANDIDATE_Z)
+        if big.size:
+            at = i[big]
+            if degree == 1:
+                rounding = sums.slope_resolution(at - h, at) + sums.slope_resolution(at, at + h)
+            else:
+                rounding = sums.mean_resolution(at - h, at) + sums.mean_resolution(at, at + h)
+            with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+                zb = change[big] / np.sqrt(noise[big] + rounding**2)
+            z[big] = np.nan_to_num(zb, nan=0.0, posinf=1e300)
         # local maxima within +-h/2, above the threshold
         if z.size:
             from scipy.ndimage import maximum_filter1d
@@ -345,7 +497,7 @@ def _select(
         if not ok.any():
             continue
         i = i[ok]
-        cost = best[i] + sums.sse(pos[i], pos[j], degree) / var + penalty
+        cost = best[i] + sums.accurate_sse(pos[i], pos[j], degree) / var + penalty
         k = int(np.argmin(cost))
         best[j], prev[j] = cost[k], i[k]
     cuts = []
@@ -509,8 +661,10 @@ def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) ->
         var_res = sse / max(n - len(seg.groups) - 1, 1)
         tm0, ym0 = stats[0][0], stats[0][1]
         tm1, ym1 = stats[-1][0], stats[-1][1]
-        seg.y0 = float(ym0 + v * (t[seg.groups[0][0][0]] - tm0))
-        seg.y1 = float(ym1 + v * (t[seg.groups[-1][-1][1] - 1] - tm1))
+        # the ends of the segment, not of its groups: a glitch left out at an end of the
+        # segment is covered by the line of the group next to it
+        seg.y0 = float(ym0 + v * (t[seg.a] - tm0))
+        seg.y1 = float(ym1 + v * (t[seg.b - 1] - tm1))
         white = 1.0 / sxx if sxx > 0 else math.nan
     # correlated noise: the long-run variance is the larger of the residuals' variance
     # times their AR(1) factor and the record's long-run variance at a third of the
@@ -526,7 +680,7 @@ def _fit(seg: _Seg, t: np.ndarray, y: np.ndarray, degree: int, scale: _Scale) ->
     return seg
 
 
-def _jumps(left: _Seg, right: _Seg, t, y, v: float, sigma: float, scale: _Scale) -> bool:
+def _jumps(left: _Seg, right: _Seg, t, y, v: float, scale: _Scale) -> bool:
     """Whether the record jumps between ``left`` and ``right`` (a glitch between them left
     out): the mean residuals of up to 50 samples on either side, about a common line of
     slope ``v``, differ by more than 4 of their long-run errors."""
@@ -538,7 +692,9 @@ def _jumps(left: _Seg, right: _Seg, t, y, v: float, sigma: float, scale: _Scale)
     tr, yr = t[ra : ra + m], y[ra : ra + m]
     ref = t[lb - 1]
     jump = float(np.mean(yr - v * (tr - ref)) - np.mean(yl - v * (tl - ref)))
-    err = sigma * math.sqrt(2.0 * scale(m) / m)
+    # the long-run variance, never below the record's resolution (a noise-free record's
+    # rounding is no jump)
+    err = math.sqrt(2.0 * scale.variance(m) / m)
     return abs(jump) > 4.0 * err
 
 
@@ -669,7 +825,7 @@ def detect_segments(
             first = [list(g) for g in s.groups]
             if skip is not None and degree == 1 and len(kept) == 2:
                 trial = _fit(_Seg(kept[0].a, s.b, groups + first), t, y, degree, scale)
-                separate = _jumps(kept[0], s, t, y, trial.v, sigma, scale)
+                separate = _jumps(kept[0], s, t, y, trial.v, scale)
             else:
                 separate = False
             if separate:
@@ -759,6 +915,11 @@ def detect_segments(
     t_change = None
     for index, s in enumerate(segs):
         y0, y1 = s.y0, s.y1
+        if index + 1 < len(segs):
+            t_next = float(t[segs[index + 1].a])
+        else:
+            interval = float(np.median(np.diff(t[s.a : s.b]))) if s.b - s.a > 1 else 0.0
+            t_next = float(t[s.b - 1]) + interval
         if degree == 0:
             y0, y1 = float(disp[s.a]), float(disp[s.b - 1])
         if is_hold(s):
@@ -783,6 +944,7 @@ def detect_segments(
                 i_start=int(s.a),
                 i_end=int(s.b),
                 t_change=float(t[s.a]) if t_change is None else t_change,
+                t_next=t_next,
             )
         )
         if kind == "transition":
