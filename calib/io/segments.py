@@ -297,6 +297,17 @@ def _long_run_factor(t: np.ndarray, y: np.ndarray, degree: int, sigma: float) ->
     return max(1.0, m * sigma_b**2 / sigma**2)
 
 
+def sample_noise(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(sigma, long-run factor) of a signal that is smooth on the sampling scale (a
+    friction record, a load-point displacement): sigma from the residual of each sample
+    from the line through its neighbours (median absolute deviation), the factor as in
+    the module notes (the variance of means of m samples is factor sigma^2 / m)."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    sigma = _noise(t, y, 1)
+    return sigma, _long_run_factor(t, y, 1, sigma)
+
+
 def _candidates(sums: _Sums, n: int, degree: int, var: float, min_samples: int) -> np.ndarray:
     """Candidate breakpoints (sample indices) from windowed comparisons at many scales."""
     found: list[np.ndarray] = []

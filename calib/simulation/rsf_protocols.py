@@ -7,6 +7,8 @@
   (Delta mu_peak) and the states at the end of the hold (:class:`SlideHoldSlide`).
 * :func:`healing_curve` -- slide-hold-slide at several hold times and the healing
   rate beta_heal = d(Delta mu_peak)/d(log10 t_hold) (:class:`HealingCurve`).
+* :func:`healing_rate` -- that slope from any hold times and peaks (weighted when the
+  peaks have errors); :mod:`calib.analysis.healing` uses it on measured records.
 
 Each run starts in steady sliding (:func:`calib.simulation.rate_state.simulate`) and
 samples the friction densely where extremes occur (geometric spacing after each change
@@ -386,23 +388,58 @@ def healing_curve(
     fit = (th >= lo) & (th <= hi)
     if fit.sum() < 2:
         raise InputError(f"healing_curve: the fit needs at least two holds in {fit_range}")
-    x = np.log10(th[fit])
-    A = np.vstack([x, np.ones_like(x)]).T
-    coef, *_ = np.linalg.lstsq(A, peak[fit], rcond=None)
-    resid = peak[fit] - A @ coef
-    dof = x.size - 2
-    if dof > 0:
-        cov = np.linalg.inv(A.T @ A) * float(resid @ resid) / dof
-        err = float(math.sqrt(cov[0, 0]))
-    else:
-        err = 0.0
+    beta, err = healing_rate(th[fit], peak[fit])
     return HealingCurve(
         hold_times=th,
         peak=peak,
         relaxation=np.array([h.relaxation for h in holds]),
         theta_end_of_hold=np.array([h.theta_end_of_hold for h in holds]),
-        beta_heal=float(coef[0]),
+        beta_heal=beta,
         beta_heal_error=err,
         fit=fit,
         holds=holds,
     )
+
+
+def healing_rate(
+    hold_times: Sequence[float], peak: Sequence[float], peak_err: Sequence[float] | None = None
+) -> tuple[float, float]:
+    """The healing rate beta = d(Delta mu_peak)/d(log10 t_hold) and its standard error.
+
+    A straight line in log10(hold time) by least squares: weighted by 1/peak_err^2 when
+    every error is given and > 0 (the error is then that of the stated errors), else
+    unweighted, with the error from the scatter of the residuals (0 for two holds).
+
+    Parameters
+    ----------
+    hold_times : (n,) s, > 0, n >= 2
+    peak : (n,) Delta mu_peak of each hold
+    peak_err : (n,) their standard errors, optional
+    """
+    th = np.asarray(hold_times, float)
+    y = np.asarray(peak, float)
+    problems = []
+    if th.shape != y.shape or th.ndim != 1:
+        problems.append(f"give one peak per hold time, got shapes {th.shape} and {y.shape}")
+    elif th.size < 2 or np.unique(th).size < 2:
+        problems.append(f"the slope needs at least two distinct hold times, got {th.tolist()}")
+    if not np.all(np.isfinite(th) & (th > 0)):
+        problems.append(f"hold times must be > 0 s, got {th.tolist()}")
+    if problems:
+        raise InputError("healing_rate: " + "; ".join(problems))
+    x = np.log10(th)
+    A = np.vstack([x, np.ones_like(x)]).T
+    sd = None if peak_err is None else np.asarray(peak_err, float)
+    if sd is not None and sd.shape == y.shape and np.all(np.isfinite(sd) & (sd > 0)):
+        w = 1.0 / sd
+        coef, *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
+        cov = np.linalg.inv((A * (w**2)[:, None]).T @ A)
+        return float(coef[0]), float(math.sqrt(cov[0, 0]))
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    resid = y - A @ coef
+    dof = x.size - 2
+    err = 0.0
+    if dof > 0:
+        cov = np.linalg.inv(A.T @ A) * float(resid @ resid) / dof
+        err = float(math.sqrt(cov[0, 0]))
+    return float(coef[0]), err

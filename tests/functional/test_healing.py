@@ -1,0 +1,165 @@
+"""Holds measured on friction records agree with the simulated slide-hold-slide.
+
+The records are made here with scipy's Radau (rtol 1e-10) on the quasi-static
+spring-slider with the aging law (as tests/functional/test_record_fit.py does), never
+through calib's engine; the reference values come from
+:func:`calib.simulation.rsf_protocols.slide_hold_slide` (calib's own integrator, refined
+extremes): two implementations measuring the same quantities.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from calib.analysis.healing import measure_holds
+from calib.io.segments import detect_segments
+from calib.simulation.rsf_protocols import healing_curve, slide_hold_slide
+
+TRUTH = {"mu0": 0.6, "a": 0.010, "b": 0.013, "Dc": 8e-6}
+K = 2e4  # 1/m
+V0 = 1e-6
+VALUES = TRUTH | {"k": K, "v0": V0}
+
+
+def aging_record(drive, dt, k=K, params=TRUTH):
+    """t, load-point displacement, mu of the aging law (quasi-static), steady sliding at
+    the first velocity before t = 0, by Radau on (ln v, ln theta)."""
+    mu0, a, b, dc = params["mu0"], params["a"], params["b"], params["Dc"]
+    v_init = drive[0][0]
+
+    def rhs(_, y, vlp):
+        lnv, lnth = y
+        v, theta = math.exp(lnv), math.exp(lnth)
+        dlnth = (1.0 - v * theta / dc) / theta
+        return [(k * (vlp - v) - b * dlnth) / a, dlnth]
+
+    y = [math.log(v_init), math.log(dc / v_init)]
+    t_all, lnv_all, lnth_all = [], [], []
+    t0 = 0.0
+    for vlp, duration in drive:
+        ts = np.arange(math.ceil(t0 / dt - 1e-9), math.floor((t0 + duration) / dt + 1e-9) + 1) * dt
+        ts = ts[(ts >= t0) & (ts <= t0 + duration)]
+        if t_all and ts.size and abs(ts[0] - t_all[-1][-1]) < 1e-12:
+            ts = ts[1:]
+        sol = solve_ivp(
+            rhs,
+            (t0, t0 + duration),
+            y,
+            method="Radau",
+            args=(vlp,),
+            rtol=1e-10,
+            atol=1e-12,
+            dense_output=True,
+        )
+        assert sol.success, sol.message
+        t_all.append(ts)
+        lnv_all.append(sol.sol(ts)[0])
+        lnth_all.append(sol.sol(ts)[1])
+        y = sol.y[:, -1]
+        t0 += duration
+    t = np.concatenate(t_all)
+    v, theta = np.exp(np.concatenate(lnv_all)), np.exp(np.concatenate(lnth_all))
+    mu = mu0 + a * np.log(v / V0) + b * np.log(V0 * theta / dc)
+    edges = np.cumsum([0.0] + [d for _, d in drive])
+    velocities = np.array([vel for vel, _ in drive])
+    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, len(drive) - 1)
+    lp = np.concatenate([[0.0], np.cumsum(velocities * np.diff(edges))])[seg] + velocities[seg] * (
+        t - edges[seg]
+    )
+    return t, lp, mu
+
+
+def shs_drive(holds, slide=200.0):
+    """Slides of ``slide`` s (25 Dc/v: steady again before the next hold) between holds."""
+    drive = [(V0, slide)]
+    for h in holds:
+        drive += [(0.0, h), (V0, slide)]
+    return drive
+
+
+@pytest.fixture(scope="module")
+def record():
+    return aging_record(shs_drive([10.0, 30.0, 100.0]), 0.1)
+
+
+def test_noise_free_holds_match_the_simulated_slide_hold_slide(record):
+    t, lp, mu = record
+    history = detect_segments(t, displacement=lp)
+    m = measure_holds(t, mu, history)
+    assert [round(h.hold_time, 6) for h in m.holds] == [10.0, 30.0, 100.0]
+    for h in m.holds:
+        ref = slide_hold_slide("aging", VALUES, h.hold_time, v_slide=V0)
+        assert h.mu_steady == pytest.approx(ref.mu_steady, abs=1e-6)
+        assert h.peak == pytest.approx(ref.peak, abs=1e-5), h
+        assert h.relaxation == pytest.approx(ref.relaxation, abs=1e-5), h
+        assert h.t_peak - h.t_start - h.hold_time == pytest.approx(
+            ref.t_peak - ref.hold_time, abs=0.05
+        )
+
+
+@pytest.fixture(scope="module")
+def references(record):
+    return {h: slide_hold_slide("aging", VALUES, h, v_slide=V0) for h in (10.0, 30.0, 100.0)}
+
+
+def test_white_noise_estimates_are_within_their_errors(record, references):
+    t, lp, mu = record
+    sigma = 2e-4
+    rng = np.random.default_rng(11)
+    noisy = mu + rng.normal(0, sigma, t.size)
+    m = measure_holds(t, noisy, detect_segments(t, displacement=lp))
+    assert m.noise == pytest.approx(sigma, rel=0.15)
+    assert len(m.holds) == 3
+    for h in m.holds:
+        ref = references[round(h.hold_time)]
+        assert abs(h.peak - ref.peak) < 3 * h.peak_err, (h, ref.peak)
+        assert abs(h.relaxation - ref.relaxation) < 3 * h.relaxation_err, (h, ref.relaxation)
+        # the errors are of the size the noise allows: the steady mean of ~200 samples,
+        # the fits of a few tens
+        assert sigma / 20 < h.mu_steady_err < sigma / 5
+        assert sigma / 10 < h.peak_err < sigma
+
+
+def test_errors_describe_the_scatter_over_noise_realisations(record, references):
+    """Over 30 noise draws the pulls (estimate - reference) / error have mean ~0 and
+    standard deviation ~1: the errors are honest and the peak is not biased up (the raw
+    maximum of the noisy samples is, by more than a sigma)."""
+    t, lp, mu = record
+    history = detect_segments(t, displacement=lp)
+    rng = np.random.default_rng(5)
+    pulls, raw_bias = [], []
+    for _ in range(30):
+        noisy = mu + rng.normal(0, 2e-4, t.size)
+        m = measure_holds(t, noisy, history)
+        for h in m.holds:
+            ref = references[round(h.hold_time)]
+            pulls.append(
+                [
+                    (h.peak - ref.peak) / h.peak_err,
+                    (h.relaxation - ref.relaxation) / h.relaxation_err,
+                ]
+            )
+            after = (t >= h.t_start + h.hold_time) & (t < h.t_start + h.hold_time + 50)
+            raw_bias.append(noisy[after].max() - ref.mu_peak)
+    pulls = np.array(pulls)
+    assert np.all(np.abs(pulls.mean(axis=0)) < 0.45), pulls.mean(axis=0)
+    assert np.all((pulls.std(axis=0) > 0.6) & (pulls.std(axis=0) < 1.5)), pulls.std(axis=0)
+    assert np.mean(raw_bias) > 1.0 * 2e-4  # 1.3 sigma measured
+
+
+def test_healing_rate_of_three_holds_matches_the_healing_curve(record):
+    t, lp, mu = record
+    # noise stated 0: unweighted, as healing_curve (the three peaks are not on a line, so
+    # weights from the noise floor of a noise-free record would change the slope)
+    m = measure_holds(t, mu, detect_segments(t, displacement=lp), noise=(0.0, 1.0))
+    assert all(h.peak_err == 0 for h in m.holds)
+    curve = healing_curve("aging", VALUES, [10.0, 30.0, 100.0], v_slide=V0)
+    assert m.beta_heal == pytest.approx(curve.beta_heal, abs=1e-5)
+    rng = np.random.default_rng(3)
+    noisy = measure_holds(t, mu + rng.normal(0, 2e-4, t.size), detect_segments(t, displacement=lp))
+    assert abs(noisy.beta_heal - curve.beta_heal) < 3 * noisy.beta_heal_err
+    assert 0 < noisy.beta_heal_err < 1e-3
