@@ -22,6 +22,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -41,6 +42,9 @@ from calib.results import (
     FileRecord,
     FitResult,
     HeaderRecord,
+    HealingRecord,
+    HoldRecord,
+    HoldValues,
     Ladder,
     LawEstimates,
     ModelResult,
@@ -372,6 +376,8 @@ class _Run:
     predictive: dict[str, np.ndarray] = field(default_factory=dict)
     stop_start_curves: dict[str, np.ndarray] = field(default_factory=dict)
     steps: list[StepRecord] = field(default_factory=list)
+    holds: list[HoldRecord] = field(default_factory=list)
+    healing: list[HealingRecord] = field(default_factory=list)
     #: per friction-record window of the posterior: its columns (data, and per law the
     #: best fit, residuals and band), written to record_<i>.csv
     records: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
@@ -398,6 +404,8 @@ class _Run:
             models=dict(self.models),
             bayes_factors=dict(self.bayes_factors),
             steps=list(self.steps),
+            holds=list(self.holds),
+            healing=list(self.healing),
             posterior_samples=dict(self.samples),
         )
 
@@ -633,6 +641,7 @@ def _estimate(run: _Run, data: _Data, problems: dict[str, Problem]) -> None:
                 run.warn(f"law {key}: {flag}")
     _choose_noise_models(run, problems)
     run.steps = _step_table(run, data, problems)
+    run.holds, run.healing = _hold_table(run, data, problems)
     if data.vc is not None:
         try:
             run.power_law = fit_power_law(data.vc, fits=fits)
@@ -717,24 +726,42 @@ def _step_table(run: _Run, data: _Data, problems: dict[str, Problem]) -> list[St
 def _velocity_dependence(law, fit: StageFit, v1: float, v2: float) -> ValueWithError | None:
     """(mu_ss(v2) - mu_ss(v1)) / ln(v2/v1) at the fit, with its error by the delta
     method over the fit's covariance (standard errors and correlations)."""
-    names = list(fit.parameters)
     if not (v1 > 0 and v2 > 0 and v1 != v2):
         return None
     base = {n: e.value for n, e in fit.parameters.items()}
 
-    def dependence(values):
-        full = {**law.defaults(), **values}
-        return float((law.steady_friction(full, v2) - law.steady_friction(full, v1))
-                     / math.log(v2 / v1))
+    def dependence(sets):
+        out = []
+        for values in sets:
+            full = {**law.defaults(), **values}
+            out.append([(law.steady_friction(full, v2) - law.steady_friction(full, v1))
+                        / math.log(v2 / v1)])
+        return np.array(out, float)
 
-    value = dependence(base)
-    grad = np.zeros(len(names))
-    for i, n in enumerate(names):
-        h = 1e-6 * (abs(base[n]) or 1.0)
-        up, down = dict(base), dict(base)
-        up[n] += h
-        down[n] -= h
-        grad[i] = (dependence(up) - dependence(down)) / (2 * h)
+    value, err = _propagate(fit, base, dependence)
+    return ValueWithError(float(value[0]), float(err[0]))
+
+
+def _propagate(fit: StageFit, base: dict[str, float], f, step: float = 1e-6):
+    """(f(base), its standard errors) by the delta method over the fit's covariance
+    (standard errors and correlations), with central differences of relative ``step``.
+
+    ``f`` maps a list of parameter dicts (base with one parameter moved) to an array
+    (n_sets, m), so that a simulation can run them in one batch."""
+    names = [n for n in fit.parameters if n in base]
+    sets = [dict(base)]
+    steps = []
+    for n in names:
+        h = step * (abs(base[n]) or 1.0)
+        steps.append(h)
+        for sign in (1.0, -1.0):
+            moved = dict(base)
+            moved[n] = base[n] + sign * h
+            sets.append(moved)
+    out = np.asarray(f(sets), float)
+    value = out[0]
+    grad = np.array([(out[1 + 2 * i] - out[2 + 2 * i]) / (2 * steps[i])
+                     for i in range(len(names))]).reshape(len(names), -1)
     sd = np.array([fit.parameters[n].stderr for n in names])
     corr = np.eye(len(names))
     for i, a in enumerate(names):
@@ -742,8 +769,103 @@ def _velocity_dependence(law, fit: StageFit, v1: float, v2: float) -> ValueWithE
             if i != j:
                 corr[i, j] = fit.correlations.get(f"{a}:{b}", fit.correlations.get(f"{b}:{a}", 0.0))
     cov = corr * np.outer(sd, sd)
-    err = float(math.sqrt(max(grad @ cov @ grad, 0.0))) if np.all(np.isfinite(sd)) else math.nan
-    return ValueWithError(value, err)
+    if not (names and np.all(np.isfinite(sd))):
+        return value, np.full(value.shape, math.nan if names else 0.0)
+    var = np.einsum("im,ij,jm->m", grad, cov, grad)
+    return value, np.sqrt(np.maximum(var, 0.0))
+
+
+def _hold_features(sets, *, law, window, history, starts, peak_err) -> np.ndarray:
+    """Per parameter set: (mu_steady, Delta mu_peak, Delta mu_min, t_peak) of each hold
+    that starts at ``starts`` (s) on the law's predicted friction over ``window``, then the
+    healing rate with the data's weights (``peak_err``: the data's errors of Delta
+    mu_peak; the peaks are not exactly on a line in log10 t_hold, so other weights give
+    another slope); shape (n_sets, 4 len(starts) + 1), NaN where not measured."""
+    from calib.analysis.healing import measure_holds
+    from calib.simulation.rsf_protocols import healing_rate
+
+    values = {n: np.array([s[n] for s in sets]) for n in sets[0]}
+    rows = []
+    for curve in window.predict(law, values, "simulation"):
+        if not np.all(np.isfinite(curve)):
+            rows.append([math.nan] * (4 * len(starts) + 1))
+            continue
+        m = measure_holds(window.t + window.t_offset, curve, history, noise=(0.0, 1.0))
+        by_start = {h.t_start: h for h in m.holds}
+        row = []
+        for t_start in starts:
+            h = by_start.get(t_start)
+            row += [math.nan] * 4 if h is None else [h.mu_steady, h.peak, h.relaxation, h.t_peak]
+        beta = math.nan
+        if len(by_start) == len(starts) and len(starts) >= 2:
+            beta, _ = healing_rate([by_start[t].hold_time for t in starts], row[1::4], peak_err)
+        rows.append([*row, beta])
+    return np.array(rows, float)
+
+
+def _hold_table(run: _Run, data: _Data, problems: dict[str, Problem]):
+    """The holds of the friction records (:func:`calib.analysis.healing.measure_holds`)
+    on the data and on each law's least-squares fit of the record (its predicted friction
+    at the fitted parameters, measured the same way, with errors from the fit's
+    covariance), and each record's healing rate: ([HoldRecord], [HealingRecord])."""
+    from calib.analysis.healing import measure_holds
+    from calib.estimators import _LeastSquares
+    from calib.io.segments import record_segments
+
+    holds: list[HoldRecord] = []
+    healing: list[HealingRecord] = []
+    for record in getattr(data.experiment, "friction_records", ()):
+        history = record_segments(record)
+        measured = measure_holds(record.t, record.mu, history)
+        for note in measured.notes:
+            run.warn(f"{record.path}: {note}")
+        if not measured.holds:
+            continue
+        per_law: dict[str, dict[float, HoldValues]] = {}
+        beta_laws: dict[str, ValueWithError] = {}
+        for key, problem in problems.items():
+            fit = run.estimates[key].stages.get("simulation") if key in run.estimates else None
+            ls_problem = _least_squares_problem(problem, "simulation")
+            windows = [o for o in ls_problem.observables
+                       if o.name == "friction_record" and o.path == str(record.path)]
+            if fit is None or not windows:
+                continue
+            law = problem.law
+            ls = _LeastSquares(ls_problem)
+            base_arrays = ls.values(np.array([fit.x]))
+            base = {n: float(v[0]) for n, v in base_arrays.items()}
+            found: dict[float, HoldValues] = {}
+            for w in windows:
+                measure = partial(_hold_features, law=law, window=w, history=history,
+                                  starts=[h.t_start for h in measured.holds],
+                                  peak_err=[h.peak_err for h in measured.holds])
+                value, err = _propagate(fit, base, measure, step=1e-4)
+                for i, h in enumerate(measured.holds):
+                    v, e = value[4 * i : 4 * i + 4], err[4 * i : 4 * i + 4]
+                    if np.isfinite(v[1]):
+                        found[h.t_start] = HoldValues(
+                            ValueWithError(float(v[0]), float(e[0])),
+                            ValueWithError(float(v[1]), float(e[1])),
+                            ValueWithError(float(v[2]), float(e[2])),
+                            float(v[3]),
+                        )
+                if len(windows) == 1 and np.isfinite(value[-1]):
+                    beta_laws[key] = ValueWithError(float(value[-1]), float(err[-1]))
+            per_law[key] = found
+        for h in measured.holds:
+            holds.append(HoldRecord(
+                str(record.path), h.t_start, h.hold_time, h.v_slide,
+                HoldValues(ValueWithError(h.mu_steady, h.mu_steady_err),
+                           ValueWithError(h.peak, h.peak_err),
+                           ValueWithError(h.relaxation, h.relaxation_err), h.t_peak),
+                {key: found[h.t_start] for key, found in per_law.items() if h.t_start in found},
+            ))
+        if math.isfinite(measured.beta_heal):
+            healing.append(HealingRecord(str(record.path), len(measured.holds),
+                                         ValueWithError(measured.beta_heal,
+                                                        measured.beta_heal_err),
+                                         beta_laws))
+    return holds, healing
 
 
 def _noise_choice(problem: Problem, fit: StageFit, requested: str):

@@ -536,6 +536,7 @@ def summary_text(result) -> str:
         model = result.models.get(key)
         if model is not None:
             lines += _model_lines(law, model)
+    lines += _hold_lines(result)
     if result.power_law is not None:
         lines += _power_law_lines(result.power_law)
     for ss in result.stop_start:
@@ -592,6 +593,49 @@ def _estimate_lines(law, est) -> list[str]:
             "  shift (simulation-refined vs closed form): "
             + ", ".join(f"{n} {format_percent(v)}" for n, v in est.shift.items())
         )
+    return lines
+
+
+def _at_precision(value: float, error: float) -> str:
+    """``value`` to the decimals that ``error`` (of the quantity it is compared with) is
+    shown to: a law's value beside the data's."""
+    if not (_finite(value) and _finite(error) and 0 < error < abs(value) * 1e3):
+        return format_number(value)
+    return _fixed(value, max(_decimals(error), 0))
+
+
+def _hold_lines(result) -> list[str]:
+    """The slide-hold-slide table of each friction record: per hold, Delta mu_peak and
+    Delta mu_min on the data and on each law's least-squares fit; then the healing rate."""
+    lines = []
+    paths = list(dict.fromkeys(h.path for h in result.holds))
+    for path in paths:
+        holds = [h for h in result.holds if h.path == path]
+        laws = list(dict.fromkeys(k for h in holds for k in h.laws))
+        head = ["hold [s]", "v [µm/s]"]
+        for what in ("Δµ_peak", "Δµ_min"):
+            head += [f"{what} data"] + [f"{what} {k}" for k in laws]
+        rows = []
+        for h in holds:
+            row = [format_number(h.hold_time, 4), format_number(h.v_slide * 1e6, 4)]
+            for field_name in ("peak", "relaxation"):
+                got = getattr(h.data, field_name)
+                row.append(format_measurement(got.value, got.err))
+                for k in laws:
+                    law_values = h.laws.get(k)
+                    row.append("-" if law_values is None else
+                               _at_precision(getattr(law_values, field_name).value, got.err))
+            rows.append(row)
+        widths = [max(len(r[i]) for r in [head, *rows]) + 2 for i in range(len(head))]
+        lines.append(f"\nholds of {path} (data ± error from its noise; laws: their "
+                     "least-squares fit of the record, measured the same way)")
+        for r in [head, *rows]:
+            lines.append("  " + "".join(f"{c:>{w}}" for c, w in zip(r, widths, strict=True)))
+        for rate in (x for x in result.healing if x.path == path):
+            parts = [f"data {format_measurement(rate.data.value, rate.data.err)}"]
+            parts += [f"{k} {_at_precision(v.value, rate.data.err)}" for k, v in rate.laws.items()]
+            lines.append(f"  healing rate dΔµ_peak/dlog10(t_hold) over {rate.n_holds} holds: "
+                         + "; ".join(parts))
     return lines
 
 

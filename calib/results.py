@@ -281,6 +281,48 @@ class StepRecord:
     a_minus_b: dict[str, ValueWithError] = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class HoldValues:
+    """A hold measured on one curve (SI): Delta mu_peak, Delta mu_min (``relaxation``)
+    and the steady friction before the hold, each with its standard error (for a law,
+    from the fit's covariance by the delta method)."""
+
+    mu_steady: ValueWithError
+    peak: ValueWithError
+    relaxation: ValueWithError
+    t_peak: float
+
+
+@dataclass(frozen=True)
+class HoldRecord:
+    """One hold of a friction record (slide-hold-slide), measured on the data and on
+    each law's least-squares fit of the record, as
+    :func:`calib.analysis.healing.measure_holds` measures it.
+
+    ``t_start`` is the record time of the hold's first sample (s), ``hold_time`` the hold
+    (s), ``v_slide`` the load-point velocity of the slide before it (m/s); ``laws`` maps
+    a law key to the same measurement on its predicted friction at the fitted parameters.
+    """
+
+    path: str
+    t_start: float
+    hold_time: float
+    v_slide: float
+    data: HoldValues
+    laws: dict[str, HoldValues] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class HealingRecord:
+    """The healing rate beta = d(Delta mu_peak)/d(log10 t_hold) of a record's holds, on
+    the data (weighted least squares) and per law (on its fitted curve), per decade."""
+
+    path: str
+    n_holds: int
+    data: ValueWithError
+    laws: dict[str, ValueWithError] = field(default_factory=dict)
+
+
 # ----------------------------------------------------------------------------------------
 # posteriors and evidence
 
@@ -440,6 +482,9 @@ class FitResult:
     bayes_factors: dict[str, BayesFactorRecord] = field(default_factory=dict)
     #: friction records: each step and hold fitted on its own
     steps: list[StepRecord] = field(default_factory=list)
+    #: friction records: each hold (slide-hold-slide) and each record's healing rate
+    holds: list[HoldRecord] = field(default_factory=list)
+    healing: list[HealingRecord] = field(default_factory=list)
     schema_version: int = SCHEMA_VERSION
     #: posterior samples by law and parameter (SI); in memory only, not in summary.json
     posterior_samples: dict[str, dict[str, Any]] = field(

@@ -79,7 +79,7 @@ class FrictionRecordWindow(Observable):
     Attributes
     ----------
     t : ndarray
-        Sample times from the window's start, s.
+        Sample times from the window's start (record time ``t_offset``), s.
     mu : ndarray
         Measured friction coefficient.
     load_point : ndarray
@@ -113,6 +113,8 @@ class FrictionRecordWindow(Observable):
     #: record time of the change, and how long the segment after it lasts, s
     t_change: float = math.nan
     duration: float = math.nan
+    #: record time of the window's first sample (t is counted from it), s
+    t_offset: float = 0.0
 
     name: ClassVar[str] = "friction_record"
     label: ClassVar[str] = "friction record"
@@ -365,4 +367,5 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
         path=str(record.path),
         window=label,
         trend=trend,
+        t_offset=float(t0),
     )

@@ -163,3 +163,53 @@ def test_healing_rate_of_three_holds_matches_the_healing_curve(record):
     noisy = measure_holds(t, mu + rng.normal(0, 2e-4, t.size), detect_segments(t, displacement=lp))
     assert abs(noisy.beta_heal - curve.beta_heal) < 3 * noisy.beta_heal_err
     assert 0 < noisy.beta_heal_err < 1e-3
+
+
+@pytest.mark.timeout(300)
+def test_a_fit_writes_the_holds_in_the_summary_and_reads_them_back(tmp_path):
+    import json
+
+    from calib.fitting import FitSettings, run_fit
+    from calib.io.writers import write_friction_record
+    from calib.results import FitResult
+
+    t, lp, mu = aging_record(shs_drive([10.0, 30.0], slide=60.0), 0.1)
+    rng = np.random.default_rng(17)
+    mu = mu + rng.normal(0, 2e-4, t.size)
+    path = tmp_path / "shs.csv"
+    header = {
+        "kind": "friction_record",
+        "source": "synthetic: scipy Radau (test)",
+        "k": f"{K * 1e-6:.12g} 1/um",
+    }
+    write_friction_record(
+        path,
+        t,
+        lp,
+        mu,
+        header=header,
+        units={"load_point_displacement": "um"},
+        digits={"mu": 9, "t": 10, "load_point_displacement": 10},
+    )
+    out = run_fit(
+        [path],
+        FitSettings(models=("aging",), posterior=False, joint=True),
+        out_dir=tmp_path / "out",
+    )
+    text = (out / "summary.json").read_text()
+    result = FitResult.read(out / "summary.json")
+    assert [round(h.hold_time, 6) for h in result.holds] == [10.0, 30.0]
+    for h in result.holds:
+        ref = slide_hold_slide("aging", VALUES, h.hold_time, v_slide=V0)
+        assert abs(h.data.peak.value - ref.peak) < 3 * h.data.peak.err
+        law = h.laws["aging"]
+        # the law's fit of the whole record, measured the same way: near the truth
+        assert abs(law.peak.value - ref.peak) < 3 * law.peak.err
+        assert 0 < law.peak.err < h.data.peak.err
+    (rate,) = result.healing
+    assert rate.n_holds == 2 and rate.data.err > 0 and "aging" in rate.laws
+    assert "holds of" in result.summary() and "healing rate" in result.summary()
+    # a summary written before holds existed still reads, with no holds
+    old = json.loads(text)
+    del old["holds"], old["healing"]
+    assert FitResult.from_dict(old).holds == []
