@@ -271,7 +271,8 @@ def fit_least_squares(
     )
     n_par = n_fit + (1 if rel else 0)
     labels = dict.fromkeys(
-        o.noise_label for o, (_, stated) in zip(problem.observables, scales, strict=True)
+        o.noise_label
+        for o, (_, stated) in zip(problem.observables, scales, strict=True)
         if not stated
     )
     return StageFit(

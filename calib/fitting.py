@@ -238,8 +238,10 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
         data.step_windows.append(windows if len(windows) > 1 else [])
         data.observables.extend(main)
     if not data.observables and not data.stop_tables:
-        raise CalibError("no friction data among the files (critical velocities, stop-start "
-                         "tables, traces, friction records)")
+        raise CalibError(
+            "no friction data among the files (critical velocities, stop-start "
+            "tables, traces, friction records)"
+        )
     return data
 
 
@@ -573,8 +575,11 @@ def _problems(run: _Run, data: _Data) -> dict[str, Problem]:
     problems = {}
     nuisances = {s.name for o in data.observables for s in (*o.nuisance(), *o.model_nuisance())}
     known = nuisances | {s.name for key in run.laws for s in get_law(key).specs}
-    for option, given in (("--fix", run.settings.fixed), ("--free", run.settings.free),
-                          ("a prior on", run.settings.priors)):
+    for option, given in (
+        ("--fix", run.settings.fixed),
+        ("--free", run.settings.free),
+        ("a prior on", run.settings.priors),
+    ):
         unknown = sorted(set(given) - known)
         if unknown:
             raise InputError(
@@ -704,8 +709,11 @@ def _step_table(run: _Run, data: _Data, problems: dict[str, Problem]) -> list[St
     if first is None:
         return []
     singles = [o for o in first.observables if o.name == "friction_record" and o.kind != "record"]
-    entries = [(w, w.window if len(data.step_windows) == 1 else f"{w.path}: {w.window}")
-               for windows in data.step_windows for w in windows]
+    entries = [
+        (w, w.window if len(data.step_windows) == 1 else f"{w.path}: {w.window}")
+        for windows in data.step_windows
+        for w in windows
+    ]
     entries += [(w, "simulation") for w in singles if not any(data.step_windows)]
     rows = []
     for w, stage in entries:
@@ -718,8 +726,18 @@ def _step_table(run: _Run, data: _Data, problems: dict[str, Problem]) -> list[St
             dep = _velocity_dependence(problem.law, fit, w.v_init, w.v_after)
             if dep is not None:
                 per_law[key] = dep
-        rows.append(StepRecord(w.path, w.window, w.kind, float(w.v_init), float(w.v_after),
-                               float(w.t_change), float(w.duration), per_law))
+        rows.append(
+            StepRecord(
+                w.path,
+                w.window,
+                w.kind,
+                float(w.v_init),
+                float(w.v_after),
+                float(w.t_change),
+                float(w.duration),
+                per_law,
+            )
+        )
     return rows
 
 
@@ -734,8 +752,12 @@ def _velocity_dependence(law, fit: StageFit, v1: float, v2: float) -> ValueWithE
         out = []
         for values in sets:
             full = {**law.defaults(), **values}
-            out.append([(law.steady_friction(full, v2) - law.steady_friction(full, v1))
-                        / math.log(v2 / v1)])
+            out.append(
+                [
+                    (law.steady_friction(full, v2) - law.steady_friction(full, v1))
+                    / math.log(v2 / v1)
+                ]
+            )
         return np.array(out, float)
 
     value, err = _propagate(fit, base, dependence)
@@ -760,8 +782,9 @@ def _propagate(fit: StageFit, base: dict[str, float], f, step: float = 1e-6):
             sets.append(moved)
     out = np.asarray(f(sets), float)
     value = out[0]
-    grad = np.array([(out[1 + 2 * i] - out[2 + 2 * i]) / (2 * steps[i])
-                     for i in range(len(names))]).reshape(len(names), -1)
+    grad = np.array(
+        [(out[1 + 2 * i] - out[2 + 2 * i]) / (2 * steps[i]) for i in range(len(names))]
+    ).reshape(len(names), -1)
     sd = np.array([fit.parameters[n].stderr for n in names])
     corr = np.eye(len(names))
     for i, a in enumerate(names):
@@ -826,8 +849,11 @@ def _hold_table(run: _Run, data: _Data, problems: dict[str, Problem]):
         for key, problem in problems.items():
             fit = run.estimates[key].stages.get("simulation") if key in run.estimates else None
             ls_problem = _least_squares_problem(problem, "simulation")
-            windows = [o for o in ls_problem.observables
-                       if o.name == "friction_record" and o.path == str(record.path)]
+            windows = [
+                o
+                for o in ls_problem.observables
+                if o.name == "friction_record" and o.path == str(record.path)
+            ]
             if fit is None or not windows:
                 continue
             law = problem.law
@@ -836,9 +862,14 @@ def _hold_table(run: _Run, data: _Data, problems: dict[str, Problem]):
             base = {n: float(v[0]) for n, v in base_arrays.items()}
             found: dict[float, HoldValues] = {}
             for w in windows:
-                measure = partial(_hold_features, law=law, window=w, history=history,
-                                  starts=[h.t_start for h in measured.holds],
-                                  peak_err=[h.peak_err for h in measured.holds])
+                measure = partial(
+                    _hold_features,
+                    law=law,
+                    window=w,
+                    history=history,
+                    starts=[h.t_start for h in measured.holds],
+                    peak_err=[h.peak_err for h in measured.holds],
+                )
                 value, err = _propagate(fit, base, measure, step=1e-4)
                 for i, h in enumerate(measured.holds):
                     v, e = value[4 * i : 4 * i + 4], err[4 * i : 4 * i + 4]
@@ -853,18 +884,30 @@ def _hold_table(run: _Run, data: _Data, problems: dict[str, Problem]):
                     beta_laws[key] = ValueWithError(float(value[-1]), float(err[-1]))
             per_law[key] = found
         for h in measured.holds:
-            holds.append(HoldRecord(
-                str(record.path), h.t_start, h.hold_time, h.v_slide,
-                HoldValues(ValueWithError(h.mu_steady, h.mu_steady_err),
-                           ValueWithError(h.peak, h.peak_err),
-                           ValueWithError(h.relaxation, h.relaxation_err), h.t_peak),
-                {key: found[h.t_start] for key, found in per_law.items() if h.t_start in found},
-            ))
+            holds.append(
+                HoldRecord(
+                    str(record.path),
+                    h.t_start,
+                    h.hold_time,
+                    h.v_slide,
+                    HoldValues(
+                        ValueWithError(h.mu_steady, h.mu_steady_err),
+                        ValueWithError(h.peak, h.peak_err),
+                        ValueWithError(h.relaxation, h.relaxation_err),
+                        h.t_peak,
+                    ),
+                    {key: found[h.t_start] for key, found in per_law.items() if h.t_start in found},
+                )
+            )
         if math.isfinite(measured.beta_heal):
-            healing.append(HealingRecord(str(record.path), len(measured.holds),
-                                         ValueWithError(measured.beta_heal,
-                                                        measured.beta_heal_err),
-                                         beta_laws))
+            healing.append(
+                HealingRecord(
+                    str(record.path),
+                    len(measured.holds),
+                    ValueWithError(measured.beta_heal, measured.beta_heal_err),
+                    beta_laws,
+                )
+            )
     return holds, healing
 
 
@@ -925,8 +968,11 @@ def _choose_noise_models(run: _Run, problems: dict[str, Problem]) -> None:
     chosen = {}
     for i in windows:
         choices = [
-            _noise_choice(problem.with_observables([problem.observables[i]]),
-                          run.estimates[key]["simulation"], run.settings.noise)
+            _noise_choice(
+                problem.with_observables([problem.observables[i]]),
+                run.estimates[key]["simulation"],
+                run.settings.noise,
+            )
             for key, problem in problems.items()
         ]
         pick = min(choices, key=lambda c: c.residual_sum_of_squares)
@@ -936,8 +982,9 @@ def _choose_noise_models(run: _Run, problems: dict[str, Problem]) -> None:
             f"the least-squares residuals {pick.residual_correlation:.2f}; requested: "
             f"{run.settings.noise})"
         )
-    rho = max((c.residual_correlation for c in chosen.values() if c.noise_model == "ar1"),
-              default=None)
+    rho = max(
+        (c.residual_correlation for c in chosen.values() if c.noise_model == "ar1"), default=None
+    )
     for key, problem in problems.items():
         observables = [chosen.get(i, o) for i, o in enumerate(problem.observables)]
         problems[key] = problem.with_observables(observables)
@@ -1430,8 +1477,7 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
 def _record_curves(problem: Problem, post, best_x, rng, n_draws: int = 200) -> dict:
     """Each observable's report columns (friction records: data, best fit, band), by the
     observable's rank (from 1) among those that have them."""
-    idx = rng.choice(post.samples.shape[0], size=min(n_draws, post.samples.shape[0]),
-                     replace=False)
+    idx = rng.choice(post.samples.shape[0], size=min(n_draws, post.samples.shape[0]), replace=False)
     draws = problem.physical(post.samples[idx])
     best = {k: float(v[0]) for k, v in problem.physical(best_x[None, :]).items()}
     out = {}
@@ -1445,8 +1491,12 @@ def _record_curves(problem: Problem, post, best_x, rng, n_draws: int = 200) -> d
 #: the global mode search where every evaluation simulates (economical: fewer local
 #: optimisations and generations; the least-squares fit, already searched globally, is
 #: one of the starts)
-ECONOMICAL_SEARCH = {"n_starts": 3, "n_candidates": 256, "maxiter": 60,
-                     "max_local_evaluations": 1500}
+ECONOMICAL_SEARCH = {
+    "n_starts": 3,
+    "n_candidates": 256,
+    "maxiter": 60,
+    "max_local_evaluations": 1500,
+}
 
 
 def _laplace_moves(search):
@@ -1459,11 +1509,16 @@ def _laplace_moves(search):
         return None
     u = np.asarray(best.unit_location, float)
     eps = 1e-6
-    jac = np.array([
-        (search.box.from_unit((u + eps * e)[None, :])[0]
-         - search.box.from_unit((u - eps * e)[None, :])[0])[i] / (2 * eps)
-        for i, e in enumerate(np.eye(u.size))
-    ])
+    jac = np.array(
+        [
+            (
+                search.box.from_unit((u + eps * e)[None, :])[0]
+                - search.box.from_unit((u - eps * e)[None, :])[0]
+            )[i]
+            / (2 * eps)
+            for i, e in enumerate(np.eye(u.size))
+        ]
+    )
     cov = best.unit_covariance * np.outer(jac, jac)
     return laplace_moves(np.asarray(best.location, float), cov)
 
@@ -1485,7 +1540,8 @@ def _search_laplace(problem: Problem, search):
         np.full((x.size, x.size), np.nan),
         ok,
         "Laplace approximation at the best mode of the global search"
-        if ok else "the best mode's Hessian is not positive definite: no Laplace estimate",
+        if ok
+        else "the best mode's Hessian is not positive definite: no Laplace estimate",
     )
 
 
@@ -1636,9 +1692,7 @@ def _evidence_estimates(ev, lap):
         for i, e in enumerate(ev.estimates)
     ]
     if lap is not None:
-        out.append(
-            dg.EvidenceEstimate("Laplace", lap.log_evidence, None, dg.LAPLACE_ASSUMPTION)
-        )
+        out.append(dg.EvidenceEstimate("Laplace", lap.log_evidence, None, dg.LAPLACE_ASSUMPTION))
     return tuple(out)
 
 

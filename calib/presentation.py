@@ -567,8 +567,9 @@ def _estimate_lines(law, est) -> list[str]:
             rows.append((view.si_heading, view, True))
     width = max([24] + [len(words.get(s, s)) + 2 for s, _ in stages])
     first = max([12] + [len(h) for h, _, _ in rows]) + 2
-    lines = ["  " + f"{'estimate':<{first}}"
-             + "".join(f"{words.get(s, s):>{width}}" for s, _ in stages)]
+    lines = [
+        "  " + f"{'estimate':<{first}}" + "".join(f"{words.get(s, s):>{width}}" for s, _ in stages)
+    ]
     for heading, view, si in rows:
         cells = []
         for _, fit in stages:
@@ -582,9 +583,11 @@ def _estimate_lines(law, est) -> list[str]:
             cells.append(f"{text:>{width}}")
         lines.append("  " + f"{heading:<{first}}" + "".join(cells))
     lines.append(
-        "  " + f"{'chi2/points':<{first}}"
-        + "".join(f"{format_number(fit.chi2, 4) + '/' + str(fit.n_points):>{width}}"
-                  for _, fit in stages)
+        "  "
+        + f"{'chi2/points':<{first}}"
+        + "".join(
+            f"{format_number(fit.chi2, 4) + '/' + str(fit.n_points):>{width}}" for _, fit in stages
+        )
     )
     notes = dict.fromkeys(n for _, fit in stages for n in fit.notes)
     lines += [f"  note: {n}" for n in notes]
@@ -623,19 +626,26 @@ def _hold_lines(result) -> list[str]:
                 row.append(format_measurement(got.value, got.err))
                 for k in laws:
                     law_values = h.laws.get(k)
-                    row.append("-" if law_values is None else
-                               _at_precision(getattr(law_values, field_name).value, got.err))
+                    row.append(
+                        "-"
+                        if law_values is None
+                        else _at_precision(getattr(law_values, field_name).value, got.err)
+                    )
             rows.append(row)
         widths = [max(len(r[i]) for r in [head, *rows]) + 2 for i in range(len(head))]
-        lines.append(f"\nholds of {path} (data ± error from its noise; laws: their "
-                     "least-squares fit of the record, measured the same way)")
+        lines.append(
+            f"\nholds of {path} (data ± error from its noise; laws: their "
+            "least-squares fit of the record, measured the same way)"
+        )
         for r in [head, *rows]:
             lines.append("  " + "".join(f"{c:>{w}}" for c, w in zip(r, widths, strict=True)))
         for rate in (x for x in result.healing if x.path == path):
             parts = [f"data {format_measurement(rate.data.value, rate.data.err)}"]
             parts += [f"{k} {_at_precision(v.value, rate.data.err)}" for k, v in rate.laws.items()]
-            lines.append(f"  healing rate dΔµ_peak/dlog10(t_hold) over {rate.n_holds} holds: "
-                         + "; ".join(parts))
+            lines.append(
+                f"  healing rate dΔµ_peak/dlog10(t_hold) over {rate.n_holds} holds: "
+                + "; ".join(parts)
+            )
     return lines
 
 

@@ -130,7 +130,9 @@ class Problem:
         }
         object.__setattr__(self, "free", frozenset(self.free))
         for where, names in (
-            ("prior", self.priors), ("fixed value", self.fixed), ("free parameter", self.free)
+            ("prior", self.priors),
+            ("fixed value", self.fixed),
+            ("free parameter", self.free),
         ):
             problems += [
                 f"{where} for unknown parameter {n!r} of law {self.law.key} (known: "

@@ -390,8 +390,9 @@ class EvidenceEstimates:
         """(method, ln Z, standard error or None) of every estimate recorded."""
         out = []
         if self.thermodynamic is not None:
-            out.append(("thermodynamic integration", self.thermodynamic.value,
-                        self.thermodynamic.err))
+            out.append(
+                ("thermodynamic integration", self.thermodynamic.value, self.thermodynamic.err)
+            )
         if self.stepping_stone is not None:
             out.append(("stepping stone", self.stepping_stone.value, self.stepping_stone.err))
         if self.importance is not None:

@@ -249,7 +249,7 @@ def _measure(t, mu, slide, hold, t_reload, t_slide_end, scale) -> HoldMeasuremen
 
     return HoldMeasurement(
         t_start=float(hold.t_start),
-        hold_time=float(t_reload - hold.t_start),
+        hold_time=float(hold.time_at_velocity),  # = t_reload - t_start
         v_slide=float(slide.velocity),
         mu_steady=mu_steady,
         mu_steady_err=steady_err,

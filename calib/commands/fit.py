@@ -176,7 +176,8 @@ def run(args: argparse.Namespace) -> int:
         fixed=parse_fixed([*(args.fix or ()), *k_fix], models),
         free=tuple(p.strip() for p in (args.free or "").split(",") if p.strip()) + k_free,
         states=parse_whole_numbers(args.states, "--states"),
-        steps=None if args.steps.strip().lower() == "all"
+        steps=None
+        if args.steps.strip().lower() == "all"
         else parse_whole_numbers(args.steps, "--steps"),
         joint=args.joint,
         trend=args.trend,

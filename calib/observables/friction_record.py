@@ -156,8 +156,10 @@ class FrictionRecordWindow(Observable):
     def identifiability(self, law) -> list[str]:
         velocities = {round(v, 15) for v in self.drive.velocities} | {round(self.v_init, 15)}
         if len(velocities) < 2:
-            return [f"{self.window}: the load point never changes velocity; a rate-and-state "
-                    "law is not identifiable from steady sliding alone"]
+            return [
+                f"{self.window}: the load point never changes velocity; a rate-and-state "
+                "law is not identifiable from steady sliding alone"
+            ]
         return []
 
     # ----- predictions ------------------------------------------------------------------
@@ -168,8 +170,9 @@ class FrictionRecordWindow(Observable):
         """The spring force over the normal stress at the samples, shape (n_sets, n)."""
         model = self._model(law)
         names = {s.name for s in law.specs}
-        run = model.run({k: np.asarray(v, float) for k, v in values.items() if k in names},
-                        v_init=self.v_init)
+        run = model.run(
+            {k: np.asarray(v, float) for k, v in values.items() if k in names}, v_init=self.v_init
+        )
         pred = np.where(run.ok[:, None], run.spring, np.nan)
         if self.trend:
             pred = pred + np.asarray(values["trend"], float)[:, None] * self.load_point[None, :]
@@ -182,8 +185,9 @@ class FrictionRecordWindow(Observable):
         if self.noise_model == "white":
             ll = gaussian_log_likelihood(self.mu[None, :], pred, sigma)
         else:
-            ll = ar1_log_likelihood(self.mu[None, :] - pred, sigma[:, 0],
-                                    np.asarray(values["phi"], float))
+            ll = ar1_log_likelihood(
+                self.mu[None, :] - pred, sigma[:, 0], np.asarray(values["phi"], float)
+            )
         return np.where(np.isfinite(ll), ll, -np.inf)
 
     noise_label = "noise of mu fitted from the residuals (their rms)"
@@ -206,8 +210,7 @@ class FrictionRecordWindow(Observable):
         """Columns for the report: the data, the prediction at ``best`` and its residuals,
         and the 2.5/50/97.5 % band of the predicted curve over posterior ``draws`` (the
         model's uncertainty; the noise, sigma_mu, is not added)."""
-        at_best = self.predict(law, {k: np.atleast_1d(v) for k, v in best.items()},
-                               "simulation")[0]
+        at_best = self.predict(law, {k: np.atleast_1d(v) for k, v in best.items()}, "simulation")[0]
         curves = self.predict(law, draws, "simulation")
         curves = curves[np.all(np.isfinite(curves), axis=1)]
         cols = {
@@ -234,8 +237,12 @@ class FrictionRecordWindow(Observable):
             chosen = "ar1" if rho > max(AR1_THRESHOLD, 2.0 / math.sqrt(max(r.size, 1))) else "white"
         else:
             chosen = requested
-        return replace(self, noise_model=chosen, residual_correlation=rho,
-                       residual_sum_of_squares=float(np.sum(np.asarray(residuals, float) ** 2)))
+        return replace(
+            self,
+            noise_model=chosen,
+            residual_correlation=rho,
+            residual_sum_of_squares=float(np.sum(np.asarray(residuals, float) ** 2)),
+        )
 
     def with_trend(self, trend: bool) -> FrictionRecordWindow:
         return replace(self, trend=bool(trend))
@@ -271,8 +278,9 @@ def _forward_model(law, window: FrictionRecordWindow):
 # windows of a record
 
 
-def record_windows(record, *, steps="all", trend: bool = False, joint: bool = False,
-                   history=None) -> list[FrictionRecordWindow]:
+def record_windows(
+    record, *, steps="all", trend: bool = False, joint: bool = False, history=None
+) -> list[FrictionRecordWindow]:
     """The windows of a friction record to fit.
 
     A window is one change of the load-point velocity: a velocity step, or a hold with
@@ -340,9 +348,15 @@ def record_windows(record, *, steps="all", trend: bool = False, joint: bool = Fa
             label = f"step {n} (hold of {held:.3g} s at {v0 * 1e6:.3g} um/s)"
         start = segs[before].i_start + (segs[before].i_end - segs[before].i_start) // 2
         window = _window(record, segs, before, end, label, trend, i_first=start)
-        out.append(replace(window, kind=segs[i].kind, v_after=0.0 if hold else float(v1),
-                           t_change=float(segs[i].t_change),
-                           duration=float(segs[i].t_next - segs[i].t_change)))
+        out.append(
+            replace(
+                window,
+                kind=segs[i].kind,
+                v_after=0.0 if hold else float(v1),
+                t_change=float(segs[i].t_change),
+                duration=float(segs[i].t_next - segs[i].t_change),
+            )
+        )
     return out
 
 
@@ -356,12 +370,13 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
     t = np.asarray(record.t[i0:i1], float)
     t0 = t[0]
     edges = [t0] + [max(s.t_change, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]
-    velocities = [0.0 if s.kind == "hold" else max(s.velocity, 0.0)
-                  for s in segs[first : last + 1]]
+    velocities = [0.0 if s.kind == "hold" else max(s.velocity, 0.0) for s in segs[first : last + 1]]
     durations = np.diff(edges)
     keep = durations > 0
-    drive = DriveHistory(tuple(float(d) for d in durations[keep]),
-                         tuple(float(v) for v, k in zip(velocities, keep, strict=True) if k))
+    drive = DriveHistory(
+        tuple(float(d) for d in durations[keep]),
+        tuple(float(v) for v, k in zip(velocities, keep, strict=True) if k),
+    )
     lp = np.asarray(record.load_point_displacement[i0:i1], float)
     return FrictionRecordWindow(
         t=t - t0,

@@ -56,9 +56,7 @@ def _estimator_tables(b: Builder, key: str, est) -> list[Block]:
         rows.append(_estimate_row(view, stages, si=False, shift=None, analytic=analytic))
         if view.converted:
             rows.append(
-                _estimate_row(
-                    view, stages, si=True, shift=est.shift.get(name), analytic=analytic
-                )
+                _estimate_row(view, stages, si=True, shift=est.shift.get(name), analytic=analytic)
             )
     rows += _stage_statistics(stages, analytic)
     blocks: list[Block] = [

@@ -252,8 +252,13 @@ def evidence_section(b: Builder, verdict: Verdict | None) -> Section:
         ev = model.evidence
         found = {name: (v, e) for name, v, e in ev.estimates()}
         cells = [
-            (format_measurement(*found[m]) if found[m][1] is not None
-             else format_number(found[m][0], 5)) if m in found else MISSING
+            (
+                format_measurement(*found[m])
+                if found[m][1] is not None
+                else format_number(found[m][0], 5)
+            )
+            if m in found
+            else MISSING
             for m in methods
         ]
         rows.append(

@@ -43,8 +43,16 @@ def aging_record(drive, dt, k=K, params=TRUTH):
         ts = ts[(ts >= t0) & (ts <= t0 + duration)]
         if t_all and ts.size and abs(ts[0] - t_all[-1][-1]) < 1e-12:
             ts = ts[1:]
-        sol = solve_ivp(rhs, (t0, t0 + duration), y, method="Radau", args=(vlp,),
-                        rtol=1e-10, atol=1e-12, dense_output=True)
+        sol = solve_ivp(
+            rhs,
+            (t0, t0 + duration),
+            y,
+            method="Radau",
+            args=(vlp,),
+            rtol=1e-10,
+            atol=1e-12,
+            dense_output=True,
+        )
         assert sol.success, sol.message
         t_all.append(ts)
         lnv_all.append(sol.sol(ts)[0])
@@ -76,8 +84,15 @@ def write_record(path, t, lp, mu, k=K, header_k=True):
     header = {"kind": "friction_record", "source": "synthetic: scipy Radau, aging law (test)"}
     if header_k:
         header["k"] = f"{k * 1e-6:.12g} 1/um"
-    write_friction_record(path, t, lp, mu, header=header, units={"load_point_displacement": "um"},
-                          digits={"mu": 9, "t": 10, "load_point_displacement": 10})
+    write_friction_record(
+        path,
+        t,
+        lp,
+        mu,
+        header=header,
+        units={"load_point_displacement": "um"},
+        digits={"mu": 9, "t": 10, "load_point_displacement": 10},
+    )
     return path
 
 
@@ -199,7 +214,8 @@ def test_importance_sampling_agrees_with_the_ladder_on_a_record(tmp_path, rng):
     ladder = fit([path], FitSettings(**common, evidence="ladder")).models["aging"]
     gap = abs(imp.log_evidence - ladder.log_evidence)
     assert gap < max(1.0, 3 * math.hypot(imp.log_evidence_err, ladder.log_evidence_err)), (
-        imp.log_evidence, ladder.log_evidence
+        imp.log_evidence,
+        ladder.log_evidence,
     )
 
 

@@ -107,13 +107,20 @@ def test_shipped_velocity_step_is_its_calib_fit_command():
 
 def test_records_table_maps_to_fit_settings(tmp_path, data_file):
     body = (
-        'kind = "fit"\n[data]\nfiles = ["vc.csv"]\n[models]\nfit = ["aging"]\n[records]\nstates = [1, 2]\nfree = ["k"]\n'
+        'kind = "fit"\n[data]\nfiles = ["vc.csv"]\n[models]\nfit = ["aging"]\n'
+        '[records]\nstates = [1, 2]\nfree = ["k"]\n'
         'steps = [1, 3]\njoint = true\ntrend = "linear"\nnoise = "ar1"\n'
         '[evidence]\nmethod = "ladder"\n'
     )
     s = load_pipeline(write(tmp_path, body)).settings
     assert (s.states, s.free, s.steps, s.joint, s.trend, s.noise, s.evidence) == (
-        (1, 2), ("k",), (1, 3), True, "linear", "ar1", "ladder"
+        (1, 2),
+        ("k",),
+        (1, 3),
+        True,
+        "linear",
+        "ar1",
+        "ladder",
     )
 
 
