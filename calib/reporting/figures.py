@@ -621,6 +621,55 @@ def velocity_dependence_figure(laws: Mapping[str, StepDependence]) -> Figure:
 
 
 @dataclass(frozen=True)
+class HealingCurve:
+    """Delta mu_peak against hold time of one curve (the data, or a law's fit)."""
+
+    label: str
+    hold_time: np.ndarray
+    peak: np.ndarray
+    err: np.ndarray | None
+    colour: str
+
+
+def healing_figure(curves: Sequence[HealingCurve]) -> Figure:
+    """Delta mu_peak against hold time (log x): the data with error bars, each law's fit
+    as a line through its own values (the slide-hold-slide healing plot)."""
+    with report_style():
+        fig = _new_figure()
+        ax = fig.add_subplot()
+        for i, c in enumerate(curves):
+            order = np.argsort(c.hold_time)
+            if c.err is not None:
+                ax.errorbar(
+                    c.hold_time[order],
+                    c.peak[order],
+                    yerr=c.err[order],
+                    linestyle="none",
+                    marker="o",
+                    color=c.colour,
+                    label=c.label,
+                    zorder=3,
+                )
+            else:
+                ax.plot(
+                    c.hold_time[order],
+                    c.peak[order],
+                    marker=LAW_MARKERS[i % len(LAW_MARKERS)],
+                    markersize=4,
+                    color=c.colour,
+                    label=c.label,
+                )
+        ax.set_xscale("log")
+        _plain_log_labels(ax.xaxis)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        ax.set_xlabel("hold time [s]")
+        ax.set_ylabel(r"$\Delta\mu_\mathrm{peak}$")
+        ax.set_title("Healing: peak friction on reload above steady")
+        ax.legend()
+    return fig
+
+
+@dataclass(frozen=True)
 class LadderCurve:
     """One law's thermodynamic-integration integrand."""
 

@@ -1,5 +1,6 @@
 """The friction-record part of the report: each record window with the laws' fits and
-their residuals, and the velocity steps with each law's a - b.
+their residuals, the velocity steps with each law's a - b, and the holds of
+slide-hold-slide records with their healing.
 
 Read only from what the fit wrote: the ``record_<i>.csv`` curves
 (:attr:`calib.reporting.results.SavedRun.records`) and the steps of ``summary.json``
@@ -32,7 +33,8 @@ def record_section(b: Builder) -> Section | None:
     velocity steps."""
     steps = list(b.result.steps)
     records = list(b.run.records)
-    if not steps and not records:
+    holds = list(b.result.holds)
+    if not steps and not records and not holds:
         b.missing.append("no friction-record figures or velocity steps (no friction records)")
         return None
     blocks: list[Block] = []
@@ -46,6 +48,10 @@ def record_section(b: Builder) -> Section | None:
     if steps:
         blocks.append(_steps_table(b, steps))
         block = _dependence_figure(b, steps)
+        blocks += [block] if block else []
+    if holds:
+        blocks.append(_holds_table(b, holds))
+        block = _healing_figure(b, holds)
         blocks += [block] if block else []
     return Section("records", "Friction records", tuple(blocks))
 
@@ -129,6 +135,95 @@ def _steps_table(b: Builder, steps) -> Table:
         "step, (μ_ss(v_after) − μ_ss(v_before)) / ln(v_after / v_before), at that fit, "
         "± its standard error from the fit's covariance; with two state variables it is "
         "a − b − b2. A hold has none (—).",
+    )
+
+
+def _holds_table(b: Builder, holds) -> Table:
+    laws = [k for k in b.laws if any(k in h.laws for h in holds)]
+    several_files = len({h.path for h in holds}) > 1
+    columns = ["hold at t [s]", "hold time [s]", "Δμ_peak, data", "Δμ_min, data"]
+    for k in laws:
+        columns += [f"Δμ_peak, law {k}", f"Δμ_min, law {k}"]
+    rows = []
+    for h in holds:
+        where = format_number(h.t_start)
+        cells = [f"{file_name(h.path)}: {where}" if several_files else where]
+        cells += [
+            format_number(h.hold_time),
+            format_measurement(h.data.peak.value, h.data.peak.err),
+            format_measurement(h.data.relaxation.value, h.data.relaxation.err),
+        ]
+        for k in laws:
+            m = h.laws.get(k)
+            cells += (
+                [MISSING, MISSING]
+                if m is None
+                else [
+                    format_measurement(m.peak.value, m.peak.err),
+                    format_measurement(m.relaxation.value, m.relaxation.err),
+                ]
+            )
+        rows.append(tuple(cells))
+    for heal in b.result.healing:
+        cells = [
+            (f"{file_name(heal.path)}: " if several_files else "") + "healing rate β",
+            f"{heal.n_holds} holds",
+            format_measurement(heal.data.value, heal.data.err) + " per decade",
+            "",
+        ]
+        for k in laws:
+            r = heal.laws.get(k)
+            cells += [MISSING if r is None else format_measurement(r.value, r.err), ""]
+        rows.append(tuple(cells))
+    return Table(
+        title="Holds (slide-hold-slide)",
+        columns=tuple(columns),
+        rows=tuple(rows),
+        note="Measured on the data and, the same way, on each law's least-squares fit of "
+        "the record (calib.analysis.healing): Δμ_peak is the peak friction on reload above "
+        "the steady friction before the hold (mean of the last quarter of the slide), "
+        "located by a quadratic fit near the maximum; Δμ_min is that steady friction minus "
+        "the lowest friction at the end of the hold. ± is the standard error (data: from "
+        "the record's noise; laws: from the fit's covariance). The healing rate β is the "
+        "slope of Δμ_peak against log10 of the hold time (weighted least squares).",
+    )
+
+
+def _healing_figure(b: Builder, holds):
+    by_path: dict[str, list] = {}
+    for h in holds:
+        by_path.setdefault(h.path, []).append(h)
+    path, group = max(by_path.items(), key=lambda item: len(item[1]))
+    if len(group) < 2:
+        return None
+    hold_time = np.array([h.hold_time for h in group], float)
+    curves = [
+        figures.HealingCurve(
+            "data",
+            hold_time,
+            np.array([h.data.peak.value for h in group], float),
+            np.array([h.data.peak.err for h in group], float),
+            figures.OKABE_ITO["black"],
+        )
+    ]
+    for key in b.laws:
+        if all(key in h.laws for h in group):
+            curves.append(
+                figures.HealingCurve(
+                    f"law {key}",
+                    hold_time,
+                    np.array([h.laws[key].peak.value for h in group], float),
+                    None,
+                    b.colours[key],
+                )
+            )
+    return b.figure(
+        "healing",
+        "Healing: Δμ_peak against hold time",
+        f"Δμ_peak of each hold of {file_name(path)} against the hold time [s], log x: "
+        "the data with ± one standard error, and each law's least-squares fit measured the "
+        "same way (lines through its values).",
+        lambda: figures.healing_figure(curves),
     )
 
 

@@ -213,3 +213,18 @@ def test_a_fit_writes_the_holds_in_the_summary_and_reads_them_back(tmp_path):
     old = json.loads(text)
     del old["holds"], old["healing"]
     assert FitResult.from_dict(old).holds == []
+
+    # the report reads the holds the fit wrote: a table with the data's and the law's
+    # values as summary.json holds them, and the healing figure
+    from calib.presentation import format_measurement
+    from calib.reporting import build_report
+
+    build_report(out)
+    markdown = (out / "report.md").read_text()
+    assert "Holds (slide-hold-slide)" in markdown
+    for h in result.holds:
+        assert format_measurement(h.data.peak.value, h.data.peak.err) in markdown
+        law = h.laws["aging"]
+        assert format_measurement(law.peak.value, law.peak.err) in markdown
+    assert format_measurement(rate.data.value, rate.data.err) + " per decade" in markdown
+    assert (out / "figures" / "healing.png").is_file()
