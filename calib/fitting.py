@@ -1795,12 +1795,17 @@ def _model_result(
     extra = {"convergence": report.to_dict(), "modes": search.to_dict(), "ensembles": len(runs)}
     if nested is not None:
         extra["nested_sampling"] = nested
-        if not nested["agree"]:
+        by_nested = format_measurement(nested["log_evidence"], nested["error"], "")
+        if not math.isfinite(ev.log_evidence):
+            notes.append(
+                f"law {key}: thermodynamic integration gave no ln Z (the ladder did not "
+                f"converge); nested sampling gives {by_nested}, unchecked by a second method"
+            )
+        elif not nested["agree"]:
             notes.append(
                 f"law {key}: ln Z by thermodynamic integration "
                 + format_measurement(ev.log_evidence, ev.error, "")
-                + " and by nested sampling "
-                + format_measurement(nested["log_evidence"], nested["error"], "")
+                + f" and by nested sampling {by_nested}"
                 + f" differ by {nested['sigmas']:.1f} combined standard errors"
             )
     log_z, log_z_err = ev.log_evidence, ev.error

@@ -203,20 +203,36 @@ def test_two_steps_each_fitted_and_the_posterior_covers_the_truth(tmp_path, rng)
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(1800)
-def test_importance_sampling_agrees_with_the_ladder_on_a_record(tmp_path, rng):
-    """The two evidence methods, on one small record: independent estimates of ln Z."""
-    t, lp, mu = aging_record(ONE_STEP, 0.2)
+@pytest.mark.timeout(900)
+def test_importance_sampling_agrees_with_nested_sampling_on_a_record(tmp_path, rng):
+    """ln Z of a record by the fit's importance sampling against dynesty's nested
+    sampling on the same likelihood and prior: two independent estimates.
+
+    (The thermodynamic-integration ladder is not the second method here: on a record its
+    hot rungs, which roam the whole prior box, did not mix within 20000 steps -- measured
+    on this record at dt = 0.5 s: rung beta = 0.048 hit the step cap, and the fit says
+    so.)"""
+    from calib.bayes import nested_sampling
+    from calib.fitting import header_values
+    from calib.io import load_experiment
+    from calib.laws import get_law
+    from calib.observables.friction_record import record_windows
+    from calib.problem import Problem
+
+    t, lp, mu = aging_record(ONE_STEP, 0.5)
     mu = mu + rng.normal(0, 3e-4, t.size)
     path = write_record(tmp_path / "small.csv", t, lp, mu)
-    common = {"models": ("aging",), "walkers": 24, "seed": 4, "temperatures": 12}
-    imp = fit([path], FitSettings(**common, evidence="importance")).models["aging"]
-    ladder = fit([path], FitSettings(**common, evidence="ladder")).models["aging"]
-    gap = abs(imp.log_evidence - ladder.log_evidence)
-    assert gap < max(1.0, 3 * math.hypot(imp.log_evidence_err, ladder.log_evidence_err)), (
-        imp.log_evidence,
-        ladder.log_evidence,
-    )
+    settings = FitSettings(models=("aging",), walkers=24, seed=4, noise="white")
+    imp = fit([path], settings).models["aging"]
+    assert imp.evidence.method == "importance sampling" and imp.converged
+    experiment = load_experiment([path])
+    law = get_law("aging")
+    (window,) = record_windows(experiment.friction_records[0])
+    problem = Problem(law, (window,), header_values(law, experiment, []))
+    assert problem.n_data == window.n
+    ns = nested_sampling(problem, problem.prior, rng=np.random.default_rng(1), n_live=200)
+    gap = abs(imp.log_evidence - ns.log_evidence)
+    assert gap < 3 * math.hypot(imp.log_evidence_err, ns.error), (imp.log_evidence, ns)
 
 
 @pytest.mark.slow
@@ -225,7 +241,7 @@ def test_least_squares_intervals_cover_the_truth_over_replicas(tmp_path):
     """95 % intervals of a, b, Dc over 30 noise replicas: a count below 24 of 30 has
     probability < 0.2 % for a true 95 % coverage (binomial), so the test fails for an
     interval that is too narrow, not by chance."""
-    t, lp, mu = aging_record(ONE_STEP, 0.1)
+    t, lp, mu = aging_record(ONE_STEP, 0.25)
     covered = {n: 0 for n in ("a", "b", "Dc")}
     n_rep = 30
     for i in range(n_rep):
