@@ -135,10 +135,10 @@ def global_starts(problem: Problem, n: int = 3, *, seconds: float = 5.0) -> list
     A local fit from a grid can stay in a secondary optimum: on the shipped hexadecane
     table, model I's grid start led to tau = 3.755 s (chi^2 = 1194), while the global
     search finds tau = 3.326 s (chi^2 = 340). The budget of evaluations is set from
-    the measured cost of one, so that the search takes about ``seconds``.
+    the observables' nominal cost of one (:meth:`Observable.nominal_cost`), so that the
+    search takes about ``seconds``; it is not timed, so the same data give the same
+    starts on any machine.
     """
-    import time
-
     from calib.optimize import find_modes
     from calib.priors import JointPrior, Uniform
 
@@ -157,10 +157,7 @@ def global_starts(problem: Problem, n: int = 3, *, seconds: float = 5.0) -> list
             chi = np.sum(R * R, axis=1)
         return np.where(np.isfinite(chi), -0.5 * chi, -np.inf)
 
-    probe = box.sample(np.random.default_rng(0), 16)
-    t0 = time.perf_counter()
-    log_density(probe)
-    cost = max((time.perf_counter() - t0) / probe.shape[0], 1e-7)
+    cost = max(sum(o.nominal_cost() for o in problem.observables), 1e-7)
     budget = max(int(seconds / cost), 400)
     d = len(ls.names)
     popsize = 15

@@ -198,6 +198,7 @@ class _Data:
 def _observables(experiment, out: Path | None, settings: FitSettings | None = None) -> _Data:
     """Observables from the loaded data sets (traces first reduced to tables; friction
     records cut into windows: one per step, and the window the posterior fits)."""
+    from calib.io import record_segments
     from calib.observables import CriticalVelocities, StopStartSpikes
     from calib.observables.friction_record import record_windows
 
@@ -224,19 +225,31 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
             data.observables.append(StopStartSpikes.from_table(table))
         except ValueError as exc:
             data.notes.append(f"{table.path}: {exc}; not in the posterior")
+    singles = []  # the window of each record that the main fit and the posterior see
     for record in getattr(experiment, "friction_records", ()):
         trend = settings.trend == "linear"
         steps = "all" if settings.steps is None else settings.steps
-        windows = record_windows(record, steps=steps, trend=trend, joint=settings.joint)
+        history = record_segments(record)  # found once: the costly part on long records
+        windows = record_windows(
+            record, steps=steps, trend=trend, joint=settings.joint, history=history
+        )
         main = windows
         if len(windows) > 1:
-            main = record_windows(record, trend=trend, joint=True)
+            main = record_windows(record, trend=trend, joint=True, history=history)
             data.notes.append(
                 f"{record.path}: {len(windows)} steps, each fitted by least squares; the "
                 "posterior and evidence are those of the whole record (shared parameters)"
             )
         data.step_windows.append(windows if len(windows) > 1 else [])
         data.observables.extend(main)
+        singles.append(main[0])
+    if len(data.observables) > 1:
+        # a record of one step beside other data: its step is fitted on its own too (the
+        # main fit is then of all the data, not of that step)
+        data.step_windows = [
+            ws or ([w] if w.kind != "record" else [])
+            for ws, w in zip(data.step_windows, singles, strict=True)
+        ]
     if not data.observables and not data.stop_tables:
         raise CalibError(
             "no friction data among the files (critical velocities, stop-start "
@@ -805,7 +818,7 @@ def _hold_features(sets, *, law, window, history, starts, peak_err) -> np.ndarra
     mu_peak; the peaks are not exactly on a line in log10 t_hold, so other weights give
     another slope); shape (n_sets, 4 len(starts) + 1), NaN where not measured."""
     from calib.analysis.healing import measure_holds
-    from calib.simulation.rsf_protocols import healing_rate
+    from calib.simulation.rsf_protocols import has_healing_rate, healing_rate
 
     values = {n: np.array([s[n] for s in sets]) for n in sets[0]}
     rows = []
@@ -820,7 +833,8 @@ def _hold_features(sets, *, law, window, history, starts, peak_err) -> np.ndarra
             h = by_start.get(t_start)
             row += [math.nan] * 4 if h is None else [h.mu_steady, h.peak, h.relaxation, h.t_peak]
         beta = math.nan
-        if len(by_start) == len(starts) and len(starts) >= 2:
+        times = [by_start[t].hold_time for t in starts if t in by_start]
+        if len(by_start) == len(starts) and has_healing_rate(times):
             beta, _ = healing_rate([by_start[t].hold_time for t in starts], row[1::4], peak_err)
         rows.append([*row, beta])
     return np.array(rows, float)
@@ -1757,8 +1771,13 @@ def _nested(key, problem: Problem, ev, rng) -> dict:
 
     log.info("law %s: evidence by nested sampling (dynesty, %d live points)", key, NESTED_LIVE)
     ns = nested_sampling(problem, problem.prior, rng=rng, n_live=NESTED_LIVE)
+    values = (ns.log_evidence, ns.error, ev.log_evidence, ev.error)
     combined = math.hypot(ns.error, ev.error)
-    sigmas = abs(ns.log_evidence - ev.log_evidence) / combined if combined > 0 else math.inf
+    if all(math.isfinite(v) for v in values) and combined > 0:
+        sigmas = abs(ns.log_evidence - ev.log_evidence) / combined
+        agree = bool(sigmas <= NESTED_AGREEMENT)
+    else:  # one of them gave no estimate or no error: nothing was compared
+        sigmas, agree = math.nan, None
     return {
         "log_evidence": ns.log_evidence,
         "error": ns.error,
@@ -1769,7 +1788,7 @@ def _nested(key, problem: Problem, ev, rng) -> dict:
         "message": ns.message,
         "thermodynamic_minus_nested": ev.log_evidence - ns.log_evidence,
         "combined_error": combined,
-        "agree": bool(sigmas <= NESTED_AGREEMENT),
+        "agree": agree,
         "sigmas": sigmas,
     }
 
@@ -1800,6 +1819,11 @@ def _model_result(
             notes.append(
                 f"law {key}: thermodynamic integration gave no ln Z (the ladder did not "
                 f"converge); nested sampling gives {by_nested}, unchecked by a second method"
+            )
+        elif nested["agree"] is None:
+            notes.append(
+                f"law {key}: nested sampling gives {by_nested}; not compared with "
+                "thermodynamic integration (one of them has no error estimate)"
             )
         elif not nested["agree"]:
             notes.append(

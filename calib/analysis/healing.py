@@ -50,7 +50,7 @@ import numpy as np
 
 from calib.errors import InputError
 from calib.io.segments import LoadPointHistory, sample_noise
-from calib.simulation.rsf_protocols import healing_rate
+from calib.simulation.rsf_protocols import has_healing_rate, healing_rate
 
 #: fraction of the slide before a hold (and of the hold) whose samples are used
 STEADY_FRACTION = 0.25
@@ -194,7 +194,7 @@ def measure_holds(
             notes.append(f"{label}: {exc}; not measured")
     beta, beta_err = math.nan, math.nan
     times = [h.hold_time for h in holds]
-    if len(set(times)) >= 2:
+    if has_healing_rate(times):
         errors = [h.peak_err for h in holds]
         beta, beta_err = healing_rate(times, [h.peak for h in holds], errors)
     return HealingMeasurement(tuple(holds), sigma, factor, beta, beta_err, tuple(notes))
@@ -207,7 +207,8 @@ class _NotMeasured(Exception):
 def _measure(t, mu, slide, hold, t_reload, t_slide_end, scale) -> HoldMeasurement:
     """One hold: ``slide`` before it, the reload at ``t_reload``, the slide after it to
     ``t_slide_end`` (s)."""
-    in_slide = np.flatnonzero((t >= slide.t_start) & (t < hold.t_start))
+    # the slide itself: not a deceleration ramp (a transition) between it and the hold
+    in_slide = np.flatnonzero((t >= slide.t_start) & (t <= slide.t_end))
     in_hold = np.flatnonzero((t >= hold.t_start) & (t < t_reload))
     in_reload = np.flatnonzero((t >= t_reload) & (t < t_slide_end))
     if in_slide.size < MIN_SAMPLES or in_hold.size < MIN_SAMPLES:

@@ -162,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("no such file: " + ", ".join(missing))
     models = parse_models(args.model)
     k_free = ("k",) if (args.k or "").strip().lower() == "free" else ()
+    if args.k and any(f.split("=", 1)[0].strip() == "k" for f in args.fix or ()):
+        raise InputError(f"--k {args.k} and --fix k=...: give the stiffness once")
     k_fix = [f"k={args.k}"] if args.k and not k_free else []
     settings = fit_settings_from(
         models=models,

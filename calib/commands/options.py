@@ -234,7 +234,7 @@ def parse_whole_numbers(text: str, name: str) -> tuple[int, ...]:
     from calib.errors import InputError
 
     parts = [p.strip() for p in str(text).split(",") if p.strip()]
-    if not parts or not all(p.isdigit() and int(p) >= 1 for p in parts):
+    if not parts or not all(p.isascii() and p.isdigit() and int(p) >= 1 for p in parts):
         raise InputError(f"{name} {text!r}: give whole numbers >= 1, comma-separated (e.g. '1,2')")
     return tuple(int(p) for p in parts)
 

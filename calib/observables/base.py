@@ -94,6 +94,13 @@ class Observable(abc.ABC):
     #: whether every likelihood evaluation simulates the law (no table, no surrogate):
     #: then the evidence is by importance sampling unless a ladder is asked for
     simulates: ClassVar[bool] = False
+
+    def nominal_cost(self) -> float:
+        """A fixed estimate of the seconds one parameter set's prediction takes (what a
+        global search budgets its evaluations by). Fixed, not timed: a budget from a
+        timing would make the same seed give other answers on a busier machine."""
+        return 5e-5  # a table or an emulator (measured: 4e-5 s per V_c(k) set)
+
     #: what the noise scale fitted from the least-squares residuals is, for tables
     #: (when the data state no errors): e.g. a relative error, or an absolute one in SI
     noise_label: ClassVar[str] = "noise scale fitted from the residuals"

@@ -32,6 +32,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from calib.errors import InputError
 from calib.laws.base import ParameterSpec, PriorSpec
 from calib.likelihood import LOG_2PI, gaussian_log_likelihood
 from calib.observables.base import Observable
@@ -192,6 +193,10 @@ class FrictionRecordWindow(Observable):
 
     noise_label = "noise of mu fitted from the residuals (their rms)"
 
+    def nominal_cost(self) -> float:
+        # the compiled forward model: measured 1.5e-4 s per set over 5408 samples
+        return 3e-8 * self.n + 1e-5
+
     def noise_scale(self):
         return np.ones(self.n), False
 
@@ -303,7 +308,6 @@ def record_windows(
     history : LoadPointHistory, optional
         The record's segments (default: detected, :func:`calib.io.segments.record_segments`).
     """
-    from calib.errors import InputError
     from calib.io.segments import record_segments
 
     history = history if history is not None else record_segments(record)
@@ -354,7 +358,9 @@ def record_windows(
                 kind=segs[i].kind,
                 v_after=0.0 if hold else float(v1),
                 t_change=float(segs[i].t_change),
-                duration=float(segs[i].t_next - segs[i].t_change),
+                duration=float(
+                    segs[i].time_at_velocity if hold else segs[i].t_next - segs[i].t_change
+                ),
             )
         )
     return out
@@ -362,14 +368,26 @@ def record_windows(
 
 def _window(record, segs, first: int, last: int, label: str, trend: bool, i_first=None):
     """Samples from the start of segment ``first`` (or sample ``i_first`` inside it) to
-    the end of segment ``last``."""
+    the end of segment ``last``.
+
+    The simulation starts in steady sliding, so a window starts in a slide: leading
+    holds and transitions are left out (an error when nothing else is left). Each
+    segment drives the load point from its own first sample, transitions (the
+    machine's ramps, at their fitted mean velocity) included."""
     from calib.simulation.protocols import DriveHistory
 
+    while first < last and segs[first].kind in ("hold", "transition"):
+        first, i_first = first + 1, None
+    if segs[first].kind == "hold" or segs[first].velocity <= 0:
+        raise InputError(
+            f"{record.path}: {label}: no sliding in this window, and the simulation "
+            "starts in steady sliding; choose the steps to fit with --steps"
+        )
     i0 = segs[first].i_start if i_first is None else int(i_first)
     i1 = segs[last].i_end
     t = np.asarray(record.t[i0:i1], float)
     t0 = t[0]
-    edges = [t0] + [max(s.t_change, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]
+    edges = [t0] + [max(s.t_start, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]
     velocities = [0.0 if s.kind == "hold" else max(s.velocity, 0.0) for s in segs[first : last + 1]]
     durations = np.diff(edges)
     keep = durations > 0
@@ -383,7 +401,7 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
         mu=np.asarray(record.mu[i0:i1], float),
         load_point=lp - lp[0],
         drive=drive,
-        v_init=float(velocities[0]) if velocities[0] > 0 else float(segs[first].velocity),
+        v_init=float(velocities[0]),
         path=str(record.path),
         window=label,
         trend=trend,

@@ -365,9 +365,13 @@ def diagnostics_section(b: Builder) -> Section:
                 (
                     "nested sampling against thermodynamic integration",
                     f"ln Z {format_measurement(ns['log_evidence'], ns['error'])} "
-                    f"({ns['n_live']} live points, {ns['n_calls']} calls); differ by "
-                    f"{format_number(ns['sigmas'], 2)} combined standard errors: "
-                    + ("agree" if ns["agree"] else "DISAGREE"),
+                    f"({ns['n_live']} live points, {ns['n_calls']} calls); "
+                    + (
+                        "not compared (one of the two has no estimate or no error)"
+                        if ns.get("agree") is None
+                        else f"differ by {format_number(ns['sigmas'], 2)} combined standard "
+                        "errors: " + ("agree" if ns["agree"] else "DISAGREE")
+                    ),
                 )
             )
         for i, p in enumerate(model.evidence.importance_details.get("proposals", ()), 1):

@@ -138,6 +138,13 @@ def _steps_table(b: Builder, steps) -> Table:
     )
 
 
+def _measured(value: float, err: float) -> str:
+    """value ± err, or the value marked as without an error (never shown as exact)."""
+    if err is not None and np.isfinite(err) and err > 0:
+        return format_measurement(value, err)
+    return f"{format_number(value)} (no error estimate)"
+
+
 def _holds_table(b: Builder, holds) -> Table:
     laws = [k for k in b.laws if any(k in h.laws for h in holds)]
     several_files = len({h.path for h in holds}) > 1
@@ -150,8 +157,8 @@ def _holds_table(b: Builder, holds) -> Table:
         cells = [f"{file_name(h.path)}: {where}" if several_files else where]
         cells += [
             format_number(h.hold_time),
-            format_measurement(h.data.peak.value, h.data.peak.err),
-            format_measurement(h.data.relaxation.value, h.data.relaxation.err),
+            _measured(h.data.peak.value, h.data.peak.err),
+            _measured(h.data.relaxation.value, h.data.relaxation.err),
         ]
         for k in laws:
             m = h.laws.get(k)
@@ -159,8 +166,8 @@ def _holds_table(b: Builder, holds) -> Table:
                 [MISSING, MISSING]
                 if m is None
                 else [
-                    format_measurement(m.peak.value, m.peak.err),
-                    format_measurement(m.relaxation.value, m.relaxation.err),
+                    _measured(m.peak.value, m.peak.err),
+                    _measured(m.relaxation.value, m.relaxation.err),
                 ]
             )
         rows.append(tuple(cells))
@@ -168,12 +175,12 @@ def _holds_table(b: Builder, holds) -> Table:
         cells = [
             (f"{file_name(heal.path)}: " if several_files else "") + "healing rate β",
             f"{heal.n_holds} holds",
-            format_measurement(heal.data.value, heal.data.err) + " per decade",
+            _measured(heal.data.value, heal.data.err) + " per decade",
             "",
         ]
         for k in laws:
             r = heal.laws.get(k)
-            cells += [MISSING if r is None else format_measurement(r.value, r.err), ""]
+            cells += [MISSING if r is None else _measured(r.value, r.err), ""]
         rows.append(tuple(cells))
     return Table(
         title="Holds (slide-hold-slide)",

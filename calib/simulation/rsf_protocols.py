@@ -401,6 +401,18 @@ def healing_curve(
     )
 
 
+#: hold times must span at least this many decades for a healing rate (holds of one
+#: length, up to the rounding of their sample times, give none)
+HEALING_MIN_SPREAD = 0.01
+
+
+def has_healing_rate(hold_times: Sequence[float]) -> bool:
+    """Whether these hold times (s) span enough decades for a healing rate."""
+    th = np.asarray(hold_times, float)
+    th = th[np.isfinite(th) & (th > 0)]
+    return th.size >= 2 and float(np.ptp(np.log10(th))) >= HEALING_MIN_SPREAD
+
+
 def healing_rate(
     hold_times: Sequence[float], peak: Sequence[float], peak_err: Sequence[float] | None = None
 ) -> tuple[float, float]:
@@ -408,7 +420,8 @@ def healing_rate(
 
     A straight line in log10(hold time) by least squares: weighted by 1/peak_err^2 when
     every error is given and > 0 (the error is then that of the stated errors), else
-    unweighted, with the error from the scatter of the residuals (0 for two holds).
+    unweighted, with the error from the scatter of the residuals (NaN for two holds:
+    a line through two points has no scatter to measure its error by).
 
     Parameters
     ----------
@@ -421,8 +434,11 @@ def healing_rate(
     problems = []
     if th.shape != y.shape or th.ndim != 1:
         problems.append(f"give one peak per hold time, got shapes {th.shape} and {y.shape}")
-    elif th.size < 2 or np.unique(th).size < 2:
-        problems.append(f"the slope needs at least two distinct hold times, got {th.tolist()}")
+    elif not has_healing_rate(th):
+        problems.append(
+            f"the slope needs hold times spanning at least {HEALING_MIN_SPREAD} decades, "
+            f"got {th.tolist()}"
+        )
     if not np.all(np.isfinite(th) & (th > 0)):
         problems.append(f"hold times must be > 0 s, got {th.tolist()}")
     if problems:
@@ -438,7 +454,7 @@ def healing_rate(
     coef, *_ = np.linalg.lstsq(A, y, rcond=None)
     resid = y - A @ coef
     dof = x.size - 2
-    err = 0.0
+    err = math.nan
     if dof > 0:
         cov = np.linalg.inv(A.T @ A) * float(resid @ resid) / dof
         err = float(math.sqrt(cov[0, 0]))

@@ -125,6 +125,27 @@ def test_white_noise_step_recovers_the_aging_law(tmp_path, rng):
 
 
 @pytest.mark.timeout(300)
+def test_a_machine_ramp_is_part_of_the_drive(tmp_path, rng):
+    # the load point takes 4 s to go from 1 to 10 um/s (40 increments of 0.1 s): the
+    # ramp is a transition segment, and the simulated load point must follow it
+    ramp = [(1e-6 + 9e-6 * (i + 0.5) / 40, 0.1) for i in range(40)]
+    drive = [(1e-6, 40.0), *ramp, (1e-5, 56.0)]
+    t, lp, mu = aging_record(drive, 0.1)
+    mu = mu + rng.normal(0, 2e-4, t.size)
+    path = write_record(tmp_path / "ramp.csv", t, lp, mu)
+    from calib.io import load_experiment
+    from calib.observables.friction_record import record_windows
+
+    (window,) = record_windows(load_experiment([path]).friction_records[0])
+    slid = sum(d * v for d, v in zip(window.drive.durations, window.drive.velocities, strict=True))
+    assert slid == pytest.approx(window.load_point[-1] - window.load_point[0], abs=0.2e-6)
+    res = fit([path], FitSettings(models=("aging",), posterior=False))
+    est = res.estimates["aging"]["simulation"]
+    for name in ("a", "b", "Dc"):
+        _within(est, name, TRUTH[name])
+
+
+@pytest.mark.timeout(300)
 def test_ar1_noise_is_detected_and_widens_the_errors(tmp_path):
     rng = np.random.default_rng(7)
     t, lp, mu = aging_record(ONE_STEP, 0.05)

@@ -71,3 +71,18 @@ def test_a_bare_number_is_si_and_the_unit_assumed_is_said(capsys):
     captured = capsys.readouterr()
     assert captured.err.strip() == "calib: note: --k 3000 has no unit; taken as SI (N/m)"
     assert "3000" in captured.out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--k", "free", "--fix", "k=0.005/um"], "give the stiffness once"),
+        (["--states", "²"], "--states '²': give whole numbers >= 1"),
+        (["--steps", "1,x"], "--steps '1,x': give whole numbers >= 1"),
+    ],
+)
+def test_fit_record_options_are_checked_before_anything_runs(tmp_path, capsys, args, message):
+    record = tmp_path / "r.csv"
+    record.write_text("t [s],load_point_displacement [um],mu\n0,0,0.6\n1,1,0.6\n")
+    assert main(["fit", str(record), "--model", "aging", *args]) == 2
+    assert message in capsys.readouterr().err

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from calib.errors import InputError
-from calib.simulation.rsf_protocols import healing_rate
+from calib.simulation.rsf_protocols import has_healing_rate, healing_rate
 
 
 def test_equal_errors_give_the_closed_form_slope_error():
@@ -31,5 +31,18 @@ def test_weights_favour_the_precise_holds_and_zero_errors_fall_back_to_the_scatt
 
 
 def test_bad_hold_times_are_refused_with_every_problem():
-    with pytest.raises(InputError, match=r"two distinct hold times.*> 0 s"):
+    with pytest.raises(InputError, match=r"spanning at least 0.01 decades.*> 0 s"):
         healing_rate([-1.0, -1.0], [0.0, 0.1])
+
+
+def test_holds_of_one_length_have_no_healing_rate():
+    # three 10 s holds, their lengths rounded differently by the sampling
+    assert not has_healing_rate([10.0, 10.0 + 1e-9, 10.1])
+    assert has_healing_rate([10.0, 30.0])
+    with pytest.raises(InputError, match="spanning"):
+        healing_rate([10.0, 10.0 + 1e-9, 10.1], [0.01, 0.011, 0.0105])
+
+
+def test_two_unweighted_holds_give_no_error():
+    beta, err = healing_rate([10.0, 100.0], [0.01, 0.02])
+    assert beta == pytest.approx(0.01) and math.isnan(err)
