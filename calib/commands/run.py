@@ -39,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from calib.commands.options import progress_reporter
     from calib.io.lock import OutputDirectoryInUse
     from calib.jobs import run_pipeline
     from calib.pipeline import load_pipeline
@@ -48,11 +49,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"{args.pipeline}: a valid {pipeline.kind} pipeline")
         return 0
     try:
-        written = run_pipeline(
-            pipeline,
-            out_dir=Path(args.out) if args.out else None,
-            progress=None if args.quiet else StageLines(sys.stderr),
-        )
+        if pipeline.kind == "paper":  # the paper reports one line of text per stage
+            written = run_pipeline(
+                pipeline,
+                out_dir=Path(args.out) if args.out else None,
+                progress=None if args.quiet else StageLines(sys.stderr),
+            )
+        else:  # fits: stage lines and progress bars, as calib fit shows them
+            with progress_reporter(enabled=not args.quiet) as progress:
+                written = run_pipeline(
+                    pipeline, out_dir=Path(args.out) if args.out else None, progress=progress
+                )
     except OutputDirectoryInUse as exc:
         raise exc.with_remedy(
             "wait until that run finishes, or write elsewhere with --out DIR "
