@@ -49,6 +49,18 @@ __all__ = [
 ]
 
 
+#: the ladder stops refining a rung once its share of the Monte Carlo error of ln Z is
+#: below MC_SHARE_OF_QUADRATURE x the discretisation error / sqrt(K - 1) (or
+#: calib.bayes.ladder.EVIDENCE_RUNG_ERROR, if larger): the Monte Carlo error of all K - 1
+#: rungs together is then at most a third of the discretisation error, and the reported
+#: error (their hypot) at most 5 % above the discretisation error alone, which more
+#: sampling cannot reduce. Measured on model I and the joint hexadecane tables (V_c(k) and
+#: stop-start), where the discretisation error is 0.8 nats, the ladder took 6100 steps
+#: for ln Z = -6706.14 +- 0.86 (Monte Carlo 0.065); with this budget 2800 steps for
+#: -6706.10 +- 0.81 (Monte Carlo 0.10; nested sampling -6706.34 +- 0.25)
+MC_SHARE_OF_QUADRATURE = 1.0 / 3.0
+
+
 def _frozen(array) -> np.ndarray:
     array = np.array(array, dtype=float)
     array.setflags(write=False)
@@ -316,6 +328,7 @@ def thermodynamic_integration(
             backend_group=backend_group,
             progress=progress,
             progress_label=progress_label,
+            error_budget=_ErrorBudget(betas, float(exponent)),
             **settings,
         )
         rungs = list(ladder.rungs)
@@ -453,7 +466,7 @@ class _Quadrature:
 
         def integrate(nodes):
             a, b = _hermite_weights(t[nodes], p)
-            value = float(a @ mean[nodes] + b @ var[nodes])
+            value = _hermite_integral(mean, var, t, p, nodes)
             variance = float(
                 np.sum(
                     a * a * var_mean[nodes]
@@ -464,9 +477,8 @@ class _Quadrature:
             return value, variance
 
         full_nodes = np.arange(len(betas))
-        sub_nodes = np.unique(np.concatenate([[0], np.arange(len(betas) - 1, -1, -2)]))
         integral, integral_var = integrate(full_nodes)
-        sub_integral, _ = integrate(sub_nodes)
+        sub_integral, _ = integrate(_sub_nodes(len(betas)))
         # Batch means over time: the per-rung errors above miss the correlation that walker
         # swaps create between neighbouring rungs (measured: the spread over seeds was 1.8x
         # the per-rung estimate). Integrating contiguous time blocks of every rung at once
@@ -483,6 +495,35 @@ class _Quadrature:
             var_mean=var_mean,
             effective_sample_size=ess,
         )
+
+
+def _sub_nodes(n_rungs: int) -> np.ndarray:
+    """Every other rung, the last and rung 0 kept: the coarser ladder of the
+    discretisation error."""
+    return np.unique(np.concatenate([[0], np.arange(n_rungs - 1, -1, -2)]))
+
+
+@dataclass(frozen=True)
+class _ErrorBudget:
+    """Each rung's allowed share of the Monte Carlo error of ln Z, from the current
+    discretisation error (:data:`MC_SHARE_OF_QUADRATURE`), for
+    :func:`~calib.bayes.ladder.sample_ladder`."""
+
+    betas: np.ndarray
+    exponent: float
+
+    def __call__(self, mean: np.ndarray, var: np.ndarray) -> float:
+        n = len(self.betas)
+        t = np.arange(n) / (n - 1)
+        full = _hermite_integral(mean, var, t, self.exponent, np.arange(n))
+        coarse = _hermite_integral(mean, var, t, self.exponent, _sub_nodes(n))
+        return MC_SHARE_OF_QUADRATURE * abs(full - coarse) / math.sqrt(n - 1)
+
+
+def _hermite_integral(mean, var, t, p: float, nodes) -> float:
+    """The Hermite rule's integral over the rungs ``nodes`` (see :func:`_hermite_weights`)."""
+    a, b = _hermite_weights(t[nodes], p)
+    return float(a @ mean[nodes] + b @ var[nodes])
 
 
 def _log_prior_mass(log_like_prior_all) -> tuple[float, float]:

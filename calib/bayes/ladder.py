@@ -26,7 +26,9 @@ Convergence is decided per rung as in
 :func:`~calib.bayes.sampler.sample_posterior`: the rung's chain is longer than
 ``n_tau`` integrated autocorrelation times and the estimates changed by less
 than ``tau_rtol`` between two checks -- or the chain is longer than
-:data:`LONG_CHAIN` times ``n_tau`` autocorrelation times. A rung that has converged stays
+:data:`LONG_CHAIN` times ``n_tau`` autocorrelation times -- or, for the evidence, the
+chain is longer than :data:`EVIDENCE_MIN_TAU` autocorrelation times and the rung's share
+of the Monte Carlo error of ln Z is within its budget (``error_budget``). A rung that has converged stays
 converged (it keeps sampling, which costs nothing extra); the run stops when
 every rung has converged or at the step cap.
 
@@ -73,6 +75,7 @@ LONG_CHAIN = 2.0
 #: and the hexadecane tables: the ladder took 13700 steps for a Monte Carlo error of
 #: 0.03 nats beside a quadrature error of 0.9)
 EVIDENCE_MIN_TAU = 20.0
+#: the least share any rung may keep (nats); a larger one with ``error_budget``
 EVIDENCE_RUNG_ERROR = 0.01
 _FORMAT = "calib-ladder-1"
 
@@ -274,6 +277,7 @@ def sample_ladder(
     progress_label: str = "evidence ladder",
     pool=None,
     vectorize: bool = False,
+    error_budget: Callable[[np.ndarray, np.ndarray], float] | None = None,
 ) -> LadderResult:
     """Sample every power posterior of a ladder together until each rung has converged.
 
@@ -304,6 +308,14 @@ def sample_ladder(
         ``progress(progress_label, steps_done, max_steps)`` after every step.
     progress_label : str
         The label passed to ``progress``.
+    error_budget : callable, optional
+        ``error_budget(mean, var)``: the share of the Monte Carlo error of ln Z (nats)
+        each rung may keep, from every rung's current mean and variance of ln L (rung 0,
+        the prior draws, first; last half of each chain). A rung has converged for the
+        evidence once its share is below the larger of this and
+        :data:`EVIDENCE_RUNG_ERROR` (and its chain is longer than
+        :data:`EVIDENCE_MIN_TAU` autocorrelation times). Without it,
+        :data:`EVIDENCE_RUNG_ERROR`.
 
     Returns
     -------
@@ -332,7 +344,7 @@ def sample_ladder(
         state = _resumed_state(store, betas, nwalkers, prior.ndim)
     else:
         state = _fresh_state(prior, evaluate, betas, rng, nwalkers, n_prior_samples, store)
-    rule = _Rule(n_tau, tau_rtol, max_steps, min_steps, check_every, swap_every)
+    rule = _Rule(n_tau, tau_rtol, max_steps, min_steps, check_every, swap_every, error_budget)
     mixing = bool(swap_every) and len(hot) > 1
     checkpoint = _Checkpoint(store, state.generator)
     last_check = -1 if not resume else state.chain.n - 1  # a stored last row was already checked
@@ -395,6 +407,7 @@ class _Rule:
     min_steps: int
     check_every: int
     swap_every: int
+    error_budget: Callable[[np.ndarray, np.ndarray], float] | None = None
 
 
 @dataclass
@@ -419,6 +432,9 @@ class _LadderState:
         Each rung's autocorrelation times at its last check (NaN before one).
     tau_at : numpy.ndarray, shape (n_rungs,)
         Step of that check, -1 before one.
+    budget : numpy.ndarray, shape (n_rungs,)
+        Each rung's allowed share of the Monte Carlo error of ln Z (nats) at its
+        last check (NaN before one).
     """
 
     chain: _Chain
@@ -431,6 +447,7 @@ class _LadderState:
     converged_at: np.ndarray
     previous_tau: np.ndarray
     tau_at: np.ndarray
+    budget: np.ndarray
 
     @property
     def steps_done(self) -> int:
@@ -454,6 +471,7 @@ def _resumed_state(store, betas, nwalkers, ndim) -> _LadderState:
         converged_at=stored["converged_at"],
         previous_tau=stored["previous_tau"],
         tau_at=stored["tau_at"],
+        budget=stored["budget"],
     )
 
 
@@ -493,6 +511,7 @@ def _fresh_state(prior, evaluate, betas, rng, nwalkers, n_prior_samples, store) 
         converged_at=np.full(n_rungs, -1, dtype=np.int64),
         previous_tau=np.full((n_rungs, ndim), np.nan),
         tau_at=np.full(n_rungs, -1, dtype=np.int64),
+        budget=np.full(n_rungs, np.nan),
     )
     if store is not None:
         store.create(betas, nwalkers, ndim, prior_draws, prior_log_like)
@@ -528,6 +547,7 @@ class _Checkpoint:
             state.converged_at,
             state.previous_tau,
             state.tau_at,
+            state.budget,
         )
         self.store.write_rng(self.rng_words)
         self.saved = state.chain.n
@@ -595,13 +615,27 @@ def _check_rungs(state, n, weights, rule, mixing) -> None:
     done = (n > rule.n_tau * longest) & (
         (change < rule.tau_rtol) | (n > LONG_CHAIN * rule.n_tau * longest)
     )
+    budget = _rung_budget(state, n, rule)
     done |= (n > EVIDENCE_MIN_TAU * longest) & (
         weights[open_rungs] * _mean_error(chain.log_like[1 + n // 2 : chain.n, open_rungs], mixing)
-        < EVIDENCE_RUNG_ERROR
+        < budget
     )
+    state.budget[open_rungs] = budget
     converged_at[open_rungs[done]] = n
     previous_tau[open_rungs] = tau
     tau_at[open_rungs] = n
+
+
+def _rung_budget(state, n, rule) -> float:
+    """The share of the Monte Carlo error of ln Z each rung may keep at step ``n`` (nats)."""
+    if rule.error_budget is None:
+        return EVIDENCE_RUNG_ERROR
+    recent = state.chain.log_like[1 + n // 2 : state.chain.n]  # (steps, rungs, walkers)
+    prior = state.prior_log_like[np.isfinite(state.prior_log_like)]
+    mean = np.concatenate([[np.mean(prior)], recent.mean(axis=(0, 2))])
+    var = np.concatenate([[np.var(prior)], recent.var(axis=(0, 2))])
+    budget = float(rule.error_budget(mean, var))
+    return max(EVIDENCE_RUNG_ERROR, budget) if math.isfinite(budget) else EVIDENCE_RUNG_ERROR
 
 
 def _ladder_result(state, prior, hot, nwalkers, rule, mixing, started, where) -> LadderResult:
@@ -634,6 +668,7 @@ def _ladder_result(state, prior, hot, nwalkers, rule, mixing, started, where) ->
                     tau_rtol=rule.tau_rtol,
                     max_steps=rule.max_steps,
                     previous_tau=state.previous_tau[k],
+                    budget=state.budget[k],
                     mixing=mixing,
                 ),
                 started,
@@ -764,7 +799,7 @@ def _summarise_rung(
         message = (
             f"converged for the evidence after {int(converged_at)} steps (chain = "
             f"{converged_at / max_tau:.0f} x max tau > {EVIDENCE_MIN_TAU:g}, its share of the "
-            f"Monte Carlo error of ln Z < {EVIDENCE_RUNG_ERROR:g} nats); ran {n_steps} steps "
+            f"Monte Carlo error of ln Z < {_nats(rule['budget'])}); ran {n_steps} steps "
             f"with the ladder, burn-in {burn}"
         )
     elif converged:
@@ -812,6 +847,13 @@ def _summarise_rung(
     )
 
 
+def _nats(budget: float) -> str:
+    """A rung's error budget as the convergence message words it."""
+    if not math.isfinite(budget):  # a checkpoint written before budgets were stored
+        return "its error budget"
+    return f"{budget:.2g} nats"
+
+
 class _Store:
     """The ladder's HDF5 group: plain datasets and attributes, appended at every check."""
 
@@ -854,7 +896,9 @@ class _Store:
                 )
         self.saved = 0
 
-    def append(self, chain, start, accepted, tried, taken, converged_at, previous_tau, tau_at):
+    def append(
+        self, chain, start, accepted, tried, taken, converged_at, previous_tau, tau_at, budget
+    ):
         stop = chain.n
         with h5py.File(self.path, "a") as f:
             g = f[self.group]
@@ -871,6 +915,7 @@ class _Store:
                 ("converged_at", converged_at),
                 ("previous_tau", previous_tau),
                 ("tau_at", tau_at),
+                ("budget", budget),
             ):
                 if name in g:
                     g[name][...] = data
@@ -913,6 +958,8 @@ class _Store:
                 converged_at=np.array(g["converged_at"]),
                 previous_tau=np.array(g["previous_tau"]),
                 tau_at=np.array(g["tau_at"]),
+                # a checkpoint written before budgets were stored
+                budget=np.array(g["budget"]) if "budget" in g else np.full(wanted[0], np.nan),
             )
         self.saved = n
         return state

@@ -168,3 +168,24 @@ def test_nested_sampling_against_closed_form_and_quadrature(which):
     result = nested_sampling(log_likelihood, prior, rng=np.random.default_rng(8), n_live=400)
     assert abs(result.log_evidence - log_z) < max(0.2, 3 * result.error)
     assert 0 < result.error < 0.5
+
+
+def test_ladder_spends_no_steps_below_the_quadrature_error():
+    """With few temperatures the discretisation error is large (~1.7 nats on the decay
+    problem with K = 8): each rung is refined only until the Monte Carlo error is a third
+    of it, and ln Z still agrees with the quadrature within its reported error."""
+    log_likelihood, prior, log_z = decay_problem()
+    result = thermodynamic_integration(
+        log_likelihood,
+        prior,
+        np.array([2.0, 0.8]),
+        rng=np.random.default_rng(5),
+        n_temperatures=8,
+        vectorize=True,
+    )
+    assert result.converged, result.message
+    assert result.discretisation_error > 0.5
+    assert result.mc_error <= result.discretisation_error / 3
+    assert abs(result.log_evidence - log_z) < 3 * result.error, (result.message, log_z)
+    # the floor alone (0.01 nats a rung) needed 5000 steps on this problem
+    assert result.rungs[-1].n_steps < 5000

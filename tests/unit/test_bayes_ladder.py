@@ -159,3 +159,32 @@ def test_resume_continues_an_interrupted_ladder(tmp_path):
             nwalkers=16,
             **kwargs,
         )
+
+
+def test_error_budget_stops_rungs_sooner_and_is_reported():
+    """A rung converges for the evidence once its share of the Monte Carlo error of ln Z is
+    below the budget: a larger budget stops the ladder sooner, on the same chain, and
+    every rung that converged that way names the budget it met."""
+    seen = []
+
+    def budget(mean, var):
+        seen.append((mean.shape, var.shape))
+        return 0.5
+
+    runs = {
+        name: sample_ladder(
+            gaussian_loglike,
+            PRIOR,
+            BETAS,
+            rng=np.random.default_rng(3),
+            vectorize=True,
+            max_steps=5000,
+            error_budget=fn,
+        )
+        for name, fn in (("floor", None), ("budget", budget))
+    }
+    assert all(r.converged for r in runs["budget"].rungs)
+    assert runs["budget"].n_steps < runs["floor"].n_steps
+    assert seen and seen[0] == ((len(BETAS),), (len(BETAS),))  # rung 0 included
+    evidence_rungs = [r for r in runs["budget"].rungs[1:] if "for the evidence" in r.message]
+    assert evidence_rungs and all("< 0.5 nats" in r.message for r in evidence_rungs)
