@@ -116,6 +116,8 @@ def unit_factor(unit_text: str, quantity: str) -> tuple[float, float]:
     import pint
 
     target = SI_UNITS[quantity]
+    if unit_text.strip().startswith("/"):  # "0.005/um": so much per micrometre
+        unit_text = "1" + unit_text.strip()
     reason = unsafe_unit_reason(unit_text)
     if reason:
         raise InputError(reason)

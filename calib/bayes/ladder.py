@@ -28,9 +28,9 @@ Convergence is decided per rung as in
 than ``tau_rtol`` between two checks -- or the chain is longer than
 :data:`LONG_CHAIN` times ``n_tau`` autocorrelation times -- or, for the evidence, the
 chain is longer than :data:`EVIDENCE_MIN_TAU` autocorrelation times and the rung's share
-of the Monte Carlo error of ln Z is within its budget (``error_budget``). A rung that has converged stays
-converged (it keeps sampling, which costs nothing extra); the run stops when
-every rung has converged or at the step cap.
+of the Monte Carlo error of ln Z is within its budget (``error_budget``). A rung that
+has converged stays converged (it keeps sampling, which costs nothing extra); the run
+stops when every rung has converged or at the step cap.
 
 Checkpoint. Every check (and when the run stops, also on an exception) the
 ladder is written to an HDF5 group: the chain, ln L and ln prior of every

@@ -243,6 +243,7 @@ def parse_fixed(items, laws=None) -> dict[str, float]:
     """``--fix NAME=Q`` options -> {name: SI value}, each quantity parsed as the
     parameter's spec among ``laws`` (default: every law) says."""
     from calib.errors import InputError
+    from calib.observables import NUISANCE_SPECS
 
     out: dict[str, float] = {}
     groups = _spec_groups(laws)
@@ -252,11 +253,14 @@ def parse_fixed(items, laws=None) -> dict[str, float]:
         if not sep or not name or not text:
             raise InputError(f"--fix {item!r}: give NAME=VALUE, e.g. --fix k=0.005/um")
         entries = groups.get(name) or _spec_groups().get(name)  # e.g. Dc2 of aging-2sv
+        if entries is None and name in NUISANCE_SPECS:  # of the data's noise model
+            entries = [([], NUISANCE_SPECS[name])]
         if entries is None:
             raise InputError(
                 f"--fix {name}: not a parameter of "
                 + (", ".join(laws) if laws else "any law")
-                + f" (known: {', '.join(sorted(groups))})"
+                + f" or of a noise model (known: {', '.join(sorted(groups))}; "
+                + f"noise: {', '.join(sorted(NUISANCE_SPECS))})"
             )
         quantities = {spec.quantity for _, spec in entries}
         if len(quantities) > 1:

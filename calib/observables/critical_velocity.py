@@ -45,6 +45,8 @@ NOISE = ParameterSpec(
     prior=PriorSpec("log-uniform", 1e-3, 1.0),
     symbol="s_rel",
 )
+#: every nuisance parameter an observable of this module may estimate
+NUISANCES = (NOISE,)
 
 #: how V_c(up) is predicted at the simulation stage
 UP_METHODS = ("emulator", "direct")

@@ -68,6 +68,8 @@ TREND = ParameterSpec(
     search=(-10.0, 10.0),
     symbol="d mu/d x",
 )
+#: every nuisance parameter an observable of this module may estimate
+NUISANCES = (SIGMA, PHI, TREND)
 
 #: lag-1 autocorrelation of least-squares residuals above which the AR(1) model is chosen
 AR1_THRESHOLD = 0.2

@@ -86,3 +86,15 @@ def test_fit_record_options_are_checked_before_anything_runs(tmp_path, capsys, a
     record.write_text("t [s],load_point_displacement [um],mu\n0,0,0.6\n1,1,0.6\n")
     assert main(["fit", str(record), "--model", "aging", *args]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_fix_takes_the_noise_models_parameters_as_the_fit_does():
+    """--fix knows every name the fit accepts: a law's parameters and the nuisance
+    parameters of the data's noise model (sigma_mu, phi, trend, noise)."""
+    from calib.commands.options import parse_fixed
+    from calib.errors import InputError
+
+    fixed = parse_fixed(["sigma_mu=5e-4", "phi=0.5", "trend=2/mm"], ["aging"])
+    assert fixed == pytest.approx({"sigma_mu": 5e-4, "phi": 0.5, "trend": 2000.0})
+    with pytest.raises(InputError, match=r"not a parameter of aging or of a noise model"):
+        parse_fixed(["bogus=1"], ["aging"])

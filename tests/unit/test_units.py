@@ -15,6 +15,9 @@ from calib.units import parse_quantity, parse_value_with_error
         ("3500", "stiffness", 3500.0),
         ("2 s", "time", 2.0),
         ("1 1/um", "inverse_length", 1e6),
+        # "so much per unit", as the --fix k=0.005/um example in calib fit --help writes it
+        ("0.005/um", "inverse_length", 5e3),
+        ("5e3 /m", "inverse_length", 5e3),
         ("100 mN", "force", 0.1),
         ("6e4 N*s/m", "viscous", 6e4),
         ("0.4 um/s", "velocity", 4e-7),
