@@ -1799,39 +1799,14 @@ def _model_result(
     """The typed summary of one law's posterior and evidence (and notes for the user)."""
     from calib.bayes import bic_evidence
 
-    notes = []
-    phys = _physical_samples(problem, pooled.samples)
-    best = _physical_samples(problem, best_x[None, :])
-    units = {c.spec.name: c.spec.unit for c in problem.coordinates}
-    params = {}
-    for name, values in phys.items():
-        q = np.quantile(values, [0.025, 0.5, 0.975])
-        params[name] = PosteriorParameter(
-            units.get(name, ""), float(q[1]), float(q[0]), float(q[2]), float(best[name][0])
-        )
+    params = _posterior_parameters(problem, pooled, best_x)
     max_ll = float(max(np.max(pooled.log_likelihood), float(problem(best_x))))
     converged = bool(report.converged and ev.converged and all(r.converged for r in runs))
     extra = {"convergence": report.to_dict(), "modes": search.to_dict(), "ensembles": len(runs)}
+    notes = []
     if nested is not None:
         extra["nested_sampling"] = nested
-        by_nested = format_measurement(nested["log_evidence"], nested["error"], "")
-        if not math.isfinite(ev.log_evidence):
-            notes.append(
-                f"law {key}: thermodynamic integration gave no ln Z (the ladder did not "
-                f"converge); nested sampling gives {by_nested}, unchecked by a second method"
-            )
-        elif nested["agree"] is None:
-            notes.append(
-                f"law {key}: nested sampling gives {by_nested}; not compared with "
-                "thermodynamic integration (one of them has no error estimate)"
-            )
-        elif not nested["agree"]:
-            notes.append(
-                f"law {key}: ln Z by thermodynamic integration "
-                + format_measurement(ev.log_evidence, ev.error, "")
-                + f" and by nested sampling {by_nested}"
-                + f" differ by {nested['sigmas']:.1f} combined standard errors"
-            )
+        notes += _nested_notes(key, ev, nested)
     log_z, log_z_err = ev.log_evidence, ev.error
     if exact is not None:
         extra["exact_likelihood_check"] = exact
@@ -1839,19 +1814,7 @@ def _model_result(
             log_z = ev.log_evidence + exact["log_evidence_correction"]
             log_z_err = math.hypot(ev.error, exact["log_evidence_correction_err"])
     diag = problem.diagnostics(pooled.samples)
-    for o in problem.observables:
-        if o.name == "stop_start" and o.surrogate is not None:
-            med = problem.physical(np.median(pooled.samples, axis=0)[None, :])
-            error = o.surrogate_error(problem.law, {k: float(v[0]) for k, v in med.items()})
-            extra["stop_start_surrogate_error"] = error
-            extra["stop_start_outside_box"] = diag.get("stop_start_outside_box", 0)
-            noise = float(np.median(o.spike_err)) / float(np.max(o.spike))
-            if error > noise / 3:
-                notes.append(
-                    f"law {key}: the stop-start surrogate differs from direct simulation by "
-                    f"{100 * error:.2g} % of the largest spike at the posterior median (the "
-                    f"data's noise is {100 * noise:.2g} %): its grid is too coarse there"
-                )
+    notes += _surrogate_notes(key, problem, pooled, diag, extra)
     if not all(r.converged for r in runs) or not ev.converged:
         notes.append(
             f"law {key}: the sampler did NOT converge ("
@@ -1882,6 +1845,64 @@ def _model_result(
         ),
     )
     return model, notes
+
+
+def _posterior_parameters(problem: Problem, pooled, best_x) -> dict[str, PosteriorParameter]:
+    """Median, 95 % interval and best fit of every sampled parameter, in its own units."""
+    phys = _physical_samples(problem, pooled.samples)
+    best = _physical_samples(problem, best_x[None, :])
+    units = {c.spec.name: c.spec.unit for c in problem.coordinates}
+    params = {}
+    for name, values in phys.items():
+        q = np.quantile(values, [0.025, 0.5, 0.975])
+        params[name] = PosteriorParameter(
+            units.get(name, ""), float(q[1]), float(q[0]), float(q[2]), float(best[name][0])
+        )
+    return params
+
+
+def _nested_notes(key, ev, nested: dict) -> list[str]:
+    """What the user must read about nested sampling beside thermodynamic integration:
+    ln Z unchecked, not compared, or the two disagreeing."""
+    by_nested = format_measurement(nested["log_evidence"], nested["error"], "")
+    if not math.isfinite(ev.log_evidence):
+        return [
+            f"law {key}: thermodynamic integration gave no ln Z (the ladder did not "
+            f"converge); nested sampling gives {by_nested}, unchecked by a second method"
+        ]
+    if nested["agree"] is None:
+        return [
+            f"law {key}: nested sampling gives {by_nested}; not compared with "
+            "thermodynamic integration (one of them has no error estimate)"
+        ]
+    if not nested["agree"]:
+        return [
+            f"law {key}: ln Z by thermodynamic integration "
+            + format_measurement(ev.log_evidence, ev.error, "")
+            + f" and by nested sampling {by_nested}"
+            + f" differ by {nested['sigmas']:.1f} combined standard errors"
+        ]
+    return []
+
+
+def _surrogate_notes(key, problem: Problem, pooled, diag, extra: dict) -> list[str]:
+    """The stop-start surrogate's error at the posterior median (into ``extra``), and a
+    note when it exceeds a third of the data's noise."""
+    notes = []
+    for o in problem.observables:
+        if o.name == "stop_start" and o.surrogate is not None:
+            med = problem.physical(np.median(pooled.samples, axis=0)[None, :])
+            error = o.surrogate_error(problem.law, {k: float(v[0]) for k, v in med.items()})
+            extra["stop_start_surrogate_error"] = error
+            extra["stop_start_outside_box"] = diag.get("stop_start_outside_box", 0)
+            noise = float(np.median(o.spike_err)) / float(np.max(o.spike))
+            if error > noise / 3:
+                notes.append(
+                    f"law {key}: the stop-start surrogate differs from direct simulation by "
+                    f"{100 * error:.2g} % of the largest spike at the posterior median (the "
+                    f"data's noise is {100 * noise:.2g} %): its grid is too coarse there"
+                )
+    return notes
 
 
 def _evidence_record(ev, lap, bic, nested=None) -> EvidenceEstimates:

@@ -338,7 +338,12 @@ def thermodynamic_integration(
             log_likelihood, prior, np.asarray(x0, dtype=float), betas, rng, prior_sampling,
             n_prior_samples, backend_path, backend_group, progress, progress_label, settings,
         )  # fmt: skip
-    quadrature = _Quadrature.of(rungs, betas, float(exponent), log_like_prior_all)
+    return _result(rungs, betas, float(exponent), log_like_prior_all, started)
+
+
+def _result(rungs, betas, exponent: float, log_like_prior_all, started: float) -> EvidenceResult:
+    """ln Z by the quadrature and by stepping stones from the sampled rungs, with errors."""
+    quadrature = _Quadrature.of(rungs, betas, exponent, log_like_prior_all)
     ss, ss_var = _stepping_stone(rungs, betas, quadrature.effective_sample_size, log_like_prior_all)
     failed = tuple(i for i, r in enumerate(rungs) if not r.converged)
     error = math.hypot(quadrature.mc_error, quadrature.discretisation_error)
