@@ -546,6 +546,49 @@ def find_modes(
     LikelihoodNaNError
         The log-density returned NaN.
     """
+    _check_mode_settings(
+        n_starts, n_candidates, popsize, maxiter, min_separation, min_barrier, max_local_evaluations
+    )
+    box = UnitBox.from_prior(prior, rng)
+    density = _UnitDensity(log_density, prior, box)
+    starts: list[np.ndarray] = []
+    if use_differential_evolution:
+        starts.append(_differential_evolution(density, prior.ndim, rng, popsize, maxiter, tol))
+    if extra_starts is not None:
+        starts += _extra_unit_starts(extra_starts, prior, box)
+    starts += _spread_prior_starts(density, prior, box, rng, n_starts, n_candidates)
+    starts = [u for u in starts if np.isfinite(density(u[None, :])[0])]
+    if not starts:
+        raise InputError(
+            f"find_modes: the log-density is -inf at all {n_candidates} prior draws"
+            + (" and at the end of differential evolution" if use_differential_evolution else "")
+            + "; is the prior far too wide, or the likelihood zero everywhere?"
+        )
+
+    ends = [_local_maximum(density, u0, max_local_evaluations) for u0 in starts]
+    ends.sort(key=lambda end: -end[1])
+    groups = _merge_ends(density, ends, min_separation, min_barrier)
+    support_u = _unit_support(box)
+    modes = [_mode_at(density, box, support_u, u, f, hits) for u, f, hits in groups]
+    best = modes[0]
+    message = (
+        f"{len(modes)} distinct mode{'s' if len(modes) > 1 else ''} from {len(ends)} local "
+        f"optimisations; the highest, ln p = {best.log_density:.4g}, at "
+        f"{_describe_point(prior.names, best.location)}"
+    )
+    return ModeSearchResult(
+        names=tuple(prior.names),
+        modes=tuple(modes),
+        box=box,
+        n_evaluations=density.n_evaluations,
+        message=message,
+    )
+
+
+def _check_mode_settings(
+    n_starts, n_candidates, popsize, maxiter, min_separation, min_barrier, max_local_evaluations
+) -> None:
+    """Raise one :class:`InputError` listing every bad setting of :func:`find_modes`."""
     problems = []
     for name, value, least in (
         ("n_starts", n_starts, 1),
@@ -566,20 +609,25 @@ def find_modes(
     if problems:
         raise InputError("find_modes: " + "; ".join(problems))
 
-    box = UnitBox.from_prior(prior, rng)
-    density = _UnitDensity(log_density, prior, box)
-    ndim = prior.ndim
 
-    starts: list[np.ndarray] = []
-    if use_differential_evolution:
-        starts.append(_differential_evolution(density, ndim, rng, popsize, maxiter, tol))
-    if extra_starts is not None:
-        extra = np.atleast_2d(np.asarray(extra_starts, dtype=float))
-        if extra.shape[1] != ndim:
-            raise InputError(
-                f"find_modes: extra_starts has shape {extra.shape}, but (m, {ndim}) is required"
-            )
-        starts += list(box.to_unit(extra[prior.contains(extra)]))
+def _extra_unit_starts(extra_starts, prior: JointPrior, box: UnitBox) -> list[np.ndarray]:
+    """The caller's starting points inside the prior's support, in unit coordinates.
+
+    Raises :class:`InputError` when they do not have one column per parameter.
+    """
+    extra = np.atleast_2d(np.asarray(extra_starts, dtype=float))
+    if extra.shape[1] != prior.ndim:
+        raise InputError(
+            f"find_modes: extra_starts has shape {extra.shape}, but (m, {prior.ndim}) is required"
+        )
+    return list(box.to_unit(extra[prior.contains(extra)]))
+
+
+def _spread_prior_starts(
+    density: _UnitDensity, prior: JointPrior, box: UnitBox, rng, n_starts, n_candidates
+) -> list[np.ndarray]:
+    """The best ``n_starts`` of ``n_candidates`` prior draws lying 0.05 apart (unit
+    coordinates), highest log-density first; draws at -inf are never picked."""
     candidates = box.to_unit(prior.sample(rng, n_candidates))
     values = density(candidates)
     order = np.argsort(-values, kind="stable")
@@ -589,18 +637,15 @@ def find_modes(
             break
         if all(np.linalg.norm(candidates[i] - p) >= 0.05 for p in picked):
             picked.append(candidates[i])
-    starts += picked
-    starts = [u for u in starts if np.isfinite(density(u[None, :])[0])]
-    if not starts:
-        raise InputError(
-            f"find_modes: the log-density is -inf at all {n_candidates} prior draws"
-            + (" and at the end of differential evolution" if use_differential_evolution else "")
-            + "; is the prior far too wide, or the likelihood zero everywhere?"
-        )
+    return picked
 
-    ends = [_local_maximum(density, u0, max_local_evaluations) for u0 in starts]
-    ends.sort(key=lambda end: -end[1])
 
+def _merge_ends(density: _UnitDensity, ends, min_separation, min_barrier) -> list[list]:
+    """Group local optima ``(u, f)``, highest first, into modes ``[u, f, hits]``.
+
+    Each end point joins the first (highest) group it is the same mode as
+    (:func:`_same_mode`), else starts a group of its own.
+    """
     groups: list[list] = []  # [u, f, hits]
     for u, f in ends:
         for group in groups:
@@ -609,56 +654,59 @@ def find_modes(
                 break
         else:
             groups.append([u, f, 1])
+    return groups
 
-    modes = []
-    support_u = np.column_stack(
+
+def _unit_support(box: UnitBox) -> np.ndarray:
+    """The prior's support bounds in unit coordinates, shape (ndim, 2); NaN where infinite."""
+    return np.column_stack(
         [
             box.to_unit(np.where(np.isfinite(box.support[:, k]), box.support[:, k], np.nan))
             for k in (0, 1)
         ]
     )
-    for u, f, hits in groups:
-        hessian = _hessian(density, u, f)
-        covariance, log_mass = None, None
-        if hessian is not None:
-            try:
-                cholesky = np.linalg.cholesky(hessian)
-            except np.linalg.LinAlgError:
-                cholesky = None
-            if cholesky is not None:
-                covariance = np.linalg.inv(hessian)
-                log_det = 2.0 * float(np.sum(np.log(np.diag(cholesky))))
-                log_mass = (
-                    f
-                    + float(box.log_jacobian(u))
-                    + 0.5 * ndim * math.log(2.0 * math.pi)
-                    - 0.5 * log_det
-                )
-        with np.errstate(invalid="ignore"):
-            on_boundary = bool(np.any(np.abs(u[:, None] - support_u) < 1e-3))
-        modes.append(
-            Mode(
-                location=box.from_unit(u),
-                unit_location=u,
-                log_density=float(f),
-                n_hits=int(hits),
-                unit_covariance=covariance,
-                log_mass=log_mass,
-                on_boundary=on_boundary,
+
+
+def _laplace(density: _UnitDensity, box: UnitBox, u: np.ndarray, f: float):
+    """Laplace covariance (unit coordinates) and ln mass of the mode at ``u``.
+
+    Both None where the Hessian is not finite or not positive definite.
+    """
+    hessian = _hessian(density, u, f)
+    covariance, log_mass = None, None
+    if hessian is not None:
+        try:
+            cholesky = np.linalg.cholesky(hessian)
+        except np.linalg.LinAlgError:
+            cholesky = None
+        if cholesky is not None:
+            covariance = np.linalg.inv(hessian)
+            log_det = 2.0 * float(np.sum(np.log(np.diag(cholesky))))
+            log_mass = (
+                f
+                + float(box.log_jacobian(u))
+                + 0.5 * len(u) * math.log(2.0 * math.pi)
+                - 0.5 * log_det
             )
-        )
-    best = modes[0]
-    message = (
-        f"{len(modes)} distinct mode{'s' if len(modes) > 1 else ''} from {len(ends)} local "
-        f"optimisations; the highest, ln p = {best.log_density:.4g}, at "
-        f"{_describe_point(prior.names, best.location)}"
-    )
-    return ModeSearchResult(
-        names=tuple(prior.names),
-        modes=tuple(modes),
-        box=box,
-        n_evaluations=density.n_evaluations,
-        message=message,
+    return covariance, log_mass
+
+
+def _mode_at(
+    density: _UnitDensity, box: UnitBox, support_u: np.ndarray, u: np.ndarray, f, hits
+) -> Mode:
+    """The :class:`Mode` of a merged group: its Laplace estimate and whether it is on a
+    bound of the support (``support_u`` from :func:`_unit_support`)."""
+    covariance, log_mass = _laplace(density, box, u, f)
+    with np.errstate(invalid="ignore"):
+        on_boundary = bool(np.any(np.abs(u[:, None] - support_u) < 1e-3))
+    return Mode(
+        location=box.from_unit(u),
+        unit_location=u,
+        log_density=float(f),
+        n_hits=int(hits),
+        unit_covariance=covariance,
+        log_mass=log_mass,
+        on_boundary=on_boundary,
     )
 
 
