@@ -196,34 +196,16 @@ def fit_least_squares(
     global_search : bool
         Search the whole box globally for starting points (when ``start`` is None).
     """
-    import lmfit
-
     _check_identifiable(problem)
     ls = _LeastSquares(problem)
     scales = [o.noise_scale() for o in problem.observables]
     base = np.concatenate([s for s, _ in scales])
     rel = not all(stated for _, stated in scales)
-
-    def fit_from(x0):
-        params = lmfit.Parameters()
-        for c, v in zip(ls.coords, x0, strict=True):
-            lo, hi = c.spec.bounds
-            if c.spec.scale == "log":
-                lo, hi = (math.log10(lo) if lo > 0 else -math.inf), math.log10(hi)
-            params.add(c.name, value=v, min=lo, max=hi)
-        return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel)
-
     if start is not None:
         starts = [tuple(start)]
     else:
         starts = (global_starts(problem) if global_search else []) + grid_starts(problem)
-    best = None
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        for x0 in starts:
-            res = fit_from(x0)
-            if best is None or res.chisqr < best.chisqr:
-                best = res
+    best = _best_local_fit(ls, starts, rel)
     xs = [best.params[n].value for n in ls.names]
     n = problem.n_data
     n_fit = len(ls.names)
@@ -233,30 +215,7 @@ def fit_least_squares(
         chi2 = chi_raw / noise**2
     else:
         noise, chi2 = None, chi_raw
-    ci = {name: (math.nan, math.nan) for name in ls.names}
-    notes = []
-    if profile and best.errorbars:
-        ci, note = _profile_intervals(best, ls, rel)
-        notes += note
-    elif not best.errorbars:
-        notes.append("covariance not available (the fit is not identifiable near the optimum)")
-    estimates = {}
-    for c, v in zip(ls.coords, xs, strict=True):
-        s = best.params[c.name].stderr
-        lo, hi = ci[c.name]
-        if c.spec.scale == "log":
-            value = 10**v
-            stderr = math.nan if s is None else float(10**v * math.log(10) * s)
-            interval = (10**lo, 10**hi) if math.isfinite(lo) else (math.nan, math.nan)
-        else:
-            value, stderr = v, (math.nan if s is None else float(s))
-            interval = (lo, hi)
-        estimates[c.spec.name] = Estimate(value, stderr, interval)
-    correlations = {}
-    for a, b in itertools.combinations(ls.coords, 2):
-        corr = (best.params[a.name].correl or {}).get(b.name)
-        if corr is not None:
-            correlations[f"{a.spec.name}:{b.spec.name}"] = float(corr)
+    ci, notes = _intervals(best, ls, rel, profile)
     vals = ls.values(np.array([xs]))
     flagged = tuple(
         f for o in problem.observables for f in o.flags(problem.law, vals, problem.stage)
@@ -274,19 +233,88 @@ def fit_least_squares(
     )
     return StageFit(
         stage=problem.stage,
-        parameters=estimates,
+        parameters=_estimates(best, ls, xs, ci),
         noise=noise,
         noise_label="; ".join(labels) if rel else "",
         chi2=float(chi2),
         n_points=n,
         aic=float(2 * n_par - 2 * loglike),
         bic=float(n_par * math.log(n) - 2 * loglike),
-        correlations=correlations,
+        correlations=_correlations(best, ls),
         flagged=flagged,
         notes=tuple(notes),
         x=tuple(float(v) for v in xs),
         coordinates=tuple(ls.names),
     )
+
+
+def _fit_from(ls: _LeastSquares, x0, rel: bool):
+    """One local Levenberg-Marquardt fit (lmfit ``leastsq``) from ``x0``, within the
+    parameters' bounds in the fitted coordinates; the covariance is scaled by chi^2/dof
+    when the noise is estimated (``rel``)."""
+    import lmfit
+
+    params = lmfit.Parameters()
+    for c, v in zip(ls.coords, x0, strict=True):
+        lo, hi = c.spec.bounds
+        if c.spec.scale == "log":
+            lo, hi = (math.log10(lo) if lo > 0 else -math.inf), math.log10(hi)
+        params.add(c.name, value=v, min=lo, max=hi)
+    return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel)
+
+
+def _best_local_fit(ls: _LeastSquares, starts, rel: bool):
+    """The lowest-chi^2 local fit over ``starts`` (the first of equals), with the solvers'
+    RuntimeWarnings silenced."""
+    best = None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for x0 in starts:
+            res = _fit_from(ls, x0, rel)
+            if best is None or res.chisqr < best.chisqr:
+                best = res
+    return best
+
+
+def _intervals(best, ls: _LeastSquares, rel: bool, profile: bool):
+    """Profile-likelihood 95 % intervals in the fitted coordinates (NaN where not
+    computed), and the notes that say why any are missing."""
+    ci = {name: (math.nan, math.nan) for name in ls.names}
+    notes = []
+    if profile and best.errorbars:
+        ci, note = _profile_intervals(best, ls, rel)
+        notes += note
+    elif not best.errorbars:
+        notes.append("covariance not available (the fit is not identifiable near the optimum)")
+    return ci, notes
+
+
+def _estimates(best, ls: _LeastSquares, xs, ci) -> dict[str, Estimate]:
+    """Each fitted parameter's value, standard error and interval in its own units
+    (log-scale coordinates mapped back from log10, the error by the delta method)."""
+    estimates = {}
+    for c, v in zip(ls.coords, xs, strict=True):
+        s = best.params[c.name].stderr
+        lo, hi = ci[c.name]
+        if c.spec.scale == "log":
+            value = 10**v
+            stderr = math.nan if s is None else float(10**v * math.log(10) * s)
+            interval = (10**lo, 10**hi) if math.isfinite(lo) else (math.nan, math.nan)
+        else:
+            value, stderr = v, (math.nan if s is None else float(s))
+            interval = (lo, hi)
+        estimates[c.spec.name] = Estimate(value, stderr, interval)
+    return estimates
+
+
+def _correlations(best, ls: _LeastSquares) -> dict[str, float]:
+    """The fit's correlation coefficients by ``"name:name"``, where lmfit has them."""
+    correlations = {}
+    for a, b in itertools.combinations(ls.coords, 2):
+        corr = (best.params[a.name].correl or {}).get(b.name)
+        if corr is not None:
+            correlations[f"{a.spec.name}:{b.spec.name}"] = float(corr)
+    return correlations
 
 
 def _profile_intervals(best, ls: _LeastSquares, rel: bool):
