@@ -187,66 +187,21 @@ def simulate(
     law = get_law(law)
     nd = law.dimensionless(params, k)
     sc = law.scales(params, k)
-    if sample_times is None:
-        dt = sample_interval if sample_interval else drive.total_time / 2000.0
-        sample_times = np.arange(0.0, drive.total_time + 0.5 * dt, dt)
-    sample_times = np.asarray(sample_times, float)
-    if np.any(np.diff(sample_times) < 0):
-        raise InputError("sample_times must be sorted")
+    sample_times = _output_times(drive, sample_interval, sample_times)
     v_nd = np.asarray(drive.velocities) / sc.velocity
-    if isinstance(start, str):
-        f0, th0 = initial_state(law, nd, start, float(v_nd[0]))
-    else:
-        f0 = (float(start[0]) - sc.force_offset) / sc.force
-        th0 = (float(start[1]) - params.theta_m) / params.delta_theta
+    f0, th0 = _start_nd(law, nd, sc, params, start, v_nd)
     u0 = f0 - th0 if (nd.mass > 0 and start == "steady") else 0.0
     orbit = Orbit(
         nd, f0, th0, u=u0, stuck=None if start != "steady" else False, rtol=rtol, atol=atol
     )
     ts_nd = sample_times / sc.time
-    samples = np.full((ts_nd.size, 4), np.nan)
-    events = []
-    notes = []
-    trap = law.trap_velocity(nd.tau, nd.alpha)
-    t_seg = 0.0
-    j = 0
-    for duration, v in zip(np.asarray(drive.durations) / sc.time, v_nd, strict=True):
-        t_end = t_seg + duration
-        j_end = int(np.searchsorted(ts_nd, t_end, side="right"))
-        if v > trap:
-            notes.append(
-                f"drive {v * sc.velocity:.4g} m/s is above 1/(alpha tau) = "
-                f"{trap * sc.velocity:.4g} m/s: model I's steady state is the melted theta = 0, "
-                "which never heals"
-            )
-        res = orbit.run(v, t_end - orbit.t, sample_times=ts_nd[j:j_end])
-        samples[j:j_end] = res.samples
-        ev = res.events
-        for t_e, kind, f_e, th_e in zip(ev.t, ev.kind, ev.f, ev.theta, strict=True):
-            name = {_k.STICK_EVENT: "stick", _k.SLIP_EVENT: "slip", _k.PEAK_EVENT: "peak"}[kind]
-            events.append(
-                (
-                    t_e * sc.time,
-                    name,
-                    f_e * sc.force + sc.force_offset,
-                    th_e * params.delta_theta + params.theta_m,
-                )
-            )
-        j = j_end
-        t_seg = t_end
+    samples, events, notes = _run_drive(orbit, law, nd, sc, params, drive, v_nd, ts_nd)
     for note in dict.fromkeys(notes):
         warnings.warn(note, TrapWarning, stacklevel=2)
     f_nd, v_s, th_nd, stuck = samples.T
-    drive_v = np.empty_like(sample_times)
-    starts = drive.start_times
-    idx = np.clip(np.searchsorted(starts, sample_times, side="right") - 1, 0, len(starts) - 1)
-    drive_v[:] = np.asarray(drive.velocities)[idx]
     F = f_nd * sc.force + sc.force_offset
-    # drive position X(t) = int V dt; block displacement U = X - (F - F0)/k
-    seg_start_x = np.concatenate(([0.0], np.cumsum(np.asarray(drive.durations) * drive.velocities)))
-    X = seg_start_x[idx] + drive_v * (sample_times - starts[idx])
     F0 = f0 * sc.force + sc.force_offset
-    U = X - (F - F0) / k
+    drive_v, U = _drive_and_displacement(drive, sample_times, F, F0, k)
     return Trajectory(
         t=sample_times,
         F=F,
@@ -265,6 +220,85 @@ def simulate(
         k=float(k),
         warnings=tuple(dict.fromkeys(notes)),
     )
+
+
+def _output_times(drive: DriveHistory, sample_interval, sample_times) -> np.ndarray:
+    """The output times of :func:`simulate` (s): as given, else every ``sample_interval``
+    or 2000 points over the run; raises :class:`InputError` when they are not sorted."""
+    if sample_times is None:
+        dt = sample_interval if sample_interval else drive.total_time / 2000.0
+        sample_times = np.arange(0.0, drive.total_time + 0.5 * dt, dt)
+    sample_times = np.asarray(sample_times, float)
+    if np.any(np.diff(sample_times) < 0):
+        raise InputError("sample_times must be sorted")
+    return sample_times
+
+
+def _start_nd(law, nd: Dimensionless, sc, params: FrictionParameters, start, v_nd):
+    """Dimensionless (f, theta) of :func:`simulate`'s ``start``: a named start at the first
+    drive velocity ``v_nd[0]``, or (F in N, theta) scaled."""
+    if isinstance(start, str):
+        return initial_state(law, nd, start, float(v_nd[0]))
+    f0 = (float(start[0]) - sc.force_offset) / sc.force
+    th0 = (float(start[1]) - params.theta_m) / params.delta_theta
+    return f0, th0
+
+
+def _run_drive(orbit: Orbit, law, nd, sc, params, drive: DriveHistory, v_nd, ts_nd):
+    """Drive ``orbit`` segment by segment, sampling at ``ts_nd`` (dimensionless).
+
+    Returns the samples (n, 4) of (f, v, theta, stuck), the events in SI (:func:`_si_events`)
+    and a note for each segment driven above model I's trap velocity.
+    """
+    samples = np.full((ts_nd.size, 4), np.nan)
+    events = []
+    notes = []
+    trap = law.trap_velocity(nd.tau, nd.alpha)
+    t_seg = 0.0
+    j = 0
+    for duration, v in zip(np.asarray(drive.durations) / sc.time, v_nd, strict=True):
+        t_end = t_seg + duration
+        j_end = int(np.searchsorted(ts_nd, t_end, side="right"))
+        if v > trap:
+            notes.append(
+                f"drive {v * sc.velocity:.4g} m/s is above 1/(alpha tau) = "
+                f"{trap * sc.velocity:.4g} m/s: model I's steady state is the melted theta = 0, "
+                "which never heals"
+            )
+        res = orbit.run(v, t_end - orbit.t, sample_times=ts_nd[j:j_end])
+        samples[j:j_end] = res.samples
+        events += _si_events(res.events, sc, params)
+        j = j_end
+        t_seg = t_end
+    return samples, events, notes
+
+
+def _si_events(ev, sc, params: FrictionParameters) -> list[tuple]:
+    """An orbit's events as (t s, 'stick' | 'slip' | 'peak', F N, theta)."""
+    out = []
+    for t_e, kind, f_e, th_e in zip(ev.t, ev.kind, ev.f, ev.theta, strict=True):
+        name = {_k.STICK_EVENT: "stick", _k.SLIP_EVENT: "slip", _k.PEAK_EVENT: "peak"}[kind]
+        out.append(
+            (
+                t_e * sc.time,
+                name,
+                f_e * sc.force + sc.force_offset,
+                th_e * params.delta_theta + params.theta_m,
+            )
+        )
+    return out
+
+
+def _drive_and_displacement(drive: DriveHistory, sample_times, F, F0, k):
+    """Drive velocity (m/s) at each sample time, and the block's displacement (m) from
+    its start: the drive position X(t) = int V dt less the spring's stretch (F - F0)/k."""
+    drive_v = np.empty_like(sample_times)
+    starts = drive.start_times
+    idx = np.clip(np.searchsorted(starts, sample_times, side="right") - 1, 0, len(starts) - 1)
+    drive_v[:] = np.asarray(drive.velocities)[idx]
+    seg_start_x = np.concatenate(([0.0], np.cumsum(np.asarray(drive.durations) * drive.velocities)))
+    X = seg_start_x[idx] + drive_v * (sample_times - starts[idx])
+    return drive_v, X - (F - F0) / k
 
 
 # ----------------------------------------------------------------------------------------
