@@ -365,16 +365,10 @@ def ramp(
         f, th = start
     p = float(nd.exponent)
     n_steps = round(dwell / h)
-    half = n_steps // 2
     orbit = None
     recent_sticks = np.zeros(0)
     if direction == "up" and start is None and n:
-        # settle into stick slip at the first velocity before the ramp starts
-        warm = Orbit(nd, f, th, rtol=rtol, atol=rtol * 1e-3)
-        res = warm.run(velocities[0], 1e4 * (1.0 + nd.tau), stop_after_sticks=3)
-        # restart the clock at 0 but keep the rhythm of the last sticks
-        recent_sticks = res.events.t[res.events.kind == _k.STICK_EVENT][-2:] - warm.t
-        f, th = warm.f, warm.theta
+        f, th, recent_sticks = _settle_stick_slip(nd, f, th, velocities[0], rtol)
     for i, v in enumerate(velocities):
         f_ss = law.steady_state(nd.tau, nd.alpha, v) + v
         if direction == "down":
@@ -382,52 +376,14 @@ def ramp(
             f, th = f_ss + perturbation, th_ss
             orbit = None
         if method == "rk4":
-            # two halves: the first for the initial amplitude, the second for the verdict
-            f, th, fmax_first, _, _ = _k.rk4_advance(f, th, v, nd.tau, nd.alpha, p, h, half, 0)
-            f, th, fm, n_stuck, onsets = _k.rk4_advance(
-                f, th, v, nd.tau, nd.alpha, p, h, n_steps - half, 0
+            f, th, fmax[i], sticks[i], growing = _rk4_dwell(nd, f, th, v, p, h, n_steps, f_ss)
+        else:
+            orbit = _dwell_orbit(orbit, nd, f, th, direction, rtol)
+            fmax[i], sticks[i], growing, recent_sticks = _adaptive_dwell(
+                orbit, v, dwell, direction, recent_sticks, f_ss, perturbation
             )
-            fmax[i] = fm
-            sticks[i] = onsets if onsets else (1 if n_stuck else 0)
-            growing = fm - f_ss > fmax_first - f_ss
-        else:
-            if orbit is None:
-                orbit = Orbit(
-                    nd,
-                    f,
-                    th,
-                    stuck=False if direction == "down" else None,
-                    rtol=rtol,
-                    atol=rtol * 1e-3,
-                )
-            t0 = orbit.t
-            res = orbit.run(v, dwell, window_start=t0)
-            ev = res.events
-            late = ev.t >= t0 + 0.5 * dwell
-            stick_times = ev.t[ev.kind == _k.STICK_EVENT]
-            sticks[i] = int(np.count_nonzero(stick_times >= t0 + 0.5 * dwell))
-            if direction == "up":
-                history = np.concatenate((recent_sticks, stick_times))[-2:]
-                recent_sticks = history
-                if sticks[i] == 0 and history.size == 2:
-                    # a cycle longer than half the dwell counts while it keeps its rhythm
-                    interval = history[1] - history[0]
-                    if orbit.t - history[1] < 1.5 * interval:
-                        sticks[i] = 1
-            late_peaks = ev.f[late & (ev.kind != _k.STICK_EVENT)]
-            fmax[i] = max(late_peaks.max() if late_peaks.size else -np.inf, orbit.f)
-            peaks = ev.peaks
-            if peaks.size >= 2:
-                growing = peaks[-1] > peaks[0]
-            else:
-                growing = abs(orbit.f - f_ss) > perturbation
             f, th = orbit.f, orbit.theta
-        if direction == "up":
-            stick_slip[i] = sticks[i] > 0
-            changed = not stick_slip[i]
-        else:
-            stick_slip[i] = sticks[i] > 0 or growing
-            changed = stick_slip[i]
+        stick_slip[i], changed = _verdict(direction, sticks[i], growing)
         fmin[i] = f
         if changed and math.isnan(transition):
             transition = float(v)
@@ -444,6 +400,82 @@ def ramp(
         method=method,
         transition=transition,
     )
+
+
+def _settle_stick_slip(nd: Dimensionless, f, th, v, rtol):
+    """Settle into stick slip at drive ``v`` (three sticks) before an upward ramp.
+
+    Returns the settled (f, theta) and the times of the last two sticks with the clock
+    restarted at 0, so that the ramp keeps their rhythm.
+    """
+    warm = Orbit(nd, f, th, rtol=rtol, atol=rtol * 1e-3)
+    res = warm.run(v, 1e4 * (1.0 + nd.tau), stop_after_sticks=3)
+    recent_sticks = res.events.t[res.events.kind == _k.STICK_EVENT][-2:] - warm.t
+    return warm.f, warm.theta, recent_sticks
+
+
+def _rk4_dwell(nd: Dimensionless, f, th, v, p, h, n_steps, f_ss):
+    """One dwell of the ramp by the paper's fixed-step RK4, in two halves: the first for
+    the initial amplitude, the second for the verdict.
+
+    Returns the final (f, theta), the largest force of the second half, its stick count
+    (onsets, or 1 if stuck throughout) and whether the oscillation grew.
+    """
+    half = n_steps // 2
+    f, th, fmax_first, _, _ = _k.rk4_advance(f, th, v, nd.tau, nd.alpha, p, h, half, 0)
+    f, th, fm, n_stuck, onsets = _k.rk4_advance(f, th, v, nd.tau, nd.alpha, p, h, n_steps - half, 0)
+    sticks = onsets if onsets else (1 if n_stuck else 0)
+    growing = fm - f_ss > fmax_first - f_ss
+    return f, th, fm, sticks, growing
+
+
+def _dwell_orbit(orbit: Orbit | None, nd: Dimensionless, f, th, direction: str, rtol) -> Orbit:
+    """The adaptive orbit a dwell runs on: the one carried over from the last dwell, or
+    a new one at (f, theta) (going down, sliding: every step starts afresh)."""
+    if orbit is not None:
+        return orbit
+    return Orbit(
+        nd, f, th, stuck=False if direction == "down" else None, rtol=rtol, atol=rtol * 1e-3
+    )
+
+
+def _adaptive_dwell(orbit: Orbit, v, dwell, direction, recent_sticks, f_ss, perturbation):
+    """One dwell of the ramp on the adaptive ``orbit`` (advanced in place).
+
+    Returns the largest force of the second half of the dwell, the sticks in it (going
+    up, a cycle longer than half the dwell counts while it keeps the rhythm of the last
+    two sticks), whether the oscillation grew, and the updated last two stick times.
+    """
+    t0 = orbit.t
+    res = orbit.run(v, dwell, window_start=t0)
+    ev = res.events
+    late = ev.t >= t0 + 0.5 * dwell
+    stick_times = ev.t[ev.kind == _k.STICK_EVENT]
+    sticks = int(np.count_nonzero(stick_times >= t0 + 0.5 * dwell))
+    if direction == "up":
+        history = np.concatenate((recent_sticks, stick_times))[-2:]
+        recent_sticks = history
+        if sticks == 0 and history.size == 2:
+            # a cycle longer than half the dwell counts while it keeps its rhythm
+            interval = history[1] - history[0]
+            if orbit.t - history[1] < 1.5 * interval:
+                sticks = 1
+    late_peaks = ev.f[late & (ev.kind != _k.STICK_EVENT)]
+    fmax = max(late_peaks.max() if late_peaks.size else -np.inf, orbit.f)
+    peaks = ev.peaks
+    growing = peaks[-1] > peaks[0] if peaks.size >= 2 else abs(orbit.f - f_ss) > perturbation
+    return fmax, sticks, growing, recent_sticks
+
+
+def _verdict(direction: str, sticks, growing) -> tuple[bool, bool]:
+    """Whether the block was in stick slip at the end of a dwell, and whether that is the
+    change the ramp looks for: going up, no sticks; going down, sticks or a growing
+    oscillation."""
+    if direction == "up":
+        stick_slip = sticks > 0
+        return stick_slip, not stick_slip
+    stick_slip = sticks > 0 or growing
+    return stick_slip, stick_slip
 
 
 def ramp_grid(v_from: float, v_to: float, dv: float = PAPER_DV) -> np.ndarray:
