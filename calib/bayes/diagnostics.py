@@ -648,6 +648,40 @@ def check_ladder_agreement(
     post_ll = [np.asarray(v, dtype=float) for v in posterior_log_likelihood]
     ladder = np.asarray(ladder_draws, dtype=float)
     ladder_ll = np.asarray(ladder_log_likelihood, dtype=float)
+    _check_ladder_inputs(post, post_ll, ladder, ladder_ll, names, quantiles)
+    comparisons = [
+        _ladder_comparison(
+            "mean ln L", post_ll, ladder_ll, lambda v: v, min_log_likelihood_difference, n_sigma
+        )
+    ]
+    pooled = np.concatenate([d.reshape(-1, len(names)) for d in [*post, ladder]])
+    post_flat = np.concatenate([d.reshape(-1, len(names)) for d in post])
+    ladder_flat = ladder.reshape(-1, len(names))
+    for i, name in enumerate(names):
+        for q in quantiles:
+            c = float(np.quantile(pooled[:, i], q))
+            comparisons.append(
+                _ladder_comparison(
+                    f"P({name} <= {c:.4g})",
+                    [d[:, :, i] for d in post],
+                    ladder[:, :, i],
+                    lambda v, c=c: (v <= c).astype(float),
+                    min_probability_difference,
+                    n_sigma,
+                    parameter=name,
+                    quantile=float(q),
+                    quantile_posterior=float(np.quantile(post_flat[:, i], q)),
+                    quantile_ladder=float(np.quantile(ladder_flat[:, i], q)),
+                )
+            )
+    failed = [c for c in comparisons if not c.passed]
+    message = _ladder_message(comparisons, failed, n_sigma)
+    return LadderAgreementCheck(not failed, n_sigma, tuple(comparisons), message)
+
+
+def _check_ladder_inputs(post, post_ll, ladder, ladder_ll, names, quantiles) -> None:
+    """Raise one :class:`InputError` listing every bad shape or quantile given to
+    :func:`check_ladder_agreement`."""
     problems = []
     if not post or len(post) != len(post_ll):
         problems.append(
@@ -669,61 +703,46 @@ def check_ladder_agreement(
     if problems:
         raise InputError("check_ladder_agreement: " + "; ".join(problems))
 
-    comparisons = []
 
-    def compare(label, side_post, side_ladder, statistic, minimum, **extra):
-        p, pe = _pooled(side_post, statistic)
-        lad, le = _pooled([side_ladder], statistic)
-        error = math.hypot(pe, le)
-        difference = abs(p - lad)
-        z = difference / error if error > 0 else (0.0 if difference == 0 else math.inf)
-        passed = bool(z <= n_sigma or difference <= minimum)
-        comparisons.append(LadderComparison(label, p, pe, lad, le, z, minimum, passed, **extra))
+def _ladder_comparison(
+    label, side_post, side_ladder, statistic, minimum, n_sigma, **extra
+) -> LadderComparison:
+    """One statistic's pooled mean on either side, and whether they agree: within
+    ``n_sigma`` combined errors or within ``minimum`` of each other."""
+    p, pe = _pooled(side_post, statistic)
+    lad, le = _pooled([side_ladder], statistic)
+    error = math.hypot(pe, le)
+    difference = abs(p - lad)
+    z = difference / error if error > 0 else (0.0 if difference == 0 else math.inf)
+    passed = bool(z <= n_sigma or difference <= minimum)
+    return LadderComparison(label, p, pe, lad, le, z, minimum, passed, **extra)
 
-    compare("mean ln L", post_ll, ladder_ll, lambda v: v, min_log_likelihood_difference)
-    pooled = np.concatenate([d.reshape(-1, len(names)) for d in [*post, ladder]])
-    post_flat = np.concatenate([d.reshape(-1, len(names)) for d in post])
-    ladder_flat = ladder.reshape(-1, len(names))
-    for i, name in enumerate(names):
-        for q in quantiles:
-            c = float(np.quantile(pooled[:, i], q))
-            compare(
-                f"P({name} <= {c:.4g})",
-                [d[:, :, i] for d in post],
-                ladder[:, :, i],
-                lambda v, c=c: (v <= c).astype(float),
-                min_probability_difference,
-                parameter=name,
-                quantile=float(q),
-                quantile_posterior=float(np.quantile(post_flat[:, i], q)),
-                quantile_ladder=float(np.quantile(ladder_flat[:, i], q)),
-            )
-    failed = [c for c in comparisons if not c.passed]
-    if failed:
-        worst = max(failed, key=lambda c: c.z)
-        if worst.quantile is None:
-            detail = (
-                f"mean ln L {format_measurement(worst.posterior, worst.posterior_error)} in the "
-                f"chains against {format_measurement(worst.ladder, worst.ladder_error)} on the "
-                "ladder"
-            )
-        else:
-            detail = (
-                f"the {worst.quantile:.0%} quantile of {worst.parameter} is "
-                f"{worst.quantile_posterior:.4g} in the chains against "
-                f"{worst.quantile_ladder:.4g} on the ladder"
-            )
-        message = (
-            f"the posterior chains and the ladder's beta = 1 rung disagree in {len(failed)} "
-            f"of {len(comparisons)} statistics (worst {worst.z:.1f} sigma > {n_sigma:g}: "
-            f"{detail}): they sample different modes or one has not converged"
-        )
-    else:
-        message = (
+
+def _ladder_message(comparisons, failed, n_sigma) -> str:
+    """The sentence of :class:`LadderAgreementCheck`: the worst failure, else the largest z."""
+    if not failed:
+        return (
             f"the posterior chains and the ladder's beta = 1 rung agree in all "
             f"{len(comparisons)} statistics (largest {max(c.z for c in comparisons):.1f} sigma)"
         )
-    return LadderAgreementCheck(not failed, n_sigma, tuple(comparisons), message)
+    worst = max(failed, key=lambda c: c.z)
+    if worst.quantile is None:
+        detail = (
+            f"mean ln L {format_measurement(worst.posterior, worst.posterior_error)} in the "
+            f"chains against {format_measurement(worst.ladder, worst.ladder_error)} on the "
+            "ladder"
+        )
+    else:
+        detail = (
+            f"the {worst.quantile:.0%} quantile of {worst.parameter} is "
+            f"{worst.quantile_posterior:.4g} in the chains against "
+            f"{worst.quantile_ladder:.4g} on the ladder"
+        )
+    return (
+        f"the posterior chains and the ladder's beta = 1 rung disagree in {len(failed)} "
+        f"of {len(comparisons)} statistics (worst {worst.z:.1f} sigma > {n_sigma:g}: "
+        f"{detail}): they sample different modes or one has not converged"
+    )
 
 
 @dataclass(frozen=True)
