@@ -553,6 +553,14 @@ def _stick_inside(
     Besides v < 0 at the step's end, v can dip below zero and back within one step (an
     orbit grazing the stick line, as near V_c(up)): with v' < 0 at the start and > 0 at
     the end the minimum of v is located and, if v <= 0 there, the stick before it.
+
+    Why it is one long function: its length is argument lists, not logic. The compiled
+    step passes its state as scalars, so the signature (26 parameters) and two calls of
+    :func:`_locate` (21 arguments each), one a line, take 74 of its 94 code lines; the
+    logic is 20 lines with one job. Moving the grazing case into a helper would add a
+    signature as long and still leave this function over 80 lines; passing the state as
+    tuples would change the calling convention of :func:`_locate` and :func:`_step`,
+    which :func:`advance` shares.
     """
     v0 = u if m > 0.0 else f - th
     if not v0 > 0.0:
