@@ -187,66 +187,21 @@ def simulate(
     law = get_law(law)
     nd = law.dimensionless(params, k)
     sc = law.scales(params, k)
-    if sample_times is None:
-        dt = sample_interval if sample_interval else drive.total_time / 2000.0
-        sample_times = np.arange(0.0, drive.total_time + 0.5 * dt, dt)
-    sample_times = np.asarray(sample_times, float)
-    if np.any(np.diff(sample_times) < 0):
-        raise InputError("sample_times must be sorted")
+    sample_times = _output_times(drive, sample_interval, sample_times)
     v_nd = np.asarray(drive.velocities) / sc.velocity
-    if isinstance(start, str):
-        f0, th0 = initial_state(law, nd, start, float(v_nd[0]))
-    else:
-        f0 = (float(start[0]) - sc.force_offset) / sc.force
-        th0 = (float(start[1]) - params.theta_m) / params.delta_theta
+    f0, th0 = _start_nd(law, nd, sc, params, start, v_nd)
     u0 = f0 - th0 if (nd.mass > 0 and start == "steady") else 0.0
     orbit = Orbit(
         nd, f0, th0, u=u0, stuck=None if start != "steady" else False, rtol=rtol, atol=atol
     )
     ts_nd = sample_times / sc.time
-    samples = np.full((ts_nd.size, 4), np.nan)
-    events = []
-    notes = []
-    trap = law.trap_velocity(nd.tau, nd.alpha)
-    t_seg = 0.0
-    j = 0
-    for duration, v in zip(np.asarray(drive.durations) / sc.time, v_nd, strict=True):
-        t_end = t_seg + duration
-        j_end = int(np.searchsorted(ts_nd, t_end, side="right"))
-        if v > trap:
-            notes.append(
-                f"drive {v * sc.velocity:.4g} m/s is above 1/(alpha tau) = "
-                f"{trap * sc.velocity:.4g} m/s: model I's steady state is the melted theta = 0, "
-                "which never heals"
-            )
-        res = orbit.run(v, t_end - orbit.t, sample_times=ts_nd[j:j_end])
-        samples[j:j_end] = res.samples
-        ev = res.events
-        for t_e, kind, f_e, th_e in zip(ev.t, ev.kind, ev.f, ev.theta, strict=True):
-            name = {_k.STICK_EVENT: "stick", _k.SLIP_EVENT: "slip", _k.PEAK_EVENT: "peak"}[kind]
-            events.append(
-                (
-                    t_e * sc.time,
-                    name,
-                    f_e * sc.force + sc.force_offset,
-                    th_e * params.delta_theta + params.theta_m,
-                )
-            )
-        j = j_end
-        t_seg = t_end
+    samples, events, notes = _run_drive(orbit, law, nd, sc, params, drive, v_nd, ts_nd)
     for note in dict.fromkeys(notes):
         warnings.warn(note, TrapWarning, stacklevel=2)
     f_nd, v_s, th_nd, stuck = samples.T
-    drive_v = np.empty_like(sample_times)
-    starts = drive.start_times
-    idx = np.clip(np.searchsorted(starts, sample_times, side="right") - 1, 0, len(starts) - 1)
-    drive_v[:] = np.asarray(drive.velocities)[idx]
     F = f_nd * sc.force + sc.force_offset
-    # drive position X(t) = int V dt; block displacement U = X - (F - F0)/k
-    seg_start_x = np.concatenate(([0.0], np.cumsum(np.asarray(drive.durations) * drive.velocities)))
-    X = seg_start_x[idx] + drive_v * (sample_times - starts[idx])
     F0 = f0 * sc.force + sc.force_offset
-    U = X - (F - F0) / k
+    drive_v, U = _drive_and_displacement(drive, sample_times, F, F0, k)
     return Trajectory(
         t=sample_times,
         F=F,
@@ -265,6 +220,85 @@ def simulate(
         k=float(k),
         warnings=tuple(dict.fromkeys(notes)),
     )
+
+
+def _output_times(drive: DriveHistory, sample_interval, sample_times) -> np.ndarray:
+    """The output times of :func:`simulate` (s): as given, else every ``sample_interval``
+    or 2000 points over the run; raises :class:`InputError` when they are not sorted."""
+    if sample_times is None:
+        dt = sample_interval if sample_interval else drive.total_time / 2000.0
+        sample_times = np.arange(0.0, drive.total_time + 0.5 * dt, dt)
+    sample_times = np.asarray(sample_times, float)
+    if np.any(np.diff(sample_times) < 0):
+        raise InputError("sample_times must be sorted")
+    return sample_times
+
+
+def _start_nd(law, nd: Dimensionless, sc, params: FrictionParameters, start, v_nd):
+    """Dimensionless (f, theta) of :func:`simulate`'s ``start``: a named start at the first
+    drive velocity ``v_nd[0]``, or (F in N, theta) scaled."""
+    if isinstance(start, str):
+        return initial_state(law, nd, start, float(v_nd[0]))
+    f0 = (float(start[0]) - sc.force_offset) / sc.force
+    th0 = (float(start[1]) - params.theta_m) / params.delta_theta
+    return f0, th0
+
+
+def _run_drive(orbit: Orbit, law, nd, sc, params, drive: DriveHistory, v_nd, ts_nd):
+    """Drive ``orbit`` segment by segment, sampling at ``ts_nd`` (dimensionless).
+
+    Returns the samples (n, 4) of (f, v, theta, stuck), the events in SI (:func:`_si_events`)
+    and a note for each segment driven above model I's trap velocity.
+    """
+    samples = np.full((ts_nd.size, 4), np.nan)
+    events = []
+    notes = []
+    trap = law.trap_velocity(nd.tau, nd.alpha)
+    t_seg = 0.0
+    j = 0
+    for duration, v in zip(np.asarray(drive.durations) / sc.time, v_nd, strict=True):
+        t_end = t_seg + duration
+        j_end = int(np.searchsorted(ts_nd, t_end, side="right"))
+        if v > trap:
+            notes.append(
+                f"drive {v * sc.velocity:.4g} m/s is above 1/(alpha tau) = "
+                f"{trap * sc.velocity:.4g} m/s: model I's steady state is the melted theta = 0, "
+                "which never heals"
+            )
+        res = orbit.run(v, t_end - orbit.t, sample_times=ts_nd[j:j_end])
+        samples[j:j_end] = res.samples
+        events += _si_events(res.events, sc, params)
+        j = j_end
+        t_seg = t_end
+    return samples, events, notes
+
+
+def _si_events(ev, sc, params: FrictionParameters) -> list[tuple]:
+    """An orbit's events as (t s, 'stick' | 'slip' | 'peak', F N, theta)."""
+    out = []
+    for t_e, kind, f_e, th_e in zip(ev.t, ev.kind, ev.f, ev.theta, strict=True):
+        name = {_k.STICK_EVENT: "stick", _k.SLIP_EVENT: "slip", _k.PEAK_EVENT: "peak"}[kind]
+        out.append(
+            (
+                t_e * sc.time,
+                name,
+                f_e * sc.force + sc.force_offset,
+                th_e * params.delta_theta + params.theta_m,
+            )
+        )
+    return out
+
+
+def _drive_and_displacement(drive: DriveHistory, sample_times, F, F0, k):
+    """Drive velocity (m/s) at each sample time, and the block's displacement (m) from
+    its start: the drive position X(t) = int V dt less the spring's stretch (F - F0)/k."""
+    drive_v = np.empty_like(sample_times)
+    starts = drive.start_times
+    idx = np.clip(np.searchsorted(starts, sample_times, side="right") - 1, 0, len(starts) - 1)
+    drive_v[:] = np.asarray(drive.velocities)[idx]
+    seg_start_x = np.concatenate(([0.0], np.cumsum(np.asarray(drive.durations) * drive.velocities)))
+    X = seg_start_x[idx] + drive_v * (sample_times - starts[idx])
+    return drive_v, X - (F - F0) / k
 
 
 # ----------------------------------------------------------------------------------------
@@ -331,16 +365,10 @@ def ramp(
         f, th = start
     p = float(nd.exponent)
     n_steps = round(dwell / h)
-    half = n_steps // 2
     orbit = None
     recent_sticks = np.zeros(0)
     if direction == "up" and start is None and n:
-        # settle into stick slip at the first velocity before the ramp starts
-        warm = Orbit(nd, f, th, rtol=rtol, atol=rtol * 1e-3)
-        res = warm.run(velocities[0], 1e4 * (1.0 + nd.tau), stop_after_sticks=3)
-        # restart the clock at 0 but keep the rhythm of the last sticks
-        recent_sticks = res.events.t[res.events.kind == _k.STICK_EVENT][-2:] - warm.t
-        f, th = warm.f, warm.theta
+        f, th, recent_sticks = _settle_stick_slip(nd, f, th, velocities[0], rtol)
     for i, v in enumerate(velocities):
         f_ss = law.steady_state(nd.tau, nd.alpha, v) + v
         if direction == "down":
@@ -348,52 +376,14 @@ def ramp(
             f, th = f_ss + perturbation, th_ss
             orbit = None
         if method == "rk4":
-            # two halves: the first for the initial amplitude, the second for the verdict
-            f, th, fmax_first, _, _ = _k.rk4_advance(f, th, v, nd.tau, nd.alpha, p, h, half, 0)
-            f, th, fm, n_stuck, onsets = _k.rk4_advance(
-                f, th, v, nd.tau, nd.alpha, p, h, n_steps - half, 0
+            f, th, fmax[i], sticks[i], growing = _rk4_dwell(nd, f, th, v, p, h, n_steps, f_ss)
+        else:
+            orbit = _dwell_orbit(orbit, nd, f, th, direction, rtol)
+            fmax[i], sticks[i], growing, recent_sticks = _adaptive_dwell(
+                orbit, v, dwell, direction, recent_sticks, f_ss, perturbation
             )
-            fmax[i] = fm
-            sticks[i] = onsets if onsets else (1 if n_stuck else 0)
-            growing = fm - f_ss > fmax_first - f_ss
-        else:
-            if orbit is None:
-                orbit = Orbit(
-                    nd,
-                    f,
-                    th,
-                    stuck=False if direction == "down" else None,
-                    rtol=rtol,
-                    atol=rtol * 1e-3,
-                )
-            t0 = orbit.t
-            res = orbit.run(v, dwell, window_start=t0)
-            ev = res.events
-            late = ev.t >= t0 + 0.5 * dwell
-            stick_times = ev.t[ev.kind == _k.STICK_EVENT]
-            sticks[i] = int(np.count_nonzero(stick_times >= t0 + 0.5 * dwell))
-            if direction == "up":
-                history = np.concatenate((recent_sticks, stick_times))[-2:]
-                recent_sticks = history
-                if sticks[i] == 0 and history.size == 2:
-                    # a cycle longer than half the dwell counts while it keeps its rhythm
-                    interval = history[1] - history[0]
-                    if orbit.t - history[1] < 1.5 * interval:
-                        sticks[i] = 1
-            late_peaks = ev.f[late & (ev.kind != _k.STICK_EVENT)]
-            fmax[i] = max(late_peaks.max() if late_peaks.size else -np.inf, orbit.f)
-            peaks = ev.peaks
-            if peaks.size >= 2:
-                growing = peaks[-1] > peaks[0]
-            else:
-                growing = abs(orbit.f - f_ss) > perturbation
             f, th = orbit.f, orbit.theta
-        if direction == "up":
-            stick_slip[i] = sticks[i] > 0
-            changed = not stick_slip[i]
-        else:
-            stick_slip[i] = sticks[i] > 0 or growing
-            changed = stick_slip[i]
+        stick_slip[i], changed = _verdict(direction, sticks[i], growing)
         fmin[i] = f
         if changed and math.isnan(transition):
             transition = float(v)
@@ -410,6 +400,82 @@ def ramp(
         method=method,
         transition=transition,
     )
+
+
+def _settle_stick_slip(nd: Dimensionless, f, th, v, rtol):
+    """Settle into stick slip at drive ``v`` (three sticks) before an upward ramp.
+
+    Returns the settled (f, theta) and the times of the last two sticks with the clock
+    restarted at 0, so that the ramp keeps their rhythm.
+    """
+    warm = Orbit(nd, f, th, rtol=rtol, atol=rtol * 1e-3)
+    res = warm.run(v, 1e4 * (1.0 + nd.tau), stop_after_sticks=3)
+    recent_sticks = res.events.t[res.events.kind == _k.STICK_EVENT][-2:] - warm.t
+    return warm.f, warm.theta, recent_sticks
+
+
+def _rk4_dwell(nd: Dimensionless, f, th, v, p, h, n_steps, f_ss):
+    """One dwell of the ramp by the paper's fixed-step RK4, in two halves: the first for
+    the initial amplitude, the second for the verdict.
+
+    Returns the final (f, theta), the largest force of the second half, its stick count
+    (onsets, or 1 if stuck throughout) and whether the oscillation grew.
+    """
+    half = n_steps // 2
+    f, th, fmax_first, _, _ = _k.rk4_advance(f, th, v, nd.tau, nd.alpha, p, h, half, 0)
+    f, th, fm, n_stuck, onsets = _k.rk4_advance(f, th, v, nd.tau, nd.alpha, p, h, n_steps - half, 0)
+    sticks = onsets if onsets else (1 if n_stuck else 0)
+    growing = fm - f_ss > fmax_first - f_ss
+    return f, th, fm, sticks, growing
+
+
+def _dwell_orbit(orbit: Orbit | None, nd: Dimensionless, f, th, direction: str, rtol) -> Orbit:
+    """The adaptive orbit a dwell runs on: the one carried over from the last dwell, or
+    a new one at (f, theta) (going down, sliding: every step starts afresh)."""
+    if orbit is not None:
+        return orbit
+    return Orbit(
+        nd, f, th, stuck=False if direction == "down" else None, rtol=rtol, atol=rtol * 1e-3
+    )
+
+
+def _adaptive_dwell(orbit: Orbit, v, dwell, direction, recent_sticks, f_ss, perturbation):
+    """One dwell of the ramp on the adaptive ``orbit`` (advanced in place).
+
+    Returns the largest force of the second half of the dwell, the sticks in it (going
+    up, a cycle longer than half the dwell counts while it keeps the rhythm of the last
+    two sticks), whether the oscillation grew, and the updated last two stick times.
+    """
+    t0 = orbit.t
+    res = orbit.run(v, dwell, window_start=t0)
+    ev = res.events
+    late = ev.t >= t0 + 0.5 * dwell
+    stick_times = ev.t[ev.kind == _k.STICK_EVENT]
+    sticks = int(np.count_nonzero(stick_times >= t0 + 0.5 * dwell))
+    if direction == "up":
+        history = np.concatenate((recent_sticks, stick_times))[-2:]
+        recent_sticks = history
+        if sticks == 0 and history.size == 2:
+            # a cycle longer than half the dwell counts while it keeps its rhythm
+            interval = history[1] - history[0]
+            if orbit.t - history[1] < 1.5 * interval:
+                sticks = 1
+    late_peaks = ev.f[late & (ev.kind != _k.STICK_EVENT)]
+    fmax = max(late_peaks.max() if late_peaks.size else -np.inf, orbit.f)
+    peaks = ev.peaks
+    growing = peaks[-1] > peaks[0] if peaks.size >= 2 else abs(orbit.f - f_ss) > perturbation
+    return fmax, sticks, growing, recent_sticks
+
+
+def _verdict(direction: str, sticks, growing) -> tuple[bool, bool]:
+    """Whether the block was in stick slip at the end of a dwell, and whether that is the
+    change the ramp looks for: going up, no sticks; going down, sticks or a growing
+    oscillation."""
+    if direction == "up":
+        stick_slip = sticks > 0
+        return stick_slip, not stick_slip
+    stick_slip = sticks > 0 or growing
+    return stick_slip, stick_slip
 
 
 def ramp_grid(v_from: float, v_to: float, dv: float = PAPER_DV) -> np.ndarray:
