@@ -709,6 +709,273 @@ def _jumps(left: _Seg, right: _Seg, t, y, v: float, scale: _Scale) -> bool:
     return abs(jump) > 4.0 * err
 
 
+def _record_problems(t: np.ndarray, displacement, velocity):
+    """The record of :func:`detect_segments` as floats, its degree (1 for a displacement,
+    0 for a velocity), its name, and the problems of its shape and values."""
+    if (displacement is None) == (velocity is None):
+        raise InputError("detect_segments: give displacement or velocity (one of them)")
+    y = np.asarray(displacement if displacement is not None else velocity, dtype=float)
+    degree = 1 if displacement is not None else 0
+    what = "displacement" if degree == 1 else "velocity"
+    problems = []
+    if t.ndim != 1 or y.shape != t.shape:
+        problems.append(f"t and {what} must be 1-D and equally long, got {t.shape}, {y.shape}")
+    elif t.size < 2:
+        problems.append(f"need at least 2 samples, got {t.size}")
+    else:
+        if not (np.isfinite(t).all() and np.isfinite(y).all()):
+            problems.append(f"t and {what} must be finite")
+        elif not (np.diff(t) > 0).all():
+            problems.append("t must increase strictly")
+    return y, degree, what, problems
+
+
+def _option_problems(min_samples, min_relative_change, hold_velocity, glitch_fraction):
+    """The problems of the options of :func:`detect_segments`, one message each."""
+    problems = []
+    if not (isinstance(min_samples, int | np.integer) and min_samples >= 3):
+        problems.append(f"min_samples must be an integer >= 3, got {min_samples!r}")
+    if not (math.isfinite(min_relative_change) and 0 <= min_relative_change < 1):
+        problems.append(f"min_relative_change must be in [0, 1), got {min_relative_change!r}")
+    if hold_velocity is not None and not (math.isfinite(hold_velocity) and hold_velocity >= 0):
+        problems.append(f"hold_velocity must be >= 0 (m/s), got {hold_velocity!r}")
+    if not (math.isfinite(glitch_fraction) and 0 <= glitch_fraction < 1):
+        problems.append(f"glitch_fraction must be in [0, 1), got {glitch_fraction!r}")
+    return problems
+
+
+def _breakpoints(t: np.ndarray, y: np.ndarray, degree: int, var: float, min_samples: int):
+    """Breakpoints of the record (steps 2 to 4 of the module notes): candidates, the
+    optimal partition among them, each refined on a hinge (or jump) fit."""
+    n = t.size
+    sums = _Sums(t, y)
+    cands = _candidates(sums, n, degree, var, min_samples)
+    cuts = _select(sums, n, cands, degree, var, min_samples)
+    return _refine(t, y, cuts, degree, min_samples)
+
+
+def _is_clean(s: _Seg) -> bool:
+    """Its residuals look like the record's noise (a glitch's do not)."""
+    return math.isfinite(s.err) and s.err <= 2.0 * s.expected_err
+
+
+def _hold_velocity(segs: list[_Seg], hold_velocity: float | None) -> float:
+    """|velocity| (m/s) at or below which a segment is a hold: ``hold_velocity``, or 1e-3
+    of the largest velocity of the segments that are not glitches."""
+    trusted = [abs(s.v) for s in segs if math.isfinite(s.v) and _is_clean(s)]
+    vmax = max(trusted or [abs(s.v) for s in segs if math.isfinite(s.v)] or [0.0])
+    return 1e-3 * vmax if hold_velocity is None else float(hold_velocity)
+
+
+def _neighbours(segs: list[_Seg], j: int) -> tuple[_Seg | None, _Seg | None]:
+    """The segments before and after ``segs[j]`` (None at an end)."""
+    left = segs[j - 1] if j > 0 else None
+    right = segs[j + 1] if j + 1 < len(segs) else None
+    return left, right
+
+
+@dataclass(frozen=True, eq=False)
+class _Merger:
+    """Step 5 of the module notes on one record: which neighbouring segments are one,
+    which short ones are transitions and which are glitches left out.
+
+    ``hold_v`` is the hold velocity, m/s; the other thresholds are those of
+    :func:`detect_segments`.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    degree: int
+    scale: _Scale
+    hold_v: float
+    min_relative_change: float
+    glitch_fraction: float
+
+    def is_hold(self, s: _Seg) -> bool:
+        """Whether ``s`` is a hold: at most the hold velocity, or within 3 standard
+        errors of 0 when its error can be trusted."""
+        if abs(s.v) <= self.hold_v:
+            return True
+        return _is_clean(s) and abs(s.v) <= MERGE_Z * s.err
+
+    def distinctness(self, s1: _Seg, s2: _Seg) -> float:
+        """|v1 - v2| over what counts as a real change (< 1: one segment)."""
+        if self.is_hold(s1) and self.is_hold(s2):
+            return 0.0
+        e1 = s1.err if math.isfinite(s1.err) else 0.0
+        e2 = s2.err if math.isfinite(s2.err) else 0.0
+        limit = max(
+            MERGE_Z * math.hypot(e1, e2), self.min_relative_change * max(abs(s1.v), abs(s2.v))
+        )
+        diff = abs(s1.v - s2.v)
+        return diff / limit if limit > 0 else (0.0 if diff == 0 else math.inf)
+
+    def join(self, group: list[_Seg], skip: _Seg | None = None) -> _Seg:
+        """One segment of neighbours; with a glitch ``skip`` left out between two of them,
+        the two sides share an intercept unless the record jumps across the glitch."""
+        t, y, degree, scale = self.t, self.y, self.degree, self.scale
+        kept = [s for s in group if s is not skip]
+        groups = [list(g) for g in kept[0].groups]
+        for s in kept[1:]:
+            first = [list(g) for g in s.groups]
+            if skip is not None and degree == 1 and len(kept) == 2:
+                trial = _fit(_Seg(kept[0].a, s.b, groups + first), t, y, degree, scale)
+                separate = _jumps(kept[0], s, t, y, trial.v, scale)
+            else:
+                separate = False
+            if separate:
+                groups += first
+            else:
+                groups[-1] += first[0]
+                groups += first[1:]
+        return _fit(_Seg(group[0].a, group[-1].b, groups), t, y, degree, scale)
+
+    def extent(self, s: _Seg) -> tuple[float, float]:
+        """(duration, distance slid) of a segment."""
+        duration = float(self.t[s.b - 1] - self.t[s.a])
+        return duration, abs(s.v) * duration
+
+    def is_short(self, segs: list[_Seg], j: int) -> bool:
+        """Lasts less than glitch_fraction of a sliding neighbour, and slides less than
+        glitch_fraction of what it slides (velocity-step protocols keep either the time
+        or the distance of their steps comparable)."""
+        s, fraction = segs[j], self.glitch_fraction
+        if s.transition or self.is_hold(s) or fraction <= 0:
+            return False
+        duration, distance = self.extent(s)
+        for i in (j - 1, j + 1):
+            if 0 <= i < len(segs) and not self.is_hold(segs[i]):
+                nb_duration, nb_distance = self.extent(segs[i])
+                if duration < fraction * nb_duration and distance < fraction * nb_distance:
+                    return True
+        return False
+
+    def merge(self, segs: list[_Seg]) -> int:
+        """Merge ``segs`` in place until every neighbour is distinct and no short segment
+        is left but transitions; returns the number of glitches left out."""
+        n_glitches = 0
+        while len(segs) > 1:
+            short = [self.is_short(segs, j) for j in range(len(segs))]
+            # 1. neighbours that are not distinct become one segment
+            if self._join_least_distinct(segs, short):
+                continue
+            # 2. the shortest short segment: a transition, or a glitch left out and joined
+            # to its neighbours
+            shorts = [j for j in range(len(segs)) if short[j]]
+            if not shorts:
+                break
+            j = min(shorts, key=lambda i: self.extent(segs[i])[1])
+            if self._is_transition(segs, j):
+                segs[j].transition = True
+                continue
+            n_glitches += 1
+            self._leave_out(segs, j)
+        return n_glitches
+
+    def _join_least_distinct(self, segs: list[_Seg], short: list[bool]) -> bool:
+        """Join the least distinct pair of neighbours, when it is not distinct; whether
+        one was joined. Short segments and transitions are not joined here: a short
+        segment's own error is too uncertain to merge it by velocity."""
+        usable = [not sh for sh in short]
+        scores = [
+            self.distinctness(a, b)
+            if usable[j] and usable[j + 1] and not (a.transition or b.transition)
+            else math.inf
+            for j, (a, b) in enumerate(itertools.pairwise(segs))
+        ]
+        j = int(np.argmin(scores))
+        if scores[j] < 1.0:
+            segs[j : j + 2] = [self.join(segs[j : j + 2])]
+            return True
+        return False
+
+    def _is_transition(self, segs: list[_Seg], j: int) -> bool:
+        """Whether short ``segs[j]`` is the machine's ramp: its velocity lies between its
+        sliding neighbours', distinct from both."""
+        left, right = _neighbours(segs, j)
+        s = segs[j]
+        return (
+            left is not None
+            and right is not None
+            and not (self.is_hold(left) or self.is_hold(right))
+            and (left.v < s.v < right.v or left.v > s.v > right.v)
+            and self.distinctness(left, s) >= 1.0
+            and self.distinctness(s, right) >= 1.0
+        )
+
+    def _leave_out(self, segs: list[_Seg], j: int) -> None:
+        """Leave glitch ``segs[j]`` out, joined to both neighbours when they are one
+        segment, else to the one whose velocity is closer to its own."""
+        left, right = _neighbours(segs, j)
+        s = segs[j]
+        if left is not None and right is not None and self.distinctness(left, right) < 1.0:
+            segs[j - 1 : j + 2] = [self.join([left, s, right], skip=s)]
+        elif left is None or (right is not None and abs(right.v - s.v) < abs(left.v - s.v)):
+            segs[j : j + 2] = [self.join([s, right], skip=s)]
+        else:
+            segs[j - 1 : j + 1] = [self.join([left, s], skip=s)]
+
+
+def _t_next(segs: list[_Seg], index: int, t: np.ndarray) -> float:
+    """When the segment after ``segs[index]`` begins, s (for the last one: its last
+    sample plus its median sample interval)."""
+    if index + 1 < len(segs):
+        return float(t[segs[index + 1].a])
+    s = segs[index]
+    interval = float(np.median(np.diff(t[s.a : s.b]))) if s.b - s.a > 1 else 0.0
+    return float(t[s.b - 1]) + interval
+
+
+def _kind(s: _Seg, index: int, previous: float, is_hold) -> str:
+    """The kind of segment ``s`` (see :data:`KINDS`), ``previous`` the velocity before it
+    (m/s, transitions not counted)."""
+    if is_hold(s):
+        return "hold"
+    if s.transition:
+        return "transition"
+    if index == 0:
+        return "initial"
+    return "step_up" if s.v > previous else "step_down"
+
+
+def _history_segments(segs: list[_Seg], t, y, degree: int, is_hold) -> list[LoadPointSegment]:
+    """The :class:`LoadPointSegment` of each merged segment: its kind, the velocity before
+    it and when the change towards it began (transitions not counted)."""
+    if degree == 0:
+        # displacement of a velocity record: its trapezoid integral from 0
+        disp = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
+    out = []
+    previous = math.nan  # velocity before, not counting transitions
+    t_change = None
+    for index, s in enumerate(segs):
+        y0, y1 = s.y0, s.y1
+        if degree == 0:
+            y0, y1 = float(disp[s.a]), float(disp[s.b - 1])
+        kind = _kind(s, index, previous, is_hold)
+        out.append(
+            LoadPointSegment(
+                index=index,
+                kind=kind,
+                velocity=float(s.v),
+                velocity_err=float(s.err),
+                velocity_before=float(previous),
+                t_start=float(t[s.a]),
+                t_end=float(t[s.b - 1]),
+                displacement_start=float(y0),
+                displacement_end=float(y1),
+                i_start=int(s.a),
+                i_end=int(s.b),
+                t_change=float(t[s.a]) if t_change is None else t_change,
+                t_next=_t_next(segs, index, t),
+            )
+        )
+        if kind == "transition":
+            t_change = float(t[s.a]) if t_change is None else t_change
+        else:
+            previous, t_change = float(s.v), None
+    return out
+
+
 def detect_segments(
     t,
     displacement=None,
@@ -756,29 +1023,8 @@ def detect_segments(
         increase, or fewer than 2 samples.
     """
     t = np.asarray(t, dtype=float)
-    problems = []
-    if (displacement is None) == (velocity is None):
-        raise InputError("detect_segments: give displacement or velocity (one of them)")
-    y = np.asarray(displacement if displacement is not None else velocity, dtype=float)
-    degree = 1 if displacement is not None else 0
-    what = "displacement" if degree == 1 else "velocity"
-    if t.ndim != 1 or y.shape != t.shape:
-        problems.append(f"t and {what} must be 1-D and equally long, got {t.shape}, {y.shape}")
-    elif t.size < 2:
-        problems.append(f"need at least 2 samples, got {t.size}")
-    else:
-        if not (np.isfinite(t).all() and np.isfinite(y).all()):
-            problems.append(f"t and {what} must be finite")
-        elif not (np.diff(t) > 0).all():
-            problems.append("t must increase strictly")
-    if not (isinstance(min_samples, int | np.integer) and min_samples >= 3):
-        problems.append(f"min_samples must be an integer >= 3, got {min_samples!r}")
-    if not (math.isfinite(min_relative_change) and 0 <= min_relative_change < 1):
-        problems.append(f"min_relative_change must be in [0, 1), got {min_relative_change!r}")
-    if hold_velocity is not None and not (math.isfinite(hold_velocity) and hold_velocity >= 0):
-        problems.append(f"hold_velocity must be >= 0 (m/s), got {hold_velocity!r}")
-    if not (math.isfinite(glitch_fraction) and 0 <= glitch_fraction < 1):
-        problems.append(f"glitch_fraction must be in [0, 1), got {glitch_fraction!r}")
+    y, degree, what, problems = _record_problems(t, displacement, velocity)
+    problems += _option_problems(min_samples, min_relative_change, hold_velocity, glitch_fraction)
     if problems:
         raise InputError("detect_segments: " + "; ".join(problems))
     n = t.size
@@ -790,10 +1036,7 @@ def detect_segments(
     factor = scale(LONG_RUN_BLOCK)
     var = max(sigma * sigma * factor, floor * floor)
     if n >= 2 * min_samples:
-        sums = _Sums(t, y)
-        cands = _candidates(sums, n, degree, var, min_samples)
-        cuts = _select(sums, n, cands, degree, var, min_samples)
-        cuts = _refine(t, y, cuts, degree, min_samples)
+        cuts = _breakpoints(t, y, degree, var, min_samples)
     else:
         cuts = []
         notes.append(f"{n} samples: too few to look for steps; one segment")
@@ -801,169 +1044,16 @@ def detect_segments(
     segs = [
         _fit(_Seg(a, b, [[(a, b)]]), t, y, degree, scale) for a, b in itertools.pairwise(bounds)
     ]
-
-    def is_clean(s: _Seg) -> bool:
-        """Its residuals look like the record's noise (a glitch's do not)."""
-        return math.isfinite(s.err) and s.err <= 2.0 * s.expected_err
-
-    # the largest velocity of the record, from segments that are not glitches
-    trusted = [abs(s.v) for s in segs if math.isfinite(s.v) and is_clean(s)]
-    vmax = max(trusted or [abs(s.v) for s in segs if math.isfinite(s.v)] or [0.0])
-    hold_v = 1e-3 * vmax if hold_velocity is None else float(hold_velocity)
-
-    def is_hold(s: _Seg) -> bool:
-        if abs(s.v) <= hold_v:
-            return True
-        # within 3 standard errors of 0, when the error can be trusted
-        return is_clean(s) and abs(s.v) <= MERGE_Z * s.err
-
-    def distinctness(s1: _Seg, s2: _Seg) -> float:
-        """|v1 - v2| over what counts as a real change (< 1: one segment)."""
-        if is_hold(s1) and is_hold(s2):
-            return 0.0
-        e1 = s1.err if math.isfinite(s1.err) else 0.0
-        e2 = s2.err if math.isfinite(s2.err) else 0.0
-        limit = max(MERGE_Z * math.hypot(e1, e2), min_relative_change * max(abs(s1.v), abs(s2.v)))
-        diff = abs(s1.v - s2.v)
-        return diff / limit if limit > 0 else (0.0 if diff == 0 else math.inf)
-
-    def join(group: list[_Seg], skip: _Seg | None = None) -> _Seg:
-        """One segment of neighbours; with a glitch ``skip`` left out between two of them,
-        the two sides share an intercept unless the record jumps across the glitch."""
-        kept = [s for s in group if s is not skip]
-        groups = [list(g) for g in kept[0].groups]
-        for s in kept[1:]:
-            first = [list(g) for g in s.groups]
-            if skip is not None and degree == 1 and len(kept) == 2:
-                trial = _fit(_Seg(kept[0].a, s.b, groups + first), t, y, degree, scale)
-                separate = _jumps(kept[0], s, t, y, trial.v, scale)
-            else:
-                separate = False
-            if separate:
-                groups += first
-            else:
-                groups[-1] += first[0]
-                groups += first[1:]
-        return _fit(_Seg(group[0].a, group[-1].b, groups), t, y, degree, scale)
-
-    def extent(s: _Seg) -> tuple[float, float]:
-        """(duration, distance slid) of a segment."""
-        duration = float(t[s.b - 1] - t[s.a])
-        return duration, abs(s.v) * duration
-
-    def is_short(j: int) -> bool:
-        """Lasts less than glitch_fraction of a sliding neighbour, and slides less than
-        glitch_fraction of what it slides (velocity-step protocols keep either the time
-        or the distance of their steps comparable)."""
-        s = segs[j]
-        if s.transition or is_hold(s) or glitch_fraction <= 0:
-            return False
-        duration, distance = extent(s)
-        for i in (j - 1, j + 1):
-            if 0 <= i < len(segs) and not is_hold(segs[i]):
-                nb_duration, nb_distance = extent(segs[i])
-                if (
-                    duration < glitch_fraction * nb_duration
-                    and distance < glitch_fraction * nb_distance
-                ):
-                    return True
-        return False
-
-    n_glitches = 0
-    while len(segs) > 1:
-        short = [is_short(j) for j in range(len(segs))]
-        # a short segment's own error is too uncertain to merge it by velocity: short
-        # ones go to step 2, where they become transitions or are left out
-        usable = [not sh for sh in short]
-        # 1. neighbours that are not distinct become one segment, least distinct first
-        scores = [
-            distinctness(a, b)
-            if usable[j] and usable[j + 1] and not (a.transition or b.transition)
-            else math.inf
-            for j, (a, b) in enumerate(itertools.pairwise(segs))
-        ]
-        j = int(np.argmin(scores))
-        if scores[j] < 1.0:
-            segs[j : j + 2] = [join(segs[j : j + 2])]
-            continue
-        # 2. the shortest short segment: a transition, or a glitch left out and joined
-        # to its neighbours
-        shorts = [j for j in range(len(segs)) if short[j]]
-        if not shorts:
-            break
-        j = min(shorts, key=lambda i: extent(segs[i])[1])
-        left = segs[j - 1] if j > 0 else None
-        right = segs[j + 1] if j + 1 < len(segs) else None
-        s = segs[j]
-        if (
-            left is not None
-            and right is not None
-            and not (is_hold(left) or is_hold(right))
-            and (left.v < s.v < right.v or left.v > s.v > right.v)
-            and distinctness(left, s) >= 1.0
-            and distinctness(s, right) >= 1.0
-        ):
-            s.transition = True
-            continue
-        n_glitches += 1
-        if left is not None and right is not None and distinctness(left, right) < 1.0:
-            segs[j - 1 : j + 2] = [join([left, s, right], skip=s)]
-        elif left is None or (right is not None and abs(right.v - s.v) < abs(left.v - s.v)):
-            segs[j : j + 2] = [join([s, right], skip=s)]
-        else:
-            segs[j - 1 : j + 1] = [join([left, s], skip=s)]
+    hold_v = _hold_velocity(segs, hold_velocity)
+    merger = _Merger(t, y, degree, scale, hold_v, min_relative_change, glitch_fraction)
+    n_glitches = merger.merge(segs)
     if n_glitches:
         notes.append(
             f"{n_glitches} short excursion(s) of the record (sensor jumps or noise) left out "
             "of the velocity fits and joined to their neighbours"
         )
-
-    if degree == 0:
-        # displacement of a velocity record: its trapezoid integral from 0
-        disp = np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(t))])
-    out = []
-    previous = math.nan  # velocity before, not counting transitions
-    t_change = None
-    for index, s in enumerate(segs):
-        y0, y1 = s.y0, s.y1
-        if index + 1 < len(segs):
-            t_next = float(t[segs[index + 1].a])
-        else:
-            interval = float(np.median(np.diff(t[s.a : s.b]))) if s.b - s.a > 1 else 0.0
-            t_next = float(t[s.b - 1]) + interval
-        if degree == 0:
-            y0, y1 = float(disp[s.a]), float(disp[s.b - 1])
-        if is_hold(s):
-            kind = "hold"
-        elif s.transition:
-            kind = "transition"
-        elif index == 0:
-            kind = "initial"
-        else:
-            kind = "step_up" if s.v > previous else "step_down"
-        out.append(
-            LoadPointSegment(
-                index=index,
-                kind=kind,
-                velocity=float(s.v),
-                velocity_err=float(s.err),
-                velocity_before=float(previous),
-                t_start=float(t[s.a]),
-                t_end=float(t[s.b - 1]),
-                displacement_start=float(y0),
-                displacement_end=float(y1),
-                i_start=int(s.a),
-                i_end=int(s.b),
-                t_change=float(t[s.a]) if t_change is None else t_change,
-                t_next=t_next,
-            )
-        )
-        if kind == "transition":
-            t_change = float(t[s.a]) if t_change is None else t_change
-        else:
-            previous, t_change = float(s.v), None
     return LoadPointHistory(
-        segments=tuple(out),
+        segments=tuple(_history_segments(segs, t, y, degree, merger.is_hold)),
         source=what,
         noise=sigma,
         long_run_factor=factor,
