@@ -252,33 +252,8 @@ def _segments(V: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
-# ----------------------------------------------------------------------------------------
-# the extractor
-
-
-def extract_features(
-    t, F, V, k: float, *, noise: float | None = None, ratio: float = DEFAULT_RATIO
-) -> TraceFeatures:
-    """Segments, transitions and stop-start spikes of a force trace.
-
-    Parameters
-    ----------
-    t : array_like
-        Time, s (increasing).
-    F : array_like
-        Spring force, N.
-    V : array_like
-        Drive velocity at each sample, m/s (>= 0; 0 while stopped).
-    k : float
-        Spring stiffness, N/m (only recorded).
-    noise : float, optional
-        Force noise sigma, N; estimated from the trace (:func:`estimate_noise`) if omitted.
-    ratio : float
-        Stick slip needs a late force range (and drops) of at least ``ratio`` sigma.
-    """
-    t = np.asarray(t, float)
-    F = np.asarray(F, float)
-    V = np.asarray(V, float)
+def _trace_problems(t, F, V, ratio, noise) -> list[str]:
+    """The problems of :func:`extract_features`'s arguments, one message each."""
     problems = []
     if not (t.ndim == F.ndim == V.ndim == 1 and t.size == F.size == V.size):
         problems.append(
@@ -290,67 +265,79 @@ def extract_features(
         problems.append(f"ratio must be > 0, got {ratio!r}")
     if noise is not None and not (math.isfinite(noise) and noise >= 0):
         problems.append(f"noise must be >= 0 (N), got {noise!r}")
-    if problems:
-        raise InputError("; ".join(problems))
-    sigma = estimate_noise(F) if noise is None else float(noise)
-    span = float(np.max(F) - np.min(F))
-    floor = max(RELATIVE_FLOOR * span, 0.1 * RELATIVE_FLOOR * float(np.max(np.abs(F))), 1e-30)
-    threshold = max(ratio * sigma, floor)
-    smooth = _smooth(F, sigma, floor)
-    notes: list[str] = []
+    return problems
 
-    segments: list[Segment] = []
-    drops_of: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    bounds = _segments(V)
-    for index, (a, b) in enumerate(bounds):
-        t_end = float(t[b]) if b < t.size else float(t[-1] + (t[-1] - t[-2]))
-        v = float(V[a])
-        s = smooth[a:b]
-        mid = (b - a) // 2
-        late = s[mid:] if b - a >= 2 else s
-        peaks, troughs = find_drops(s, threshold)
-        drops_of[index] = (peaks + a, troughs + a)
-        # a drop cut by the segment's ends is not a whole cycle
-        whole = (peaks > 0) & (troughs < b - a - 1)
-        peaks, troughs = peaks[whole], troughs[whole]
-        if peaks.size:
-            # only the major drops of the cycle: not the small wiggles within a slip
-            amps = s[peaks] - s[troughs]
-            major = amps >= MAJOR_DROP * amps.max()
-            peaks, troughs = peaks[major], troughs[major]
-        is_late = peaks >= mid
-        n_late = int(np.count_nonzero(is_late))
-        late_range = float(np.ptp(late)) if late.size else 0.0
-        kind, amplitude, period = "steady", math.nan, math.nan
-        if v == 0:
-            kind = "stop"
-        elif late_range > threshold and peaks.size >= 2 and n_late >= 1:
-            amps = s[peaks[is_late]] - s[troughs[is_late]]
-            decaying = amps.size >= 3 and amps[-1] < 0.5 * amps[0]
-            if not decaying:
-                kind = "stick_slip"
-                amplitude = float(np.mean(amps))
-                late_peak_t = t[a:b][peaks[is_late]]
-                if late_peak_t.size >= 2:
-                    period = float(np.mean(np.diff(late_peak_t)))
-        segments.append(
-            Segment(
-                index=index,
-                t_start=float(t[a]),
-                t_end=t_end,
-                V=v,
-                kind=kind,
-                n_samples=b - a,
-                mean_force=float(np.mean(late)),
-                peak_force=float(np.max(late)),
-                late_range=late_range,
-                n_drops=int(peaks.size),
-                n_late_drops=n_late,
-                spike_amplitude=amplitude,
-                period=period,
-            )
-        )
 
+def _cycle_drops(s: np.ndarray, threshold: float):
+    """Drops of one segment's force ``s`` (N): every drop of at least ``threshold``
+    (peaks, troughs), and the peaks and troughs of its whole, major ones (indices into
+    ``s``)."""
+    peaks, troughs = find_drops(s, threshold)
+    every = (peaks, troughs)
+    # a drop cut by the segment's ends is not a whole cycle
+    whole = (peaks > 0) & (troughs < s.size - 1)
+    peaks, troughs = peaks[whole], troughs[whole]
+    if peaks.size:
+        # only the major drops of the cycle: not the small wiggles within a slip
+        amps = s[peaks] - s[troughs]
+        major = amps >= MAJOR_DROP * amps.max()
+        peaks, troughs = peaks[major], troughs[major]
+    return every, peaks, troughs
+
+
+def _stick_slip_cycle(s: np.ndarray, t: np.ndarray, peaks: np.ndarray, troughs: np.ndarray):
+    """(kind, spike amplitude N, period s) of a segment whose late force range and drops
+    make it a stick-slip candidate, from its late major drops (``peaks``, ``troughs``
+    into force ``s`` at times ``t``): steady when the drops decay."""
+    amps = s[peaks] - s[troughs]
+    decaying = amps.size >= 3 and amps[-1] < 0.5 * amps[0]
+    if decaying:
+        return "steady", math.nan, math.nan
+    period = math.nan
+    late_peak_t = t[peaks]
+    if late_peak_t.size >= 2:
+        period = float(np.mean(np.diff(late_peak_t)))
+    return "stick_slip", float(np.mean(amps)), period
+
+
+def _segment(index: int, a: int, b: int, t, V, smooth, threshold: float):
+    """The :class:`Segment` of samples ``[a, b)`` of the smoothed force, judged against
+    ``threshold`` (N), and its drops (peaks, troughs: indices into the trace)."""
+    t_end = float(t[b]) if b < t.size else float(t[-1] + (t[-1] - t[-2]))
+    v = float(V[a])
+    s = smooth[a:b]
+    mid = (b - a) // 2
+    late = s[mid:] if b - a >= 2 else s
+    (every_peak, every_trough), peaks, troughs = _cycle_drops(s, threshold)
+    is_late = peaks >= mid
+    n_late = int(np.count_nonzero(is_late))
+    late_range = float(np.ptp(late)) if late.size else 0.0
+    kind, amplitude, period = "steady", math.nan, math.nan
+    if v == 0:
+        kind = "stop"
+    elif late_range > threshold and peaks.size >= 2 and n_late >= 1:
+        kind, amplitude, period = _stick_slip_cycle(s, t[a:b], peaks[is_late], troughs[is_late])
+    segment = Segment(
+        index=index,
+        t_start=float(t[a]),
+        t_end=t_end,
+        V=v,
+        kind=kind,
+        n_samples=b - a,
+        mean_force=float(np.mean(late)),
+        peak_force=float(np.max(late)),
+        late_range=late_range,
+        n_drops=int(peaks.size),
+        n_late_drops=n_late,
+        spike_amplitude=amplitude,
+        period=period,
+    )
+    return segment, (every_peak + a, every_trough + a)
+
+
+def _transitions(segments: list[Segment]) -> list[Transition]:
+    """The interval-censored transitions between neighbouring moving segments: stick slip
+    then steady going up, steady then stick slip going down."""
     transitions = []
     for before, after in itertools.pairwise(segments):
         if before.kind == "stop" or after.kind == "stop" or before.V == after.V:
@@ -376,8 +363,13 @@ def extract_features(
                 Vc_hi=hi,
             )
         )
+    return transitions
 
-    spikes = []
+
+def _stop_spikes(segments: list[Segment], bounds, drops_of, smooth):
+    """The stiction spike after each stop between two moving segments, steady before it,
+    and notes on the stops skipped or restarted at another velocity."""
+    spikes, notes = [], []
     for j, seg in enumerate(segments):
         if seg.kind != "stop":
             continue
@@ -413,12 +405,57 @@ def extract_features(
                 f"stop at t = {seg.t_start:g} s: restarted at {after.V:g} m/s, not at the "
                 f"{before.V:g} m/s slid at before; the spike is measured from the earlier force"
             )
+    return spikes, notes
+
+
+# ----------------------------------------------------------------------------------------
+# the extractor
+
+
+def extract_features(
+    t, F, V, k: float, *, noise: float | None = None, ratio: float = DEFAULT_RATIO
+) -> TraceFeatures:
+    """Segments, transitions and stop-start spikes of a force trace.
+
+    Parameters
+    ----------
+    t : array_like
+        Time, s (increasing).
+    F : array_like
+        Spring force, N.
+    V : array_like
+        Drive velocity at each sample, m/s (>= 0; 0 while stopped).
+    k : float
+        Spring stiffness, N/m (only recorded).
+    noise : float, optional
+        Force noise sigma, N; estimated from the trace (:func:`estimate_noise`) if omitted.
+    ratio : float
+        Stick slip needs a late force range (and drops) of at least ``ratio`` sigma.
+    """
+    t = np.asarray(t, float)
+    F = np.asarray(F, float)
+    V = np.asarray(V, float)
+    problems = _trace_problems(t, F, V, ratio, noise)
+    if problems:
+        raise InputError("; ".join(problems))
+    sigma = estimate_noise(F) if noise is None else float(noise)
+    span = float(np.max(F) - np.min(F))
+    floor = max(RELATIVE_FLOOR * span, 0.1 * RELATIVE_FLOOR * float(np.max(np.abs(F))), 1e-30)
+    threshold = max(ratio * sigma, floor)
+    smooth = _smooth(F, sigma, floor)
+    segments: list[Segment] = []
+    drops_of: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    bounds = _segments(V)
+    for index, (a, b) in enumerate(bounds):
+        segment, drops_of[index] = _segment(index, a, b, t, V, smooth, threshold)
+        segments.append(segment)
+    spikes, notes = _stop_spikes(segments, bounds, drops_of, smooth)
     return TraceFeatures(
         k=float(k),
         noise=sigma,
         threshold=threshold,
         segments=tuple(segments),
-        transitions=tuple(transitions),
+        transitions=tuple(_transitions(segments)),
         stop_spikes=tuple(spikes),
         notes=tuple(notes),
     )
