@@ -1150,7 +1150,36 @@ class TextReader:
         return out
 
     def _build(self, kind: str, columns: list[_Column], values, lines: np.ndarray):
+        """The data set of ``kind`` from the checked (SI) ``values`` of ``columns``, one
+        row per entry of ``lines``."""
         n = len(lines)
+        arrays = self._arrays(kind, columns, values, n)
+        sources = self._sources(kind, columns)
+        info_fields = self._info_fields(kind, columns, n)
+        if kind == "friction_record":
+            from calib.io.records import build_friction_record
+
+            return build_friction_record(
+                info_fields,
+                arrays,
+                self.header,
+                sources,
+                self.warnings,
+                where=f"line {self.column_lineno}",
+                path=self.path,
+            )
+        direction = self._vc_table_defaults(arrays, sources, n) if kind == "vc_table" else None
+        info = FileInfo(
+            **info_fields,
+            warnings=tuple(self.warnings),
+            column_sources=MappingProxyType(sources),
+        )
+        return self._data_set(kind, info, arrays, direction)
+
+    def _arrays(self, kind: str, columns: list[_Column], values, n: int) -> dict:
+        """The read-only arrays of the named columns (numeric ones SI since
+        :meth:`_check_rows`), and for a stop-start table the header values it needs as
+        columns of ``n`` rows."""
         arrays: dict[str, np.ndarray] = {}
         for c in columns:
             if c.name is None:
@@ -1164,8 +1193,11 @@ class TextReader:
         for key in FROM_HEADER[kind]:
             if kind == "stop_start" and key not in arrays:
                 arrays[key] = readonly(np.full(n, float(self.header[key].value)))
-        sources = self._sources(kind, columns)
-        info_fields = dict(
+        return arrays
+
+    def _info_fields(self, kind: str, columns: list[_Column], n: int) -> dict:
+        """The fields of the file's :class:`FileInfo` but its warnings and sources."""
+        return dict(
             path=self.path,
             sha256=self.sha256,
             kind=kind,
@@ -1179,47 +1211,39 @@ class TextReader:
             delimiter="whitespace" if self.delimiter == WHITESPACE else self.delimiter,
             format=self.format_name,
         )
-        if kind == "friction_record":
-            from calib.io.records import build_friction_record
 
-            return build_friction_record(
-                info_fields,
-                arrays,
-                self.header,
-                sources,
-                self.warnings,
-                where=f"line {self.column_lineno}",
-                path=self.path,
+    @staticmethod
+    def _vc_table_defaults(arrays: dict, sources: dict, n: int) -> np.ndarray:
+        """The direction of each row of a V_c table ('up' without a column), and V_c and
+        its error from the bracket when the file gives only the bracket (added to
+        ``arrays`` and ``sources``)."""
+        direction = arrays.get("direction")
+        if direction is None:
+            direction = readonly(np.full(n, "up"))
+            sources["direction"] = ColumnSource(
+                "direction", None, None, "", False, "default", "no direction column: 'up'"
             )
-        if kind == "vc_table":
-            direction = arrays.get("direction")
-            if direction is None:
-                direction = readonly(np.full(n, "up"))
-                sources["direction"] = ColumnSource(
-                    "direction", None, None, "", False, "default", "no direction column: 'up'"
+        if "Vc" not in arrays:
+            lo, hi = arrays["Vc_lo"], arrays["Vc_hi"]
+            arrays["Vc"] = readonly(0.5 * (lo + hi))
+            sources["Vc"] = ColumnSource(
+                "Vc", None, None, "m/s", False, "derived", "midpoint of (Vc_lo, Vc_hi]"
+            )
+            if "Vc_err" not in arrays:
+                arrays["Vc_err"] = readonly((hi - lo) / math.sqrt(12.0))
+                sources["Vc_err"] = ColumnSource(
+                    "Vc_err",
+                    None,
+                    None,
+                    "m/s",
+                    False,
+                    "derived",
+                    "uniform over the bracket: (Vc_hi - Vc_lo)/sqrt(12)",
                 )
-            if "Vc" not in arrays:
-                lo, hi = arrays["Vc_lo"], arrays["Vc_hi"]
-                arrays["Vc"] = readonly(0.5 * (lo + hi))
-                sources["Vc"] = ColumnSource(
-                    "Vc", None, None, "m/s", False, "derived", "midpoint of (Vc_lo, Vc_hi]"
-                )
-                if "Vc_err" not in arrays:
-                    arrays["Vc_err"] = readonly((hi - lo) / math.sqrt(12.0))
-                    sources["Vc_err"] = ColumnSource(
-                        "Vc_err",
-                        None,
-                        None,
-                        "m/s",
-                        False,
-                        "derived",
-                        "uniform over the bracket: (Vc_hi - Vc_lo)/sqrt(12)",
-                    )
-        info = FileInfo(
-            **info_fields,
-            warnings=tuple(self.warnings),
-            column_sources=MappingProxyType(sources),
-        )
+        return direction
+
+    def _data_set(self, kind: str, info: FileInfo, arrays: dict, direction):
+        """The :class:`VcTable`, :class:`StopStartTable` or :class:`Trace` of ``kind``."""
         if kind == "vc_table":
             return VcTable(
                 info=info,
