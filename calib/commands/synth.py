@@ -231,103 +231,134 @@ def _rate(text) -> float:
     return force / parse_quantity(f"1 {time_unit}", "time", name="--drift")
 
 
-def run(args: argparse.Namespace) -> int:
+def _run_vc_table(args: argparse.Namespace, params):
+    """The synthetic V_c table of ``args`` and the lines of its summary (a warning on
+    stderr for each stiffness without a transition)."""
+    import sys
+
+    from calib import synth
+    from calib.commands.options import parse_stiffnesses
+    from calib.errors import InputError
+
+    if (args.k is None) == (args.k_range is None):
+        raise InputError("vc_table: give the stiffnesses with --k or --k-range (one of them)")
+    if args.k is not None:
+        ks = parse_stiffnesses(args.k)
+    else:
+        ks = _log_range(args.k_range, "stiffness", "--k-range")
+    noise = _relative_noise(args.noise, 0.03)
+    result = synth.synth_vc_table(
+        args.model, params, ks, direction=args.direction, noise=noise, seed=args.seed
+    )
+    for k in result.skipped:
+        print(
+            f"calib synth: warning: k = {k:.5g} N/m is at or above k_max: steady sliding "
+            "is stable at every V, no transition; skipped",
+            file=sys.stderr,
+        )
+    lines = [
+        f"{'k [N/m]':>12} {'dir':>4} {'Vc [um/s]':>11} {'model [um/s]':>13}",
+        *(
+            f"{k:12.5g} {d:>4} {v * 1e6:11.5g} {t * 1e6:13.5g}"
+            for k, d, v, t in zip(
+                result.k, result.direction, result.Vc, result.Vc_true, strict=True
+            )
+        ),
+    ]
+    return result, lines
+
+
+def _run_stop_start(args: argparse.Namespace, params):
+    """The synthetic stop-start table of ``args`` and the lines of its summary."""
+    from calib import synth
+    from calib.commands.options import parse_stiffnesses
+    from calib.errors import InputError
+
+    k = parse_stiffnesses([args.k])[0]
+    V = _quantity(args.V, "velocity", "--V")
+    if (args.stop_times is None) == (args.stop_range is None):
+        raise InputError("stop_start: give --stop-times or --stop-range (one of them)")
+    if args.stop_times is not None:
+        stops = _list_of(args.stop_times, "time", "--stop-times")
+    else:
+        stops = _log_range(args.stop_range, "time", "--stop-range")
+    noise = _absolute_noise(args.noise, "force", "0.5 mN")
+    result = synth.synth_stop_start(args.model, params, k, V, stops, noise=noise, seed=args.seed)
+    lines = [
+        f"k = {k:.5g} N/m, V = {V * 1e6:.5g} um/s, steady force {result.steady_force * 1e3:.5g} mN",
+        f"{'stop [s]':>10} {'spike [mN]':>11} {'model [mN]':>11}",
+        *(
+            f"{s:10.4g} {x * 1e3:11.5g} {t * 1e3:11.5g}"
+            for s, x, t in zip(result.stop_time, result.spike, result.spike_true, strict=True)
+        ),
+    ]
+    return result, lines
+
+
+def _run_trace(args: argparse.Namespace, params):
+    """The synthetic force trace of ``args`` and the line of its summary (its warnings on
+    stderr)."""
     import sys
 
     import numpy as np
 
     from calib import synth
-    from calib.commands.options import parameters_from_args, parse_stiffnesses
-    from calib.errors import InputError
+    from calib.commands.options import parse_stiffnesses
+
+    k = parse_stiffnesses([args.k])[0]
+    drive = synth.parse_drive(args.drive)
+    dt = None if args.dt is None else _quantity(args.dt, "time", "--dt")
+    result = synth.synth_trace(
+        args.model,
+        params,
+        k,
+        drive,
+        dt=dt,
+        noise=_absolute_noise(args.noise, "force", "0.05 mN"),
+        drift=_rate(args.drift),
+        start=args.start,
+        seed=args.seed,
+    )
+    for note in result.warnings:
+        print(f"calib synth: warning: {note}", file=sys.stderr)
+    lines = [
+        f"trace at k = {k:.5g} N/m: {result.t.size} samples over {drive.total_time:g} s, "
+        f"{result.n_sticks} stick events, F from {np.min(result.F) * 1e3:.5g} to "
+        f"{np.max(result.F) * 1e3:.5g} mN"
+    ]
+    return result, lines
+
+
+def _write_result(args: argparse.Namespace, result, command: str) -> None:
+    """Write ``result`` to ``args.out``, its header recording ``command``."""
+    from calib import synth
+    from calib.commands.simulate import _write_or_fail
+
+    _write_or_fail(
+        synth.write,
+        args.out,
+        result,
+        command=command,
+        source=f"synthetic: calib synth {args.kind} (model {result.model})",
+        lubricant=args.lubricant,
+        temperature=args.temperature,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """``calib synth KIND``: make the data set, print its summary, write it with --out."""
+    from calib.commands.options import parameters_from_args
     from calib.laws import get_law
 
     params = parameters_from_args(args, get_law(args.model))
     command = command_line(["calib", "synth", args.kind], args)
     if args.temperature is not None:
         _quantity(args.temperature, "temperature", "--temperature")
-    if args.kind == "vc_table":
-        if (args.k is None) == (args.k_range is None):
-            raise InputError("vc_table: give the stiffnesses with --k or --k-range (one of them)")
-        if args.k is not None:
-            ks = parse_stiffnesses(args.k)
-        else:
-            ks = _log_range(args.k_range, "stiffness", "--k-range")
-        noise = _relative_noise(args.noise, 0.03)
-        result = synth.synth_vc_table(
-            args.model, params, ks, direction=args.direction, noise=noise, seed=args.seed
-        )
-        for k in result.skipped:
-            print(
-                f"calib synth: warning: k = {k:.5g} N/m is at or above k_max: steady sliding "
-                "is stable at every V, no transition; skipped",
-                file=sys.stderr,
-            )
-        lines = [
-            f"{'k [N/m]':>12} {'dir':>4} {'Vc [um/s]':>11} {'model [um/s]':>13}",
-            *(
-                f"{k:12.5g} {d:>4} {v * 1e6:11.5g} {t * 1e6:13.5g}"
-                for k, d, v, t in zip(
-                    result.k, result.direction, result.Vc, result.Vc_true, strict=True
-                )
-            ),
-        ]
-    elif args.kind == "stop_start":
-        k = parse_stiffnesses([args.k])[0]
-        V = _quantity(args.V, "velocity", "--V")
-        if (args.stop_times is None) == (args.stop_range is None):
-            raise InputError("stop_start: give --stop-times or --stop-range (one of them)")
-        if args.stop_times is not None:
-            stops = _list_of(args.stop_times, "time", "--stop-times")
-        else:
-            stops = _log_range(args.stop_range, "time", "--stop-range")
-        noise = _absolute_noise(args.noise, "force", "0.5 mN")
-        result = synth.synth_stop_start(
-            args.model, params, k, V, stops, noise=noise, seed=args.seed
-        )
-        lines = [
-            f"k = {k:.5g} N/m, V = {V * 1e6:.5g} um/s, steady force "
-            f"{result.steady_force * 1e3:.5g} mN",
-            f"{'stop [s]':>10} {'spike [mN]':>11} {'model [mN]':>11}",
-            *(
-                f"{s:10.4g} {x * 1e3:11.5g} {t * 1e3:11.5g}"
-                for s, x, t in zip(result.stop_time, result.spike, result.spike_true, strict=True)
-            ),
-        ]
-    else:
-        k = parse_stiffnesses([args.k])[0]
-        drive = synth.parse_drive(args.drive)
-        dt = None if args.dt is None else _quantity(args.dt, "time", "--dt")
-        result = synth.synth_trace(
-            args.model,
-            params,
-            k,
-            drive,
-            dt=dt,
-            noise=_absolute_noise(args.noise, "force", "0.05 mN"),
-            drift=_rate(args.drift),
-            start=args.start,
-            seed=args.seed,
-        )
-        for note in result.warnings:
-            print(f"calib synth: warning: {note}", file=sys.stderr)
-        lines = [
-            f"trace at k = {k:.5g} N/m: {result.t.size} samples over {drive.total_time:g} s, "
-            f"{result.n_sticks} stick events, F from {np.min(result.F) * 1e3:.5g} to "
-            f"{np.max(result.F) * 1e3:.5g} mN"
-        ]
+    make = {"vc_table": _run_vc_table, "stop_start": _run_stop_start}.get(args.kind, _run_trace)
+    result, lines = make(args, params)
     lines.append(f"seed {result.seed}")
     if args.out:
-        from calib.commands.simulate import _write_or_fail
-
-        _write_or_fail(
-            synth.write,
-            args.out,
-            result,
-            command=command,
-            source=f"synthetic: calib synth {args.kind} (model {result.model})",
-            lubricant=args.lubricant,
-            temperature=args.temperature,
-        )
+        _write_result(args, result, command)
         lines.append(f"wrote {args.out}")
     print("\n".join(lines))
     return 0
