@@ -43,7 +43,20 @@ IN_USE_REMEDY = "wait until that run finishes, or write elsewhere with --out DIR
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.options import add_columns_option, law_choices
+    """The options of ``calib fit``, in the order ``calib fit --help`` lists them."""
+    from calib.commands.options import add_columns_option
+
+    _add_data_options(parser)
+    _add_sampling_options(parser)
+    _add_execution_options(parser)
+    _add_parameter_options(parser)
+    _add_record_options(parser)
+    add_columns_option(parser)
+
+
+def _add_data_options(parser: argparse.ArgumentParser) -> None:
+    """The data files, the laws to fit and the output directory."""
+    from calib.commands.options import law_choices
 
     parser.add_argument("files", nargs="+", metavar="FILE", help="data files of one experiment")
     parser.add_argument(
@@ -56,6 +69,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", metavar="DIR", help="output directory (default: reports/<first file's stem>/)"
     )
+
+
+def _add_sampling_options(parser: argparse.ArgumentParser) -> None:
+    """The seed of every draw, the emcee sampler and how the evidence is computed."""
     parser.add_argument("--seed", type=int, default=1, help="seed of every random draw (1)")
     parser.add_argument("--walkers", type=int, default=32, help="emcee walkers (32)")
     parser.add_argument("--max-steps", type=int, default=20_000, help="step cap per chain (20000)")
@@ -70,6 +87,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "sampling from proposals fitted to the posterior; auto (default): importance "
         "sampling when every likelihood evaluation simulates (friction records)",
     )
+
+
+def _add_execution_options(parser: argparse.ArgumentParser) -> None:
+    """Where the work runs, whether the posterior stage runs, resuming, progress output."""
     parser.add_argument(
         "--workers",
         type=int,
@@ -84,6 +105,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue interrupted chains")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _add_parameter_options(parser: argparse.ArgumentParser) -> None:
+    """The 'parameters' group: parameters held, freed, and numbers of state variables."""
     group = parser.add_argument_group("parameters")
     group.add_argument(
         "--fix",
@@ -111,6 +136,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="numbers of state variables of the laws that take several; each is its own "
         "law in the comparison, e.g. '1,2' fits aging and aging-2sv (default 1)",
     )
+
+
+def _add_record_options(parser: argparse.ArgumentParser) -> None:
+    """The 'friction records' group: the steps fitted one by one, the joint fit, the
+    trend and the noise model of mu."""
     records = parser.add_argument_group("friction records")
     records.add_argument(
         "--steps",
@@ -136,7 +166,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="noise model of mu: white, AR(1), or auto: AR(1) when the lag-1 correlation of "
         "the least-squares residuals exceeds 0.2 (default auto)",
     )
-    add_columns_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
