@@ -79,13 +79,21 @@ def _complete(out: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def concurrent(tmp_path_factory):
-    """Run A on a fresh directory; once A holds its lock, run B on the same directory."""
+    """Run A on a fresh directory; once A holds its lock, run B on the same directory.
+
+    A is paused (SIGSTOP) while B runs, so that A cannot finish before B has started on
+    a busy machine (it did once): B then meets a live holder whatever the load.
+    """
     out = tmp_path_factory.mktemp("shared")
     a = _calib("fit", DATA, "--out", out, *SMALL)
     _wait_for(lambda: (out / LOCK_NAME).exists() or a.poll() is not None, "run A's lock")
     holder = read_holder(out)
-    b = _calib("fit", DATA, "--out", out, *SMALL)
-    b_out, b_err = b.communicate(timeout=120)
+    a.send_signal(signal.SIGSTOP)
+    try:
+        b = _calib("fit", DATA, "--out", out, *SMALL)
+        b_out, b_err = b.communicate(timeout=120)
+    finally:
+        a.send_signal(signal.SIGCONT)
     a_out, a_err = a.communicate(timeout=600)
     return {
         "out": out,
