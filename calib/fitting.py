@@ -20,7 +20,7 @@ import logging
 import math
 import warnings
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
@@ -634,7 +634,6 @@ def _estimate(run: _Run, data: _Data, problems: dict[str, Problem]) -> None:
     """Least squares per law: the closed forms (where the observables have them), then the
     simulation; the steps of friction records one by one; then the noise model of the
     records from the residuals, and the power law of V_c(k)."""
-    from dataclasses import replace
 
     from calib.estimators import fit_power_law
 
@@ -694,7 +693,6 @@ def _least_squares(key: str, problem: Problem) -> dict[str, StageFit]:
 def _step_fits(key: str, problem: Problem, data: _Data, requested: str) -> dict[str, StageFit]:
     """Each velocity step of a friction record fitted on its own (the step table); the
     standard errors allow for correlated residuals as the whole record's do."""
-    from dataclasses import replace
 
     from calib.estimators import fit_least_squares
 
@@ -942,7 +940,6 @@ def _inflated(problem: Problem, fit: StageFit, rho: float) -> StageFit:
     errors times sqrt((1 + rho)/(1 - rho)) (the variance of the mean of an AR(1)
     series), and the 95 % intervals widened about the estimate by the same factor (in
     log10 for a log-scale parameter). The estimates stay ordinary least squares."""
-    from dataclasses import replace
 
     if not rho > 0:
         return fit
@@ -1010,7 +1007,6 @@ def _choose_noise_models(run: _Run, problems: dict[str, Problem]) -> None:
 
 def _emulator_check(problem: Problem, fit: StageFit) -> EmulatorCheck | None:
     """The V_c(up) emulator against direct simulation at the refined optimum."""
-    from dataclasses import replace
 
     from calib.estimators import _LeastSquares
 
@@ -1138,7 +1134,7 @@ SURROGATE_PRIOR_SHAPE = (21, 21)
 SURROGATE_FINE_DENSITY = (3.0, 8.0)
 
 
-def _bayes_problem(run: _Run, problem: Problem, fit: StageFit | None) -> Problem:
+def _bayes_problem(problem: Problem, fit: StageFit | None, warn: Callable[[str], None]) -> Problem:
     """The problem of the posterior: stop-start observables predicted by tiered surrogates
     that follow the onset of the spike (:mod:`calib.observables.stop_start`).
 
@@ -1155,7 +1151,7 @@ def _bayes_problem(run: _Run, problem: Problem, fit: StageFit | None) -> Problem
     if not stops or len(law_coords) != 2:
         return problem
     if any(c.source == "header" for c in problem.coordinates):
-        run.warn(
+        warn(
             f"law {problem.law.key}: the stop-start part of the posterior holds "
             + ", ".join(c.spec.name for c in problem.coordinates if c.source == "header")
             + " at the header values"
@@ -1319,12 +1315,27 @@ class _LawTask:
     settings: FitSettings
     rng: np.random.Generator
     out: Path | None
+    prepared: bool = False
+    warnings: tuple[str, ...] = ()
+
+    def prepare(self) -> _LawTask:
+        """The task with its posterior's problem (:func:`_bayes_problem`: the stop-start
+        surrogates), built where the task runs, so that with ``--workers`` each law's
+        surrogates are built on its own worker."""
+        if self.prepared:
+            return self
+        notes: list[str] = []
+        problem = _bayes_problem(self.problem, self.fit, notes.append)
+        return replace(self, problem=problem, prepared=True, warnings=tuple(notes))
 
 
 def _run_task(task: _LawTask, progress=None, pool=None) -> _Outcome:
-    return _posterior_and_evidence(
+    task = task.prepare()
+    outcome = _posterior_and_evidence(
         task.key, task.problem, task.fit, task.settings, task.rng, task.out, progress, pool
     )
+    outcome.warnings[:0] = task.warnings
+    return outcome
 
 
 def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> None:
@@ -1343,9 +1354,7 @@ def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> No
     for (key, problem), child in zip(problems.items(), rng.spawn(len(problems)), strict=True):
         est = run.estimates.get(key)
         fit = est["simulation"] if est is not None else None
-        tasks.append(
-            _LawTask(key, _bayes_problem(run, problem, fit), fit, run.settings, child, run.out)
-        )
+        tasks.append(_LawTask(key, problem, fit, run.settings, child, run.out))
     with make_pool(run.settings.workers, run.settings.scheduler) as pool:
         size = getattr(pool, "size", 1)
         if size > 1 and len(tasks) > 1:
@@ -1354,6 +1363,7 @@ def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> No
         else:
             outcomes = []
             for task in tasks:
+                task = task.prepare()
                 walker_pool = pool if size > 1 and _expensive(task) else None
                 outcomes.append(_run_task(task, progress, walker_pool))
                 _collect(run, task.key, outcomes[-1])
