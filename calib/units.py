@@ -116,8 +116,6 @@ def unit_factor(unit_text: str, quantity: str) -> tuple[float, float]:
     import pint
 
     target = SI_UNITS[quantity]
-    if unit_text.strip().startswith("/"):  # "0.005/um": so much per micrometre
-        unit_text = "1" + unit_text.strip()
     reason = unsafe_unit_reason(unit_text)
     if reason:
         raise InputError(reason)
@@ -170,10 +168,13 @@ def parse_quantity(text: str | float | int, quantity: str, *, name: str = "value
     value = float(number)
     if not unit_text:
         return value
+    # "0.005/um": so much per micrometre, the unit 1/um
+    per = unit_text.startswith("/") and len(unit_text) > 1
     try:
-        scale, offset = unit_factor(unit_text, quantity)
+        scale, offset = unit_factor("1" + unit_text if per else unit_text, quantity)
     except InputError as exc:
-        raise InputError(f"{name}: {exc}") from None
+        message = str(exc).replace(repr("1" + unit_text), repr(unit_text)) if per else exc
+        raise InputError(f"{name}: {message}") from None
     return scale * value + offset
 
 

@@ -52,10 +52,12 @@ __all__ = [
 #: the ladder stops refining a rung once its share of the Monte Carlo error of ln Z is
 #: below MC_SHARE_OF_QUADRATURE x the discretisation error / sqrt(K - 1) (or
 #: calib.bayes.ladder.EVIDENCE_RUNG_ERROR, if larger): the Monte Carlo error of all K - 1
-#: rungs together is then at most a third of the discretisation error, and the reported
-#: error (their hypot) at most 5 % above the discretisation error alone, which more
-#: sampling cannot reduce. Measured on model I and the joint hexadecane tables (V_c(k) and
-#: stop-start), where the discretisation error is 0.8 nats, the ladder took 6100 steps
+#: rungs together is then nominally at most a third of the discretisation error, and the
+#: reported error (their hypot) at most ~5 % above the discretisation error alone, which
+#: more sampling cannot reduce (nominally: the shares are estimated per rung at the check,
+#: the reported Monte Carlo error is the larger of the per-rung and the batch-means
+#: estimates after burn-in). Measured on model I and the joint hexadecane tables (V_c(k)
+#: and stop-start), where the discretisation error is 0.8 nats, the ladder took 6100 steps
 #: for ln Z = -6706.14 +- 0.86 (Monte Carlo 0.065); with this budget 2800 steps for
 #: -6706.10 +- 0.81 (Monte Carlo 0.10; nested sampling -6706.34 +- 0.25)
 MC_SHARE_OF_QUADRATURE = 1.0 / 3.0

@@ -69,7 +69,8 @@ LONG_CHAIN = 2.0
 #: a rung has also converged, for the evidence, once its chain is longer than
 #: EVIDENCE_MIN_TAU autocorrelation times and its share of the Monte Carlo error of
 #: ln Z -- the standard error of its mean ln L (last half of the chain) times its
-#: trapezoid weight in beta -- is below EVIDENCE_RUNG_ERROR nats. The ladder estimates
+#: trapezoid weight in beta -- is below its budget (at least EVIDENCE_RUNG_ERROR nats,
+#: see ``error_budget`` of :func:`sample_ladder`). The ladder estimates
 #: means of ln L, not quantiles: 50 tau is the posterior's requirement, and the rungs
 #: near beta ~ 1e-3 of a law that fits badly have tau ~ 200 steps (measured on model I
 #: and the hexadecane tables: the ladder took 13700 steps for a Monte Carlo error of
@@ -624,6 +625,21 @@ def _check_rungs(state, n, weights, rule, mixing) -> None:
     converged_at[open_rungs[done]] = n
     previous_tau[open_rungs] = tau
     tau_at[open_rungs] = n
+    if rule.error_budget is not None and np.all(converged_at >= 0):
+        _reopen_over_budget(state, n, weights, rule, mixing, budget)
+
+
+def _reopen_over_budget(state, n, weights, rule, mixing, budget: float) -> None:
+    """Before the ladder stops, reopen every rung that converged for the evidence but whose
+    share of the Monte Carlo error is now above the settled ladder's budget: a budget
+    taken while other rungs were still on their way from the prior can be too generous.
+    Rungs that met the posterior's criterion (``n_tau`` autocorrelation times) stay."""
+    chain = state.chain
+    by_tau = n > rule.n_tau * np.max(state.previous_tau, axis=1)
+    share = weights * _mean_error(chain.log_like[1 + n // 2 : chain.n], mixing)
+    over = ~by_tau & (share >= budget)
+    state.converged_at[over] = -1
+    state.budget[:] = budget
 
 
 def _rung_budget(state, n, rule) -> float:
@@ -958,8 +974,11 @@ class _Store:
                 converged_at=np.array(g["converged_at"]),
                 previous_tau=np.array(g["previous_tau"]),
                 tau_at=np.array(g["tau_at"]),
-                # a checkpoint written before budgets were stored
-                budget=np.array(g["budget"]) if "budget" in g else np.full(wanted[0], np.nan),
+                budget=(
+                    np.array(g["budget"])
+                    if "budget" in g
+                    else np.full(wanted[0], EVIDENCE_RUNG_ERROR)  # the rule before budgets
+                ),
             )
         self.saved = n
         return state

@@ -91,7 +91,11 @@ def concurrent(tmp_path_factory):
     a.send_signal(signal.SIGSTOP)
     try:
         b = _calib("fit", DATA, "--out", out, *SMALL)
-        b_out, b_err = b.communicate(timeout=120)
+        try:
+            b_out, b_err = b.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            b.kill()
+            raise
     finally:
         a.send_signal(signal.SIGCONT)
     a_out, a_err = a.communicate(timeout=600)

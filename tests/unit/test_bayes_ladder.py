@@ -188,3 +188,66 @@ def test_error_budget_stops_rungs_sooner_and_is_reported():
     assert seen and seen[0] == ((len(BETAS),), (len(BETAS),))  # rung 0 included
     evidence_rungs = [r for r in runs["budget"].rungs[1:] if "for the evidence" in r.message]
     assert evidence_rungs and all("< 0.5 nats" in r.message for r in evidence_rungs)
+
+
+def test_a_rung_over_the_settled_budget_is_reopened_before_the_ladder_stops():
+    """Rungs that converged for the evidence under an earlier, larger budget are checked
+    again when the last rung converges: one whose share of the Monte Carlo error is
+    above the settled budget is reopened (the ladder then runs on); a rung that met
+    the posterior's criterion (n_tau autocorrelation times) stays converged."""
+    from calib.bayes.ladder import _Chain, _LadderState, _reopen_over_budget, _Rule
+
+    rng = np.random.default_rng(0)
+    n, n_rungs, walkers = 600, 3, 8
+    chain = _Chain(n_rungs, walkers, 1)
+    spread = np.array([1.0, 30.0, 30.0])  # ln L noise of each rung
+    for _ in range(n + 1):
+        chain.append(
+            rng.normal(size=(n_rungs, walkers, 1)),
+            spread[:, None] * rng.normal(size=(n_rungs, walkers)),
+            np.zeros((n_rungs, walkers)),
+        )
+    state = _LadderState(
+        chain=chain,
+        prior_draws=np.zeros((4, 1)),
+        prior_log_like=np.zeros(4),
+        generator=rng,
+        accepted=np.zeros((n_rungs, walkers), dtype=np.int64),
+        swaps_tried=np.zeros(2, dtype=np.int64),
+        swaps_taken=np.zeros(2, dtype=np.int64),
+        converged_at=np.array([500, 500, 300]),
+        # rung 2's last tau estimate makes n > n_tau * tau (the posterior's criterion)
+        previous_tau=np.array([[100.0], [100.0], [5.0]]),
+        tau_at=np.full(n_rungs, 500),
+        budget=np.full(n_rungs, 10.0),
+    )
+    weights = np.full(n_rungs, 0.3)
+    rule = _Rule(50.0, 0.01, 5000, 500, 100, 1, error_budget=lambda m, v: 0.0)
+    _reopen_over_budget(state, n, weights, rule, False, 1.0)
+    assert state.converged_at.tolist() == [500, 500, 300]  # every share is below 1 nat
+    _reopen_over_budget(state, n, weights, rule, False, 0.01)
+    # shares: 0.3 x 1 / sqrt(300 x 8) = 0.006 < 0.01 for rung 0; ~0.18 for rungs 1, 2
+    assert state.converged_at.tolist() == [500, -1, 300]
+    assert np.all(state.budget == 0.01)
+
+
+def test_error_budget_is_the_share_of_the_quadratures_discretisation_error():
+    """_ErrorBudget (what the ladder is given) against the discretisation error that
+    thermodynamic_integration reports for the same rungs."""
+    from types import SimpleNamespace
+
+    from calib.bayes.evidence import MC_SHARE_OF_QUADRATURE, _ErrorBudget, _Quadrature
+
+    rng = np.random.default_rng(7)
+    betas = np.linspace(0.0, 1.0, 8) ** 5
+    rungs = [
+        SimpleNamespace(log_likelihood=rng.normal(-50.0 / (b + 0.05), 3.0, 400),
+                        effective_sample_size=200.0)
+        for b in betas
+    ]  # fmt: skip
+    quadrature = _Quadrature.of(rungs, betas, 5.0, None)
+    mean = np.array([np.mean(r.log_likelihood) for r in rungs])
+    var = np.array([np.var(r.log_likelihood) for r in rungs])
+    expected = MC_SHARE_OF_QUADRATURE * quadrature.discretisation_error / np.sqrt(len(betas) - 1)
+    assert quadrature.discretisation_error > 1.0
+    assert _ErrorBudget(betas, 5.0)(mean, var) == pytest.approx(expected, rel=1e-12)
