@@ -65,3 +65,23 @@ def aging_record(drive, dt, k=K, params=TRUTH):
         t - edges[seg]
     )
     return t, lp, mu
+
+
+def write_record(path, t, lp, mu, k=K, header_k=True):
+    """Write a record as calib's friction-record CSV (k in the header unless not
+    ``header_k``); returns ``path``."""
+    header = {"kind": "friction_record", "source": "synthetic: scipy Radau, aging law (test)"}
+    if header_k:
+        header["k"] = f"{k * 1e-6:.12g} 1/um"
+    from calib.io.writers import write_friction_record
+
+    write_friction_record(
+        path,
+        t,
+        lp,
+        mu,
+        header=header,
+        units={"load_point_displacement": "um"},
+        digits={"mu": 9, "t": 10, "load_point_displacement": 10},
+    )
+    return path

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from aging_radau import TRUTH, V0, K, aging_record  # the independent generator
+from aging_radau import TRUTH, V0, K, aging_record, write_record  # independent generator
 
 from calib.analysis.healing import measure_holds
 from calib.io.segments import detect_segments
@@ -117,27 +117,12 @@ def test_a_fit_writes_the_holds_in_the_summary_and_reads_them_back(tmp_path):
     import json
 
     from calib.fitting import FitSettings, run_fit
-    from calib.io.writers import write_friction_record
     from calib.results import FitResult
 
     t, lp, mu = aging_record(shs_drive([10.0, 30.0], slide=60.0), 0.1)
     rng = np.random.default_rng(17)
     mu = mu + rng.normal(0, 2e-4, t.size)
-    path = tmp_path / "shs.csv"
-    header = {
-        "kind": "friction_record",
-        "source": "synthetic: scipy Radau (test)",
-        "k": f"{K * 1e-6:.12g} 1/um",
-    }
-    write_friction_record(
-        path,
-        t,
-        lp,
-        mu,
-        header=header,
-        units={"load_point_displacement": "um"},
-        digits={"mu": 9, "t": 10, "load_point_displacement": 10},
-    )
+    path = write_record(tmp_path / "shs.csv", t, lp, mu)
     out = run_fit(
         [path],
         FitSettings(models=("aging",), posterior=False, joint=True),

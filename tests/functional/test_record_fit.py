@@ -12,10 +12,9 @@ import math
 
 import numpy as np
 import pytest
-from aging_radau import TRUTH, K, aging_record
+from aging_radau import TRUTH, K, aging_record, write_record
 
 from calib.fitting import FitSettings, fit
-from calib.io.writers import write_friction_record
 
 
 def ar1_noise(rng, n, sigma, phi):
@@ -25,22 +24,6 @@ def ar1_noise(rng, n, sigma, phi):
     for i in range(1, n):
         out[i] = phi * out[i - 1] + e[i]
     return out
-
-
-def write_record(path, t, lp, mu, k=K, header_k=True):
-    header = {"kind": "friction_record", "source": "synthetic: scipy Radau, aging law (test)"}
-    if header_k:
-        header["k"] = f"{k * 1e-6:.12g} 1/um"
-    write_friction_record(
-        path,
-        t,
-        lp,
-        mu,
-        header=header,
-        units={"load_point_displacement": "um"},
-        digits={"mu": 9, "t": 10, "load_point_displacement": 10},
-    )
-    return path
 
 
 ONE_STEP = [(1e-6, 40.0), (3e-6, 60.0)]
