@@ -612,6 +612,10 @@ class LaplaceResult:
         object.__setattr__(self, "hessian", _frozen(self.hessian))
 
 
+#: the Laplace maximum's tolerance in ln(prior L), nats (:func:`laplace_evidence`)
+LAPLACE_FATOL = 1e-9
+
+
 def laplace_evidence(
     log_likelihood: Callable,
     prior: JointPrior,
@@ -656,13 +660,19 @@ def laplace_evidence(
         value = log_post(x)[0]
         return -value if math.isfinite(value) else 1e300
 
-    if not math.isfinite(log_post(x0)[0]):
+    start = log_post(x0)[0]
+    if not math.isfinite(start):
         raise InputError(f"laplace_evidence: ln(prior L) is -inf at x0={x0.tolist()}")
+    # Nelder-Mead stops when the simplex spans less than fatol in ln(prior L): 1e-9 nats,
+    # or a few units of rounding of ln(prior L) where that is larger (at ln L ~ -6700
+    # the rounding is 1e-12; a tolerance below it is never met and the search ran its
+    # 20000 iterations, 15 s on the joint hexadecane fit, for the same maximum)
+    fatol = max(LAPLACE_FATOL, 16 * np.finfo(float).eps * abs(start))
     result = optimize.minimize(
         objective,
         x0,
         method="Nelder-Mead",
-        options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 20000},
+        options={"xatol": 1e-10, "fatol": fatol, "maxiter": 20000},
     )
     result = optimize.minimize(
         objective, result.x, method="Powell", options={"xtol": 1e-10, "ftol": 1e-13}
