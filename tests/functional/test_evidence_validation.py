@@ -156,18 +156,44 @@ def test_sampler_recovers_linear_gaussian_posterior(rng):
     )
 
 
+@pytest.mark.parametrize("queue", [1, 16], ids=["one point at a time", "batched queue"])
 @pytest.mark.parametrize("which", ["linear Gaussian", "decay, log-uniform priors"])
-def test_nested_sampling_against_closed_form_and_quadrature(which):
-    """The second method (dynesty) on the same references as thermodynamic integration."""
+def test_nested_sampling_against_closed_form_and_quadrature(which, queue):
+    """The second method (dynesty) on the same references as thermodynamic integration,
+    proposing one point at a time and with the batched queue the fit uses."""
     from calib.bayes.nested import nested_sampling
 
     if which == "linear Gaussian":
         log_likelihood, prior, log_z, _, _ = linear_problem(3)
     else:
         log_likelihood, prior, log_z = decay_problem()
-    result = nested_sampling(log_likelihood, prior, rng=np.random.default_rng(8), n_live=400)
+    result = nested_sampling(
+        log_likelihood, prior, rng=np.random.default_rng(8), n_live=400, queue_size=queue
+    )
     assert abs(result.log_evidence - log_z) < max(0.2, 3 * result.error)
     assert 0 < result.error < 0.5
+
+
+def test_batched_nested_sampling_counts_every_evaluation():
+    """With the batched queue, ln L is called on many rows at once; the calls dynesty
+    reports are the rows evaluated, less only those still queued when it stops."""
+    from calib.bayes.nested import QUEUE_SIZE, nested_sampling
+
+    log_likelihood, prior, log_z, _, _ = linear_problem(2)
+    rows = []
+
+    def counted(x):
+        x = np.atleast_2d(x)
+        rows.append(x.shape[0])
+        return log_likelihood(x)
+
+    result = nested_sampling(counted, prior, rng=np.random.default_rng(3), n_live=100)
+    evaluated = sum(rows)
+    assert max(rows) > 1  # batched
+    assert len(rows) < evaluated / 4  # far fewer calls than points
+    assert 0 <= evaluated - result.n_calls < 0.05 * evaluated
+    assert abs(result.log_evidence - log_z) < max(0.3, 3 * result.error)
+    assert QUEUE_SIZE > 1
 
 
 def test_ladder_spends_no_steps_below_the_quadrature_error():
