@@ -8,6 +8,9 @@ Every pool is a context manager, has ``map(func, iterable) -> list`` and ``size`
 
 With a likelihood costing tens of microseconds per ensemble, sending walkers to
 other processes costs more than it saves; parallelise over models or runs then.
+
+A worker runs calib's compiled batch loops on one thread
+(:func:`calib.simulation.threads.set_threads`): the workers fill the machine already.
 """
 
 from __future__ import annotations
@@ -38,12 +41,29 @@ class SerialPool:
         self.close()
 
 
+def _one_thread() -> None:
+    from calib.simulation.threads import set_threads
+
+    set_threads(1)
+
+
+class _OnOneThread:
+    """``func`` run with calib's batch loops on one thread (a dask worker's task)."""
+
+    def __init__(self, func: Callable):
+        self.func = func
+
+    def __call__(self, item):
+        _one_thread()
+        return self.func(item)
+
+
 class ProcessPool(SerialPool):
     """A local :class:`multiprocessing.pool.Pool` of ``workers`` processes."""
 
     def __init__(self, workers: int):
         self.size = int(workers)
-        self._pool = multiprocessing.get_context().Pool(self.size)
+        self._pool = multiprocessing.get_context().Pool(self.size, initializer=_one_thread)
 
     def map(self, func, iterable):
         return self._pool.map(func, list(iterable))
@@ -74,6 +94,9 @@ class DaskPool(SerialPool):
                 "--scheduler needs dask.distributed: pip install 'calib[cluster]'"
             ) from error
         self._cluster = None
+        # workers in other processes run one thread each; threads of this process share
+        # its batch loops, one parallel region at a time (calib.simulation.threads)
+        self._wrap = _OnOneThread if processes or scheduler != "local" else (lambda f: f)
         if scheduler == "local":
             self._cluster = LocalCluster(
                 n_workers=workers or 1,
@@ -92,7 +115,7 @@ class DaskPool(SerialPool):
         return self._client
 
     def map(self, func, iterable):
-        futures = self._client.map(func, list(iterable), pure=False)
+        futures = self._client.map(self._wrap(func), list(iterable), pure=False)
         return self._client.gather(futures)
 
     def close(self):

@@ -462,18 +462,30 @@ class StopStartSpikes(Observable):
         return bad.reshape(c0.size, c1.size), linear.reshape(c0.size, c1.size)
 
     def with_surrogate(
-        self, law, fixed: Mapping[str, float], boxes, shapes, orders=None, densities=None
+        self,
+        law,
+        fixed: Mapping[str, float],
+        boxes,
+        shapes,
+        orders=None,
+        densities=None,
+        coarser: SpikeSurrogate | None = None,
     ):
         """A copy predicting from tiered :class:`SpikeTable` s, one per box, shape,
         interpolation order (default cubic) and stop-time density (default
         :data:`ONSET_PER_EFOLD`, :data:`ONSET_PER_UNIT`), finest first (see
-        :meth:`spike_table`)."""
+        :meth:`spike_table`), then the tables of ``coarser`` (built before, e.g. over the
+        prior box for a global search)."""
         orders = orders or [3] * len(boxes)
         densities = densities or [(ONSET_PER_EFOLD, ONSET_PER_UNIT)] * len(boxes)
         tables = tuple(
             self.spike_table(law, fixed, box, shape, density, order)
             for box, shape, order, density in zip(boxes, shapes, orders, densities, strict=True)
         )
+        if coarser is not None:
+            if coarser.names != tables[0].names:
+                raise ValueError(f"coarser tables over {coarser.names}, not {tables[0].names}")
+            tables += coarser.tables
         return replace(self, surrogate=SpikeSurrogate(tables))
 
     def _coordinates(self, law, values) -> np.ndarray:
@@ -498,10 +510,10 @@ class StopStartSpikes(Observable):
 
     def _simulate_batch(self, law, values, rows, rtol) -> np.ndarray:
         """Spikes (N) of the parameter sets ``rows`` by the compiled protocol, the scalings
-        vectorised (what :meth:`simulate` does one set at a time)."""
-        from calib.laws import Dimensionless
-        from calib.simulation import kernel
-        from calib.simulation.protocols import _stop_start_status, _stop_start_window
+        vectorised and the sets simulated in one call
+        (:func:`calib.simulation.protocols.stop_start_peaks_batch`; what :meth:`simulate`
+        does one set at a time)."""
+        from calib.simulation.protocols import stop_start_peaks_batch
 
         names = ("tau", "alpha", "load", "beta", "theta_m", "theta_M")
         n = np.size(next(iter(values.values())))
@@ -515,33 +527,15 @@ class StopStartSpikes(Observable):
         tau, alpha, scale = law.dimensionless_arrays(np.array([self.k]), *(cols[k] for k in names))
         time_scale = cols["beta"] / self.k
         force = cols["load"] * (cols["theta_M"] - cols["theta_m"])
-        out = np.empty((len(rows), self.n))
-        p = float(law.exponent)
-        drive = self.V / scale[:, 0]
-        theta = np.asarray(law.steady_state(tau[:, 0], alpha[:, 0], drive), float)
-        for i in range(len(rows)):
-            V, th = float(drive[i]), float(theta[i])
-            nd = Dimensionless(tau[i, 0], alpha[i, 0], 0.0, p)
-            peaks, _, status = kernel.stop_start_peaks(
-                th + V,
-                th,
-                0.0,
-                V,
-                tau[i, 0],
-                alpha[i, 0],
-                p,
-                0.0,
-                self.stop_time / time_scale[i],
-                _stop_start_window(nd, V, th),
-                float(rtol),
-                float(rtol) * 1e-3,
-                10_000_000,
-                True,
-            )
-            if status.min() < 0:
-                _stop_start_status(status, "stop-start protocol", nd)
-            out[i] = (peaks - th - V) * force[i]
-        return out
+        spikes = stop_start_peaks_batch(
+            law,
+            tau[:, 0],
+            alpha[:, 0],
+            self.V / scale[:, 0],
+            self.stop_time[None, :] / time_scale[:, None],
+            rtol=rtol,
+        )
+        return spikes * force[:, None]
 
     def _melted_for_good(self, law, values) -> np.ndarray:
         """Parameter sets whose film is melted for good at V (above the law's trap

@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 STICK_EVENT = 1.0  # slip -> stick
 SLIP_EVENT = 2.0  # stick -> slip
@@ -1288,6 +1288,60 @@ def stop_start_peaks(
         restuck[i] = stuck
         status[i] = held if held < 0 else s
     return peaks, restuck, status
+
+
+@njit(cache=True)
+def _stop_start_row(
+    i, f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol, peaks, status
+):
+    """Row ``i`` of :func:`stop_start_peaks_rows` (overdamped block): spring-force maxima
+    into ``peaks[i]``, worst status into ``status[i]``."""
+    pk, _, st = stop_start_peaks(
+        f_ss[i],
+        th_ss[i],
+        0.0,
+        V[i],
+        tau[i],
+        alpha[i],
+        p,
+        0.0,
+        stop_times[i],
+        window[i],
+        rtol,
+        atol,
+        10_000_000,
+        True,
+    )
+    peaks[i] = pk
+    status[i] = st.min()
+
+
+@njit(cache=True)
+def stop_start_peaks_rows(f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol):
+    """:func:`stop_start_peaks` for many overdamped parameter sets, one row each
+    (``stop_times`` (n, n_stops), the rest (n,)): (peaks (n, n_stops), worst status (n,))."""
+    n = V.shape[0]
+    peaks = np.empty(stop_times.shape)
+    status = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        _stop_start_row(
+            i, f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol, peaks, status
+        )
+    return peaks, status
+
+
+@njit(cache=True, parallel=True)
+def stop_start_peaks_rows_parallel(f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol):
+    """:func:`stop_start_peaks_rows` with the rows shared among numba's threads (each row
+    is independent, so the result is the same)."""
+    n = V.shape[0]
+    peaks = np.empty(stop_times.shape)
+    status = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        _stop_start_row(
+            i, f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol, peaks, status
+        )
+    return peaks, status
 
 
 @njit(cache=True)

@@ -572,9 +572,15 @@ class StopStartResult:
     k: float
 
 
+def _restart_window(tau, V, th_ss):
+    """How long (dimensionless) a restart may take to reach its first force maximum
+    (numpy-vectorised over parameter sets)."""
+    return 50.0 * (1.0 + tau) + 20.0 * (1.0 - th_ss + 1.0) / np.maximum(V, 1e-12)
+
+
 def _stop_start_window(nd: Dimensionless, V: float, th_ss: float) -> float:
-    """How long (dimensionless) a restart may take to reach its first force maximum."""
-    return 50.0 * (1.0 + nd.tau) + 20.0 * (1.0 - th_ss + 1.0) / max(V, 1e-12)
+    """:func:`_restart_window` of one parameter set."""
+    return float(_restart_window(nd.tau, V, th_ss))
 
 
 def _stop_start_status(status, what: str, nd: Dimensionless) -> None:
@@ -587,6 +593,42 @@ def _stop_start_status(status, what: str, nd: Dimensionless) -> None:
         raise IntegrationError(
             f"{what}: integration failed ({why}) at tau~={nd.tau:.6g}, alpha~={nd.alpha:.6g}"
         )
+
+
+#: below this many parameter sets a batch runs on one thread (a parallel region costs
+#: more than a few sets save)
+PARALLEL_MIN_SETS = 4
+
+
+def stop_start_peaks_batch(law, tau, alpha, V, stop_times, *, rtol) -> np.ndarray:
+    """Spike heights f~_peak - f~_ss (dimensionless) of many overdamped parameter sets:
+    row i at tau~[i], alpha~[i], drive V~[i] and dimensionless ``stop_times[i]`` (one
+    compiled call, the rows shared among threads by :mod:`calib.simulation.threads`;
+    each row is :func:`stop_start_branches`'s computation, the result the same)."""
+    from calib.simulation import threads as _threads
+
+    law = get_law(law)
+    tau, alpha, V = (np.ascontiguousarray(a, dtype=float) for a in (tau, alpha, V))
+    stop_times = np.ascontiguousarray(stop_times, dtype=float)
+    th_ss = np.asarray(law.steady_state(tau, alpha, V), float)
+    f_ss = th_ss + V
+    window = _restart_window(tau, V, th_ss)
+    p = float(law.exponent)
+    args = (f_ss, th_ss, V, tau, alpha, p, stop_times, window, float(rtol), float(rtol) * 1e-3)
+    n_threads = _threads.threads() if V.size >= PARALLEL_MIN_SETS else 1
+    if n_threads > 1:
+        import numba
+
+        with _threads.LOCK:
+            numba.set_num_threads(n_threads)
+            peaks, status = _k.stop_start_peaks_rows_parallel(*args)
+    else:
+        peaks, status = _k.stop_start_peaks_rows(*args)
+    if status.min() < 0:
+        i = int(np.argmin(status))
+        nd = Dimensionless(float(tau[i]), float(alpha[i]), 0.0, p)
+        _stop_start_status(status[i : i + 1], "stop-start protocol", nd)
+    return peaks - f_ss[:, None]
 
 
 def stop_start_branches(law, nd: Dimensionless, V: float, stop_times, *, rtol=DEFAULT_RTOL):

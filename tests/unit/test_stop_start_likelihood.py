@@ -44,6 +44,47 @@ def test_compiled_protocol_equals_the_orbit_driver(law, tau, alpha):
     assert np.max(np.abs(spikes - orbit_protocol(law, nd, V / sc.velocity, t))) < 1e-9
 
 
+@pytest.mark.parametrize("law", [MODEL_I, MODEL_II], ids=["I", "II"])
+@pytest.mark.parametrize("n_threads", [1, 2])
+def test_batch_of_sets_equals_one_set_at_a_time(law, n_threads):
+    """The batched protocol (rows shared among threads) gives, bit for bit, what the
+    protocol gives one parameter set at a time; and it takes each row's own stop times."""
+    from calib.simulation import threads
+    from calib.simulation.protocols import stop_start_peaks_batch
+
+    rng = np.random.default_rng(11)
+    n = 9
+    tau, alpha = 10 ** rng.uniform(-1.0, 1.5, n), 10 ** rng.uniform(4.5, 7.0, n)
+    rows = []
+    for t_, a_ in zip(tau, alpha, strict=True):
+        params = PAPER_PARAMETERS.replace(tau=t_, alpha=a_)
+        nd, sc = law.dimensionless(params, K), law.scales(params, K)
+        rows.append((nd, V / sc.velocity, rng.uniform(0.5, 200.0, 7) / sc.time))
+    one_at_a_time = np.array([stop_start_branches(law, nd, v, t)[0] for nd, v, t in rows])
+    before = threads._threads
+    try:
+        threads.set_threads(n_threads)
+        batch = stop_start_peaks_batch(
+            law,
+            [r[0].tau for r in rows],
+            [r[0].alpha for r in rows],
+            [r[1] for r in rows],
+            np.array([r[2] for r in rows]),
+            rtol=1e-9,
+        )
+    finally:
+        threads.set_threads(before)
+    assert np.array_equal(batch, one_at_a_time)
+
+
+def test_threads_setting_is_checked():
+    from calib.simulation import threads
+
+    with pytest.raises(ValueError, match="threads must be an integer >= 1"):
+        threads.set_threads(0)
+    assert threads.threads() >= 1
+
+
 @pytest.fixture(scope="module")
 def table():
     t = np.geomspace(0.5, 200.0, 16)

@@ -1,0 +1,45 @@
+"""How many threads calib's compiled batch loops may use (numba ``prange``).
+
+A batch of independent simulations -- the stop-start protocol for the parameter sets
+that the surrogate cannot predict (:func:`calib.simulation.protocols.stop_start_peaks_batch`)
+-- is shared among threads. By default every CPU this process may run on is used. A
+worker process of ``--workers`` or of a dask cluster runs with one thread
+(:func:`set_threads`): the workers already fill the machine, and a forked process then
+never enters a parallel region (GNU OpenMP is not fork-safe).
+
+One parallel region runs at a time in a process (:data:`LOCK`): numba's ``workqueue``
+threading layer, the one always present, must not be entered from two threads at once.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+__all__ = ["LOCK", "set_threads", "threads"]
+
+LOCK = threading.Lock()
+_threads: int | None = None
+
+
+def _available() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def set_threads(n: int | None) -> None:
+    """Use at most ``n`` threads in this process (``None``: every available CPU)."""
+    global _threads
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+        raise ValueError(f"threads must be an integer >= 1 or None, got {n!r}")
+    _threads = n
+
+
+def threads() -> int:
+    """Threads a batch loop may use now (at least 1, at most numba's thread count)."""
+    import numba
+
+    wanted = _available() if _threads is None else _threads
+    return max(1, min(wanted, numba.config.NUMBA_NUM_THREADS))
