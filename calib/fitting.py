@@ -1185,14 +1185,16 @@ def _bayes_problem(problem: Problem, fit: StageFit | None, warn: Callable[[str],
         problem.law.key,
         ", ".join(f"{n} in [{a:.4g}, {b:.4g}]" for n, a, b in fine_box),
     )
-    boxes = [fine_box, around, prior_box]
-    shapes = [tuple(shape), (SURROGATE_AROUND[1],) * 2, SURROGATE_PRIOR_SHAPE]
-    densities = [SURROGATE_FINE_DENSITY, None, None]
+    # the prior-box table of the search is the coarsest tier: it is not built again
+    boxes = [fine_box, around]
+    shapes = [tuple(shape), (SURROGATE_AROUND[1],) * 2]
+    densities = [SURROGATE_FINE_DENSITY, (ONSET_PER_EFOLD, ONSET_PER_UNIT)]
     if SURROGATE_AROUND[1] == 0:
         del boxes[1], shapes[1], densities[1]
-    densities = [d or (ONSET_PER_EFOLD, ONSET_PER_UNIT) for d in densities]
     tiered = {
-        id(o): o.with_surrogate(problem.law, held, boxes, shapes, densities=densities)
+        id(o): o.with_surrogate(
+            problem.law, held, boxes, shapes, densities=densities, coarser=coarse[id(o)].surrogate
+        )
         for o in stops
     }
     return problem.with_observables([tiered.get(id(o), o) for o in problem.observables])
