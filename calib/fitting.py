@@ -1122,12 +1122,15 @@ def _stop_start_curve(run: _Run, spikes, law, params, key: str) -> None:
 #: SURROGATE_SIGMAS standard deviations, each half-width within SURROGATE_HALF_WIDTH,
 #: nodes at most SURROGATE_SPACING apart, SURROGATE_NODES per axis), around it (mode +-
 #: SURROGATE_AROUND, where the warmer rungs of the evidence ladder go; measured error
-#: 0.07 mN at 0.05 decade spacing on the hexadecane table), and over the prior box
+#: 0.07 mN at 0.05 decade spacing on the hexadecane table; at 0.025 decade its cells
+#: that must be simulated directly cover half the area: on the joint hexadecane fit
+#: model I's ladder took 11.9 s instead of 17.2 s, for 1 s more to build it), and over
+#: the prior box
 SURROGATE_SIGMAS = 12.0
 SURROGATE_HALF_WIDTH = (0.02, 0.5)
 SURROGATE_SPACING = 0.025
 SURROGATE_NODES = (9, 33)
-SURROGATE_AROUND = (0.75, 31)
+SURROGATE_AROUND = (0.75, 61)
 SURROGATE_PRIOR_SHAPE = (21, 21)
 #: stop-time nodes of the posterior table (per e-fold near the onset, per unit of ln t_s):
 #: denser than the default, as its error is what the exact-likelihood check sees

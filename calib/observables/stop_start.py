@@ -362,33 +362,29 @@ class StopStartSpikes(Observable):
         ``density`` = (nodes per e-fold of |w| near the onset, per unit of ln t_s far
         from it) sets the stop-time axis (:func:`onset_sigma`); ``order`` the
         interpolation (:class:`SpikeTable`)."""
-        from calib.simulation.protocols import (
-            stop_start_branches,
-            stop_start_onset_dimensionless,
-        )
+        from calib.simulation.protocols import stop_start_onset_batch, stop_start_peaks_batch
 
         (n0, lo0, hi0), (n1, lo1, hi1) = box
         s0 = next(s for s in law.specs if s.sampled_name == n0)
         s1 = next(s for s in law.specs if s.sampled_name == n1)
         a0, a1 = np.linspace(lo0, hi0, shape[0]), np.linspace(lo1, hi1, shape[1])
         lt_min, lt_max = math.log(np.min(self.stop_time)), math.log(np.max(self.stop_time))
-        nodes = {}
-        onset = np.empty(shape)
-        for i, x0 in enumerate(a0):
-            for j, x1 in enumerate(a1):
-                vals = dict(fixed) | {s0.name: s0.from_sampled(x0), s1.name: s1.from_sampled(x1)}
-                params = law.family_parameters(vals)
-                nd = law.dimensionless(params, self.k)
-                sc = law.scales(params, self.k)
-                V = self.V / sc.velocity
-                t_c = stop_start_onset_dimensionless(law, nd, V, rtol=FAST_RTOL) * sc.time
-                # an onset beyond the data (the film never sticks, or sticks at once) puts
-                # every stop time on one branch; the coordinate only needs to say which
-                onset[i, j] = min(
-                    max(t_c, math.exp(lt_min - 2 * ONSET_MARGIN)),
-                    math.exp(lt_max + 2 * ONSET_MARGIN),
-                )
-                nodes[i, j] = (nd, sc, V)
+        g0, g1 = np.meshgrid(a0, a1, indexing="ij")
+        n_nodes = g0.size
+        nodes = dict(fixed) | {
+            s0.name: s0.from_sampled(g0.ravel()),
+            s1.name: s1.from_sampled(g1.ravel()),
+        }
+        nodes = {k: np.broadcast_to(np.asarray(v, float), (n_nodes,)) for k, v in nodes.items()}
+        tau, alpha, V, mass, time_scale, force = self._batch_scalings(
+            law, nodes, np.arange(n_nodes)
+        )
+        t_c = stop_start_onset_batch(law, tau, alpha, V, rtol=FAST_RTOL, mass=mass) * time_scale
+        # an onset beyond the data (the film never sticks, or sticks at once) puts every
+        # stop time on one branch; the coordinate only needs to say which
+        onset = np.clip(
+            t_c, math.exp(lt_min - 2 * ONSET_MARGIN), math.exp(lt_max + 2 * ONSET_MARGIN)
+        ).reshape(shape)
         log_onset = np.log(onset)
         w_left = max(log_onset.max() - lt_min, 0.0) + ONSET_MARGIN
         w_right = max(lt_max - log_onset.min(), 0.0) + ONSET_MARGIN
@@ -396,24 +392,30 @@ class StopStartSpikes(Observable):
         n_right = math.ceil(float(onset_sigma(w_right, *density))) + 1
         wl = onset_w(np.arange(n_left, dtype=float), *density)
         wr = onset_w(np.arange(n_right, dtype=float), *density)
-        left = np.empty((*shape, n_left))
-        right = np.empty((*shape, n_right))
         lo, hi = lt_min - ONSET_MARGIN, lt_max + ONSET_MARGIN
-        for (i, j), (nd, sc, V) in nodes.items():
-            lt_c = log_onset[i, j]
-            # only stop times near the data's are simulated (a stop far longer costs long
-            # integrations for nothing); beyond them a branch is held at its last value
-            kl = np.flatnonzero((lt_c - wl >= lo) | (wl == 0))
-            kr = np.flatnonzero((lt_c + wr <= hi) | (wr == 0))
-            kl = np.arange(kl.max() + 1)
-            kr = np.arange(kr.max() + 1)
-            times = np.exp(np.concatenate([lt_c - wl[kl], lt_c + wr[kr]])) / sc.time
-            spikes, _, _, _ = stop_start_branches(law, nd, V, times, rtol=FAST_RTOL)
-            spikes = spikes * sc.force
-            left[i, j, : kl.size] = spikes[: kl.size]
-            left[i, j, kl.size :] = spikes[kl.size - 1]
-            right[i, j, : kr.size] = spikes[kl.size :]
-            right[i, j, kr.size :] = spikes[-1]
+        # only stop times near the data's are simulated (a stop far longer costs long
+        # integrations for nothing); beyond them a branch is held at its last value
+        lt_c = log_onset.ravel()
+        n_l = 1 + np.array([np.flatnonzero((c - wl >= lo) | (wl == 0)).max() for c in lt_c])
+        n_r = 1 + np.array([np.flatnonzero((c + wr <= hi) | (wr == 0)).max() for c in lt_c])
+        width = int(np.max(n_l + n_r))
+        times = np.empty((n_nodes, width))
+        for r in range(n_nodes):  # each row padded with its longest stop (no extra hold)
+            row = np.concatenate([lt_c[r] - wl[: n_l[r]], lt_c[r] + wr[: n_r[r]]])
+            times[r, : row.size] = row
+            times[r, row.size :] = row[-1]
+        stops = np.exp(times) / time_scale[:, None]
+        spikes = stop_start_peaks_batch(law, tau, alpha, V, stops, rtol=FAST_RTOL, mass=mass)
+        spikes = spikes * force[:, None]
+        left = np.empty((n_nodes, n_left))
+        right = np.empty((n_nodes, n_right))
+        for r in range(n_nodes):
+            left[r, : n_l[r]] = spikes[r, : n_l[r]]
+            left[r, n_l[r] :] = spikes[r, n_l[r] - 1]
+            right[r, : n_r[r]] = spikes[r, n_l[r] : n_l[r] + n_r[r]]
+            right[r, n_r[r] :] = spikes[r, n_l[r] + n_r[r] - 1]
+        left = left.reshape(*shape, n_left)
+        right = right.reshape(*shape, n_right)
         table = SpikeTable((n0, n1), (a0, a1), log_onset, left, right, order, *density)
         if self.spike_err is None:
             return table
@@ -436,16 +438,12 @@ class StopStartSpikes(Observable):
         (a0, a1), (s0, s1) = table.axes, specs
         c0, c1 = 0.5 * (a0[1:] + a0[:-1]), 0.5 * (a1[1:] + a1[:-1])
         centres = np.array([(x0, x1) for x0 in c0 for x1 in c1])
-        exact = np.array(
-            [
-                self.simulate(
-                    law,
-                    dict(fixed) | {s0.name: s0.from_sampled(x0), s1.name: s1.from_sampled(x1)},
-                    FAST_RTOL,
-                )
-                for x0, x1 in centres
-            ]
-        )
+        at = dict(fixed) | {
+            s0.name: s0.from_sampled(centres[:, 0]),
+            s1.name: s1.from_sampled(centres[:, 1]),
+        }
+        at = {k: np.broadcast_to(np.asarray(v, float), (len(centres),)) for k, v in at.items()}
+        exact = self._simulate_batch(law, at, np.arange(len(centres)), FAST_RTOL)
         ll_exact = gaussian_log_likelihood(self.spike[None, :], exact, self.spike_err[None, :])
         tolerance = np.maximum(
             CELL_TOLERANCE_NATS, CELL_TOLERANCE_RELATIVE * (np.max(ll_exact) - ll_exact)
@@ -508,13 +506,10 @@ class StopStartSpikes(Observable):
             out[direct] = self._simulate_batch(law, values, np.flatnonzero(direct), FAST_RTOL)
         return out
 
-    def _simulate_batch(self, law, values, rows, rtol) -> np.ndarray:
-        """Spikes (N) of the parameter sets ``rows`` by the compiled protocol, the scalings
-        vectorised and the sets simulated in one call
-        (:func:`calib.simulation.protocols.stop_start_peaks_batch`; what :meth:`simulate`
-        does one set at a time)."""
-        from calib.simulation.protocols import stop_start_peaks_batch
-
+    def _batch_scalings(self, law, values, rows):
+        """(tau~, alpha~, V~, m~, time scale s, force scale N) of the parameter sets
+        ``rows`` (what :meth:`simulate` computes one set at a time): vectorised, or by
+        the law one set at a time where the block has mass."""
         names = ("tau", "alpha", "load", "beta", "theta_m", "theta_M")
         n = np.size(next(iter(values.values())))
         defaults = law.defaults()
@@ -522,19 +517,42 @@ class StopStartSpikes(Observable):
             k: np.broadcast_to(np.asarray(values.get(k, defaults[k]), float), (n,))[rows]
             for k in (*names, "mass")
         }
-        if np.any(cols["mass"] != 0):  # the block with mass: one set at a time
-            return self._simulate_sets(law, values, rows, rtol)
+        if np.any(cols["mass"] != 0):
+            sets = [{k: float(v[i]) for k, v in cols.items()} for i in range(len(cols["mass"]))]
+            nd = [law.dimensionless(law.family_parameters(v), self.k) for v in sets]
+            sc = [law.scales(law.family_parameters(v), self.k) for v in sets]
+            return tuple(
+                np.array(column, float)
+                for column in (
+                    [d.tau for d in nd],
+                    [d.alpha for d in nd],
+                    [self.V / c.velocity for c in sc],
+                    [d.mass for d in nd],
+                    [c.time for c in sc],
+                    [c.force for c in sc],
+                )
+            )
         tau, alpha, scale = law.dimensionless_arrays(np.array([self.k]), *(cols[k] for k in names))
         time_scale = cols["beta"] / self.k
         force = cols["load"] * (cols["theta_M"] - cols["theta_m"])
-        spikes = stop_start_peaks_batch(
-            law,
+        return (
             tau[:, 0],
             alpha[:, 0],
             self.V / scale[:, 0],
-            self.stop_time[None, :] / time_scale[:, None],
-            rtol=rtol,
+            np.zeros_like(time_scale),
+            time_scale,
+            force,
         )
+
+    def _simulate_batch(self, law, values, rows, rtol) -> np.ndarray:
+        """Spikes (N) of the parameter sets ``rows`` by the compiled protocol, the sets
+        simulated in one call (:func:`calib.simulation.protocols.stop_start_peaks_batch`;
+        what :meth:`simulate` does one set at a time)."""
+        from calib.simulation.protocols import stop_start_peaks_batch
+
+        tau, alpha, V, mass, time_scale, force = self._batch_scalings(law, values, rows)
+        stops = self.stop_time[None, :] / time_scale[:, None]
+        spikes = stop_start_peaks_batch(law, tau, alpha, V, stops, rtol=rtol, mass=mass)
         return spikes * force[:, None]
 
     def _melted_for_good(self, law, values) -> np.ndarray:

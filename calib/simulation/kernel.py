@@ -1292,19 +1292,19 @@ def stop_start_peaks(
 
 @njit(cache=True)
 def _stop_start_row(
-    i, f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol, peaks, status
+    i, f_ss, th_ss, u_ss, V, tau, alpha, p, m, stop_times, window, rtol, atol, peaks, status
 ):
-    """Row ``i`` of :func:`stop_start_peaks_rows` (overdamped block): spring-force maxima
-    into ``peaks[i]``, worst status into ``status[i]``."""
+    """Row ``i`` of :func:`stop_start_peaks_rows`: spring-force maxima into ``peaks[i]``,
+    worst status into ``status[i]``."""
     pk, _, st = stop_start_peaks(
         f_ss[i],
         th_ss[i],
-        0.0,
+        u_ss[i],
         V[i],
         tau[i],
         alpha[i],
         p,
-        0.0,
+        m[i],
         stop_times[i],
         window[i],
         rtol,
@@ -1317,21 +1317,23 @@ def _stop_start_row(
 
 
 @njit(cache=True)
-def stop_start_peaks_rows(f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol):
-    """:func:`stop_start_peaks` for many overdamped parameter sets, one row each
-    (``stop_times`` (n, n_stops), the rest (n,)): (peaks (n, n_stops), worst status (n,))."""
+def stop_start_peaks_rows(f_ss, th_ss, u_ss, V, tau, alpha, p, m, stop_times, window, rtol, atol):
+    """:func:`stop_start_peaks` for many parameter sets, one row each (``stop_times``
+    (n, n_stops), the rest (n,) but the exponent p): (peaks (n, n_stops), worst status (n,))."""
     n = V.shape[0]
     peaks = np.empty(stop_times.shape)
     status = np.zeros(n, dtype=np.int64)
     for i in range(n):
         _stop_start_row(
-            i, f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol, peaks, status
+            i, f_ss, th_ss, u_ss, V, tau, alpha, p, m, stop_times, window, rtol, atol, peaks, status
         )
     return peaks, status
 
 
 @njit(cache=True, parallel=True)
-def stop_start_peaks_rows_parallel(f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol):
+def stop_start_peaks_rows_parallel(
+    f_ss, th_ss, u_ss, V, tau, alpha, p, m, stop_times, window, rtol, atol
+):
     """:func:`stop_start_peaks_rows` with the rows shared among numba's threads (each row
     is independent, so the result is the same)."""
     n = V.shape[0]
@@ -1339,7 +1341,7 @@ def stop_start_peaks_rows_parallel(f_ss, th_ss, V, tau, alpha, p, stop_times, wi
     status = np.zeros(n, dtype=np.int64)
     for i in prange(n):
         _stop_start_row(
-            i, f_ss, th_ss, V, tau, alpha, p, stop_times, window, rtol, atol, peaks, status
+            i, f_ss, th_ss, u_ss, V, tau, alpha, p, m, stop_times, window, rtol, atol, peaks, status
         )
     return peaks, status
 
@@ -1385,3 +1387,86 @@ def stop_start_onset(
             lo = mid
             state = at
     return hi, STATUS_DONE
+
+
+@njit(cache=True)
+def _onset_row(
+    i, f_ss, th_ss, u_ss, V, tau, alpha, p, m, t_max, window, rtol, atol, xtol, onset, status
+):
+    """Row ``i`` of :func:`stop_start_onset_rows`."""
+    onset[i], status[i] = stop_start_onset(
+        f_ss[i],
+        th_ss[i],
+        u_ss[i],
+        V[i],
+        tau[i],
+        alpha[i],
+        p,
+        m[i],
+        t_max[i],
+        window[i],
+        rtol,
+        atol,
+        10_000_000,
+        True,
+        xtol,
+    )
+
+
+@njit(cache=True)
+def stop_start_onset_rows(f_ss, th_ss, u_ss, V, tau, alpha, p, m, t_max, window, rtol, atol, xtol):
+    """:func:`stop_start_onset` for many parameter sets (arrays (n,) but the exponent p):
+    (onsets (n,), statuses (n,))."""
+    n = V.shape[0]
+    onset = np.empty(n)
+    status = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        _onset_row(
+            i,
+            f_ss,
+            th_ss,
+            u_ss,
+            V,
+            tau,
+            alpha,
+            p,
+            m,
+            t_max,
+            window,
+            rtol,
+            atol,
+            xtol,
+            onset,
+            status,
+        )
+    return onset, status
+
+
+@njit(cache=True, parallel=True)
+def stop_start_onset_rows_parallel(
+    f_ss, th_ss, u_ss, V, tau, alpha, p, m, t_max, window, rtol, atol, xtol
+):
+    """:func:`stop_start_onset_rows` with the rows shared among numba's threads."""
+    n = V.shape[0]
+    onset = np.empty(n)
+    status = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        _onset_row(
+            i,
+            f_ss,
+            th_ss,
+            u_ss,
+            V,
+            tau,
+            alpha,
+            p,
+            m,
+            t_max,
+            window,
+            rtol,
+            atol,
+            xtol,
+            onset,
+            status,
+        )
+    return onset, status

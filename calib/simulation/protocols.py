@@ -600,35 +600,66 @@ def _stop_start_status(status, what: str, nd: Dimensionless) -> None:
 PARALLEL_MIN_SETS = 4
 
 
-def stop_start_peaks_batch(law, tau, alpha, V, stop_times, *, rtol) -> np.ndarray:
-    """Spike heights f~_peak - f~_ss (dimensionless) of many overdamped parameter sets:
-    row i at tau~[i], alpha~[i], drive V~[i] and dimensionless ``stop_times[i]`` (one
-    compiled call, the rows shared among threads by :mod:`calib.simulation.threads`;
-    each row is :func:`stop_start_branches`'s computation, the result the same)."""
+def _run_rows(serial, parallel, n_rows: int, args):
+    """A compiled row loop, on this process's threads (:mod:`calib.simulation.threads`)
+    when there are enough rows to share."""
     from calib.simulation import threads as _threads
 
+    n_threads = _threads.threads() if n_rows >= PARALLEL_MIN_SETS else 1
+    if n_threads == 1:
+        return serial(*args)
+    import numba
+
+    with _threads.LOCK:
+        numba.set_num_threads(n_threads)
+        return parallel(*args)
+
+
+def _batch_state(law, tau, alpha, V, mass):
+    """The compiled row loops' inputs: steady sliding (f~, theta~, block speed), mass,
+    restart window, per row."""
     law = get_law(law)
     tau, alpha, V = (np.ascontiguousarray(a, dtype=float) for a in (tau, alpha, V))
-    stop_times = np.ascontiguousarray(stop_times, dtype=float)
+    m = np.zeros_like(V) if mass is None else np.ascontiguousarray(mass, dtype=float)
     th_ss = np.asarray(law.steady_state(tau, alpha, V), float)
-    f_ss = th_ss + V
+    u_ss = np.where(m > 0, V, 0.0)
     window = _restart_window(tau, V, th_ss)
-    p = float(law.exponent)
-    args = (f_ss, th_ss, V, tau, alpha, p, stop_times, window, float(rtol), float(rtol) * 1e-3)
-    n_threads = _threads.threads() if V.size >= PARALLEL_MIN_SETS else 1
-    if n_threads > 1:
-        import numba
+    return law, (th_ss + V, th_ss, u_ss, V, tau, alpha, float(law.exponent), m), window
 
-        with _threads.LOCK:
-            numba.set_num_threads(n_threads)
-            peaks, status = _k.stop_start_peaks_rows_parallel(*args)
-    else:
-        peaks, status = _k.stop_start_peaks_rows(*args)
-    if status.min() < 0:
+
+def _batch_status(status, what: str, state) -> None:
+    if np.min(status) < 0:
         i = int(np.argmin(status))
-        nd = Dimensionless(float(tau[i]), float(alpha[i]), 0.0, p)
-        _stop_start_status(status[i : i + 1], "stop-start protocol", nd)
-    return peaks - f_ss[:, None]
+        _, _, _, _, tau, alpha, p, m = state
+        nd = Dimensionless(float(tau[i]), float(alpha[i]), float(m[i]), p)
+        _stop_start_status(status[i : i + 1], what, nd)
+
+
+def stop_start_peaks_batch(law, tau, alpha, V, stop_times, *, rtol, mass=None) -> np.ndarray:
+    """Spike heights f~_peak - f~_ss (dimensionless) of many parameter sets: row i at
+    tau~[i], alpha~[i], drive V~[i], mass m~[i] (default 0) and dimensionless
+    ``stop_times[i]``, in one compiled call, the rows shared among threads
+    (:mod:`calib.simulation.threads`). Each row is :func:`stop_start_branches`'s
+    computation; the result is the same."""
+    law, state, window = _batch_state(law, tau, alpha, V, mass)
+    stop_times = np.ascontiguousarray(stop_times, dtype=float)
+    args = (*state, stop_times, window, float(rtol), float(rtol) * 1e-3)
+    rows = (_k.stop_start_peaks_rows, _k.stop_start_peaks_rows_parallel)
+    peaks, status = _run_rows(*rows, state[3].size, args)
+    _batch_status(status, "stop-start protocol", state)
+    return peaks - state[0][:, None]
+
+
+def stop_start_onset_batch(law, tau, alpha, V, *, rtol=DEFAULT_RTOL, mass=None) -> np.ndarray:
+    """:func:`stop_start_onset_dimensionless` of many parameter sets (arrays), in one
+    compiled call shared among threads; the result is the same."""
+    law, state, window = _batch_state(law, tau, alpha, V, mass)
+    t_max = 1e6 * (1.0 + state[4])
+    args = (*state, t_max, window, float(rtol), float(rtol) * 1e-3, 1e-13)
+    rows = (_k.stop_start_onset_rows, _k.stop_start_onset_rows_parallel)
+    onset, status = _run_rows(*rows, state[3].size, args)
+    _batch_status(status, "stop-start onset", state)
+    return onset
 
 
 def stop_start_branches(law, nd: Dimensionless, V: float, stop_times, *, rtol=DEFAULT_RTOL):

@@ -46,35 +46,39 @@ def test_compiled_protocol_equals_the_orbit_driver(law, tau, alpha):
 
 @pytest.mark.parametrize("law", [MODEL_I, MODEL_II], ids=["I", "II"])
 @pytest.mark.parametrize("n_threads", [1, 2])
-def test_batch_of_sets_equals_one_set_at_a_time(law, n_threads):
-    """The batched protocol (rows shared among threads) gives, bit for bit, what the
-    protocol gives one parameter set at a time; and it takes each row's own stop times."""
+@pytest.mark.parametrize("mass", [0.0, 0.3], ids=["overdamped", "with mass"])
+def test_batch_of_sets_equals_one_set_at_a_time(law, n_threads, mass):
+    """The batched protocol and onset (rows shared among threads) give, bit for bit, what
+    they give one parameter set at a time; each row takes its own stop times."""
+    from calib.laws import Dimensionless
     from calib.simulation import threads
-    from calib.simulation.protocols import stop_start_peaks_batch
+    from calib.simulation.protocols import (
+        stop_start_onset_batch,
+        stop_start_onset_dimensionless,
+        stop_start_peaks_batch,
+    )
 
     rng = np.random.default_rng(11)
     n = 9
-    tau, alpha = 10 ** rng.uniform(-1.0, 1.5, n), 10 ** rng.uniform(4.5, 7.0, n)
-    rows = []
-    for t_, a_ in zip(tau, alpha, strict=True):
-        params = PAPER_PARAMETERS.replace(tau=t_, alpha=a_)
-        nd, sc = law.dimensionless(params, K), law.scales(params, K)
-        rows.append((nd, V / sc.velocity, rng.uniform(0.5, 200.0, 7) / sc.time))
-    one_at_a_time = np.array([stop_start_branches(law, nd, v, t)[0] for nd, v, t in rows])
+    tau, alpha = 10 ** rng.uniform(-1.0, 1.0, n), 10 ** rng.uniform(0.3, 1.5, n)
+    drive = 10 ** rng.uniform(-2.0, -0.5, n)
+    stops = 10 ** rng.uniform(-1.0, 2.0, (n, 7))
+    nds = [Dimensionless(t, a, mass, float(law.exponent)) for t, a in zip(tau, alpha, strict=True)]
+    one_at_a_time = np.array(
+        [stop_start_branches(law, nd, v, t)[0] for nd, v, t in zip(nds, drive, stops, strict=True)]
+    )
+    onsets = [stop_start_onset_dimensionless(law, nd, v) for nd, v in zip(nds, drive, strict=True)]
     before = threads._threads
     try:
         threads.set_threads(n_threads)
-        batch = stop_start_peaks_batch(
-            law,
-            [r[0].tau for r in rows],
-            [r[0].alpha for r in rows],
-            [r[1] for r in rows],
-            np.array([r[2] for r in rows]),
-            rtol=1e-9,
-        )
+        m = np.full(n, mass)
+        batch = stop_start_peaks_batch(law, tau, alpha, drive, stops, rtol=1e-9, mass=m)
+        batch_onsets = stop_start_onset_batch(law, tau, alpha, drive, mass=m)
     finally:
         threads.set_threads(before)
     assert np.array_equal(batch, one_at_a_time)
+    assert np.array_equal(batch_onsets, onsets)
+    assert np.isfinite(batch_onsets).any()  # some of these films stick
 
 
 def test_threads_setting_is_checked():
