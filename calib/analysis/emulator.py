@@ -164,32 +164,34 @@ class VcUpEmulator:
 
         NaN where there is no Hopf point (s <= 1).
         """
-        from calib.analysis.interpolate import bspline2d
+        from calib.analysis.interpolate import emulator_lookup
 
-        law = self.law
         tau = np.asarray(tau, float)
-        alpha = np.asarray(alpha, float)
-        s = law.hopf_coordinate(tau, alpha)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            x = np.log10(tau)
-            y = np.log10(s - 1.0)
-        x0, x1 = self.log_tau[0], self.log_tau[-1]
-        y0, y1 = self.log_s1[0], self.log_s1[-1]
+        s = np.asarray(self.law.hopf_coordinate(tau, np.asarray(alpha, float)), float)
+        shape = np.broadcast(tau, s).shape
         # below the grid in s (within ~0.1 % of k_max) the loop closes: h falls towards 0
         # as s -> 1 in every column, and is at most ~4e-4 on the grid's lower edge (the
         # largest value there, at tau~ = 1e-6); its edge value is used, a bound well
         # under the noise of any V_c measurement (direct simulation there crawls: V~_H
         # tends to 0 and the fast method's orbits become very long)
-        inside = (x >= x0) & (x <= x1) & (y <= y1)
-        i = (np.clip(np.nan_to_num(x, nan=x0), x0, x1) - x0) / (self.log_tau[1] - x0)
-        j = (np.clip(np.nan_to_num(y, nan=y0), y0, y1) - y0) / (self.log_s1[1] - y0)
-        h = bspline2d(self.coefficients, i.ravel(), j.ravel()).reshape(i.shape)
-        h = np.where(s > 1.0, np.maximum(h, 0.0), np.nan)
-        if self.cell_error is not None:
-            ci = np.clip(np.floor(i).astype(int), 0, self.cell_error.shape[0] - 1)
-            cj = np.clip(np.floor(j).astype(int), 0, self.cell_error.shape[1] - 1)
-            inside = inside & (self.cell_error[ci, cj] <= TRUSTED_ERROR)
-        return h, inside
+        axes = (
+            float(self.log_tau[0]),
+            float(self.log_tau[-1]),
+            float(self.log_tau[1] - self.log_tau[0]),
+            float(self.log_s1[0]),
+            float(self.log_s1[-1]),
+            float(self.log_s1[1] - self.log_s1[0]),
+        )
+        cells = np.zeros((0, 0)) if self.cell_error is None else self.cell_error
+        h, inside = emulator_lookup(
+            self.coefficients,
+            np.ascontiguousarray(cells, dtype=float),
+            axes,
+            np.ascontiguousarray(np.broadcast_to(tau, shape), dtype=float).ravel(),
+            np.ascontiguousarray(np.broadcast_to(s, shape), dtype=float).ravel(),
+            TRUSTED_ERROR,
+        )
+        return h.reshape(shape), inside.reshape(shape)
 
     def critical_velocity_up(self, tau, alpha):
         """V~_c(up) = V~_H (1 + h) (vectorised); NaN where there is no Hopf point."""

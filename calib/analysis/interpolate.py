@@ -18,6 +18,37 @@ def _mirror(index, n):
     return period - index if index >= n else index
 
 
+@njit(cache=True, inline="always")
+def _bspline_at(coefficients, x, y):
+    nx, ny = coefficients.shape
+    ix, iy = math.floor(x), math.floor(y)
+    tx, ty = x - ix, y - iy
+    tx2, ty2 = tx * tx, ty * ty
+    tx3, ty3 = tx2 * tx, ty2 * ty
+    wx = (
+        (1.0 - 3.0 * tx + 3.0 * tx2 - tx3) / 6.0,
+        (3.0 * tx3 - 6.0 * tx2 + 4.0) / 6.0,
+        (-3.0 * tx3 + 3.0 * tx2 + 3.0 * tx + 1.0) / 6.0,
+        tx3 / 6.0,
+    )
+    wy = (
+        (1.0 - 3.0 * ty + 3.0 * ty2 - ty3) / 6.0,
+        (3.0 * ty3 - 6.0 * ty2 + 4.0) / 6.0,
+        (-3.0 * ty3 + 3.0 * ty2 + 3.0 * ty + 1.0) / 6.0,
+        ty3 / 6.0,
+    )
+    inner = ix >= 1 and ix + 2 < nx and iy >= 1 and iy + 2 < ny
+    total = 0.0
+    for a in range(4):
+        row = ix - 1 + a if inner else _mirror(ix - 1 + a, nx)
+        acc = 0.0
+        for b in range(4):
+            col = iy - 1 + b if inner else _mirror(iy - 1 + b, ny)
+            acc += wy[b] * coefficients[row, col]
+        total += wx[a] * acc
+    return total
+
+
 @njit(cache=True)
 def bspline2d(coefficients, i, j):
     """Cubic B-spline interpolation at fractional grid indices (i, j), vectorised.
@@ -26,37 +57,50 @@ def bspline2d(coefficients, i, j):
     'mirror'); the result equals :func:`scipy.ndimage.map_coordinates` with
     ``prefilter=False`` (tested), at a fraction of its cost.
     """
-    nx, ny = coefficients.shape
     out = np.empty(i.size)
     for k in range(i.size):
-        x, y = i[k], j[k]
-        ix, iy = math.floor(x), math.floor(y)
-        tx, ty = x - ix, y - iy
-        tx2, ty2 = tx * tx, ty * ty
-        tx3, ty3 = tx2 * tx, ty2 * ty
-        wx = (
-            (1.0 - 3.0 * tx + 3.0 * tx2 - tx3) / 6.0,
-            (3.0 * tx3 - 6.0 * tx2 + 4.0) / 6.0,
-            (-3.0 * tx3 + 3.0 * tx2 + 3.0 * tx + 1.0) / 6.0,
-            tx3 / 6.0,
-        )
-        wy = (
-            (1.0 - 3.0 * ty + 3.0 * ty2 - ty3) / 6.0,
-            (3.0 * ty3 - 6.0 * ty2 + 4.0) / 6.0,
-            (-3.0 * ty3 + 3.0 * ty2 + 3.0 * ty + 1.0) / 6.0,
-            ty3 / 6.0,
-        )
-        inner = ix >= 1 and ix + 2 < nx and iy >= 1 and iy + 2 < ny
-        total = 0.0
-        for a in range(4):
-            row = ix - 1 + a if inner else _mirror(ix - 1 + a, nx)
-            acc = 0.0
-            for b in range(4):
-                col = iy - 1 + b if inner else _mirror(iy - 1 + b, ny)
-                acc += wy[b] * coefficients[row, col]
-            total += wx[a] * acc
-        out[k] = total
+        out[k] = _bspline_at(coefficients, i[k], j[k])
     return out
+
+
+@njit(cache=True, inline="always")
+def _grid_index(v, lo, hi, step):
+    """Fractional index of v on a regular axis, v clipped to [lo, hi] (NaN -> lo)."""
+    if not v >= lo:  # also NaN
+        v = lo
+    elif v > hi:
+        v = hi
+    return (v - lo) / step
+
+
+@njit(cache=True)
+def emulator_lookup(coefficients, cell_error, axes, tau, s, trusted):
+    """The V_c(up) emulator's (h, inside) at dimensionless tau~ and Hopf coordinate s
+    (:meth:`calib.analysis.emulator.VcUpEmulator.relative_width`), in one pass.
+
+    ``axes`` = (x0, x1, dx, y0, y1, dy) of the grid in x = log10 tau~, y = log10(s - 1);
+    h = the spline at the clipped point, max(h, 0), NaN where s <= 1 (no Hopf point);
+    inside = x within its axis, y at most its top (below the grid in s the edge value
+    stands) and, if ``cell_error`` has cells, the cell's measured error <= ``trusted``.
+    """
+    x0, x1, dx, y0, y1, dy = axes
+    n = tau.size
+    h = np.empty(n)
+    inside = np.empty(n, dtype=np.bool_)
+    check = cell_error.size > 0
+    for k in range(n):
+        x = math.log10(tau[k]) if tau[k] > 0.0 else math.nan
+        d = s[k] - 1.0
+        y = math.log10(d) if d > 0.0 else (-math.inf if d == 0.0 else math.nan)
+        inside[k] = x >= x0 and x <= x1 and y <= y1
+        i = _grid_index(x, x0, x1, dx)
+        j = _grid_index(y, y0, y1, dy)
+        h[k] = max(_bspline_at(coefficients, i, j), 0.0) if s[k] > 1.0 else math.nan
+        if check:
+            ci = min(max(math.floor(i), 0), cell_error.shape[0] - 1)
+            cj = min(max(math.floor(j), 0), cell_error.shape[1] - 1)
+            inside[k] = inside[k] and cell_error[ci, cj] <= trusted
+    return h, inside
 
 
 @njit(cache=True, inline="always")
