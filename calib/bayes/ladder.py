@@ -549,8 +549,8 @@ class _Checkpoint:
             state.previous_tau,
             state.tau_at,
             state.budget,
+            self.rng_words,
         )
-        self.store.write_rng(self.rng_words)
         self.saved = state.chain.n
 
 
@@ -879,10 +879,20 @@ class _Store:
         self.saved = 0
 
     def exists(self) -> bool:
+        """Whether the group holds a checkpoint to resume from: one written through at
+        least once (a run stopped before its first check leaves only the prior draws,
+        and starts again)."""
         if not self.path.exists():
             return False
         with h5py.File(self.path, "r") as f:
-            return self.group in f and f[self.group].attrs.get("format") == _FORMAT
+            if self.group not in f:
+                return False
+            g = f[self.group]
+            return (
+                g.attrs.get("format") == _FORMAT
+                and int(g.attrs.get("iteration", -1)) >= 0
+                and "rng_state" in g
+            )
 
     def create(self, betas, nwalkers, ndim, prior_draws, prior_log_like):
         n_rungs = len(betas) - 1
@@ -913,8 +923,20 @@ class _Store:
         self.saved = 0
 
     def append(
-        self, chain, start, accepted, tried, taken, converged_at, previous_tau, tau_at, budget
+        self,
+        chain,
+        start,
+        accepted,
+        tried,
+        taken,
+        converged_at,
+        previous_tau,
+        tau_at,
+        budget,
+        rng_words,
     ):
+        """Rows ``start:`` of the chain and the sampler's state; the iteration attribute
+        is written last, so that it only ever names a checkpoint written through."""
         stop = chain.n
         with h5py.File(self.path, "a") as f:
             g = f[self.group]
@@ -932,6 +954,7 @@ class _Store:
                 ("previous_tau", previous_tau),
                 ("tau_at", tau_at),
                 ("budget", budget),
+                ("rng_state", rng_words),
             ):
                 if name in g:
                     g[name][...] = data
@@ -939,14 +962,6 @@ class _Store:
                     g[name] = data
             g.attrs["iteration"] = stop - 1
         self.saved = stop
-
-    def write_rng(self, words):
-        with h5py.File(self.path, "a") as f:
-            g = f[self.group]
-            if "rng_state" in g:
-                g["rng_state"][...] = words
-            else:
-                g["rng_state"] = words
 
     def load(self, betas, nwalkers, ndim) -> dict:
         with h5py.File(self.path, "r") as f:

@@ -161,6 +161,34 @@ def test_resume_continues_an_interrupted_ladder(tmp_path):
         )
 
 
+def test_a_ladder_killed_before_its_first_check_starts_again_on_resume(tmp_path):
+    """Killed (no clean-up runs) before anything but the prior draws was stored --
+    measured: Ctrl-C in the first seconds of a fit's ladder on parallel workers, after
+    which --resume died on the missing generator state: resuming starts afresh, as the
+    same run from the start would."""
+    from calib.bayes.ladder import _Store
+
+    path = tmp_path / "ladder.h5"
+    kwargs = dict(max_steps=300, min_steps=300, check_every=100, vectorize=True)
+    draws = PRIOR.sample(np.random.default_rng(0), 8)
+    store = _Store(path, "evidence/ladder")  # what a killed run leaves: the group, created
+    store.create(BETAS, 32, PRIOR.ndim, draws, gaussian_loglike(draws))
+    assert not store.exists()
+    resumed = sample_ladder(
+        gaussian_loglike,
+        PRIOR,
+        BETAS,
+        rng=np.random.default_rng(6),
+        backend_path=path,
+        resume=True,
+        **kwargs,
+    )
+    fresh = sample_ladder(gaussian_loglike, PRIOR, BETAS, rng=np.random.default_rng(6), **kwargs)
+    for a, b in zip(resumed.rungs, fresh.rungs, strict=True):
+        np.testing.assert_array_equal(a.samples, b.samples)
+    assert store.exists()  # written through now
+
+
 def test_error_budget_stops_rungs_sooner_and_is_reported():
     """A rung converges for the evidence once its share of the Monte Carlo error of ln Z is
     below the budget: a larger budget stops the ladder sooner, on the same chain, and
