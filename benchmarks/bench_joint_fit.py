@@ -8,10 +8,12 @@ Two figures, each measured in this run:
   the surrogate's largest error at random sets of the posterior region and random stop
   times (half of them within 5 % of each set's onset) in the note;
 * the whole job (both laws: estimators, surrogates, posteriors, evidence ladder, nested
-  sampling, report) against the issue's budget of 45 s, with the time of each stage (from
-  the job's progress log, :class:`benchmarks.common.StageClock`) and the machine's load
-  in the note. ``--quick`` caps the samplers at 2000 steps (then
-  the evidence need not converge: the time is for the stages, not the answer).
+  sampling, report) against the issue's budget of 45 s, as ``calib fit`` runs it (the
+  laws side by side, ``--workers auto``) and in one process (``--workers 1``), with the
+  time of each stage of the latter (from the job's progress log,
+  :class:`benchmarks.common.StageClock`) and the machine's load in the note.
+  ``--quick`` caps the samplers at 2000 steps (then the evidence need not converge: the
+  time is for the stages, not the answer).
 """
 
 from __future__ import annotations
@@ -70,28 +72,43 @@ def _surrogate_ratio() -> Ratio:
     )
 
 
-def _fit_breakdown(quick: bool) -> Ratio:
+def _fit_breakdown(quick: bool) -> list[Ratio]:
+    """The job as ``calib fit`` runs it (``--workers auto``: the laws side by side), and
+    with ``--workers 1``, whose stages the log shows one after the other."""
+    from calib.bayes.parallel import available_cpus
     from calib.fitting import FitSettings
     from calib.jobs import fit_and_report
 
-    out = Path(tempfile.mkdtemp(prefix="calib-bench-"))
-    load = load_note()
-    try:
-        settings = FitSettings(max_steps=2000 if quick else 20_000)
-        with StageClock(FIT_STAGES, first="loading, observables") as clock:
-            fit_and_report(FILES, settings, out_dir=out)
-    finally:
-        shutil.rmtree(out, ignore_errors=True)
-    return Ratio(
-        name="calib fit data/hexadecane.csv data/hexadecane_stopstart.csv (both laws, report)",
-        baseline=f"the {BUDGET:g} s budget of issue 13",
-        baseline_seconds=BUDGET,
-        candidate="the whole run" + (" (quick: step cap 2000)" if quick else ""),
-        candidate_seconds=clock.total,
-        target=1.0,
-        note=f"where the time goes: {clock.breakdown()}; {load} at the start",
-    )
+    ratios = []
+    for workers in ("auto", None):
+        out = Path(tempfile.mkdtemp(prefix="calib-bench-"))
+        load = load_note()
+        try:
+            settings = FitSettings(max_steps=2000 if quick else 20_000, workers=workers)
+            with StageClock(FIT_STAGES, first="loading, observables") as clock:
+                fit_and_report(FILES, settings, out_dir=out)
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        if workers == "auto":
+            how = f"the default (--workers auto, {available_cpus()} CPUs: the laws side by side)"
+            note = f"{load} at the start"
+        else:
+            how = "--workers 1 (everything in one process)"
+            note = f"where the time goes: {clock.breakdown()}; {load} at the start"
+        ratios.append(
+            Ratio(
+                name="calib fit data/hexadecane.csv data/hexadecane_stopstart.csv (both laws, "
+                f"report), {how}",
+                baseline=f"the {BUDGET:g} s budget of issue 13",
+                baseline_seconds=BUDGET,
+                candidate="the whole run" + (" (quick: step cap 2000)" if quick else ""),
+                candidate_seconds=clock.total,
+                target=1.0,
+                note=note,
+            )
+        )
+    return ratios
 
 
 def run(quick: bool = False) -> list[Ratio]:
-    return [_surrogate_ratio(), _fit_breakdown(quick)]
+    return [_surrogate_ratio(), *_fit_breakdown(quick)]

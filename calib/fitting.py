@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from functools import partial
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -94,9 +94,10 @@ class FitSettings(BaseModel):
         Thermodynamic-integration ladder beta_i = (i/(K-1))^exponent.
     seed : int
         Seed of every random draw (numpy Generator).
-    workers : int or None; scheduler : str or None
-        Local processes (laws in parallel; expensive likelihoods split by walkers) /
-        dask scheduler address ('local' for a LocalCluster).
+    workers : int, "auto" or None; scheduler : str or None
+        Local processes (laws in parallel; expensive likelihoods split by walkers;
+        ``"auto"``: one per law up to the CPUs available, :func:`resolve_workers`;
+        None: serial) / dask scheduler address ('local' for a LocalCluster).
     resume : bool
         Continue an interrupted run from its HDF5 chains.
     posterior : bool
@@ -135,7 +136,7 @@ class FitSettings(BaseModel):
     temperatures: int = Field(20, ge=2)
     exponent: float = Field(5.0, gt=0)
     seed: int = 1
-    workers: int | None = Field(None, ge=1)
+    workers: Annotated[int, Field(ge=1)] | Literal["auto"] | None = None
     scheduler: str | None = None
     resume: bool = False
     posterior: bool = True
@@ -489,7 +490,7 @@ def fit(
     run.files = _file_records(experiment, out)
     run.save()
     problems = _problems(run, data)
-    with _fft_workers(settings.workers):
+    with _fft_workers(resolve_workers(settings, len(run.laws))):
         if any(o.name != "stop_start" or o.has_closed_form for o in data.observables):
             _estimate(run, data, problems)
             run.save()
@@ -1346,13 +1347,16 @@ def _run_task(task: _LawTask, progress=None, pool=None) -> _Outcome:
 def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> None:
     """Posteriors and evidence of every law, then the Bayes factor of every pair.
 
-    With ``--workers N`` (or a dask scheduler) and several laws, the laws run side by
-    side, one per worker: each is a whole job (tens of seconds), so the overhead of a
-    process is nothing beside it. With one law, the ensemble's walkers are split over
-    the workers only when one likelihood call is expensive (a simulated observable);
-    an emulated likelihood costs microseconds, less than sending walkers to a process.
+    With ``--workers N`` (or ``auto``, or a dask scheduler) and several laws, the laws
+    run side by side, one per worker: each is a whole job (tens of seconds), so the
+    overhead of a process is nothing beside it. Each law's result is saved as soon as
+    it is in, whatever the order they finish in; the workers' progress comes back to
+    ``progress``. With one law, the ensemble's walkers are split over the workers only
+    when one likelihood call is expensive (a simulated observable); an emulated
+    likelihood costs microseconds, less than sending walkers to a process.
     """
     from calib.bayes import bayes_factor, make_pool
+    from calib.bayes.parallel import ProgressRelay
 
     rng = np.random.default_rng(run.settings.seed)
     tasks = []
@@ -1360,30 +1364,59 @@ def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> No
         est = run.estimates.get(key)
         fit = est["simulation"] if est is not None else None
         tasks.append(_LawTask(key, problem, fit, run.settings, child, run.out))
-    with make_pool(run.settings.workers, run.settings.scheduler) as pool:
+    workers = resolve_workers(run.settings, len(tasks))
+    with make_pool(workers, run.settings.scheduler) as pool:
         size = getattr(pool, "size", 1)
         if size > 1 and len(tasks) > 1:
             log.info("%d laws in parallel on %d workers", len(tasks), size)
-            outcomes = pool.map(_run_task, tasks)
+            remote = run.settings.scheduler not in (None, "local")
+            before = _Collected.of(run)
+            done: dict[int, _Outcome] = {}
+            with ProgressRelay(progress, remote=remote) as relay:
+                jobs = [(i, task, relay.callback) for i, task in enumerate(tasks)]
+                for i, outcome in pool.imap_unordered(_run_indexed, jobs):
+                    done[i] = outcome
+                    _collect(run, tasks[i].key, outcome)  # saved (and warned) at once
+                    run.save()
+            # the same results in the laws' order, whatever order they finished in
+            before.restore(run)
+            for i in sorted(done):
+                _collect(run, tasks[i].key, done[i], quiet=True)
         else:
-            outcomes = []
             for task in tasks:
                 task = task.prepare()
                 walker_pool = pool if size > 1 and _expensive(task) else None
-                outcomes.append(_run_task(task, progress, walker_pool))
-                _collect(run, task.key, outcomes[-1])
+                _collect(run, task.key, _run_task(task, progress, walker_pool))
                 run.save()
-    evidences = {}
-    for task, outcome in zip(tasks, outcomes, strict=True):
-        if task.key not in run.models:
-            _collect(run, task.key, outcome)
-        evidences[task.key] = (outcome.model.log_evidence, outcome.model.log_evidence_err)
+    evidences = {
+        t.key: (run.models[t.key].log_evidence, run.models[t.key].log_evidence_err) for t in tasks
+    }
     keys = list(evidences)
     for a, b in itertools.combinations(keys, 2):
         bf = bayes_factor(evidences[b], evidences[a], name_a=b, name_b=a)
         run.bayes_factors[bayes_factor_key(b, a)] = BayesFactorRecord(
             bf.log_bayes_factor, bf.error, bf.wording, bf.favoured
         )
+
+
+def resolve_workers(settings: FitSettings, n_laws: int) -> int | None:
+    """Worker processes for the Bayesian stage: ``settings.workers``, where ``"auto"`` is
+    one per law up to the CPUs this process may use (serial for one law: its walkers
+    are split only when asked for explicitly)."""
+    from calib.bayes.parallel import available_cpus
+
+    if settings.workers != "auto":
+        return settings.workers
+    if settings.scheduler not in (None, "local"):  # a running cluster's own workers
+        return None
+    n = min(available_cpus(), n_laws)
+    return n if n > 1 else None
+
+
+def _run_indexed(job) -> tuple[int, _Outcome]:
+    """(index, outcome) of one law's task on a worker, its progress relayed."""
+    i, task, progress = job
+    return i, _run_task(task, progress)
 
 
 #: a likelihood call slower than this (s, for a whole ensemble) is split over workers
@@ -1402,7 +1435,9 @@ def _expensive(task: _LawTask) -> bool:
     return time.perf_counter() - t0 > EXPENSIVE_CALL
 
 
-def _collect(run: _Run, key: str, outcome: _Outcome) -> None:
+def _collect(run: _Run, key: str, outcome: _Outcome, quiet: bool = False) -> None:
+    """One law's outcome into the run; its warnings are issued (``quiet``: only recorded,
+    for outcomes warned about before)."""
     run.models[key] = outcome.model
     run.samples[key] = outcome.samples
     run.predictive |= outcome.predictive
@@ -1411,7 +1446,38 @@ def _collect(run: _Run, key: str, outcome: _Outcome) -> None:
         run.records.setdefault(i, dict(shared))
         run.records[i] |= {f"{key} {k}": v for k, v in cols.items() if k not in shared}
     for w in outcome.warnings:
-        run.warn(w)
+        if not quiet:
+            run.warn(w)
+        elif w not in run.warnings:
+            run.warnings.append(w)
+
+
+@dataclass(frozen=True)
+class _Collected:
+    """What the Bayesian stage adds to a run, as it was before (to collect again)."""
+
+    models: dict
+    samples: dict
+    predictive: dict
+    records: dict
+    warnings: list
+
+    @classmethod
+    def of(cls, run: _Run) -> _Collected:
+        return cls(
+            dict(run.models),
+            dict(run.samples),
+            dict(run.predictive),
+            {i: dict(c) for i, c in run.records.items()},
+            list(run.warnings),
+        )
+
+    def restore(self, run: _Run) -> None:
+        run.models = dict(self.models)
+        run.samples = dict(self.samples)
+        run.predictive = dict(self.predictive)
+        run.records = {i: dict(c) for i, c in self.records.items()}
+        run.warnings = list(self.warnings)
 
 
 @dataclass

@@ -24,7 +24,7 @@ import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -101,8 +101,9 @@ class SamplerTable(_Table):
     max_steps: int = Field(default_factory=lambda: _fit_default("max_steps"), ge=2)
     n_tau: float = Field(default_factory=lambda: _fit_default("n_tau"), gt=0)
     seed: int = Field(default_factory=lambda: _fit_default("seed"), ge=0)
-    # TOML has no null: 0 workers and an empty scheduler mean "none" (serial, no dask)
-    workers: int = Field(0, ge=0)
+    # TOML has no null: 0 workers and an empty scheduler mean "none" (serial, no dask);
+    # "auto": one worker per law, up to the CPUs available (calib.fitting.resolve_workers)
+    workers: Annotated[int, Field(ge=0)] | Literal["auto"] = 0
     scheduler: str = ""
     progress: bool = True
 

@@ -11,16 +11,44 @@ other processes costs more than it saves; parallelise over models or runs then.
 
 A worker runs calib's compiled batch loops on one thread
 (:func:`calib.simulation.threads.set_threads`): the workers fill the machine already.
+A local worker ignores Ctrl-C (the parent stops the pool) and, on Linux, dies with its
+parent: a run killed with ``kill -9`` leaves no worker behind that would go on writing
+its checkpoints while ``--resume`` starts again. ``imap_unordered`` yields results as
+jobs finish, so that each can be saved at once; :class:`ProgressRelay` brings the
+workers' progress events back to the parent's callback.
 """
 
 from __future__ import annotations
 
+import contextlib
+import math
 import multiprocessing
-from collections.abc import Callable, Iterable
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
 
 from calib.errors import InputError
 
-__all__ = ["DaskPool", "ProcessPool", "SerialPool", "make_pool"]
+__all__ = [
+    "DaskPool",
+    "ProcessPool",
+    "ProgressRelay",
+    "SerialPool",
+    "available_cpus",
+    "make_pool",
+]
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
 
 
 class SerialPool:
@@ -30,6 +58,10 @@ class SerialPool:
 
     def map(self, func: Callable, iterable: Iterable) -> list:
         return list(map(func, iterable))
+
+    def imap_unordered(self, func: Callable, iterable: Iterable) -> Iterator:
+        """``func`` of each item, yielded as each finishes (here: in order)."""
+        return map(func, iterable)
 
     def close(self) -> None:
         pass
@@ -45,6 +77,31 @@ def _one_thread() -> None:
     from calib.simulation.threads import set_threads
 
     set_threads(1)
+
+
+#: prctl(2) option: the signal this process receives when its parent dies
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent: int) -> None:
+    """On Linux, have the kernel terminate this worker when its parent dies."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # pragma: no cover - no prctl in this libc
+        return
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+
+def _local_worker(parent: int) -> None:
+    """Initializer of a local worker process (module docstring)."""
+    _one_thread()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
 
 
 class _OnOneThread:
@@ -63,10 +120,15 @@ class ProcessPool(SerialPool):
 
     def __init__(self, workers: int):
         self.size = int(workers)
-        self._pool = multiprocessing.get_context().Pool(self.size, initializer=_one_thread)
+        self._pool = multiprocessing.get_context().Pool(
+            self.size, initializer=_local_worker, initargs=(os.getpid(),)
+        )
 
     def map(self, func, iterable):
         return self._pool.map(func, list(iterable))
+
+    def imap_unordered(self, func, iterable):
+        return self._pool.imap_unordered(func, list(iterable))
 
     def close(self):
         self._pool.terminate()
@@ -118,6 +180,13 @@ class DaskPool(SerialPool):
         futures = self._client.map(self._wrap(func), list(iterable), pure=False)
         return self._client.gather(futures)
 
+    def imap_unordered(self, func, iterable):
+        from dask.distributed import as_completed
+
+        futures = self._client.map(self._wrap(func), list(iterable), pure=False)
+        for future in as_completed(futures):
+            yield future.result()
+
     def close(self):
         self._client.close()
         if self._cluster is not None:
@@ -159,3 +228,68 @@ def make_pool(
     if workers is None or workers == 1:
         return SerialPool()
     return ProcessPool(workers)
+
+
+class _QueueProgress:
+    """A picklable progress callback that sends (label, done, total) to a queue, at most
+    every ``interval`` seconds per label (and always the last event of a stage)."""
+
+    def __init__(self, events, interval: float = 0.2):
+        self.events = events
+        self.interval = interval
+        self._sent: dict[str, float] = {}
+
+    def __call__(self, label: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        if done < total and now - self._sent.get(label, -math.inf) < self.interval:
+            return
+        self._sent[label] = now
+        # the parent gone: nothing to show
+        with contextlib.suppress(OSError, EOFError, BrokenPipeError):
+            self.events.put((label, done, total))
+
+
+class ProgressRelay:
+    """The workers' progress events, relayed to ``progress`` in this process.
+
+    Use as a context manager; :attr:`callback` is what to hand to each job (None when
+    ``progress`` is None or ``remote``: a remote cluster's workers cannot reach this
+    process's queue).
+    """
+
+    def __init__(self, progress: Callable | None, remote: bool = False):
+        self.progress = progress
+        self.callback = None
+        self._manager = None
+        self._thread = None
+        if progress is None or remote:
+            return
+        self._manager = multiprocessing.get_context().Manager()
+        self._events = self._manager.Queue()
+        self.callback = _QueueProgress(self._events)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._relay, daemon=True)
+        self._thread.start()
+
+    def _relay(self) -> None:
+        while True:
+            stopping = self._stop.is_set()  # then drain what is queued, and stop
+            try:
+                label, done, total = self._events.get(timeout=0.1)
+            except queue.Empty:
+                if stopping:
+                    return
+                continue
+            except (OSError, EOFError, BrokenPipeError):
+                return
+            self.progress(label, done, total)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+        if self._manager is not None:
+            self._manager.shutdown()

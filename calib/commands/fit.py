@@ -93,9 +93,13 @@ def _add_execution_options(parser: argparse.ArgumentParser) -> None:
     """Where the work runs, whether the posterior stage runs, resuming, progress output."""
     parser.add_argument(
         "--workers",
-        type=int,
-        default=None,
-        help="local processes: laws run in parallel, expensive likelihoods split by walkers",
+        type=_workers,
+        default="auto",
+        metavar="N|auto",
+        help="local processes for the posteriors: the laws run side by side (with one "
+        "law, an expensive likelihood is split by walkers). 'auto' (default): one per "
+        "law, up to the CPUs available; 1: all in this process. Results do not depend "
+        "on it",
     )
     parser.add_argument(
         "--scheduler", default=None, help="dask scheduler address, or 'local' for a LocalCluster"
@@ -105,6 +109,21 @@ def _add_execution_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue interrupted chains")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _workers(text: str) -> int | str:
+    """--workers N (N >= 1) or 'auto'."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number >= 1 or 'auto', got {text!r}"
+        ) from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1 or 'auto', got {value}")
+    return value
 
 
 def _add_parameter_options(parser: argparse.ArgumentParser) -> None:

@@ -424,21 +424,40 @@ def parse_columns_option(values) -> dict | None:
 
 
 class _Bars:
-    """A progress callback that draws one tqdm bar per label on a terminal."""
+    """A progress callback that draws one tqdm bar per label on a terminal.
+
+    Several labels may advance at once (laws on parallel workers): a bar closes when it
+    is complete, or when a new label starts and it has not moved for :attr:`STALE`
+    seconds (a stage that stopped early, e.g. a converged sampler).
+    """
+
+    STALE = 1.0
 
     def __init__(self):
         self.bars = {}
+        self.moved = {}
 
     def __call__(self, label: str, done: int, total: int) -> None:
+        import time
+
         from tqdm.auto import tqdm
 
+        now = time.monotonic()
         bar = self.bars.get(label)
         if bar is None:
-            for other in self.bars.values():
-                other.close()
-            self.bars = {label: tqdm(total=total, initial=done, desc=label, leave=False)}
-            return
-        bar.update(done - bar.n)
+            for other in [k for k, t in self.moved.items() if now - t > self.STALE]:
+                self._close(other)
+            bar = tqdm(total=total, initial=done, desc=label, leave=False, position=len(self.bars))
+            self.bars[label] = bar
+        else:
+            bar.update(done - bar.n)
+        self.moved[label] = now
+        if done >= total:
+            self._close(label)
+
+    def _close(self, label: str) -> None:
+        self.bars.pop(label).close()
+        self.moved.pop(label, None)
 
     def close(self) -> None:
         for bar in self.bars.values():

@@ -1,4 +1,5 @@
-"""--workers and --scheduler change where the work runs, never the results.
+"""--workers and --scheduler change where the work runs, never the results (the default,
+--workers auto, runs the two laws side by side on a machine with two CPUs).
 
 The laws run side by side (one per worker); every diagnostic is computed from the
 chains in the parent process, so nothing is lost in a worker (the emulator's off-table
@@ -26,11 +27,13 @@ def _fit(out: Path, *extra: str) -> FitResult:
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory):
     out = tmp_path_factory.mktemp("serial")
-    return out, _fit(out)
+    return out, _fit(out, "--workers", "1")
 
 
 @pytest.mark.parametrize(
-    "where", [("--workers", "2"), ("--scheduler", "local")], ids=["workers", "dask-local"]
+    "where",
+    [("--workers", "2"), ("--scheduler", "local"), ()],
+    ids=["workers", "dask-local", "default-auto"],
 )
 def test_parallel_runs_give_the_serial_samples_and_diagnostics(serial, tmp_path, where):
     serial_out, serial_result = serial
@@ -48,3 +51,8 @@ def test_parallel_runs_give_the_serial_samples_and_diagnostics(serial, tmp_path,
         assert sm.diagnostics.extra["convergence"] == pm.diagnostics.extra["convergence"]
         assert sm.converged == pm.converged
     assert serial_result.bayes_factors == result.bayes_factors
+    assert serial_result.warnings == result.warnings
+    # in the laws' order, whichever finished first
+    assert list(serial_result.models) == list(result.models)
+    predictive = [d / "predictive.csv" for d in (serial_out, tmp_path)]
+    assert predictive[0].read_bytes() == predictive[1].read_bytes()

@@ -98,3 +98,24 @@ def test_fix_takes_the_noise_models_parameters_as_the_fit_does():
     assert fixed == pytest.approx({"sigma_mu": 5e-4, "phi": 0.5, "trend": 2000.0})
     with pytest.raises(InputError, match=r"not a parameter of aging or of a noise model"):
         parse_fixed(["bogus=1"], ["aging"])
+
+
+@pytest.mark.parametrize("bad", ["0", "-2", "two", "1.5"])
+def test_fit_workers_takes_a_whole_number_or_auto(capsys, bad):
+    with pytest.raises(SystemExit) as exc:
+        main(["fit", "data/hexadecane.csv", "--workers", bad])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--workers" in err and "whole number >= 1 or 'auto'" in err
+
+
+def test_fit_workers_default_is_auto():
+    import argparse
+
+    from calib.commands import fit
+
+    parser = argparse.ArgumentParser()
+    fit.add_arguments(parser)
+    assert parser.parse_args(["x.csv"]).workers == "auto"
+    assert parser.parse_args(["x.csv", "--workers", "AUTO"]).workers == "auto"
+    assert parser.parse_args(["x.csv", "--workers", "3"]).workers == 3

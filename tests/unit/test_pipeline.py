@@ -345,3 +345,12 @@ def test_validation_log_range_design(tmp_path):
     bad = VALIDATION.replace('stiffnesses = ["700 N/m", "3.5 kN/m", "35 kN/m"]', "stiffnesses = 5")
     with pytest.raises(PipelineError, match=r"\[design\] stiffnesses: expected a list"):
         load_pipeline(write(tmp_path, bad))
+
+
+def test_pipeline_workers_auto(tmp_path, data_file):
+    head = 'kind = "fit"\n[data]\nfiles = ["vc.csv"]\n[sampler]\n'
+    path = write(tmp_path, head + 'workers = "auto"\n')
+    assert load_pipeline(path).settings.workers == "auto"
+    bad = write(tmp_path, head + 'workers = "many"\n')
+    with pytest.raises(PipelineError, match="workers"):
+        load_pipeline(bad)
