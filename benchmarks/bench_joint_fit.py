@@ -72,6 +72,42 @@ def _surrogate_ratio() -> Ratio:
     )
 
 
+def _batch_ratio() -> Ratio:
+    """Stop-start predictions by direct simulation (what the fit does where the surrogate's
+    cells are unreliable), one parameter set at a time against one batched call on this
+    process's threads (the result is the same to the bit, tested)."""
+    from calib.bayes.parallel import available_cpus
+    from calib.io import load_file
+    from calib.laws import get_law
+    from calib.observables import StopStartSpikes
+    from calib.observables.stop_start import FAST_RTOL
+
+    law = get_law("I")
+    obs = StopStartSpikes.from_table(load_file(FILES[1]))
+    held = {s.name: s.default for s in law.specs if s.role == "header"}
+    rng = np.random.default_rng(2)
+    n = 200  # random sets over tau 1-30 s, alpha 10^4.5-10^6 (SI), around model I's fit
+    values = held | {"tau": 10 ** rng.uniform(0.0, 1.5, n), "alpha": 10 ** rng.uniform(4.5, 6.0, n)}
+    values = {k: np.broadcast_to(v, (n,)) for k, v in values.items()}
+    rows = np.arange(n)
+
+    def one_at_a_time():
+        for i in rows:
+            obs.simulate(law, {k: float(v[i]) for k, v in values.items()}, FAST_RTOL)
+
+    obs._simulate_batch(law, values, rows[:8], FAST_RTOL)
+    t_batch = best_time(lambda: obs._simulate_batch(law, values, rows, FAST_RTOL), repeat=3)
+    t_single = best_time(one_at_a_time, repeat=3)
+    return Ratio(
+        name=f"stop-start protocol for {n} parameter sets of model I (16 stops)",
+        baseline="one compiled call per set",
+        baseline_seconds=t_single,
+        candidate=f"one batched call, rows on {available_cpus()} CPU threads",
+        candidate_seconds=t_batch,
+        note=f"{1e6 * t_batch / n:.0f} us a set batched; {load_note()}",
+    )
+
+
 def _fit_breakdown(quick: bool) -> list[Ratio]:
     """The job as ``calib fit`` runs it (``--workers auto``: the laws side by side), and
     with ``--workers 1``, whose stages the log shows one after the other."""
@@ -111,4 +147,4 @@ def _fit_breakdown(quick: bool) -> list[Ratio]:
 
 
 def run(quick: bool = False) -> list[Ratio]:
-    return [_surrogate_ratio(), *_fit_breakdown(quick)]
+    return [_surrogate_ratio(), _batch_ratio(), *_fit_breakdown(quick)]
