@@ -536,7 +536,8 @@ def default_out_dir(files) -> Path:
 
 
 class _fft_workers:
-    """Bound scipy.fft's threads by ``--workers`` (one thread by default)."""
+    """Bound scipy.fft's threads in this process by the workers resolved from
+    ``--workers`` (one without workers; each worker process uses one)."""
 
     def __init__(self, workers: int | None):
         import scipy.fft

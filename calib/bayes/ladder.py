@@ -41,6 +41,7 @@ continues an interrupted ladder exactly.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -55,6 +56,8 @@ from calib.bayes.target import LogPosterior, PooledVectorised, check_positive_in
 from calib.bayes.target import evaluate as evaluate_walkers
 from calib.errors import InputError
 from calib.priors import JointPrior
+
+log = logging.getLogger(__name__)
 
 __all__ = ["LadderResult", "burn_in", "sample_ladder"]
 
@@ -879,23 +882,34 @@ class _Store:
         self.saved = 0
 
     def exists(self) -> bool:
-        """Whether the group holds a checkpoint to resume from: one written through at
-        least once (a run stopped before its first check leaves only the prior draws,
-        and starts again)."""
+        """Whether the group holds a checkpoint to resume from: one written through (a
+        run stopped before its first check leaves only the prior draws, one killed in
+        the middle of a write a checkpoint marked unfinished, a file h5py cannot read
+        nothing usable: each starts again)."""
         if not self.path.exists():
             return False
-        with h5py.File(self.path, "r") as f:
-            if self.group not in f:
-                return False
-            g = f[self.group]
-            return (
-                g.attrs.get("format") == _FORMAT
-                and int(g.attrs.get("iteration", -1)) >= 0
-                and "rng_state" in g
-            )
+        try:
+            with h5py.File(self.path, "r") as f:
+                if self.group not in f:
+                    return False
+                g = f[self.group]
+                written = (
+                    g.attrs.get("format") == _FORMAT
+                    and int(g.attrs.get("iteration", -1)) >= 0
+                    and "rng_state" in g
+                )
+        except OSError:
+            written = False
+        if not written:
+            log.warning("%s: the ladder's checkpoint is incomplete; it starts again", self.path)
+        return written
 
     def create(self, betas, nwalkers, ndim, prior_draws, prior_log_like):
         n_rungs = len(betas) - 1
+        try:
+            h5py.File(self.path, "a").close()
+        except OSError:  # a file left unreadable by a kill: it held only this checkpoint
+            self.path.unlink()
         with h5py.File(self.path, "a") as f:
             if self.group in f:
                 del f[self.group]
@@ -935,11 +949,16 @@ class _Store:
         budget,
         rng_words,
     ):
-        """Rows ``start:`` of the chain and the sampler's state; the iteration attribute
-        is written last, so that it only ever names a checkpoint written through."""
+        """Rows ``start:`` of the chain and the sampler's state. Ctrl-C and SIGTERM wait
+        until the write is done; the iteration attribute is -1 while it is under way and
+        set last, so that it only ever names a checkpoint written through (one killed
+        half-way is not resumed, :meth:`exists`)."""
+        from calib.atomic import deferred_signals
+
         stop = chain.n
-        with h5py.File(self.path, "a") as f:
+        with deferred_signals(), h5py.File(self.path, "a") as f:
             g = f[self.group]
+            g.attrs["iteration"] = -1
             for name, data in (
                 ("chain", chain.positions),
                 ("log_likelihood", chain.log_like),

@@ -116,18 +116,17 @@ class _BatchedProposals:
     vectorised ln L call (module docstring).
 
     ``map(func, items)`` recognises dynesty's uniform samplers (inside the bound, or in
-    the unit cube before the first bound) and the ln L and prior transform of the
-    initial live points; anything else is mapped one item at a time, as without a pool.
+    the unit cube before the first bound) and the ln L of the initial live points;
+    anything else (their prior transform, the bootstrap of the bounds) is mapped one
+    item at a time, as without a pool.
     """
 
     def __init__(self, log_likelihood: Callable, transform_rows: Callable, size: int):
         self.log_likelihood = log_likelihood
         self.transform_rows = transform_rows
         self.size = size
-        self.calls = 0  # vectorised calls made
 
     def _rows(self, v: np.ndarray) -> np.ndarray:
-        self.calls += 1
         values = np.asarray(self.log_likelihood(np.atleast_2d(v)), float)
         return np.array([_finite(val, x) for val, x in zip(values, np.atleast_2d(v), strict=True)])
 
@@ -153,7 +152,6 @@ class _BatchedProposals:
         rstates = [get_random_generator(a.rseed) for a in items]
         out: list = [None] * len(items)
         calls = [0] * len(items)
-        tries = [0] * len(items)
         pending = list(range(len(items)))
         while pending:
             us = []
@@ -167,7 +165,6 @@ class _BatchedProposals:
                     u = a.kwargs["bound"].samples(1, rstate=rstates[i]).flatten()
                     if unitcheck(u):
                         break
-                    tries[i] += 1
                 n_cluster = a.kwargs.get("n_cluster", ndim)
                 if n_cluster != ndim:
                     u = np.concatenate((u, rstates[i].uniform(size=ndim - n_cluster)))
@@ -186,7 +183,9 @@ class _BatchedProposals:
                         ncalls=calls[i],
                         evaluation_history=[],
                         tuning_info=None,
-                        proposal_stats={"n_proposals": calls[i] if unit_cube else tries[i]},
+                        # what dynesty's samplers report: their calls in the cube; its
+                        # count of redraws outside the cube, reset at each draw inside, 0
+                        proposal_stats={"n_proposals": calls[i] if unit_cube else 0},
                     )
                 else:
                     still.append(i)

@@ -44,11 +44,10 @@ __all__ = [
 
 
 def available_cpus() -> int:
-    """CPUs this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
+    """CPUs this process may run on (:func:`calib.simulation.threads.available_cpus`)."""
+    from calib.simulation.threads import available_cpus as cpus
+
+    return cpus()
 
 
 class SerialPool:
@@ -74,9 +73,13 @@ class SerialPool:
 
 
 def _one_thread() -> None:
+    """calib's batch loops and scipy.fft on one thread in this worker."""
+    import scipy.fft
+
     from calib.simulation.threads import set_threads
 
     set_threads(1)
+    scipy.fft.set_workers(1).__enter__()  # for the life of the worker
 
 
 #: prctl(2) option: the signal this process receives when its parent dies
@@ -97,9 +100,23 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
+def _unwind(signum, _frame):
+    """SIGTERM in a worker (the pool stopping, or the parent gone): unwind, so that open
+    files are closed (a checkpoint being written finishes first,
+    :func:`calib.atomic.deferred_signals`)."""
+    raise SystemExit(128 + signum)
+
+
 def _local_worker(parent: int) -> None:
     """Initializer of a local worker process (module docstring)."""
     _one_thread()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _unwind)
+    _die_with_parent(parent)
+
+
+def _relay_server(parent: int) -> None:
+    """Initializer of the progress relay's manager process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent)
 
@@ -264,7 +281,10 @@ class ProgressRelay:
         self._thread = None
         if progress is None or remote:
             return
-        self._manager = multiprocessing.get_context().Manager()
+        from multiprocessing.managers import SyncManager
+
+        self._manager = SyncManager(ctx=multiprocessing.get_context())
+        self._manager.start(_relay_server, (os.getpid(),))
         self._events = self._manager.Queue()
         self.callback = _QueueProgress(self._events)
         self._stop = threading.Event()
@@ -272,17 +292,17 @@ class ProgressRelay:
         self._thread.start()
 
     def _relay(self) -> None:
-        while True:
-            stopping = self._stop.is_set()  # then drain what is queued, and stop
+        while not self._stop.is_set():
             try:
                 label, done, total = self._events.get(timeout=0.1)
             except queue.Empty:
-                if stopping:
-                    return
                 continue
             except (OSError, EOFError, BrokenPipeError):
                 return
             self.progress(label, done, total)
+        with contextlib.suppress(queue.Empty, OSError, EOFError, BrokenPipeError):
+            while True:  # what is still queued, then stop
+                self.progress(*self._events.get_nowait())
 
     def __enter__(self):
         return self

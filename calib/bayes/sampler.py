@@ -209,11 +209,14 @@ class BufferedHDFBackend(emcee.backends.Backend):
             self.flush()
 
     def flush(self) -> None:
-        """Append the steps not yet in the file."""
+        """Append the steps not yet in the file (Ctrl-C and SIGTERM wait until it is
+        written, :func:`calib.atomic.deferred_signals`)."""
+        from calib.atomic import deferred_signals
+
         start, stop = self._saved, self.iteration
         if stop <= start:
             return
-        with self.hdf.open("a") as f:
+        with deferred_signals(), self.hdf.open("a") as f:
             g = f[self.hdf.name]
             g["chain"].resize(stop, axis=0)
             g["chain"][start:stop] = self.chain[start:stop]

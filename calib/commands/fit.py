@@ -98,8 +98,8 @@ def _add_execution_options(parser: argparse.ArgumentParser) -> None:
         metavar="N|auto",
         help="local processes for the posteriors: the laws run side by side (with one "
         "law, an expensive likelihood is split by walkers). 'auto' (default): one per "
-        "law, up to the CPUs available; 1: all in this process. Results do not depend "
-        "on it",
+        "law, up to the CPUs available; 1: all in this process (whose compiled batch "
+        "loops still use every CPU). Results do not depend on it",
     )
     parser.add_argument(
         "--scheduler", default=None, help="dask scheduler address, or 'local' for a LocalCluster"

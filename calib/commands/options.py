@@ -436,6 +436,7 @@ class _Bars:
     def __init__(self):
         self.bars = {}
         self.moved = {}
+        self.positions = {}  # label -> terminal line, the lowest free one
 
     def __call__(self, label: str, done: int, total: int) -> None:
         import time
@@ -447,7 +448,10 @@ class _Bars:
         if bar is None:
             for other in [k for k, t in self.moved.items() if now - t > self.STALE]:
                 self._close(other)
-            bar = tqdm(total=total, initial=done, desc=label, leave=False, position=len(self.bars))
+            taken = set(self.positions.values())
+            free = next(p for p in range(len(taken) + 1) if p not in taken)
+            bar = tqdm(total=total, initial=done, desc=label, leave=False, position=free)
+            self.positions[label] = free
             self.bars[label] = bar
         else:
             bar.update(done - bar.n)
@@ -458,6 +462,7 @@ class _Bars:
     def _close(self, label: str) -> None:
         self.bars.pop(label).close()
         self.moved.pop(label, None)
+        self.positions.pop(label, None)
 
     def close(self) -> None:
         for bar in self.bars.values():

@@ -629,7 +629,7 @@ def _batch_state(law, tau, alpha, V, mass):
 
 def _batch_status(status, what: str, state) -> None:
     if np.min(status) < 0:
-        i = int(np.argmin(status))
+        i = int(np.flatnonzero(status < 0)[0])  # the first set that failed
         _, _, _, _, tau, alpha, p, m = state
         nd = Dimensionless(float(tau[i]), float(alpha[i]), float(m[i]), p)
         _stop_start_status(status[i : i + 1], what, nd)

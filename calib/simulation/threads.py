@@ -16,13 +16,14 @@ from __future__ import annotations
 import os
 import threading
 
-__all__ = ["LOCK", "set_threads", "threads"]
+__all__ = ["LOCK", "available_cpus", "set_threads", "threads"]
 
 LOCK = threading.Lock()
 _threads: int | None = None
 
 
-def _available() -> int:
+def available_cpus() -> int:
+    """CPUs this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover - not Linux
@@ -41,5 +42,5 @@ def threads() -> int:
     """Threads a batch loop may use now (at least 1, at most numba's thread count)."""
     import numba
 
-    wanted = _available() if _threads is None else _threads
+    wanted = available_cpus() if _threads is None else _threads
     return max(1, min(wanted, numba.config.NUMBA_NUM_THREADS))

@@ -187,6 +187,14 @@ def test_a_ladder_killed_before_its_first_check_starts_again_on_resume(tmp_path)
     for a, b in zip(resumed.rungs, fresh.rungs, strict=True):
         np.testing.assert_array_equal(a.samples, b.samples)
     assert store.exists()  # written through now
+    import h5py
+
+    with h5py.File(path, "a") as f:  # what a write killed half-way leaves
+        f["evidence/ladder"].attrs["iteration"] = -1
+    assert not store.exists()
+    path.write_bytes(b"not an HDF5 file")  # a file left unreadable
+    assert not store.exists()
+    store.create(BETAS, 32, PRIOR.ndim, draws, gaussian_loglike(draws))  # replaces it
 
 
 def test_error_budget_stops_rungs_sooner_and_is_reported():

@@ -151,8 +151,8 @@ def test_auto_workers_one_per_law_up_to_the_cpus(monkeypatch):
 
 @pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="prctl: Linux")
 def test_workers_die_with_their_parent(tmp_path):
-    """A run killed with kill -9 leaves no worker behind (one would go on writing its
-    checkpoints while --resume starts again)."""
+    """A run killed with kill -9 leaves no process behind (a worker would go on writing
+    its checkpoints while --resume starts again)."""
     import os
     import signal
     import subprocess
@@ -161,16 +161,18 @@ def test_workers_die_with_their_parent(tmp_path):
     script = (
         "import time\n"
         "from calib.bayes.parallel import make_pool\n"
-        "with make_pool(workers=2) as pool:\n"
+        "from calib.bayes.parallel import ProgressRelay\n"
+        "with make_pool(workers=2) as pool, ProgressRelay(print) as relay:\n"
         "    pool._pool.map_async(time.sleep, [120, 120])  # both workers busy\n"
         "    time.sleep(0.5)\n"
-        "    print(*[p.pid for p in pool._pool._pool], flush=True)\n"
+        "    pids = [p.pid for p in pool._pool._pool] + [relay._manager._process.pid]\n"
+        "    print(*pids, flush=True)\n"
         "    time.sleep(120)\n"
     )
     parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
     try:
         pids = [int(p) for p in parent.stdout.readline().split()]
-        assert len(pids) == 2
+        assert len(pids) == 3  # two workers and the progress relay's manager
         parent.send_signal(signal.SIGKILL)
         parent.wait(timeout=10)
         deadline = time.monotonic() + 10

@@ -119,3 +119,21 @@ def test_fit_workers_default_is_auto():
     assert parser.parse_args(["x.csv"]).workers == "auto"
     assert parser.parse_args(["x.csv", "--workers", "AUTO"]).workers == "auto"
     assert parser.parse_args(["x.csv", "--workers", "3"]).workers == 3
+
+
+def test_progress_bars_of_parallel_stages_take_free_lines():
+    """Two laws' stages advance at once (--workers): each label keeps its own bar, a bar
+    closes when complete, and a new one takes the lowest free line."""
+    from calib.commands.options import _Bars
+
+    bars = _Bars()
+    bars("law I evidence", 0, 10)
+    bars("law II evidence", 0, 10)
+    assert bars.positions == {"law I evidence": 0, "law II evidence": 1}
+    bars("law I evidence", 10, 10)  # complete: closed
+    assert list(bars.bars) == ["law II evidence"]
+    bars("law I nested", 0, 5)
+    assert bars.positions["law I nested"] == 0
+    bars("law II evidence", 5, 10)
+    assert bars.bars["law II evidence"].n == 5
+    bars.close()
