@@ -81,6 +81,55 @@ def test_batch_of_sets_equals_one_set_at_a_time(law, n_threads, mass):
     assert np.isfinite(batch_onsets).any()  # some of these films stick
 
 
+@pytest.mark.parametrize("law", [MODEL_I, MODEL_II], ids=["I", "II"])
+def test_spike_table_nodes_are_the_simulated_spikes(table, law):
+    """Every node of a table built in batches (ragged stop-time rows padded, split into
+    the two branches) holds, bit for bit, the spike simulated there one node at a time
+    at the node's onset coordinate; beyond the data's stop times a branch holds its
+    last value. (The same dimensionless inputs: near the onset the spike is so steep
+    that a last-bit change of tau~ moves it by 1e-4 of itself.)"""
+    from calib.laws import Dimensionless
+    from calib.observables.stop_start import (
+        FAST_RTOL,
+        ONSET_MARGIN,
+        onset_sigma,
+        onset_w,
+    )
+    from calib.simulation.protocols import stop_start_branches, stop_start_onset_dimensionless
+
+    box = (("log10_tau", -0.3, 0.6), ("log10_alpha", 5.8, 6.2))
+    tab = table.spike_table(law, HELD, box, (4, 4))
+    g0, g1 = np.meshgrid(*tab.axes, indexing="ij")
+    nodes = HELD | {"tau": 10 ** g0.ravel(), "alpha": 10 ** g1.ravel()}
+    nodes = {k: np.broadcast_to(np.asarray(v, float), (g0.size,)) for k, v in nodes.items()}
+    tau, alpha, drive, _, time_scale, force = table._batch_scalings(law, nodes, np.arange(16))
+    lt_min, lt_max = math.log(table.stop_time.min()), math.log(table.stop_time.max())
+    lo, hi = lt_min - ONSET_MARGIN, lt_max + ONSET_MARGIN
+    sides = []
+    for n_sigma in (tab.left.shape[2], tab.right.shape[2]):
+        sides.append(onset_w(np.arange(n_sigma, dtype=float), tab.per_efold, tab.per_unit))
+    assert onset_sigma(sides[0][-1], tab.per_efold, tab.per_unit) == pytest.approx(
+        tab.left.shape[2] - 1
+    )
+    for r in range(16):
+        i, j = divmod(r, 4)
+        nd = Dimensionless(tau[r], alpha[r], 0.0, float(law.exponent))
+        t_c = stop_start_onset_dimensionless(law, nd, drive[r], rtol=FAST_RTOL) * time_scale[r]
+        bounds = (math.exp(lt_min - 2 * ONSET_MARGIN), math.exp(lt_max + 2 * ONSET_MARGIN))
+        assert tab.onset[i, j] == math.log(np.clip(t_c, *bounds))
+        lt_c = tab.onset[i, j]
+        wl, wr = sides
+        n_l = int(np.flatnonzero((lt_c - wl >= lo) | (wl == 0)).max()) + 1
+        n_r = int(np.flatnonzero((lt_c + wr <= hi) | (wr == 0)).max()) + 1
+        # one protocol run through both branches' stop times, as the node's own
+        times = np.exp(np.concatenate([lt_c - wl[:n_l], lt_c + wr[:n_r]])) / time_scale[r]
+        spikes = stop_start_branches(law, nd, drive[r], times, rtol=FAST_RTOL)[0] * force[r]
+        np.testing.assert_array_equal(tab.left[i, j, :n_l], spikes[:n_l])
+        np.testing.assert_array_equal(tab.right[i, j, :n_r], spikes[n_l:])
+        assert np.all(tab.left[i, j, n_l:] == spikes[n_l - 1])
+        assert np.all(tab.right[i, j, n_r:] == spikes[-1])
+
+
 def test_threads_setting_is_checked():
     from calib.simulation import threads
 
