@@ -423,6 +423,13 @@ def sample_posterior(
         target = PooledVectorised(log_posterior, pool, max(1, int(getattr(pool, "size", 2))))
         emcee_pool = None
     backend, resuming = _open_backend(backend_path, backend_group, check_every, resume)
+    # before emcee's constructor, which refuses the backend with a bare ValueError
+    if resuming and backend.shape != (nwalkers, ndim):
+        raise InputError(
+            f"cannot resume {backend_path}:{backend_group}: it holds {backend.shape[0]} "
+            f"walkers x {backend.shape[1]} parameters, but {nwalkers} x {ndim} were asked for "
+            "(resume with the settings of the interrupted run, or choose another --out)"
+        )
     sampler = emcee.EnsembleSampler(
         nwalkers,
         ndim,
@@ -434,11 +441,6 @@ def sample_posterior(
         moves=moves,
     )
     if resuming:
-        if backend.shape != (nwalkers, ndim):
-            raise InputError(
-                f"cannot resume {backend_path}:{backend_group}: it holds {backend.shape[0]} "
-                f"walkers x {backend.shape[1]} parameters, but {nwalkers} x {ndim} were asked for"
-            )
         state = backend.get_last_sample()
     else:
         walkers, values = _valid_start(

@@ -187,3 +187,24 @@ def test_resume_continues_an_interrupted_chain(tmp_path):
 def test_resume_without_backend_raises(rng):
     with pytest.raises(InputError, match="resume=True needs a backend_path"):
         sample_posterior(gaussian_loglike, FLAT, MEAN, rng=rng, resume=True)
+
+
+def test_resume_with_other_walkers_is_refused_with_a_clear_error(tmp_path):
+    """Measured: resuming with another walker count died on emcee's bare ValueError
+    (a traceback for the user) before calib's own check could speak."""
+    path = tmp_path / "chains.h5"
+    kwargs = dict(vectorize=True, max_steps=200, min_steps=200, check_every=100)
+    sample_posterior(
+        gaussian_loglike, FLAT, MEAN, rng=np.random.default_rng(3), backend_path=path, **kwargs
+    )
+    with pytest.raises(InputError, match=r"cannot resume .*: it holds 32 walkers x 2 param"):
+        sample_posterior(
+            gaussian_loglike,
+            FLAT,
+            MEAN,
+            rng=np.random.default_rng(3),
+            backend_path=path,
+            resume=True,
+            nwalkers=16,
+            **kwargs,
+        )
