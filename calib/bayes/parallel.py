@@ -32,6 +32,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 
 from calib.errors import InputError
+from calib.simulation.threads import available_cpus  # re-exported: CPUs this process may use
 
 __all__ = [
     "DaskPool",
@@ -41,13 +42,6 @@ __all__ = [
     "available_cpus",
     "make_pool",
 ]
-
-
-def available_cpus() -> int:
-    """CPUs this process may run on (:func:`calib.simulation.threads.available_cpus`)."""
-    from calib.simulation.threads import available_cpus as cpus
-
-    return cpus()
 
 
 class SerialPool:

@@ -518,9 +518,12 @@ class StopStartSpikes(Observable):
             for k in (*names, "mass")
         }
         if np.any(cols["mass"] != 0):
-            sets = [{k: float(v[i]) for k, v in cols.items()} for i in range(len(cols["mass"]))]
-            nd = [law.dimensionless(law.family_parameters(v), self.k) for v in sets]
-            sc = [law.scales(law.family_parameters(v), self.k) for v in sets]
+            sets = [
+                law.family_parameters({k: float(v[i]) for k, v in cols.items()})
+                for i in range(len(cols["mass"]))
+            ]
+            nd = [law.dimensionless(params, self.k) for params in sets]
+            sc = [law.scales(params, self.k) for params in sets]
             return tuple(
                 np.array(column, float)
                 for column in (
