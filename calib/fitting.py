@@ -490,7 +490,10 @@ def fit(
     run.files = _file_records(experiment, out)
     run.save()
     problems = _problems(run, data)
-    with _fft_workers(resolve_workers(settings, len(run.laws))):
+    with (
+        _bayes_pool(settings, problems) as pool,
+        _fft_workers(resolve_workers(settings, len(run.laws))),
+    ):
         if any(o.name != "stop_start" or o.has_closed_form for o in data.observables):
             _estimate(run, data, problems)
             run.save()
@@ -498,7 +501,7 @@ def fit(
             _estimate_stop_start(run, data, problems)
             run.save()
         if settings.posterior and problems:
-            _bayes(run, data, problems, progress)
+            _bayes(run, data, problems, progress, pool)
             run.save()
         elif settings.posterior:
             run.warn("no data for the posterior: posteriors and evidence were not computed")
@@ -1345,7 +1348,25 @@ def _run_task(task: _LawTask, progress=None, pool=None) -> _Outcome:
     return outcome
 
 
-def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> None:
+def _bayes_pool(settings: FitSettings, problems: dict[str, Problem]):
+    """The Bayesian stage's pool, started before the estimators: spawned workers import
+    calib (seconds) while this process fits the laws by least squares."""
+    from calib.bayes import make_pool
+
+    workers = resolve_workers(settings, len(problems)) if settings.posterior else None
+    return make_pool(workers, settings.scheduler, initializer=_worker_start)
+
+
+def _worker_start() -> None:
+    """Initializer of the Bayesian stage's workers: it lives here so that a worker
+    imports this module (what the laws' tasks need) as it starts, not with its first
+    task."""
+    from calib.simulation.threads import one_thread_worker
+
+    one_thread_worker()
+
+
+def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress, pool) -> None:
     """Posteriors and evidence of every law, then the Bayes factor of every pair.
 
     With ``--workers N`` (or ``auto``, or a dask scheduler) and several laws, the laws
@@ -1356,8 +1377,7 @@ def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> No
     when one likelihood call is expensive (a simulated observable); an emulated
     likelihood costs microseconds, less than sending walkers to a process.
     """
-    from calib.bayes import bayes_factor, make_pool
-    from calib.bayes.parallel import ProgressRelay
+    from calib.bayes import bayes_factor
 
     rng = np.random.default_rng(run.settings.seed)
     tasks = []
@@ -1365,30 +1385,27 @@ def _bayes(run: _Run, data: _Data, problems: dict[str, Problem], progress) -> No
         est = run.estimates.get(key)
         fit = est["simulation"] if est is not None else None
         tasks.append(_LawTask(key, problem, fit, run.settings, child, run.out))
-    workers = resolve_workers(run.settings, len(tasks))
-    with make_pool(workers, run.settings.scheduler) as pool:
-        size = getattr(pool, "size", 1)
-        if size > 1 and len(tasks) > 1:
-            log.info("%d laws in parallel on %d workers", len(tasks), size)
-            remote = run.settings.scheduler not in (None, "local")
-            before = _Collected.of(run)
-            done: dict[int, _Outcome] = {}
-            with ProgressRelay(progress, remote=remote) as relay:
-                jobs = [(i, task, relay.callback) for i, task in enumerate(tasks)]
-                for i, outcome in pool.imap_unordered(_run_indexed, jobs):
-                    done[i] = outcome
-                    _collect(run, tasks[i].key, outcome)  # saved (and warned) at once
-                    run.save()
-            # the same results in the laws' order, whatever order they finished in
-            before.restore(run)
-            for i in sorted(done):
-                _collect(run, tasks[i].key, done[i], quiet=True)
-        else:
-            for task in tasks:
-                task = task.prepare()
-                walker_pool = pool if size > 1 and _expensive(task) else None
-                _collect(run, task.key, _run_task(task, progress, walker_pool))
+    size = getattr(pool, "size", 1)
+    if size > 1 and len(tasks) > 1:
+        log.info("%d laws in parallel on %d workers", len(tasks), size)
+        before = _Collected.of(run)
+        done: dict[int, _Outcome] = {}
+        with pool.relay(progress) as callback:
+            jobs = [(i, task, callback) for i, task in enumerate(tasks)]
+            for i, outcome in pool.imap_unordered(_run_indexed, jobs):
+                done[i] = outcome
+                _collect(run, tasks[i].key, outcome)  # saved (and warned) at once
                 run.save()
+        # the same results in the laws' order, whatever order they finished in
+        before.restore(run)
+        for i in sorted(done):
+            _collect(run, tasks[i].key, done[i], quiet=True)
+    else:
+        for task in tasks:
+            task = task.prepare()
+            walker_pool = pool if size > 1 and _expensive(task) else None
+            _collect(run, task.key, _run_task(task, progress, walker_pool))
+            run.save()
     evidences = {
         t.key: (run.models[t.key].log_evidence, run.models[t.key].log_evidence_err) for t in tasks
     }

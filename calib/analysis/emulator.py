@@ -70,9 +70,9 @@ def _point(args):
 def build_table(path: Path = TABLE_PATH, workers: int = 2, laws=None) -> Path:
     """Compute the table for every registered law that declares a Hopf coordinate
     (minutes) and save it as .npz (no pickle)."""
-    from multiprocessing import Pool
-
     from calib.laws import available_laws
+    from calib.simulation.threads import one_thread_worker
+    from calib.workers import ProcessPool
 
     if laws is None:
         laws = [
@@ -85,7 +85,7 @@ def build_table(path: Path = TABLE_PATH, workers: int = 2, laws=None) -> Path:
     for name in laws:
         jobs = [(name, lt, ls) for lt in LOG_TAU for ls in LOG_S1]
         checks = [(name, lt, ls) for lt in centres_t for ls in centres_s]
-        with Pool(workers) as pool:
+        with ProcessPool(workers, initializer=one_thread_worker) as pool:
             values = pool.map(_point, jobs, chunksize=1)
             truth = pool.map(_point, checks, chunksize=1)
         h = np.array(values).reshape(LOG_TAU.size, LOG_S1.size)

@@ -10,12 +10,13 @@ With a likelihood costing tens of microseconds per ensemble, sending walkers to
 other processes costs more than it saves; parallelise over models or runs then.
 
 A worker runs calib's compiled batch loops on one thread
-(:func:`calib.simulation.threads.set_threads`): the workers fill the machine already.
-A local worker ignores Ctrl-C (the parent stops the pool) and, on Linux, dies with its
-parent: a run killed with ``kill -9`` leaves no worker behind that would go on writing
-its checkpoints while ``--resume`` starts again. ``imap_unordered`` yields results as
-jobs finish, so that each can be saved at once; :class:`ProgressRelay` brings the
-workers' progress events back to the parent's callback.
+(:func:`calib.simulation.threads.one_thread_worker`): the workers fill the machine
+already. Local workers are :class:`calib.workers.ProcessPool`'s: spawned, never forked,
+stopped in steps that end with SIGKILL, dying with their parent (a run killed with
+``kill -9`` leaves no worker behind that would go on writing its checkpoints while
+``--resume`` starts again). ``imap_unordered`` yields results as jobs finish, so that
+each can be saved at once; ``pool.relay(progress)`` gives the callback to hand to each
+job, whose events come back to ``progress`` in the parent.
 """
 
 from __future__ import annotations
@@ -26,13 +27,17 @@ import multiprocessing
 import os
 import queue
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 
+from calib import workers as _workers
 from calib.errors import InputError
-from calib.simulation.threads import available_cpus  # re-exported: CPUs this process may use
+from calib.simulation.threads import (
+    available_cpus,  # re-exported: CPUs this process may use
+    one_thread_worker,
+)
+from calib.workers import die_with_parent
 
 __all__ = [
     "DaskPool",
@@ -56,6 +61,11 @@ class SerialPool:
         """``func`` of each item, yielded as each finishes (here: in order)."""
         return map(func, iterable)
 
+    def relay(self, progress: Callable | None):
+        """A context manager giving the progress callback to hand to each job (here:
+        ``progress`` itself)."""
+        return contextlib.nullcontext(progress)
+
     def close(self) -> None:
         pass
 
@@ -66,53 +76,10 @@ class SerialPool:
         self.close()
 
 
-def _one_thread() -> None:
-    """calib's batch loops and scipy.fft on one thread in this worker."""
-    import scipy.fft
-
-    from calib.simulation.threads import set_threads
-
-    set_threads(1)
-    scipy.fft.set_workers(1).__enter__()  # for the life of the worker
-
-
-#: prctl(2) option: the signal this process receives when its parent dies
-_PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent(parent: int) -> None:
-    """On Linux, have the kernel terminate this worker when its parent dies."""
-    if not sys.platform.startswith("linux"):
-        return
-    import ctypes
-
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):  # pragma: no cover - no prctl in this libc
-        return
-    if os.getppid() != parent:  # the parent died before the request took effect
-        os._exit(1)
-
-
-def _unwind(signum, _frame):
-    """SIGTERM in a worker (the pool stopping, or the parent gone): unwind, so that open
-    files are closed (a checkpoint being written finishes first,
-    :func:`calib.atomic.deferred_signals`)."""
-    raise SystemExit(128 + signum)
-
-
-def _local_worker(parent: int) -> None:
-    """Initializer of a local worker process (module docstring)."""
-    _one_thread()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _unwind)
-    _die_with_parent(parent)
-
-
 def _relay_server(parent: int) -> None:
-    """Initializer of the progress relay's manager process."""
+    """Initializer of the progress relay's manager process (a dask cluster's relay)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent(parent)
+    die_with_parent(parent)
 
 
 class _OnOneThread:
@@ -122,28 +89,22 @@ class _OnOneThread:
         self.func = func
 
     def __call__(self, item):
-        _one_thread()
+        one_thread_worker()
         return self.func(item)
 
 
-class ProcessPool(SerialPool):
-    """A local :class:`multiprocessing.pool.Pool` of ``workers`` processes."""
+class ProcessPool(_workers.ProcessPool):
+    """Local worker processes (:class:`calib.workers.ProcessPool`: spawned, never
+    forked; closing always completes), each running calib's batch loops on one thread."""
 
-    def __init__(self, workers: int):
-        self.size = int(workers)
-        self._pool = multiprocessing.get_context().Pool(
-            self.size, initializer=_local_worker, initargs=(os.getpid(),)
-        )
+    def __init__(
+        self, workers: int, initializer: Callable | None = None, grace: float = _workers.GRACE
+    ):
+        super().__init__(workers, initializer=initializer or one_thread_worker, grace=grace)
 
-    def map(self, func, iterable):
-        return self._pool.map(func, list(iterable))
 
-    def imap_unordered(self, func, iterable):
-        return self._pool.imap_unordered(func, list(iterable))
-
-    def close(self):
-        self._pool.terminate()
-        self._pool.join()
+#: seconds a dask client and LocalCluster get to close
+DASK_CLOSE = 20
 
 
 class DaskPool(SerialPool):
@@ -167,6 +128,7 @@ class DaskPool(SerialPool):
                 "--scheduler needs dask.distributed: pip install 'calib[cluster]'"
             ) from error
         self._cluster = None
+        self._remote = scheduler != "local"
         # workers in other processes run one thread each; threads of this process share
         # its batch loops, one parallel region at a time (calib.simulation.threads)
         self._wrap = _OnOneThread if processes or scheduler != "local" else (lambda f: f)
@@ -198,15 +160,26 @@ class DaskPool(SerialPool):
         for future in as_completed(futures):
             yield future.result()
 
+    def relay(self, progress: Callable | None):
+        """A context manager giving the progress callback to hand to each job: events
+        come back through a :class:`ProgressRelay` (none from a remote cluster, whose
+        workers cannot reach this process)."""
+        return ProgressRelay(progress, remote=self._remote)
+
     def close(self):
-        self._client.close()
+        # bounded: a cluster that cannot stop in time is left to its own nannies
+        self._client.close(timeout=DASK_CLOSE)
         if self._cluster is not None:
-            self._cluster.close()
+            self._cluster.close(timeout=DASK_CLOSE)
 
 
 def make_pool(
-    workers: int | None = None, scheduler: str | None = None, *, processes: bool = True
-) -> SerialPool:
+    workers: int | None = None,
+    scheduler: str | None = None,
+    *,
+    processes: bool = True,
+    initializer: Callable | None = None,
+) -> SerialPool | ProcessPool | DaskPool:
     """A pool for ``--workers N`` or ``--scheduler ADDRESS`` (``"local"``: a LocalCluster).
 
     Parameters
@@ -217,6 +190,10 @@ def make_pool(
         ``"local"`` or a dask scheduler address such as ``"tcp://10.0.0.2:8786"``.
     processes : bool
         For ``scheduler="local"``: workers as processes rather than threads.
+    initializer : callable, optional
+        For local processes: run in each worker as it starts (importable by name;
+        it must put calib's batch loops on one thread, as
+        :func:`calib.simulation.threads.one_thread_worker`, the default, does).
 
     Returns
     -------
@@ -238,7 +215,7 @@ def make_pool(
         return DaskPool(scheduler, workers=workers, processes=processes)
     if workers is None or workers == 1:
         return SerialPool()
-    return ProcessPool(workers)
+    return ProcessPool(workers, initializer=initializer)
 
 
 class _QueueProgress:
@@ -261,10 +238,11 @@ class _QueueProgress:
 
 
 class ProgressRelay:
-    """The workers' progress events, relayed to ``progress`` in this process.
+    """A dask cluster's progress events, relayed to ``progress`` in this process through
+    a manager's queue (a local :class:`ProcessPool` has its own channel).
 
-    Use as a context manager; :attr:`callback` is what to hand to each job (None when
-    ``progress`` is None or ``remote``: a remote cluster's workers cannot reach this
+    A context manager whose value, :attr:`callback`, is what to hand to each job (None
+    when ``progress`` is None or ``remote``: a remote cluster's workers cannot reach this
     process's queue).
     """
 
@@ -277,7 +255,7 @@ class ProgressRelay:
             return
         from multiprocessing.managers import SyncManager
 
-        self._manager = SyncManager(ctx=multiprocessing.get_context())
+        self._manager = SyncManager(ctx=multiprocessing.get_context("spawn"))
         self._manager.start(_relay_server, (os.getpid(),))
         self._events = self._manager.Queue()
         self.callback = _QueueProgress(self._events)
@@ -299,7 +277,7 @@ class ProgressRelay:
                 self.progress(*self._events.get_nowait())
 
     def __enter__(self):
-        return self
+        return self.callback
 
     def __exit__(self, *exc):
         if self._thread is not None:

@@ -4,8 +4,7 @@ A batch of independent simulations -- the stop-start protocol for the parameter 
 that the surrogate cannot predict (:func:`calib.simulation.protocols.stop_start_peaks_batch`)
 -- is shared among threads. By default every CPU this process may run on is used. A
 worker process of ``--workers`` or of a dask cluster runs with one thread
-(:func:`set_threads`): the workers already fill the machine, and a forked process then
-never enters a parallel region (GNU OpenMP is not fork-safe).
+(:func:`one_thread_worker`): the workers already fill the machine.
 
 One parallel region runs at a time in a process (:data:`LOCK`): numba's ``workqueue``
 threading layer, the one always present, must not be entered from two threads at once.
@@ -16,7 +15,7 @@ from __future__ import annotations
 import os
 import threading
 
-__all__ = ["LOCK", "available_cpus", "set_threads", "threads"]
+__all__ = ["LOCK", "available_cpus", "one_thread_worker", "set_threads", "threads"]
 
 LOCK = threading.Lock()
 _threads: int | None = None
@@ -44,3 +43,12 @@ def threads() -> int:
 
     wanted = available_cpus() if _threads is None else _threads
     return max(1, min(wanted, numba.config.NUMBA_NUM_THREADS))
+
+
+def one_thread_worker() -> None:
+    """Initializer of a worker process: calib's batch loops and scipy.fft on one thread,
+    for the life of the worker."""
+    import scipy.fft
+
+    set_threads(1)
+    scipy.fft.set_workers(1).__enter__()

@@ -107,25 +107,31 @@ def _progress_job(callback):
     return True
 
 
-def test_progress_relay_brings_worker_events_back():
-    from calib.bayes.parallel import ProgressRelay
-
+def test_each_pool_relays_its_jobs_progress():
+    """Local workers send their events through their pipes, a LocalCluster's through a
+    manager's queue; serially the callback is the caller's own."""
+    pytest.importorskip("dask.distributed")
+    for pool in (make_pool(workers=2), make_pool(workers=1, scheduler="local")):
+        seen = []
+        with pool, pool.relay(lambda *e, seen=seen: seen.append(e)) as callback:
+            assert all(pool.map(_progress_job, [callback, callback]))
+            deadline = time.monotonic() + 10
+            while ("job", 3, 3) not in seen and time.monotonic() < deadline:
+                time.sleep(0.05)
+        assert ("job", 3, 3) in seen, type(pool)  # the last event of a stage is never dropped
     seen = []
-    with make_pool(workers=2) as pool, ProgressRelay(lambda *e: seen.append(e)) as relay:
-        assert all(pool.map(_progress_job, [relay.callback, relay.callback]))
-        deadline = time.monotonic() + 10
-        while ("job", 3, 3) not in seen and time.monotonic() < deadline:
-            time.sleep(0.05)
-    assert ("job", 3, 3) in seen  # the last event of a stage is never dropped
+    with SerialPool().relay(lambda *e: seen.append(e)) as callback:
+        _progress_job(callback)
+    assert seen == [("job", 1, 3), ("job", 2, 3), ("job", 3, 3)]
 
 
 def test_progress_relay_is_off_without_a_callback_or_for_remote_workers():
     from calib.bayes.parallel import ProgressRelay
 
-    with ProgressRelay(None) as relay:
-        assert relay.callback is None
-    with ProgressRelay(print, remote=True) as relay:
-        assert relay.callback is None
+    with ProgressRelay(None) as callback:
+        assert callback is None
+    with ProgressRelay(print, remote=True) as callback:
+        assert callback is None
 
 
 def test_imap_unordered_gives_every_result():
@@ -147,51 +153,3 @@ def test_auto_workers_one_per_law_up_to_the_cpus(monkeypatch):
     assert resolve_workers(FitSettings(), 2) is None  # the API's default: serial
     monkeypatch.setattr(parallel, "available_cpus", lambda: 1)
     assert resolve_workers(FitSettings(workers="auto"), 2) is None
-
-
-@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="prctl: Linux")
-def test_workers_die_with_their_parent(tmp_path):
-    """A run killed with kill -9 leaves no process behind (a worker would go on writing
-    its checkpoints while --resume starts again)."""
-    import os
-    import signal
-    import subprocess
-    import sys
-
-    script = (
-        "import time\n"
-        "from calib.bayes.parallel import make_pool\n"
-        "from calib.bayes.parallel import ProgressRelay\n"
-        "with make_pool(workers=2) as pool, ProgressRelay(print) as relay:\n"
-        "    pool._pool.map_async(time.sleep, [120, 120])  # both workers busy\n"
-        "    time.sleep(0.5)\n"
-        "    pids = [p.pid for p in pool._pool._pool] + [relay._manager._process.pid]\n"
-        "    print(*pids, flush=True)\n"
-        "    time.sleep(120)\n"
-    )
-    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    try:
-        pids = [int(p) for p in parent.stdout.readline().split()]
-        assert len(pids) == 3  # two workers and the progress relay's manager
-        parent.send_signal(signal.SIGKILL)
-        parent.wait(timeout=10)
-        deadline = time.monotonic() + 10
-        alive = pids
-        while alive and time.monotonic() < deadline:
-            time.sleep(0.1)
-            alive = [p for p in pids if _running(p)]
-        assert not alive, f"workers {alive} outlived their parent"
-    finally:
-        parent.kill()
-        for p in pids if "pids" in locals() else []:
-            if _running(p):
-                os.kill(p, signal.SIGKILL)
-
-
-def _running(pid: int) -> bool:
-    """Whether process ``pid`` exists and is not a zombie."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False

@@ -5,7 +5,7 @@ The layers (calib/__init__.py):
     laws <- simulation <- analysis <- observables, likelihood, problem <- estimators
          <- bayes <- fitting, pipeline <- reporting <- api, jobs <- cli, commands
 
-with the utilities (errors, units, atomic) at the bottom, the number formatting
+with the utilities (errors, units, atomic, workers) at the bottom, the number formatting
 (presentation) and the typed results just above the laws, and the data layer (io)
 beside them. Imports inside functions count (the source is read, nothing imported).
 Nothing below the command line prints or exits.
@@ -25,6 +25,7 @@ LAYERS = {
     "calib.errors": 0,
     "calib.units": 0,
     "calib.atomic": 0,
+    "calib.workers": 0,
     "calib.laws": 1,
     "calib.presentation": 2,
     "calib.results": 2,
