@@ -44,6 +44,8 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import Connection, wait
 
+from calib.errors import CalibError
+
 __all__ = ["ChannelProgress", "ProcessPool", "WorkerError", "die_with_parent"]
 
 #: seconds that stopping workers get to exit before they are killed
@@ -52,8 +54,10 @@ GRACE = 5.0
 KILL_WAIT = 5.0
 
 
-class WorkerError(RuntimeError):
-    """A worker process died, or a job's result could not be sent back."""
+class WorkerError(CalibError, RuntimeError):
+    """A worker process died (killed from outside, out of memory), or a job's result
+    could not be sent back: one clear message on the command line, not a traceback;
+    what was saved before stays."""
 
 
 class _RemoteTraceback(Exception):
