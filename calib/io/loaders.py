@@ -13,10 +13,9 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from os import PathLike
-from pathlib import Path
 from types import MappingProxyType
 
-from calib.errors import DataError
+from calib.errors import DataError, InputError
 from calib.io.columns import ColumnRef, parse_column_mapping
 from calib.io.datasets import (
     DataSet,
@@ -65,6 +64,8 @@ def load_file(
     *,
     columns: str | Mapping[str, str] | Mapping[str, ColumnRef] | None = None,
     format: str | None = None,
+    encoding: str | None = None,
+    rows: str | tuple | None = None,
 ) -> DataSet:
     """Read one data file.
 
@@ -80,6 +81,18 @@ def load_file(
     format : str, optional
         The reader to use (``"calib-csv"``, ``"delimited"``, ``"xlook"``...); by
         default the one that recognises the file (:func:`calib.io.readers.choose_reader`).
+    encoding : str, optional
+        The text encoding; by default detected (a byte-order mark, UTF-8, UTF-16 by its
+        NUL bytes, then cp1252/Latin-1 for text-like bytes).
+    rows : str or tuple, optional
+        Only these data rows: 1-based, both ends included, ``"600:84000"`` or
+        ``"1:10,20:"`` (:func:`calib.io.raw.parse_row_selection`). Data rows are counted
+        from the first line after the column line (and its units line) that is neither
+        blank nor a ``#`` comment; records, in a binary file.
+
+    Rows that a friction record cannot use (normal stress <= 0 before loading or after
+    unloading, a repeated time stamp, a row out of time order) are left out with a
+    warning that names them (``info.warnings``).
 
     Returns
     -------
@@ -97,20 +110,39 @@ def load_file(
     """
     from calib.io.readers import SNIFF_BYTES, choose_reader, get_reader
 
+    from calib.io.raw import parse_row_selection, read_file_bytes
+
     mapping = _mapping(columns)
     reader = get_reader(format) if format is not None else None
     path_str = str(path)
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise DataError(path_str, ["no such file"]) from None
-    except IsADirectoryError:
-        raise DataError(path_str, ["is a directory, not a data file"]) from None
-    except OSError as exc:
-        raise DataError(path_str, [f"cannot open the file ({exc.strerror or exc})"]) from None
+    options = {}
+    if encoding is not None:
+        options["encoding"] = check_encoding(encoding)
+    if rows is not None:
+        options["rows"] = parse_row_selection(rows) if isinstance(rows, str) else tuple(rows)
+    raw = read_file_bytes(path)
     if reader is None:
         reader = choose_reader(path_str, raw[:SNIFF_BYTES])
-    return reader.read(path_str, raw, columns=mapping)
+    try:
+        return reader.read(path_str, raw, columns=mapping, **options)
+    except TypeError as exc:
+        if options and "unexpected keyword" in str(exc):
+            raise InputError(
+                f"the {reader.name} reader does not take {', '.join(options)}"
+            ) from None
+        raise
+
+
+def check_encoding(name: str) -> str:
+    """``name`` if Python knows the text encoding, else InputError."""
+    import codecs
+
+    try:
+        return codecs.lookup(name).name
+    except LookupError:
+        raise InputError(
+            f"--encoding {name!r}: unknown text encoding (e.g. utf-8, utf-16, latin-1, cp1252)"
+        ) from None
 
 
 def _mapping(columns) -> dict[str, ColumnRef]:
@@ -126,16 +158,23 @@ def load_files(
     *,
     columns: str | Mapping[str, str] | None = None,
     format: str | None = None,
+    encoding: str | None = None,
+    rows: str | tuple | None = None,
 ) -> list[DataSet]:
     """Read several files, reporting the problems of every bad one in one DataError.
 
-    ``columns`` and ``format`` apply to every file (see :func:`load_file`).
+    ``columns``, ``format``, ``encoding`` and ``rows`` apply to every file (see
+    :func:`load_file`).
     """
     mapping = _mapping(columns)
     datasets, failures = [], []
     for path in paths:
         try:
-            datasets.append(load_file(path, columns=mapping or None, format=format))
+            datasets.append(
+                load_file(
+                    path, columns=mapping or None, format=format, encoding=encoding, rows=rows
+                )
+            )
         except DataError as exc:
             failures.append(exc)
     if len(failures) == 1:
@@ -199,6 +238,8 @@ def load_experiment(
     *,
     columns: str | Mapping[str, str] | None = None,
     format: str | None = None,
+    encoding: str | None = None,
+    rows: str | tuple | None = None,
 ) -> Experiment:
     """Read the files of one experiment together.
 
@@ -206,7 +247,7 @@ def load_experiment(
     ----------
     paths : iterable of str or path-like
         Data files of any kind.
-    columns, format : optional
+    columns, format, encoding, rows : optional
         As for :func:`load_file`, applied to every file.
 
     Returns
@@ -224,7 +265,7 @@ def load_experiment(
     paths = list(paths)
     if not paths:
         raise DataError("(no files)", ["load_experiment: paths is empty; give at least one file"])
-    datasets = load_files(paths, columns=columns, format=format)
+    datasets = load_files(paths, columns=columns, format=format, encoding=encoding, rows=rows)
     metadata, warnings, problems = merge_metadata(datasets)
     if problems:
         raise DataError(", ".join(str(p) for p in paths), problems)

@@ -227,11 +227,16 @@ def test_mapping_errors(tmp_path):
             "the friction coefficient needs the normal stress",
         ),
         ("Displ (um)\tFriction\n0\t0.5\n1\t0.6\n", "missing required column 't'"),
-        ("Time (s)\tDispl (um)\tFriction\n0\t0\t0.5\n0\t1\t0.6\n", "line 3.*time must increase"),
+        (
+            "Time (s)\tDispl (um)\tFriction\n0\t0\t0.5\n0\t1\t0.6\n",
+            r"column 1 'Time \(s\)' is constant \(0 s on all 2 rows\); time must increase "
+            r"\(first at line 3: 0 s after 0 s\).*--reduce.*--columns.*--rows",
+        ),
         ("Time (s)\tDispl (um)\tFriction\n0\t0\t0.5\n1\tx\t0.6\n", r"line 3, column 2.*'x'"),
         (
             "Time (s)\tDispl (um)\tFriction\tNormal_stress (MPa)\n0\t0\t0.5\t-1\n1\t1\t0.6\t30\n",
-            "line 2, column 4.*normal_stress must be > 0",
+            r"only 1 usable row\(s\) left \(column 4 'Normal_stress \(MPa\)': 1 row\(s\) left "
+            r"out, normal stress <= 0 .*: row\(s\) 1 \(line\(s\) 2\)\); a friction record needs",
         ),
         ("Time (s)\tDispl (furlong/s)\tFriction\n0\t0\t0.5\n", "not a unit of length"),
     ],

@@ -19,8 +19,11 @@ from calib.io import FrictionRecord, load_file
 from calib.io.readers import choose_reader
 
 
-def xlook_bytes(channels, *, slots=32, title="p5000", nrec=None, nchan=None, swp=1, dtime=0.01):
-    """An xlook file: ``channels`` are (name, units, values[, gain, comment])."""
+def xlook_bytes(
+    channels, *, slots=32, title="p5000", nrec=None, nchan=None, swp=1, dtime=0.01, nelem=None
+):
+    """An xlook file: ``channels`` are (name, units, values[, gain, comment]); names and
+    units are Latin-1; ``nelem`` overrides the header's nelem of each channel."""
     n = max(len(c[2]) for c in channels)
     out = bytearray(title.encode("ascii").ljust(20, b"\0"))
     out += struct.pack(">i", n if nrec is None else nrec)
@@ -32,14 +35,14 @@ def xlook_bytes(channels, *, slots=32, title="p5000", nrec=None, nchan=None, swp
             name, units, values = channels[s][:3]
             gain = channels[s][3] if len(channels[s]) > 3 else 1.0
             comment = channels[s][4] if len(channels[s]) > 4 else "a channel"
-            nelem = len(values)
+            count = len(values) if nelem is None else nelem[s]
         else:
-            name, units, gain, comment, nelem = "no_val", "", 0.0, "", 0
-        out += name.encode("ascii").ljust(13, b"\0")
-        out += units.encode("ascii").ljust(13, b"\0")
+            name, units, gain, comment, count = "no_val", "", 0.0, "", 0
+        out += name.encode("latin-1").ljust(13, b"\0")
+        out += units.encode("latin-1").ljust(13, b"\0")
         out += struct.pack(">f", gain)
-        out += comment.encode("ascii").ljust(50, b"\0")
-        out += struct.pack(">i", nelem)
+        out += comment.encode("latin-1").ljust(50, b"\0")
+        out += struct.pack(">i", count)
     assert len(out) == 36 + 84 * slots
     for c in channels:
         out += struct.pack(f">{len(c[2])}f", *c[2])
@@ -120,14 +123,17 @@ def test_truncated_file(tmp_path):
     data = xlook_bytes([("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)])
     path = _write(tmp_path, data[:-10])
     assert choose_reader(str(path), path.read_bytes()[:65536]).name == "xlook"
-    with pytest.raises(DataError, match=r"32-slot layout, 10 bytes short: a truncated file\?"):
+    with pytest.raises(
+        DataError, match=r"32-slot layout: 3 channels of 300 values each, 900 values in all, "
+        r"need 6324 bytes; the file is 10 bytes short: a truncated file\?"
+    ):
         load_file(path)
 
 
 def test_extra_bytes(tmp_path):
     data = xlook_bytes([("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)], slots=16)
     path = _write(tmp_path, data + b"\0\0\0\0")
-    with pytest.raises(DataError, match=r"16-slot layout, with 4 bytes too many"):
+    with pytest.raises(DataError, match=r"16-slot layout.* with 4 bytes too many"):
         load_file(path)
 
 
@@ -140,14 +146,16 @@ def test_wrong_sizes_and_damaged_values(tmp_path):
     bad = DISP.copy()
     bad[41] = np.nan
     data = xlook_bytes([("Time", "sec", T), ("lp_disp", "mic", bad), ("mu", ".", MU)])
-    with pytest.raises(DataError, match=r"channel 2 'lp_disp', record 42 .*not a finite number"):
+    with pytest.raises(DataError, match=r"channel 2 'lp_disp', record 42: not a finite number"):
         load_file(_write(tmp_path, data, "b"))
-    # a time that goes back
+    # a repeated time stamp: that record is left out, with a warning naming it
     t = T.copy()
     t[100] = t[99]
     data = xlook_bytes([("Time", "sec", t), ("lp_disp", "mic", DISP), ("mu", ".", MU)])
-    with pytest.raises(DataError, match=r"record 101: time must increase"):
-        load_file(_write(tmp_path, data, "c"))
+    d = load_file(_write(tmp_path, data, "c"))
+    assert d.n_rows == T.size - 1
+    assert any("1 row(s) left out, a time stamp repeated: record(s) 101" in w for w in d.warnings)
+    np.testing.assert_array_equal(d.t, np.delete(_f32(t), 100))
     # the header disagrees with the slots in use: accepted, with a warning
     data = xlook_bytes([("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)], nchan=4)
     d = load_file(_write(tmp_path, data, "d"))
@@ -159,3 +167,53 @@ def test_binary_that_is_not_xlook_is_not_claimed(tmp_path):
     assert choose_reader(str(path), path.read_bytes()).name == "calib-csv"
     with pytest.raises(DataError, match="binary"):
         load_file(path)
+
+
+def test_latin1_names_and_units_are_read(tmp_path):
+    # one non-ASCII byte (Latin-1 'µ' = 0xb5) in a unit and one in a name
+    channels = [("Time", "sec", T), ("lp_disp", "\xb5m", DISP), ("mu_\xe9", ".", MU)]
+    data = xlook_bytes(channels)
+    assert b"\xb5m\0" in data
+    path = _write(tmp_path, data)
+    assert choose_reader(str(path), data[:65536]).name == "xlook"
+    d = load_file(path, columns="mu=#3")
+    np.testing.assert_array_equal(d.load_point_displacement, _f32(DISP) * 1e-6)
+    assert d.sources["load_point_displacement"].unit == "\u00b5m"
+    assert d.info.column_names[2] == "mu_\u00e9"
+
+
+def test_a_short_32_slot_file_is_a_truncated_32_slot_file(tmp_path):
+    channels = [("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)]
+    data = xlook_bytes(channels, slots=32)
+    # 1,000 bytes short: the 16-slot reading would have 344 bytes to spare
+    path = _write(tmp_path, data[:-1000])
+    with pytest.raises(DataError) as exc:
+        load_file(path)
+    (problem,) = exc.value.problems
+    assert "32-slot layout" in problem and "1000 bytes short: a truncated file?" in problem
+    assert "16-slot" not in problem and "too many" not in problem
+    need = 36 + 84 * 32 + 4 * 3 * T.size
+    assert f"need {need} bytes" in problem and "3 channels of 300 values each" in problem
+
+
+def test_a_negative_nelem_names_its_channel(tmp_path):
+    channels = [("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)]
+    data = xlook_bytes(channels, slots=16, nelem=[300, -7, 300])
+    with pytest.raises(DataError) as exc:
+        load_file(_write(tmp_path, data))
+    assert exc.value.problems == [
+        "channel 2 'lp_disp' (slot 2 of 16): nelem = -7 < 0: the channel header is damaged"
+    ]
+
+
+def test_a_complete_mapping_reads_no_other_channel(tmp_path):
+    # the normal stress channel is 0 throughout: unusable, but never read when the
+    # mapping names t, disp and mu
+    channels = [("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)]
+    channels.append(("nor_stress", "MPa", np.zeros(T.size)))
+    path = _write(tmp_path, xlook_bytes(channels))
+    with pytest.raises(DataError, match="normal stress <= 0.*on every row"):
+        load_file(path)
+    d = load_file(path, columns="t=Time,disp=lp_disp,mu=mu")
+    assert d.normal_stress is None and d.n_rows == T.size
+    assert any("channel 4 'nor_stress' [MPa] not read" in w for w in d.warnings)

@@ -29,7 +29,7 @@ import abc
 import logging
 from typing import ClassVar
 
-from calib.errors import InputError
+from calib.errors import DataError, InputError
 from calib.io.columns import ColumnRef
 from calib.io.datasets import DataSet
 
@@ -82,7 +82,16 @@ class Reader(abc.ABC):
         ------
         calib.errors.DataError
             Listing every problem found.
+
+        Readers that take the reading options :func:`calib.io.load_file` passes on
+        (``encoding=``, ``rows=``: a :func:`calib.io.raw.parse_row_selection`) accept
+        them as keywords; they are passed only when given.
         """
+
+    def read_raw(self, path: str, data: bytes, *, encoding: str | None = None):
+        """The file's channels as written (:class:`calib.io.raw.RawTable`), before any
+        check of what they are. Readers that cannot say raise DataError."""
+        raise DataError(path, [f"the {self.name} reader cannot list a file's channels"])
 
 
 _REGISTRY: dict[str, Reader] = {}

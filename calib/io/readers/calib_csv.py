@@ -10,6 +10,7 @@ import re
 
 from calib.io.columns import ColumnRef
 from calib.io.datasets import DataSet
+from calib.io.raw import RawTable, parse_row_selection
 from calib.io.formats import COLUMN_ALIASES, RECORD_FIELDS
 from calib.io.readers import Reader
 from calib.io.readers.text import TextReader, column_line_names, decode_head
@@ -38,6 +39,24 @@ class CalibCsvReader(Reader):
         return 0.2
 
     def read(
-        self, path: str, data: bytes, *, columns: dict[str, ColumnRef] | None = None
+        self,
+        path: str,
+        data: bytes,
+        *,
+        columns: dict[str, ColumnRef] | None = None,
+        encoding: str | None = None,
+        rows=None,
     ) -> DataSet:
-        return TextReader(path, data, columns=columns, format_name=self.name).read()
+        return TextReader(
+            path,
+            data,
+            columns=columns,
+            format_name=self.name,
+            encoding=encoding,
+            rows=parse_row_selection(rows) if isinstance(rows, str) else rows,
+        ).read()
+
+    def read_raw(self, path: str, data: bytes, *, encoding: str | None = None) -> RawTable:
+        return TextReader(
+            path, data, format_name=self.name, encoding=encoding
+        ).read_raw()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from calib.io.columns import ColumnRef
 from calib.io.datasets import DataSet
+from calib.io.raw import RawTable, parse_row_selection
 from calib.io.formats import COLUMN_ALIASES, RECORD_ALIASES, normalise_name
 from calib.io.readers import Reader
 from calib.io.readers.text import TextReader, column_line_names, decode_head
@@ -40,6 +41,24 @@ class DelimitedTextReader(Reader):
         return 0.1
 
     def read(
-        self, path: str, data: bytes, *, columns: dict[str, ColumnRef] | None = None
+        self,
+        path: str,
+        data: bytes,
+        *,
+        columns: dict[str, ColumnRef] | None = None,
+        encoding: str | None = None,
+        rows=None,
     ) -> DataSet:
-        return TextReader(path, data, columns=columns, lenient=True, format_name=self.name).read()
+        return TextReader(
+            path,
+            data,
+            columns=columns,
+            lenient=True, format_name=self.name,
+            encoding=encoding,
+            rows=parse_row_selection(rows) if isinstance(rows, str) else rows,
+        ).read()
+
+    def read_raw(self, path: str, data: bytes, *, encoding: str | None = None) -> RawTable:
+        return TextReader(
+            path, data, lenient=True, format_name=self.name, encoding=encoding
+        ).read_raw()

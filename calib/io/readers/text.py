@@ -42,6 +42,8 @@ from calib.io.datasets import (
     Trace,
     VcTable,
 )
+from calib.io.raw import RawChannel, RawTable
+from calib.io.records import mapping_is_complete
 from calib.io.formats import (
     COLUMN_SYNONYMS,
     COLUMNS,
@@ -77,6 +79,7 @@ MAX_PROBLEMS = 20
 
 #: the whitespace "delimiter": cells separated by runs of spaces and tabs
 WHITESPACE = " "
+_SEPARATOR_NAMES = {",": "','", ";": "';'", "\t": "tabs", WHITESPACE: "spaces"}
 
 _unsafe_unit = unsafe_unit_reason
 _NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
@@ -176,6 +179,8 @@ class _Column:
     unit_assumed: bool = False
     relative: bool = False  # an error column given relative to its value (%)
     name_part: str = ""  # the name without the unit
+    numeric: bool | None = None  # read as numbers (raw tables) whatever the name says
+    unread: bool = False  # recognised, but not read: a complete mapping names the fields
 
     @property
     def label(self) -> str:
@@ -183,12 +188,25 @@ class _Column:
 
     @property
     def is_text(self) -> bool:
+        if self.numeric is not None:
+            return not self.numeric
         return self.name is None or COLUMNS[self.name].is_text
 
     def to_written(self, si: float) -> str:
         """An SI value shown in the unit of the file, for messages."""
         value = (si - self.offset) / self.scale
         return f"{value:.6g} {self.unit}".rstrip()
+
+
+def _row_check(kind: str, name: str, check: str) -> str:
+    """The check of a column's values in a file of ``kind``: a trace's V may be 0; a
+    friction record's rows with a normal stress or thickness <= 0 are left out
+    (:func:`calib.io.records.usable_rows`), not errors."""
+    if kind == "trace" and name == "V":
+        return "nonnegative"
+    if kind == "friction_record" and name in ("normal_stress", "layer_thickness"):
+        return "finite"
+    return check
 
 
 def _line_of(text: str, index: int) -> int:
@@ -319,6 +337,10 @@ class TextReader:
         exports); calib's own CSV is strict.
     format_name : str
         Recorded as ``FileInfo.format``.
+    encoding : str, optional
+        The text encoding; detected by default (:func:`decode_text`).
+    rows : tuple, optional
+        Only these data rows (:func:`calib.io.raw.parse_row_selection`).
     """
 
     def __init__(
@@ -329,9 +351,13 @@ class TextReader:
         columns: dict[str, ColumnRef] | None = None,
         lenient: bool = False,
         format_name: str = "calib-csv",
+        encoding: str | None = None,
+        rows: tuple | None = None,
     ):
         self.path = path
         self.raw = raw
+        self.encoding_option = encoding
+        self.selection = rows
         self.mapping = dict(columns or {})
         self.lenient = lenient
         self.format_name = format_name
@@ -353,18 +379,10 @@ class TextReader:
         self.sha256 = hashlib.sha256(raw).hexdigest()
         if not raw:
             raise DataError(self.path, ["empty file (0 bytes)"])
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            line = raw.count(b"\n", 0, exc.start) + 1
-            raise DataError(
-                self.path,
-                [
-                    f"line {line}: not UTF-8 text (byte 0x{raw[exc.start]:02x} cannot be "
-                    "decoded); is this a binary file? calib reads UTF-8 text tables and "
-                    "xlook binary files"
-                ],
-            ) from None
+        text, self.encoding = decode_text(raw, self.encoding_option, path=self.path)
+        if self.encoding not in ("utf-8", "utf-8-sig"):
+            # the engine reads UTF-8 bytes: keep the text, re-encoded (line numbers unchanged)
+            self.raw = raw = text.encode("utf-8")
         nul = text.find("\x00")
         if nul >= 0:
             raise DataError(
@@ -376,7 +394,7 @@ class TextReader:
             )
         self.bom = 0
         if text.startswith("\ufeff"):
-            text, self.bom = text[1:], 3
+            text, self.bom = text[1:], len(raw) - len(text[1:].encode("utf-8"))
         if not text or text.isspace():
             raise DataError(self.path, ["empty file (only whitespace)"])
         n_cr = text.count("\r")
@@ -449,7 +467,10 @@ class TextReader:
                 return False
         return True
 
-    def read(self) -> DataSet:
+    def _prelude(self, by_position: bool) -> str:
+        """Decode, read the header lines and find the column line (returned); a file
+        without one is headerless when ``by_position`` and its first line holds numbers
+        (columns ``#1``, ``#2``...)."""
         text = self.decode()
         self.text = text
         column_line, lineno, pos, self.data_first_line = self._scan(text)
@@ -464,7 +485,7 @@ class TextReader:
         self.data_start = min(pos, len(text))  # char offset of the first data line
         self.delimiter = detect_delimiter(column_line)
         self.headerless = False
-        if self.mapping and all(
+        if by_position and all(
             _is_number(c.strip(_CELL_WS)) for c in split_cells(column_line, self.delimiter) if c
         ):
             # no column line at all: the columns are named by position (#1, #2, ...) in
@@ -477,6 +498,74 @@ class TextReader:
             self.data_start = self.first_text_offset
             self.data_first_line = lineno
         self.data_start_byte = self.bom + len(text[: self.data_start].encode("utf-8"))
+        return column_line
+
+    def read_raw(self) -> RawTable:
+        """Every column as written (numbers, or text for a column of words), without
+        any check of what the columns are: a :class:`calib.io.raw.RawTable`."""
+        column_line = self._prelude(by_position=True)
+        columns = self._raw_columns(column_line)
+        values, lines = self._rows(columns)
+        if len(lines) == 0 and not self.problems:
+            self.problems.add(
+                f"header only: no data rows after the column line (line {self.column_lineno})"
+            )
+        channels = []
+        for c in columns:
+            x = values[c.index]
+            if c.is_text:
+                text = readonly(np.array(x.tolist(), dtype=str))
+                x = np.full(len(lines), np.nan)
+            else:
+                text = None
+            channels.append(RawChannel(c.index + 1, c.name_part, c.unit, readonly(x), text))
+        header = {key: raw for key, raw, _ in self.raw_header}
+        if "kind" in self.header:
+            header = {"kind": str(self.header["kind"].value), **header}
+        return RawTable(
+            source=self.path,
+            sha256=self.sha256,
+            format=self.format_name,
+            channels=tuple(channels),
+            rows=readonly(lines),
+            row_unit="line",
+            header=header,
+            comments=tuple(self.comments),
+            warnings=tuple(self.warnings + self.problems.messages()),
+            encoding=self.encoding,
+        )
+
+    def _raw_columns(self, column_line: str) -> list[_Column]:
+        """One numeric or text column per entry of the column line, by the cells of the
+        first data rows (a column of words is text)."""
+        if self.lenient and column_line.startswith("%"):
+            column_line = column_line.lstrip("%").strip()
+        entries = split_entries(column_line, self.delimiter)
+        while len(entries) > 1 and entries[-1] == "" and self.delimiter != WHITESPACE:
+            entries.pop()
+        self.entries, self.n_cells = entries, len(entries)
+        sample = [
+            split_cells(line, self.delimiter)
+            for line in self.text[self.data_start :].split("\n", 60)[:60]
+            if line.strip() and not line.strip().startswith("#")
+        ]
+        columns = []
+        for j, entry in enumerate(entries):
+            m = _ENTRY_RE.fullmatch(entry.strip().strip("\"'"))
+            name = m.group(1).strip() if m and m.group(1).strip() else f"#{j + 1}"
+            unit = (m.group(2) if m and m.group(2) is not None else (m.group(3) if m else "")) or ""
+            if not unit and self.units_line is not None and j < len(self.units_line):
+                unit = self.units_line[j].strip().strip("[]()").strip()
+            cells = [row[j].strip(_CELL_WS) for row in sample if j < len(row)]
+            numbers = sum(1 for cell in cells if _is_number(cell))
+            numeric = not cells or numbers >= 0.5 * len([c for c in cells if c])
+            columns.append(
+                _Column(j, entry, None, unit.strip(), name_part=name, numeric=numeric)
+            )
+        return columns
+
+    def read(self) -> DataSet:
+        column_line = self._prelude(by_position=bool(self.mapping))
         columns = self._columns(column_line)
         kind = self._kind(columns)
         self._parse_headers(kind)
@@ -628,6 +717,11 @@ class TextReader:
                     break
             else:
                 col.name = resolve_column(written_name)
+                if col.name is not None and mapping_is_complete(self.mapping):
+                    col.name, col.unread = None, True
+                    self.warnings.append(
+                        f"{label} not read: the column mapping names every field"
+                    )
             columns.append(col)
         self.n_cells = len(entries)
         self.entries = entries
@@ -702,6 +796,8 @@ class TextReader:
                 )
         seen: dict[str, _Column] = {}
         for col in columns:
+            if col.name is None and col.unread:
+                continue
             if col.name is None:
                 hint = suggest(col.name_part, sorted(allowed), COLUMN_SYNONYMS)
                 text = f"{col.label} is not a column calib knows; ignored"
@@ -815,11 +911,30 @@ class TextReader:
         end = len(text)
         while end > self.data_start and text[end - 1] in " \t\r\n":
             end -= 1
-        if end <= self.data_start:
+        # trailing ASCII whitespace: 1 byte per char
+        self.data_end = data_end = max(len(raw) - (len(text) - end), self.data_start_byte)
+        spans = [(self.data_start_byte, data_end, first_line)]
+        if self.selection is not None:
+            spans = self._selected_spans()
+        if end <= self.data_start or not spans:
             return self._rows_python(columns, "", first_line)
-        data_end = len(raw) - (len(text) - end)  # trailing ASCII whitespace: 1 byte per char
         parts: list[tuple[dict[int, np.ndarray], np.ndarray]] = []
-        lo, line = self.data_start_byte, first_line
+        for lo, hi, line in spans:
+            if self._read_span(columns, lo, hi, line, parts):
+                break
+        if self.skipped_comments:
+            self.warnings.append(
+                f"{self.skipped_comments} comment line(s) among the data rows skipped"
+            )
+        if len(parts) == 1:
+            return parts[0]
+        values = {c.index: np.concatenate([p[0][c.index] for p in parts]) for c in columns}
+        return values, np.concatenate([p[1] for p in parts])
+
+    def _read_span(self, columns, lo: int, data_end: int, line: int, parts: list) -> bool:
+        """The rows of bytes ``lo:data_end`` (whole lines from ``line``) appended to
+        ``parts`` block by block; True when reading stopped (too many problems)."""
+        raw = self.raw
         while lo < data_end:
             cut = raw.find(b"\n", lo + _BLOCK_BYTES, data_end)
             hi = data_end if cut < 0 else cut + 1
@@ -834,16 +949,52 @@ class TextReader:
                 parts.append(self._rows_python(columns, chunk, line))
                 if self.problems.extra > _STOP_AFTER:
                     self.problems.stopped_at = line + n_lines - 1
-                    break
+                    return True
             lo, line = hi, line + n_lines
-        if self.skipped_comments:
-            self.warnings.append(
-                f"{self.skipped_comments} comment line(s) among the data rows skipped"
+        return False
+
+    def data_row_lines(self) -> np.ndarray:
+        """The line of every data row (a line after the column line that is neither blank
+        nor a ``#`` comment), in order: data row ``i`` (1-based) is on line ``[i - 1]``."""
+        if getattr(self, "_data_lines", None) is None:
+            body = self.raw[self.data_start_byte : self.data_end]
+            first = self.data_first_line
+            self._data_lines = np.array(
+                [
+                    first + i
+                    for i, line in enumerate(body.split(b"\n"))
+                    if (s := line.strip(b" \t\r")) and not s.startswith(b"#")
+                ],
+                dtype=np.int64,
             )
-        if len(parts) == 1:
-            return parts[0]
-        values = {c.index: np.concatenate([p[0][c.index] for p in parts]) for c in columns}
-        return values, np.concatenate([p[1] for p in parts])
+        return self._data_lines
+
+    def _selected_spans(self) -> list[tuple[int, int, int]]:
+        """``(first byte, end byte, first line)`` of each run of rows the ``rows``
+        selection keeps (a problem when it keeps none)."""
+        from calib.io.raw import selection_mask, selection_text
+
+        data_lines = self.data_row_lines()
+        keep = selection_mask(self.selection, data_lines.size)
+        if not keep.any():
+            self.problems.add(
+                f"--rows {selection_text(self.selection)} selects no row: the file has "
+                f"{data_lines.size} data rows (counted from line {self.data_first_line})"
+            )
+            return []
+        newlines = np.flatnonzero(np.frombuffer(self.raw, dtype=np.uint8) == 10)
+
+        def start_of(line: int) -> int:  # byte offset of a (1-based) line
+            return 0 if line <= 1 else int(newlines[line - 2]) + 1
+
+        index = np.flatnonzero(keep)
+        breaks = np.flatnonzero(np.diff(index) != 1) + 1
+        spans = []
+        for run in np.split(index, breaks):
+            first, last = int(data_lines[run[0]]), int(data_lines[run[-1]])
+            hi = self.data_end if last >= len(newlines) + 1 else start_of(last + 1)
+            spans.append((max(start_of(first), self.data_start_byte), min(hi, self.data_end), first))
+        return spans
 
     def _parse_block(self, columns: list[_Column], block: bytes) -> dict[int, np.ndarray] | None:
         """The rows in ``block`` (whole lines) through pandas' C parser, or None unless
@@ -935,6 +1086,7 @@ class TextReader:
                     f"line {lineno}: {len(cells)} cells, expected {n_cells} "
                     f"({shown or delimiter.join(self.entries)})"
                 )
+                message += self._separator_hint(line, delimiter)
                 if (
                     not hinted
                     and delimiter == ","
@@ -973,6 +1125,16 @@ class TextReader:
                 out[c.index] = np.array(cells_by_col[c.index], dtype=np.float64)
         return out, np.array(lines, dtype=np.int64)
 
+    def _separator_hint(self, line: str, delimiter: str) -> str:
+        """What separates ``line`` when it is not the column line's separator."""
+        found = detect_delimiter(line)
+        if found == delimiter or len(split_cells(line, found)) < 2:
+            return ""
+        return (
+            f"; this line is separated by {_SEPARATOR_NAMES[found]}, the column line (line "
+            f"{self.column_lineno}) by {_SEPARATOR_NAMES[delimiter]}: use one separator"
+        )
+
     def _report_decimal_commas(self) -> None:
         if not self.decimal_commas:
             return
@@ -1007,7 +1169,7 @@ class TextReader:
                 continue
             if spec.is_text:
                 continue
-            check = "nonnegative" if (kind == "trace" and c.name == "V") else spec.check
+            check = _row_check(kind, c.name, spec.check)
             if c.scale != 1.0 or c.offset != 0.0:
                 with np.errstate(over="ignore"):
                     si = x * c.scale + c.offset
@@ -1039,7 +1201,7 @@ class TextReader:
                     f"got {c.to_written(si[i])}"
                 ),
             )
-            if kind in ("trace", "friction_record") and c.name == "t" and len(x) > 1:
+            if kind == "trace" and c.name == "t" and len(x) > 1:
                 step = np.diff(x)
                 ok = np.isfinite(x)
                 bad = np.flatnonzero(~(step > 0) & ok[1:] & ok[:-1]) + 1
@@ -1167,6 +1329,8 @@ class TextReader:
                 self.warnings,
                 where=f"line {self.column_lineno}",
                 path=self.path,
+                rows=np.searchsorted(self.data_row_lines(), lines) + 1,
+                lines=lines,
             )
         direction = self._vc_table_defaults(arrays, sources, n) if kind == "vc_table" else None
         info = FileInfo(
@@ -1284,16 +1448,94 @@ def readonly(x: np.ndarray) -> np.ndarray:
     return x
 
 
-def decode_head(head: bytes) -> str | None:
-    """The first bytes of a file as text, or None if they are not UTF-8 text."""
-    if b"\x00" in head:
+#: byte-order marks, longest first
+_BOMS = (
+    (b"\xff\xfe\x00\x00", "utf-32-le"),
+    (b"\x00\x00\xfe\xff", "utf-32-be"),
+    (b"\xef\xbb\xbf", "utf-8"),
+    (b"\xff\xfe", "utf-16-le"),
+    (b"\xfe\xff", "utf-16-be"),
+)
+#: bytes that no text file holds (controls but tab, LF, FF, CR; and DEL)
+_BINARY_BYTES = re.compile(rb"[\x00-\x08\x0b\x0e-\x1f\x7f]")
+
+
+def detect_encoding(raw: bytes) -> str | None:
+    """The text encoding of ``raw``, or None for bytes that are not text.
+
+    In order: a byte-order mark; UTF-8 (a character cut at the end allowed); UTF-16
+    without a mark, from NUL bytes at every other position; cp1252 (Windows), then
+    Latin-1, for bytes without control characters.
+    """
+    for bom, name in _BOMS:
+        if raw.startswith(bom):
+            return name
+    sample = raw[:4096]
+    if b"\x00" in sample:
+        even, odd = sample[0::2], sample[1::2]
+        if odd.count(0) > 0.4 * len(odd) and even.count(0) < 0.05 * len(even):
+            return "utf-16-le"
+        if even.count(0) > 0.4 * len(even) and odd.count(0) < 0.05 * len(odd):
+            return "utf-16-be"
         return None
     try:
-        return head.decode("utf-8")
+        raw.decode("utf-8")
+        return "utf-8"
     except UnicodeDecodeError as exc:
-        if exc.start >= len(head) - 3:  # a character cut by the end of the head
-            return head[: exc.start].decode("utf-8", errors="strict")
+        if exc.start >= len(raw) - 3 and exc.reason == "unexpected end of data":
+            return "utf-8"
+    if _BINARY_BYTES.search(raw) is not None:
         return None
+    try:
+        raw.decode("cp1252")
+        return "cp1252"
+    except UnicodeDecodeError:
+        return "latin-1"
+
+
+def decode_text(raw: bytes, encoding: str | None = None, *, path: str = "") -> tuple[str, str]:
+    """``(text, encoding)`` of a text file's bytes (:func:`detect_encoding` unless
+    ``encoding`` is given); DataError naming the line of a byte that cannot be read."""
+    name = encoding or detect_encoding(raw)
+    if name is None:
+        bad = _BINARY_BYTES.search(raw)
+        at = bad.start() if bad else 0
+        line = raw.count(b"\n", 0, at) + 1
+        raise DataError(
+            path,
+            [
+                f"line {line}: not text (byte 0x{raw[at]:02x} at offset {at} is a control "
+                "character): is this a binary file? calib reads text tables (UTF-8, UTF-16, "
+                "cp1252/Latin-1; --encoding to choose) and xlook binary files"
+            ],
+        )
+    try:
+        text = raw.decode(name)
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise DataError(
+            path,
+            [
+                f"line {line}: not {name} text (byte 0x{raw[exc.start]:02x} at offset "
+                f"{exc.start} cannot be decoded); give the file's encoding with --encoding "
+                "(e.g. utf-8, utf-16, cp1252, latin-1)"
+            ],
+        ) from None
+    if name.startswith(("utf-16", "utf-32")) and text.startswith("\ufeff"):
+        text = text[1:]
+    return text, name
+
+
+def decode_head(head: bytes) -> str | None:
+    """The first bytes of a file as text, or None if they are not text
+    (:func:`detect_encoding`; a character cut by the end of the head is dropped)."""
+    name = detect_encoding(head)
+    if name is None:
+        return None
+    text = head.decode(name, errors="ignore")
+    if "\x00" in text:
+        return None
+    return text.lstrip("\ufeff")
 
 
 def column_line_names(text: str, *, lenient: bool) -> list[str]:

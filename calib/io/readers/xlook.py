@@ -34,23 +34,21 @@ import os
 import re
 import struct
 from dataclasses import dataclass
-from types import MappingProxyType
 
 import numpy as np
 
-from calib.errors import DataError, InputError
+from calib.errors import DataError
 from calib.io.columns import ColumnRef
-from calib.io.datasets import ColumnSource, DataSet, HeaderValue
-from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
+from calib.io.datasets import DataSet, HeaderValue
+from calib.io.raw import RawChannel, RawTable, parse_row_selection, select_rows
 from calib.io.readers import Reader
-from calib.units import SI_UNITS, scaled_unit_factor, unit_factor
 
 HEADER_BYTES = 36
 SLOT_BYTES = 84
 SLOT_COUNTS = (16, 32)
 #: channel units that mean a friction coefficient
-_MU_UNITS = frozenset({"", ".", "-", "mu", "none", "fric", "friction", "1"})
-_PRINTABLE = re.compile(rb"[\x20-\x7e]*")
+#: printable Latin-1: names and units are decoded as Latin-1 at worst (a 'µ', a '°')
+_PRINTABLE = re.compile(rb"[\x20-\x7e\xa0-\xff]*")
 
 
 @dataclass(frozen=True)
@@ -140,59 +138,90 @@ class XlookReader(Reader):
         # an xlook header with the wrong size: this reader explains what is wrong
         return 0.5
 
-    def read(
-        self, path: str, data: bytes, *, columns: dict[str, ColumnRef] | None = None
-    ) -> DataSet:
-        from calib.io.records import build_friction_record
-
+    def read_raw(self, path: str, data: bytes, *, encoding: str | None = None) -> RawTable:
         slots, (title, nrec, nchan, swp, dtime, channels) = _layout(path, data)
         warnings: list[str] = []
-        problems: list[str] = []
         if len(channels) != nchan:
             warnings.append(
                 f"the header says {nchan} channels in use, {len(channels)} slots have names"
             )
-        values = _channel_data(data, channels, HEADER_BYTES + SLOT_BYTES * slots, problems)
-        mapping = dict(columns or {})
-        used, how = _assign_fields(channels, mapping, problems, warnings)
-        arrays, sources, lengths = _si_arrays(used, how, mapping, values, problems)
-        _check_records(arrays, used, lengths, nrec, problems, warnings)
-        if problems:
-            raise DataError(path, problems)
-        header = {
-            "title": HeaderValue("title", title, title, None, None, 0),
-            "nrec": HeaderValue("nrec", str(nrec), str(nrec), None, None, 0),
-            "swp": HeaderValue("swp", str(swp), str(swp), None, None, 0),
-            "dtime": HeaderValue("dtime", f"{dtime:g}", f"{dtime:g}", None, None, 0),
-        }
-        comments = tuple(
-            f"channel {c.number} '{c.name}' [{c.units}] gain {c.gain:g}"
-            + (f": {c.comment}" if c.comment else "")
-            for c in channels
-        )
-        n = next(iter(lengths.values()), 0)
-        info_fields = dict(
-            path=path,
+        offset = HEADER_BYTES + SLOT_BYTES * slots
+        n = max((c.nelem for c in channels), default=0)
+        raw_channels = []
+        for c in channels:
+            x = np.full(n, np.nan)
+            x[: c.nelem] = np.frombuffer(data, dtype=">f4", count=c.nelem, offset=offset)
+            offset += 4 * c.nelem
+            if c.nelem < n:
+                warnings.append(
+                    f"channel {c.number} '{c.name}' holds {c.nelem} values, others {n}: "
+                    "padded with NaN"
+                )
+            x.setflags(write=False)
+            note = f"gain {c.gain:g} in the file, not applied" + (
+                f"; {c.comment}" if c.comment else ""
+            )
+            raw_channels.append(
+                RawChannel(c.number, c.name, c.units, x, None, note, c.nelem if c.nelem < n else None)
+            )
+        if n != nrec:
+            warnings.append(f"the header says nrec = {nrec}, the channels hold {n} records")
+        rows = np.arange(1, n + 1)
+        rows.setflags(write=False)
+        return RawTable(
+            source=path,
             sha256=hashlib.sha256(data).hexdigest(),
-            kind="friction_record",
-            n_rows=n,
-            header=MappingProxyType(header),
-            comments=comments,
-            columns=MappingProxyType({f: s.unit for f, s in sources.items()}),
-            column_names=tuple(c.name for c in channels),
-            delimiter="",
             format=f"{self.name} ({slots} slots)",
+            channels=tuple(raw_channels),
+            rows=rows,
+            row_unit="record",
+            header={"title": title, "nrec": str(nrec), "swp": str(swp), "dtime": f"{dtime:g}"},
+            comments=tuple(
+                f"channel {c.number} '{c.name}' [{c.units}] gain {c.gain:g}"
+                + (f": {c.comment}" if c.comment else "")
+                for c in channels
+            ),
+            warnings=tuple(warnings),
         )
-        listing = ", ".join(f"{c.number} '{c.name}' [{c.units}]" for c in channels)
-        return build_friction_record(
-            info_fields,
-            arrays,
-            header,
-            sources,
-            warnings,
-            where=f"xlook channels ({listing})",
-            path=path,
-        )
+
+    def read(
+        self,
+        path: str,
+        data: bytes,
+        *,
+        columns: dict[str, ColumnRef] | None = None,
+        encoding: str | None = None,
+        rows=None,
+    ) -> DataSet:
+        from calib.io.records import record_from_raw
+
+        table = self.read_raw(path, data)
+        if isinstance(rows, str):
+            rows = parse_row_selection(rows)
+        table = select_rows(table, rows, path=path)
+        header = {
+            key: HeaderValue(key, value, value, None, None, 0)
+            for key, value in table.header.items()
+        }
+        return record_from_raw(table, columns=columns, header=header)
+
+
+def _extra_slots_named(data: bytes) -> bool:
+    """Whether slots 17 to 32 hold channel headers (a name, ``no_val`` when unused, and a
+    plausible nelem): then the file has 32 slots, whatever its size says."""
+    if len(data) < HEADER_BYTES + SLOT_BYTES * 32:
+        return False
+    for s in range(16, 32):
+        off = HEADER_BYTES + SLOT_BYTES * s
+        name = data[off : off + 13]
+        if not (name[:1].strip(b"\0 ") and _plausible_text(name)):
+            return False
+        if not _plausible_text(data[off + 13 : off + 26]):
+            return False
+        (nelem,) = struct.unpack(">i", data[off + 80 : off + 84])
+        if not -(2**30) < nelem <= len(data) // 4:
+            return False
+    return True
 
 
 def _layout(path: str, data: bytes):
@@ -208,8 +237,8 @@ def _layout(path: str, data: bytes):
     Raises
     ------
     DataError
-        Not an xlook header, or no layout matches the size (saying which is
-        closest and by how many bytes).
+        Not an xlook header, a negative nelem (naming its channel), or no layout
+        matches the size (saying which layout the headers show and by how many bytes).
     """
     size = len(data)
     if not _looks_like_xlook(data):
@@ -227,187 +256,40 @@ def _layout(path: str, data: bytes):
         if parsed is not None:
             layouts[slots] = (parsed, expected_size(slots, parsed[5]))
     match = [s for s, (_, exp) in layouts.items() if exp == size]
+    if match:
+        slots = 32 if 32 in match and _extra_slots_named(data) else match[0]
+    else:
+        slots = 32 if 32 in layouts and _extra_slots_named(data) else 16
+    parsed, expected = layouts[slots]
+    negative = [c for c in parsed[5] if c.nelem < 0]
+    if negative:
+        raise DataError(
+            path,
+            [
+                f"channel {c.number} '{c.name}' (slot {c.slot + 1} of {slots}): nelem = "
+                f"{c.nelem} < 0: the channel header is damaged"
+                for c in negative
+            ],
+        )
     if not match:
-        raise DataError(path, [_no_layout_message(size, layouts)])
-    slots = match[0]
-    return slots, layouts[slots][0]
+        raise DataError(path, [_no_layout_message(size, slots, parsed, expected)])
+    return slots, parsed
 
 
-def _no_layout_message(size: int, layouts: dict) -> str:
-    """Why a file of ``size`` bytes fits none of ``layouts`` (slots -> (parsed, expected size))."""
-    plausible = {
-        s: v
-        for s, v in layouts.items()
-        if all(
-            0 <= c.nelem <= size // 4 and _plausible_text(c.name.encode("latin-1")) for c in v[0][5]
-        )
-    } or layouts
-    details = "; ".join(
-        f"{s} slots: {len(p[5])} channels of {sum(c.nelem for c in p[5])} values need {exp} bytes"
-        if s in plausible
-        else f"{s} slots: the channel headers do not parse"
-        for s, (p, exp) in layouts.items()
+def _no_layout_message(size: int, slots: int, parsed, expected: int) -> str:
+    """Why a file of ``size`` bytes does not fit the ``slots`` layout its headers show."""
+    channels = parsed[5]
+    counts = sorted({c.nelem for c in channels})
+    each = f"{counts[0]} values each" if len(counts) == 1 else (
+        "values " + ", ".join(f"{c.nelem} ('{c.name}')" for c in channels)
     )
-    near, (_, exp) = min(plausible.items(), key=lambda kv: abs(kv[1][1] - size))
+    details = (
+        f"its headers show the {slots}-slot layout: {len(channels)} channels of {each}, "
+        f"{sum(c.nelem for c in channels)} values in all, need {expected} bytes"
+    )
     why = (
-        f"closest is the {near}-slot layout, {exp - size} bytes short: a truncated file?"
-        if size < exp
-        else f"closest is the {near}-slot layout, with {size - exp} bytes too many: a "
-        "damaged file, or not xlook"
+        f"{expected - size} bytes short: a truncated file?"
+        if size < expected
+        else f"with {size - expected} bytes too many: a damaged file, or not xlook"
     )
-    return f"xlook file of {size} bytes matches neither layout ({details}); {why}"
-
-
-def _channel_data(data: bytes, channels, offset: int, problems: list[str]) -> dict:
-    """Channel number -> (float64 values, byte offset), reading the channels in file order.
-
-    A channel with a negative ``nelem`` is reported in ``problems`` and skipped.
-    """
-    values = {}
-    for c in channels:
-        if c.nelem < 0:
-            problems.append(f"channel {c.number} '{c.name}': nelem = {c.nelem} < 0")
-            continue
-        raw = np.frombuffer(data, dtype=">f4", count=c.nelem, offset=offset)
-        values[c.number] = (raw.astype(np.float64), offset)
-        offset += 4 * c.nelem
-    return values
-
-
-def _assign_fields(channels, mapping: dict, problems: list[str], warnings: list[str]):
-    """Which channel gives which record field: the mapping first, then channels by name.
-
-    Returns
-    -------
-    used : dict
-        Field -> :class:`XlookChannel`.
-    how : dict
-        Field -> ``"mapped"`` or ``"column"``.
-    """
-    used: dict[str, XlookChannel] = {}
-    how: dict[str, str] = {}
-    for field, ref in mapping.items():
-        hit = [
-            c
-            for c in channels
-            if (ref.position == c.number)
-            or (ref.position is None and ref.column.strip().lower() == c.name.lower())
-        ]
-        if not hit:
-            problems.append(
-                f"the column mapping {ref.text!r} names no channel of this file (channels: "
-                + ", ".join(f"{c.number} '{c.name}' [{c.units}]" for c in channels)
-                + ")"
-            )
-            continue
-        used[field], how[field] = hit[0], "mapped"
-    for c in channels:
-        if c in used.values():
-            continue
-        field = resolve_column(c.name)
-        if field is None or field not in RECORD_FIELDS or field in used:
-            warnings.append(
-                f"channel {c.number} '{c.name}' [{c.units}] is not a field calib knows; "
-                "ignored (map it with --columns FIELD=NAME[unit] if it is one)"
-            )
-            continue
-        used[field], how[field] = c, "column"
-    return used, how
-
-
-def _si_arrays(used: dict, how: dict, mapping: dict, values: dict, problems: list[str]):
-    """Each used channel's values in SI, with where it came from.
-
-    Returns
-    -------
-    arrays : dict
-        Field -> read-only SI array.
-    sources : dict
-        Field -> :class:`ColumnSource`.
-    lengths : dict
-        Field -> number of records.
-    """
-    from calib.io.readers.text import readonly
-
-    arrays: dict[str, np.ndarray] = {}
-    sources: dict[str, ColumnSource] = {}
-    lengths = {}
-    for field, c in used.items():
-        ref = mapping.get(field)
-        unit = ref.unit if ref is not None and ref.unit is not None else c.units
-        conversion = _si_conversion(field, c, ref, unit, problems)
-        if conversion is None or c.number not in values:
-            continue
-        scale, offset_si = conversion
-        x, start = values[c.number]
-        bad = np.flatnonzero(~np.isfinite(x))
-        if bad.size:
-            i = int(bad[0])
-            problems.append(
-                f"channel {c.number} '{c.name}', record {i + 1} (byte {start + 4 * i}): "
-                f"not a finite number ({bad.size} such value(s) in the channel)"
-            )
-            continue
-        arrays[field] = readonly(x * scale + offset_si)
-        lengths[field] = x.size
-        sources[field] = ColumnSource(
-            field,
-            c.name,
-            c.number,
-            unit,
-            False,
-            how[field],
-            f"gain {c.gain:g} in the file, not applied"
-            + (f"; by the column mapping {ref.text!r}" if ref is not None else ""),
-        )
-    return arrays, sources, lengths
-
-
-def _si_conversion(field: str, c: XlookChannel, ref, unit: str, problems: list[str]):
-    """``(scale, offset)`` from ``unit`` to SI for ``field``, or None (reported) if impossible.
-
-    A friction coefficient in a dimensionless-looking unit is taken as is; a
-    unit given in a column mapping may carry a scale (``[0.25 um]``).
-    """
-    quantity = COLUMNS[field].quantity
-    try:
-        if field == "mu" and unit.strip().lower() in _MU_UNITS:
-            return 1.0, 0.0
-        if ref is not None and ref.unit is not None:
-            return scaled_unit_factor(unit, quantity)
-        return unit_factor(unit, quantity)
-    except InputError as exc:
-        short = {"load_point_displacement": "disp", "shear_stress": "tau"}.get(field, field)
-        typical = {"length": "um", "pressure": "MPa", "time": "s", "velocity": "um/s"}
-        example = f"0.1 {typical.get(quantity, SI_UNITS[quantity])}".strip()
-        problems.append(
-            f"channel {c.number} '{c.name}' is in {c.units!r}, which calib cannot "
-            f"read as {field} ({exc}); channels in um, MPa, s or a dimensionless mu "
-            f"map directly, others need their scale in a column mapping: one "
-            f"{c.units or 'count'} is how much? e.g. --columns "
-            f"'{short}={c.name}[{example}]' if one {c.units or 'count'} is {example}"
-        )
-        return None
-
-
-def _check_records(arrays, used, lengths, nrec, problems: list[str], warnings: list[str]):
-    """The channels used hold equally many records (as the header says) and time increases."""
-    if len(set(lengths.values())) > 1:
-        problems.append(
-            "the channels used hold different numbers of records: "
-            + ", ".join(f"{f} {n}" for f, n in lengths.items())
-        )
-    elif lengths and next(iter(lengths.values())) != nrec:
-        warnings.append(
-            f"the header says nrec = {nrec}, the channels hold "
-            f"{next(iter(lengths.values()))} records"
-        )
-    t = arrays.get("t")
-    if t is not None and t.size > 1 and not problems:
-        bad = np.flatnonzero(~(np.diff(t) > 0)) + 1
-        if bad.size:
-            i = int(bad[0])
-            problems.append(
-                f"channel '{used['t'].name}', record {i + 1}: time must increase, got "
-                f"{t[i]:.6g} s after {t[i - 1]:.6g} s ({bad.size} such record(s))"
-            )
+    return f"xlook file of {size} bytes: {details}; the file is {why}"
