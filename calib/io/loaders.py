@@ -108,9 +108,8 @@ def load_file(
     InputError
         For a column mapping that cannot be read, or an unknown format.
     """
-    from calib.io.readers import SNIFF_BYTES, choose_reader, get_reader
-
     from calib.io.raw import parse_row_selection, read_file_bytes
+    from calib.io.readers import SNIFF_BYTES, choose_reader, get_reader
 
     mapping = _mapping(columns)
     reader = get_reader(format) if format is not None else None

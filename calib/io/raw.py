@@ -232,7 +232,9 @@ def read_raw(
 
     path_str = str(path)
     raw = read_file_bytes(path)
-    reader = get_reader(format) if format is not None else choose_reader(path_str, raw[:SNIFF_BYTES])
+    reader = (
+        get_reader(format) if format is not None else choose_reader(path_str, raw[:SNIFF_BYTES])
+    )
     return reader.read_raw(path_str, raw, encoding=encoding)
 
 
@@ -261,9 +263,8 @@ def parse_row_selection(text: str | None, *, name: str = "--rows") -> tuple | No
                 "A:B, A:, :B or A, comma separated, e.g. '600:84000')"
             )
         lo = int(m.group(1)) if m.group(1) else 1
-        if m.group(2) is None:
-            hi = lo
-        else:
+        hi: int | None = lo  # "A" alone
+        if m.group(2) is not None:
             hi = int(m.group(2)) if m.group(2) else None
         if lo < 1 or (hi is not None and hi < lo):
             raise InputError(

@@ -323,10 +323,14 @@ def _time_disorder(t, keep, sources, rows, lines, column_word, where):
         first = int(index[1:][~ok][0])
         prev = int(index[:-1][~ok][0])
         at = f"line {lines[first]}" if lines is not None else f"record {rows[first]}"
-        return keep, [], [
-            f"{where}: {label} {what}; time must increase (first at {at}: {t[first]:.6g} s "
-            f"after {t[prev]:.6g} s). {_REDUCE_HINT}"
-        ]
+        return (
+            keep,
+            [],
+            [
+                f"{where}: {label} {what}; time must increase (first at {at}: {t[first]:.6g} s "
+                f"after {t[prev]:.6g} s). {_REDUCE_HINT}"
+            ],
+        )
     # a left-out row is a duplicate when it repeats the time of the kept row before it
     kept_index = np.flatnonzero(order)
     before = np.searchsorted(kept_index, np.flatnonzero(out)) - 1
@@ -367,10 +371,14 @@ def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", wh
             continue
         bad = np.flatnonzero(np.isfinite(x) & ~(x > 0))
         if bad.size == n:
-            return None, [], [
-                f"{where}: {_label(field, sources, column_word)}: {why} on every row "
-                f"({n}); {_REDUCE_HINT}"
-            ]
+            return (
+                None,
+                [],
+                [
+                    f"{where}: {_label(field, sources, column_word)}: {why} on every row "
+                    f"({n}); {_REDUCE_HINT}"
+                ],
+            )
         if bad.size:
             keep[bad] = False
             warnings.append(
@@ -384,10 +392,14 @@ def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", wh
     if keep.all():
         return None, warnings, []
     if keep.sum() < 2:
-        return None, [], [
-            f"{where}: only {int(keep.sum())} usable row(s) left ({'; '.join(warnings)}); "
-            f"a friction record needs at least 2. {_REDUCE_HINT}"
-        ]
+        return (
+            None,
+            [],
+            [
+                f"{where}: only {int(keep.sum())} usable row(s) left ({'; '.join(warnings)}); "
+                f"a friction record needs at least 2. {_REDUCE_HINT}"
+            ],
+        )
     return keep, warnings, []
 
 

@@ -200,7 +200,11 @@ def test_plus_minus_spellings(tmp_path):
         pytest.param("  \n\n", "empty file", id="whitespace-only"),
         pytest.param("# load = 1 N\n", "no column line", id="header-only-no-columns"),
         pytest.param("k [N/m], Vc [m/s]\n", "header only: no data rows", id="no-rows"),
-        pytest.param(b"k,Vc\n\xff\xfe\x00\x01", r"line 2: not text \(byte 0x00 at offset 7.*binary", id="binary"),
+        pytest.param(
+            b"k,Vc\n\xff\xfe\x00\x01",
+            r"line 2: not text \(byte 0x00 at offset 7.*binary",
+            id="binary",
+        ),
         pytest.param(b"k,Vc\n1,\x002\n", r"line 2: not text \(byte 0x00.*binary", id="nul"),
         pytest.param("k [N/m]\n1\n", "missing required column 'Vc'", id="missing-col"),
         pytest.param("k [N/m], Vc [furlong]\n1, 1\n", "column 2 'Vc .furlong.'", id="unit"),

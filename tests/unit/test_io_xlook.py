@@ -124,8 +124,9 @@ def test_truncated_file(tmp_path):
     path = _write(tmp_path, data[:-10])
     assert choose_reader(str(path), path.read_bytes()[:65536]).name == "xlook"
     with pytest.raises(
-        DataError, match=r"32-slot layout: 3 channels of 300 values each, 900 values in all, "
-        r"need 6324 bytes; the file is 10 bytes short: a truncated file\?"
+        DataError,
+        match=r"32-slot layout: 3 channels of 300 values each, 900 values in all, "
+        r"need 6324 bytes; the file is 10 bytes short: a truncated file\?",
     ):
         load_file(path)
 
@@ -212,7 +213,7 @@ def test_a_complete_mapping_reads_no_other_channel(tmp_path):
     channels = [("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)]
     channels.append(("nor_stress", "MPa", np.zeros(T.size)))
     path = _write(tmp_path, xlook_bytes(channels))
-    with pytest.raises(DataError, match="normal stress <= 0.*on every row"):
+    with pytest.raises(DataError, match=r"normal stress <= 0.*on every row"):
         load_file(path)
     d = load_file(path, columns="t=Time,disp=lp_disp,mu=mu")
     assert d.normal_stress is None and d.n_rows == T.size

@@ -10,8 +10,8 @@ import re
 
 from calib.io.columns import ColumnRef
 from calib.io.datasets import DataSet
-from calib.io.raw import RawTable, parse_row_selection
 from calib.io.formats import COLUMN_ALIASES, RECORD_FIELDS
+from calib.io.raw import RawTable, parse_row_selection
 from calib.io.readers import Reader
 from calib.io.readers.text import TextReader, column_line_names, decode_head
 
@@ -57,6 +57,4 @@ class CalibCsvReader(Reader):
         ).read()
 
     def read_raw(self, path: str, data: bytes, *, encoding: str | None = None) -> RawTable:
-        return TextReader(
-            path, data, format_name=self.name, encoding=encoding
-        ).read_raw()
+        return TextReader(path, data, format_name=self.name, encoding=encoding).read_raw()

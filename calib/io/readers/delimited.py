@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from calib.io.columns import ColumnRef
 from calib.io.datasets import DataSet
-from calib.io.raw import RawTable, parse_row_selection
 from calib.io.formats import COLUMN_ALIASES, RECORD_ALIASES, normalise_name
+from calib.io.raw import RawTable, parse_row_selection
 from calib.io.readers import Reader
 from calib.io.readers.text import TextReader, column_line_names, decode_head
 
@@ -53,7 +53,8 @@ class DelimitedTextReader(Reader):
             path,
             data,
             columns=columns,
-            lenient=True, format_name=self.name,
+            lenient=True,
+            format_name=self.name,
             encoding=encoding,
             rows=parse_row_selection(rows) if isinstance(rows, str) else rows,
         ).read()

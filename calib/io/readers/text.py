@@ -42,8 +42,6 @@ from calib.io.datasets import (
     Trace,
     VcTable,
 )
-from calib.io.raw import RawChannel, RawTable
-from calib.io.records import mapping_is_complete
 from calib.io.formats import (
     COLUMN_SYNONYMS,
     COLUMNS,
@@ -65,6 +63,8 @@ from calib.io.formats import (
     resolve_column,
     suggest,
 )
+from calib.io.raw import RawChannel, RawTable
+from calib.io.records import mapping_is_complete
 from calib.units import (
     SI_UNITS,
     is_relative_unit,
@@ -559,9 +559,7 @@ class TextReader:
             cells = [row[j].strip(_CELL_WS) for row in sample if j < len(row)]
             numbers = sum(1 for cell in cells if _is_number(cell))
             numeric = not cells or numbers >= 0.5 * len([c for c in cells if c])
-            columns.append(
-                _Column(j, entry, None, unit.strip(), name_part=name, numeric=numeric)
-            )
+            columns.append(_Column(j, entry, None, unit.strip(), name_part=name, numeric=numeric))
         return columns
 
     def read(self) -> DataSet:
@@ -719,9 +717,7 @@ class TextReader:
                 col.name = resolve_column(written_name)
                 if col.name is not None and mapping_is_complete(self.mapping):
                     col.name, col.unread = None, True
-                    self.warnings.append(
-                        f"{label} not read: the column mapping names every field"
-                    )
+                    self.warnings.append(f"{label} not read: the column mapping names every field")
             columns.append(col)
         self.n_cells = len(entries)
         self.entries = entries
@@ -993,7 +989,9 @@ class TextReader:
         for run in np.split(index, breaks):
             first, last = int(data_lines[run[0]]), int(data_lines[run[-1]])
             hi = self.data_end if last >= len(newlines) + 1 else start_of(last + 1)
-            spans.append((max(start_of(first), self.data_start_byte), min(hi, self.data_end), first))
+            spans.append(
+                (max(start_of(first), self.data_start_byte), min(hi, self.data_end), first)
+            )
         return spans
 
     def _parse_block(self, columns: list[_Column], block: bytes) -> dict[int, np.ndarray] | None:

@@ -162,7 +162,9 @@ class XlookReader(Reader):
                 f"; {c.comment}" if c.comment else ""
             )
             raw_channels.append(
-                RawChannel(c.number, c.name, c.units, x, None, note, c.nelem if c.nelem < n else None)
+                RawChannel(
+                    c.number, c.name, c.units, x, None, note, c.nelem if c.nelem < n else None
+                )
             )
         if n != nrec:
             warnings.append(f"the header says nrec = {nrec}, the channels hold {n} records")
@@ -280,8 +282,10 @@ def _no_layout_message(size: int, slots: int, parsed, expected: int) -> str:
     """Why a file of ``size`` bytes does not fit the ``slots`` layout its headers show."""
     channels = parsed[5]
     counts = sorted({c.nelem for c in channels})
-    each = f"{counts[0]} values each" if len(counts) == 1 else (
-        "values " + ", ".join(f"{c.nelem} ('{c.name}')" for c in channels)
+    each = (
+        f"{counts[0]} values each"
+        if len(counts) == 1
+        else ("values " + ", ".join(f"{c.nelem} ('{c.name}')" for c in channels))
     )
     details = (
         f"its headers show the {slots}-slot layout: {len(channels)} channels of {each}, "
