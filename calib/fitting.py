@@ -449,6 +449,8 @@ def fit(
     progress: ProgressCallback | None = None,
     columns=None,
     format: str | None = None,
+    encoding: str | None = None,
+    rows=None,
 ) -> FitResult:
     """Calibrate friction laws on the data files of one experiment.
 
@@ -464,9 +466,9 @@ def fit(
         The command line that ran the fit (recorded in the results).
     progress : callable, optional
         ``progress(label, done, total)`` during long stages.
-    columns, format : optional
-        How to read files whose columns calib does not recognise
-        (:func:`calib.io.load_experiment`).
+    columns, format, encoding, rows : optional
+        How to read files whose columns calib does not recognise, their text encoding
+        and the data rows to use (:func:`calib.io.load_experiment`).
 
     Returns
     -------
@@ -478,7 +480,9 @@ def fit(
     files = [Path(f) for f in files]
     if not files:
         raise InputError("give at least one data file")
-    experiment = load_experiment(files, columns=columns, format=format)
+    experiment = load_experiment(
+        files, columns=columns, format=format, encoding=encoding, rows=rows
+    )
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -241,12 +241,12 @@ def _record_summary(history, record, path: str) -> str:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from calib.commands.options import parse_columns_option
+    from calib.commands.options import reading_options
     from calib.errors import DataError
     from calib.features import trace_features
     from calib.io import load_file, record_segments
 
-    trace = load_file(args.trace, columns=parse_columns_option(args.columns), format=args.format)
+    trace = load_file(args.trace, **reading_options(args))
     if trace.kind == "friction_record":
         if args.out_dir:
             raise DataError(

@@ -194,11 +194,11 @@ def run(args: argparse.Namespace) -> int:
 
     from calib.commands.options import (
         fit_settings_from,
-        parse_columns_option,
         parse_fixed,
         parse_models,
         parse_whole_numbers,
         progress_reporter,
+        reading_options,
     )
     from calib.errors import InputError
     from calib.io.lock import OutputDirectoryInUse
@@ -243,8 +243,7 @@ def run(args: argparse.Namespace) -> int:
                 out_dir=Path(args.out) if args.out else None,
                 command=command,
                 progress=progress,
-                columns=parse_columns_option(args.columns),
-                format=args.format,
+                **reading_options(args),
             )
     except OutputDirectoryInUse as exc:
         raise exc.with_remedy(IN_USE_REMEDY) from None

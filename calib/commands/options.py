@@ -387,13 +387,29 @@ COLUMNS_HELP = (
 
 
 def add_columns_option(parser: argparse.ArgumentParser) -> None:
-    """``--columns MAP`` (may be repeated) and ``--format NAME`` for commands that read files."""
+    """``--columns MAP`` (may be repeated), ``--format NAME``, ``--encoding NAME`` and
+    ``--rows A:B`` for commands that read files (see :func:`reading_options`)."""
     parser.add_argument("--columns", action="append", metavar="MAP", help=COLUMNS_HELP)
     parser.add_argument(
         "--format",
         metavar="NAME",
         help="read the files as this format (calib-csv, delimited, xlook) instead of the "
         "one recognised",
+    )
+    parser.add_argument(
+        "--encoding",
+        metavar="NAME",
+        help="the text encoding of the files (utf-8, utf-16, cp1252, latin-1...); by default "
+        "detected: a byte-order mark, then UTF-8, UTF-16 (by its NUL bytes), cp1252/Latin-1",
+    )
+    parser.add_argument(
+        "--rows",
+        metavar="A:B",
+        help="use only these data rows: 1-based, both ends included, e.g. '600:84000', "
+        "'600:' or '1:10,20:30'. Data rows are counted from the first line after the column "
+        "line (and a units line) that is neither blank nor a # comment; records of a binary "
+        "file. Rows a friction record cannot use (normal stress <= 0, a repeated or "
+        "out-of-order time) are left out anyway, with a warning naming them",
     )
 
 
@@ -421,6 +437,19 @@ def parse_columns_option(values) -> dict | None:
                 raise InputError(f"--columns: field {field!r} is mapped twice")
             out[field] = ref
     return out or None
+
+
+def reading_options(args: argparse.Namespace) -> dict:
+    """The keywords of :func:`calib.io.load_file` from the options of
+    :func:`add_columns_option`: ``columns``, ``format``, ``encoding``, ``rows``."""
+    from calib.io.raw import parse_row_selection
+
+    return {
+        "columns": parse_columns_option(getattr(args, "columns", None)),
+        "format": getattr(args, "format", None),
+        "encoding": getattr(args, "encoding", None),
+        "rows": parse_row_selection(getattr(args, "rows", None)),
+    }
 
 
 class _Bars:

@@ -143,3 +143,106 @@ def describe(dataset: DataSet) -> str:
         lines.append("  warnings:")
         lines.extend(f"    {w}" for w in info.warnings)
     return "\n".join(lines)
+
+
+#: what a friction record needs, for a file that is not one as it stands
+RECORD_NEEDS = (
+    "a friction record needs a time (s), a load-point displacement (um) or velocity, and "
+    "mu (or a shear and a normal stress): name the channels so, map them with --columns "
+    "(e.g. 't=#1[s],disp=#2[0.25 um],mu=#5'), reduce the raw file with a recipe ('calib "
+    "reduce' or --reduce), or choose rows with --rows"
+)
+
+
+def raw_to_json(table, problems: list[str] | None = None) -> dict[str, Any]:
+    """A JSON-ready dict of a raw table (:class:`calib.io.raw.RawTable`): path, sha256,
+    format, encoding, n_rows, row_unit, channels (name, unit, min, max, constant,
+    monotonic...), metadata, comments, warnings, unusual; and, for a file that is not a
+    data set as it stands, kind None, usable False, problems and needs."""
+    from calib.io.survey import survey
+
+    channels, notes = survey(table)
+    out = {
+        "path": table.source,
+        "sha256": table.sha256,
+        "kind": None,
+        "format": table.format,
+        "encoding": table.encoding,
+        "n_rows": table.n_rows,
+        "row_unit": table.row_unit,
+        "channels": channels,
+        "metadata": {
+            k: {"value": v, "error": None, "raw": v, "unit": None} for k, v in table.header.items()
+        },
+        "comments": list(table.comments),
+        "warnings": list(table.warnings),
+        "unusual": notes,
+    }
+    if problems is not None:
+        out.update(usable=False, problems=list(problems), needs=RECORD_NEEDS)
+    return out
+
+
+def with_channels(payload: dict[str, Any], table) -> dict[str, Any]:
+    """A data set's :func:`to_json` with its raw table's channels and notes added
+    (``channels``, ``unusual``, ``encoding``, ``usable``)."""
+    from calib.io.survey import survey
+
+    channels, notes = survey(table)
+    return {
+        **payload,
+        "channels": channels,
+        "unusual": notes,
+        "encoding": table.encoding,
+        "usable": True,
+    }
+
+
+def _range(summary: dict) -> str:
+    if summary["min"] is None:
+        return "no numbers" if summary["numeric"] else "text"
+    text = f"{_fmt(summary['min'])} .. {_fmt(summary['max'])}"
+    if summary["constant"]:
+        text = f"constant {_fmt(summary['min'])}"
+    if summary["monotonic"]:
+        text += f", {summary['monotonic']}"
+    return text
+
+
+def describe_channels(table) -> list[str]:
+    """Lines listing a raw table's channels (number, name, unit, range) and its notes."""
+    from calib.io.survey import survey
+
+    channels, notes = survey(table)
+    lines = [f"  channels ({table.n_rows} {'records' if table.row_unit == 'record' else 'rows'}):"]
+    width = max((len(c["name"]) for c in channels), default=4)
+    uwidth = max((len(c["unit"]) for c in channels), default=0) + 2
+    for c in channels:
+        unit = f"[{c['unit']}]" if c["unit"] else "(no unit)"
+        lines.append(f"    {c['number']:>3}  {c['name']:<{width}}  {unit:<{uwidth}}  {_range(c)}")
+    if notes:
+        lines.append("  unusual:")
+        lines.extend(f"    {n}" for n in notes)
+    return lines
+
+
+def describe_raw(table, problems: list[str]) -> str:
+    """What a file that is not a data set as it stands holds: its channels, what is
+    unusual, why calib cannot use it as it is, and what it would need."""
+    lines = [
+        f"{table.source}: {table.n_rows} rows in {len(table.channels)} channels; not a data "
+        "set calib can use as it stands",
+        f"  format: {table.format}" + (f", encoding {table.encoding}" if table.encoding else ""),
+        f"  sha256 {table.sha256}",
+    ]
+    if table.header:
+        lines.append("  header:")
+        lines.extend(f"    {k} = {v}" for k, v in table.header.items())
+    lines += describe_channels(table)
+    lines.append("  as a data set:")
+    lines.extend(f"    {p}" for p in problems)
+    lines.append(f"  {RECORD_NEEDS}")
+    if table.warnings:
+        lines.append("  warnings:")
+        lines.extend(f"    {w}" for w in table.warnings)
+    return "\n".join(lines)
