@@ -63,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _inspect(path: str, options: dict):
     """``(data set or None, raw table or None, problems)`` of one file: the data set as
-    calib fit would read it, else its raw table and why it is not one."""
+    calib fit would read it, else its raw table and why it is not one. A file with
+    faults of its own (a cell that is not a number, a short row) is an error."""
     from calib.errors import DataError
     from calib.io import load_file
     from calib.io.raw import read_raw, select_rows
@@ -80,6 +81,8 @@ def _inspect(path: str, options: dict):
         if dataset is None:
             raise DataError(path, problems or exc.problems) from None
         table = None
+    if dataset is None and table.faults:
+        raise DataError(path, problems)  # faults of the file itself (bad cells, short rows)
     return dataset, table, problems
 
 

@@ -117,9 +117,12 @@ class RawTable:
     comments : tuple of str
         Free-text lines before the column line; for xlook, the channels' comments.
     warnings : tuple of str
-        What was odd while reading (bad cells, short lines...), each with its line.
+        What was odd while reading, each with its line.
     encoding : str
         The text encoding used (``""`` for a binary file).
+    faults : tuple of str
+        Cells that are not numbers in a numeric column, rows with too few or too many
+        cells (left out), each with its line: faults of the file itself.
     """
 
     source: str
@@ -132,6 +135,7 @@ class RawTable:
     comments: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     encoding: str = ""
+    faults: tuple[str, ...] = ()
 
     @property
     def n_rows(self) -> int:
@@ -203,6 +207,7 @@ class RawTable:
             self.comments,
             self.warnings,
             self.encoding,
+            self.faults,
         )
 
 

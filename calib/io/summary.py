@@ -175,7 +175,7 @@ def raw_to_json(table, problems: list[str] | None = None) -> dict[str, Any]:
             k: {"value": v, "error": None, "raw": v, "unit": None} for k, v in table.header.items()
         },
         "comments": list(table.comments),
-        "warnings": list(table.warnings),
+        "warnings": list(table.warnings) + list(table.faults),
         "unusual": notes,
     }
     if problems is not None:
@@ -242,7 +242,7 @@ def describe_raw(table, problems: list[str]) -> str:
     lines.append("  as a data set:")
     lines.extend(f"    {p}" for p in problems)
     lines.append(f"  {RECORD_NEEDS}")
-    if table.warnings:
+    if table.warnings or table.faults:
         lines.append("  warnings:")
-        lines.extend(f"    {w}" for w in table.warnings)
+        lines.extend(f"    {w}" for w in (*table.warnings, *table.faults))
     return "\n".join(lines)

@@ -117,8 +117,28 @@ def test_inspect_subprocess_bad_file_no_traceback(tmp_path, files):
         text=True,
         check=False,
     )
-    assert proc.returncode == 2
+    # readable as a table: shown (exit 0) with why it is not a V_c table as it stands
+    assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
+    assert "not a unit of stiffness" in proc.stdout and "line 1, column 1" in proc.stdout
+    assert "not a data set calib can use as it stands" in proc.stdout
+    # where it is used, it is refused with the same reason
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "calib",
+            "fit",
+            str(bad),
+            "--no-posterior",
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "not a unit of stiffness" in proc.stderr and "line 1, column 1" in proc.stderr
     proc = subprocess.run(
         [sys.executable, "-m", "calib", "inspect", "--json", str(files["ss"])],
@@ -178,8 +198,10 @@ def test_inspect_says_assumed_units_and_defaults(tmp_path, capsys):
 def test_inspect_columns_option_and_json_sources(tmp_path, capsys):
     path = tmp_path / "r.txt"
     path.write_text("Zeit\tLVDT\tReibung\n0\t0\t0.5\n1\t0.001\t0.6\n2\t0.002\t0.6\n")
-    assert main(["inspect", str(path)]) == 2
-    assert "--columns" in capsys.readouterr().err
+    assert main(["inspect", str(path)]) == 0  # shown, with what calib would need
+    out = capsys.readouterr().out
+    assert "cannot tell what kind of file" in out and "--columns" in out
+    assert "channel 1 'Zeit' has no unit" in out
     argv = ["inspect", "--json", str(path), "--columns", "t=Zeit[s],disp=LVDT[mm],mu=Reibung"]
     assert main(argv) == 0
     obj = json.loads(capsys.readouterr().out)

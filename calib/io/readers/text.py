@@ -531,8 +531,9 @@ class TextReader:
             row_unit="line",
             header=header,
             comments=tuple(self.comments),
-            warnings=tuple(self.warnings + self.problems.messages()),
+            warnings=tuple(self.warnings),
             encoding=self.encoding,
+            faults=tuple(self.problems.messages()),
         )
 
     def _raw_columns(self, column_line: str) -> list[_Column]:
