@@ -240,8 +240,8 @@ def _velocity_from_displacement(t, disp, n: int, sources: dict) -> np.ndarray:
 
 
 #: a friction record is refused when more than this share of its rows is out of time
-#: order: the column is then not a time (a sample period, a time that restarts...)
-MAX_TIME_DISORDER = 0.5
+#: order: the column is then not a time (a sample period, a clock that restarts...)
+MAX_TIME_DISORDER = 0.1
 
 _REDUCE_HINT = (
     "reduce the file first (a reduction recipe: 'calib reduce' or --reduce), map the "
