@@ -102,6 +102,7 @@ def test_a_reduced_run_is_read_without_its_unloaded_rows(reduced_run, capsys):
     assert obj["kind"] == "friction_record" and obj["usable"] is True
     assert obj["n_rows"] == N - 100
     assert obj["data"]["t"] == pytest.approx(t[60:-40].tolist())
+    assert obj["data"]["normal_stress"] == pytest.approx((sigma[60:-40] * 1e6).tolist())
     assert any(
         "100 row(s) left out, normal stress <= 0" in w
         and f"row(s) 1-60, {N - 39}-{N} (line(s) 2-61, {N - 38}-{N + 1})" in w
