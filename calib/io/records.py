@@ -80,12 +80,15 @@ def build_friction_record(
     n_all = 0 if arrays.get("t") is None else arrays["t"].size
     if rows is None:
         rows = np.arange(1, n_all + 1)
-    keep, left_out, problems = usable_rows(
+    keep, left_out, problems, dropped = usable_rows(
         arrays, sources, rows, lines, column_word=column_word, where=where
     )
     if problems:
         raise DataError(path, problems)
     warnings = [*warnings, *left_out]
+    arrays = {k: v for k, v in arrays.items() if k not in dropped}
+    for field in dropped:
+        sources.pop(field, None)
     if keep is not None:
         arrays = {k: v[keep] for k, v in arrays.items()}
         info_fields = {**info_fields, "n_rows": int(keep.sum())}
@@ -347,21 +350,24 @@ def _time_disorder(t, keep, sources, rows, lines, column_word, where):
 
 
 def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", where: str = ""):
-    """Which rows of a record can be used: ``(keep or None, warnings, problems)``.
+    """Which rows of a record can be used: ``(keep or None, warnings, problems, dropped)``.
 
     Left out, each kind named in one warning with its rows as ranges: rows whose normal
     stress or layer thickness is <= 0 (before the load is on, after unloading), then
     the fewest rows that make time strictly increase (a repeated time stamp, a row
-    that steps back). ``problems`` (the file is refused) when fewer than 2 rows are
+    that steps back). A column that is <= 0 on every row is ``dropped`` (not used, with
+    a warning) when the record does not need it: a layer thickness, or a normal stress
+    beside a mu column. ``problems`` (the file is refused) when fewer than 2 rows are
     left, or when more than :data:`MAX_TIME_DISORDER` of the rows are out of time order
     (the column is then not a time), naming the fix.
     """
     t = arrays.get("t")
     if t is None or t.size == 0:
-        return None, [], []
+        return None, [], [], ()
     n = t.size
     keep = np.ones(n, dtype=bool)
     warnings: list[str] = []
+    dropped = []
     for field, why in (
         ("normal_stress", "normal stress <= 0 (before the load is on, or after unloading?)"),
         ("layer_thickness", "layer thickness <= 0"),
@@ -369,28 +375,24 @@ def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", wh
         x = arrays.get(field)
         if x is None:
             continue
+        label = _label(field, sources, column_word)
         bad = np.flatnonzero(np.isfinite(x) & ~(x > 0))
-        if bad.size == n:
-            return (
-                None,
-                [],
-                [
-                    f"{where}: {_label(field, sources, column_word)}: {why} on every row "
-                    f"({n}); {_REDUCE_HINT}"
-                ],
-            )
-        if bad.size:
+        if bad.size == n and (field == "layer_thickness" or "mu" in arrays):
+            dropped.append(field)
+            warnings.append(f"{label}: {why} on every row ({n}); not used")
+        elif bad.size == n:
+            return None, [], [f"{where}: {label}: {why} on every row ({n}); {_REDUCE_HINT}"], ()
+        elif bad.size:
             keep[bad] = False
             warnings.append(
-                f"{_label(field, sources, column_word)}: {bad.size} row(s) left out, {why}: "
-                f"{_rows_text(bad, rows, lines)}"
+                f"{label}: {bad.size} row(s) left out, {why}: {_rows_text(bad, rows, lines)}"
             )
     keep, more, problems = _time_disorder(t, keep, sources, rows, lines, column_word, where)
     if problems:
-        return None, [], problems
+        return None, [], problems, ()
     warnings += more
     if keep.all():
-        return None, warnings, []
+        return None, warnings, [], tuple(dropped)
     if keep.sum() < 2:
         return (
             None,
@@ -399,8 +401,9 @@ def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", wh
                 f"{where}: only {int(keep.sum())} usable row(s) left ({'; '.join(warnings)}); "
                 f"a friction record needs at least 2. {_REDUCE_HINT}"
             ],
+            (),
         )
-    return keep, warnings, []
+    return keep, warnings, [], tuple(dropped)
 
 
 def mapping_is_complete(mapping) -> bool:

@@ -208,13 +208,23 @@ def test_a_negative_nelem_names_its_channel(tmp_path):
 
 
 def test_a_complete_mapping_reads_no_other_channel(tmp_path):
-    # the normal stress channel is 0 throughout: unusable, but never read when the
-    # mapping names t, disp and mu
+    # the normal stress channel is 0 throughout: unusable, and not needed beside mu;
+    # never read when the mapping names t, disp and mu
     channels = [("Time", "sec", T), ("lp_disp", "mic", DISP), ("mu", ".", MU)]
     channels.append(("nor_stress", "MPa", np.zeros(T.size)))
     path = _write(tmp_path, xlook_bytes(channels))
-    with pytest.raises(DataError, match=r"normal stress <= 0.*on every row"):
-        load_file(path)
+    d = load_file(path)
+    assert d.normal_stress is None and d.n_rows == T.size
+    assert "normal_stress" not in d.sources
+    assert any(
+        "channel 4 'nor_stress': normal stress <= 0" in w and "on every row (300); not used" in w
+        for w in d.warnings
+    )
+    # without mu, the normal stress is needed (mu = shear / normal): refused, naming the fix
+    shear = [("Time", "sec", T), ("lp_disp", "mic", DISP), ("Shr_stress", "MPa", SHEAR)]
+    bad = _write(tmp_path, xlook_bytes([*shear, channels[3]]), "shear")
+    with pytest.raises(DataError, match=r"normal stress <= 0.*on every row \(300\); reduce"):
+        load_file(bad)
     d = load_file(path, columns="t=Time,disp=lp_disp,mu=mu")
     assert d.normal_stress is None and d.n_rows == T.size
     assert any("channel 4 'nor_stress' [MPa] not read" in w for w in d.warnings)
