@@ -7,7 +7,11 @@ slide-hold-slide tests). Files are read by the reader of their format
 (:mod:`calib.io.readers`: calib's CSV, lab text exports, xlook binary; more can be
 registered). Readers return frozen dataclasses of read-only SI arrays; any problem
 with a file raises :class:`calib.errors.DataError` listing every fault with its line
-and column. :mod:`calib.io.segments` finds the velocity steps and holds of a record.
+and column. Before any of that, every reader can give a file's channels as written
+(:func:`read_raw` -> :class:`RawTable`, :mod:`calib.io.raw`), which ``calib inspect``
+describes (:mod:`calib.io.survey`) and :func:`calib.io.records.record_from_raw` turns
+into a friction record. :mod:`calib.io.segments` finds the velocity steps and holds of a
+record.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from calib.io.datasets import (
 )
 from calib.io.formats import KINDS
 from calib.io.loaders import load_experiment, load_file, load_files, merge_metadata
+from calib.io.raw import RawChannel, RawTable, parse_row_selection, read_raw
 from calib.io.segments import LoadPointHistory, LoadPointSegment, detect_segments, record_segments
 from calib.io.writers import (
     write_friction_record,
@@ -45,6 +50,8 @@ __all__ = [
     "HeaderValue",
     "LoadPointHistory",
     "LoadPointSegment",
+    "RawChannel",
+    "RawTable",
     "StopStartTable",
     "Trace",
     "VcTable",
@@ -53,6 +60,8 @@ __all__ = [
     "load_file",
     "load_files",
     "merge_metadata",
+    "parse_row_selection",
+    "read_raw",
     "parse_column_mapping",
     "record_segments",
     "write_friction_record",
