@@ -280,3 +280,24 @@ def test_survey_of_time_sampling_and_order(tmp_path):
     assert "records 301" in text
     assert "the sampling interval changes 1 time(s): 1 s from row 1, 0.01 s from row 101" in text
     assert "jumps" not in text  # a change of rate is not a jump
+
+
+def test_a_raw_table_built_by_hand_becomes_a_record():
+    # what a reduction recipe does: channels by name and unit -> a checked record
+    from calib.io.raw import RawChannel, RawTable
+    from calib.io.records import record_from_raw
+
+    t = np.r_[T[:50], T[49], T[50:]]  # one repeated time stamp, at record 51
+    n = t.size
+    channels = (
+        RawChannel(1, "Time", "s", t),
+        RawChannel(2, "LP_Disp", "um", np.arange(n) * 2.0),
+        RawChannel(3, "mu", "", np.full(n, 0.6)),
+    )
+    table = RawTable("run", "0" * 64, "reduced", channels, np.arange(1, n + 1), "record")
+    d = record_from_raw(table)
+    assert d.n_rows == n - 1 and d.info.format == "reduced"
+    np.testing.assert_array_equal(d.t, T)
+    np.testing.assert_array_equal(d.load_point_displacement, np.delete(np.arange(n) * 2e-6, 50))
+    assert any("record(s) 51" in w and "repeated" in w for w in d.warnings)
+    assert d.sources["load_point_displacement"].column == "LP_Disp"
