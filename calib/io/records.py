@@ -352,14 +352,15 @@ def _time_disorder(t, keep, sources, rows, lines, column_word, where):
 def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", where: str = ""):
     """Which rows of a record can be used: ``(keep or None, warnings, problems, dropped)``.
 
-    Left out, each kind named in one warning with its rows as ranges: rows whose normal
-    stress or layer thickness is <= 0 (before the load is on, after unloading), then
-    the fewest rows that make time strictly increase (a repeated time stamp, a row
-    that steps back). A column that is <= 0 on every row is ``dropped`` (not used, with
-    a warning) when the record does not need it: a layer thickness, or a normal stress
-    beside a mu column. ``problems`` (the file is refused) when fewer than 2 rows are
-    left, or when more than :data:`MAX_TIME_DISORDER` of the rows are out of time order
-    (the column is then not a time), naming the fix.
+    Left out, each kind named in one warning with its rows as ranges: rows without a
+    reading (an empty or NaN cell), rows whose normal stress or layer thickness is <= 0
+    (before the load is on, after unloading), then the fewest rows that make time
+    strictly increase (a repeated time stamp, a row that steps back). A column that is
+    <= 0 on every row is ``dropped`` (not used, with a warning) when the record does not
+    need it: a layer thickness, or a normal stress beside a mu column. ``problems`` (the
+    file is refused) when fewer than 2 rows are left, or when more than
+    :data:`MAX_TIME_DISORDER` of the rows are out of time order (the column is then not
+    a time), naming the fix.
     """
     t = arrays.get("t")
     if t is None or t.size == 0:
@@ -368,6 +369,24 @@ def usable_rows(arrays, sources, rows, lines, *, column_word: str = "column", wh
     keep = np.ones(n, dtype=bool)
     warnings: list[str] = []
     dropped = []
+    for field, x in arrays.items():
+        missing = np.flatnonzero(~np.isfinite(x))
+        if missing.size and missing.size < n:
+            keep[missing] = False
+            warnings.append(
+                f"{_label(field, sources, column_word)}: {missing.size} row(s) left out, "
+                f"no reading (an empty or NaN cell): {_rows_text(missing, rows, lines)}"
+            )
+        elif missing.size:
+            return (
+                None,
+                [],
+                [
+                    f"{where}: {_label(field, sources, column_word)}: no reading "
+                    f"on any row (every cell empty or NaN)"
+                ],
+                (),
+            )
     for field, why in (
         ("normal_stress", "normal stress <= 0 (before the load is on, or after unloading?)"),
         ("layer_thickness", "layer thickness <= 0"),

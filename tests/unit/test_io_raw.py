@@ -162,7 +162,7 @@ def test_a_time_that_is_not_a_time_is_refused_with_the_fix(tmp_path):
 
 def test_a_complete_mapping_does_not_read_sigma_n(tmp_path):
     text = _record_text(T, DISP, MU, SIGMA).splitlines()
-    text[5] = text[5].rsplit("\t", 1)[0] + "\tn/a"  # a bad normal stress cell
+    text[5] = text[5].rsplit("\t", 1)[0] + "\tbroken"  # a bad normal stress cell
     path = tmp_path / "r.txt"
     path.write_text("\n".join(text) + "\n")
     with pytest.raises(DataError, match="line 6, column 4"):

@@ -97,6 +97,9 @@ _HEADER_UNIT_RE = re.compile(
 )
 _CONTROL_RE = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
 _NONFINITE_WORDS = frozenset({"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity"})
+#: cells that mean "no reading" in a friction record or a raw table: NaN, and the row is
+#: left out of a record (calib.io.records.usable_rows)
+_MISSING_WORDS = frozenset({"", "nan", "+nan", "-nan", "na", "n/a"})
 _CELL_WS = " \t"
 _BOOL_RE = re.compile(rb"true|false", re.IGNORECASE)
 _LINE_PREFIX_RE = re.compile(r"line ([0-9]+)[:,]")
@@ -358,6 +361,7 @@ class TextReader:
         self.raw = raw
         self.encoding_option = encoding
         self.selection = rows
+        self.missing_ok = False  # empty and NaN cells are missing readings, not errors
         self.mapping = dict(columns or {})
         self.lenient = lenient
         self.format_name = format_name
@@ -505,6 +509,7 @@ class TextReader:
         any check of what the columns are: a :class:`calib.io.raw.RawTable`."""
         column_line = self._prelude(by_position=True)
         columns = self._raw_columns(column_line)
+        self.missing_ok = True
         values, lines = self._rows(columns)
         if len(lines) == 0 and not self.problems:
             self.problems.add(
@@ -574,6 +579,7 @@ class TextReader:
         if self.fatal:
             self.problems.raise_if_any(self.path)
 
+        self.missing_ok = kind == "friction_record"
         values, lines = self._rows(columns)
         n = len(lines)
         if n == 0 and not self.problems:
@@ -1113,7 +1119,8 @@ class TextReader:
                 if not math.isfinite(value):
                     if _DECIMAL_COMMA_RE.fullmatch(cell):
                         self.decimal_commas.append((lineno, c.label, cell))
-                    else:
+                    elif not (self.missing_ok and cell.lower() in _MISSING_WORDS):
+                        # (a missing reading in a record is NaN: its row is left out)
                         self.problems.add(f"line {lineno}, {c.label}: {_cell_problem(cell)}")
                 cells_by_col[c.index].append(value)
         out = {}
