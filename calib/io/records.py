@@ -5,6 +5,14 @@ reader gives SI arrays by canonical field name and where each came from; this
 module derives what the file does not give (the friction coefficient from shear
 and normal stress, the displacement from a velocity or the velocity from a
 displacement) and checks that a record is complete.
+
+Rows a record cannot use are left out, each kind named in one warning with its rows
+as ranges (:func:`usable_rows`); a file is refused only when too little is left, and
+then the message names the fix (a reduction recipe, ``--columns``, ``--rows``).
+
+:func:`record_from_raw` makes a record from a :class:`calib.io.raw.RawTable` (the
+xlook reader does; so can a reduction recipe): channels by a ``--columns`` mapping,
+then by their names, in units calib converts.
 """
 
 from __future__ import annotations
