@@ -109,6 +109,10 @@ class FileInfo:
         Name of the reader that read the file (see :mod:`calib.io.readers`).
     column_sources : Mapping[str, ColumnSource]
         Field -> where it came from and the unit assumed, for every field of the data set.
+    left_out : tuple of int
+        The data rows (1-based; records of a binary file) of the file that were left out
+        because they cannot be used (a friction record's rows with normal stress <= 0,
+        a repeated or out-of-order time, no reading); each reason is in ``warnings``.
     """
 
     path: str
@@ -123,6 +127,7 @@ class FileInfo:
     warnings: tuple[str, ...]
     format: str = "calib-csv"
     column_sources: Mapping[str, ColumnSource] = field(default_factory=dict)
+    left_out: tuple[int, ...] = ()
 
 
 class _DataSet:

@@ -99,7 +99,11 @@ def build_friction_record(
         sources.pop(field, None)
     if keep is not None:
         arrays = {k: v[keep] for k, v in arrays.items()}
-        info_fields = {**info_fields, "n_rows": int(keep.sum())}
+        info_fields = {
+            **info_fields,
+            "n_rows": int(keep.sum()),
+            "left_out": tuple(int(r) for r in rows[~keep]),
+        }
     t = arrays.get("t")
     n = 0 if t is None else t.size
     disp = arrays.get("load_point_displacement")

@@ -11,6 +11,7 @@ import numpy as np
 
 from calib.io.datasets import ColumnSource, DataSet, HeaderValue
 from calib.io.formats import COLUMNS, KIND_TITLES
+from calib.io.raw import ranges_text
 from calib.units import SI_UNITS
 
 
@@ -38,7 +39,8 @@ def source_to_json(source: ColumnSource) -> dict[str, Any]:
 
 def to_json(dataset: DataSet) -> dict[str, Any]:
     """A JSON-ready dict of a data set: kind, format, n_rows, metadata, columns, sources,
-    warnings, data (SI).
+    warnings, left_out (the count and the data rows, as ranges, of rows left out as
+    unusable), data (SI).
 
     ``data`` maps canonical column names to lists of SI values (text columns to lists of
     str); a stop-start table has ``k`` and ``V`` per row even when the file gives them
@@ -57,6 +59,7 @@ def to_json(dataset: DataSet) -> dict[str, Any]:
         "sources": {key: source_to_json(s) for key, s in info.column_sources.items()},
         "comments": list(info.comments),
         "warnings": list(info.warnings),
+        "left_out": {"count": len(info.left_out), "rows": ranges_text(info.left_out, limit=50)},
         "data": {name: arr.tolist() for name, arr in dataset.arrays().items()},
     }
 

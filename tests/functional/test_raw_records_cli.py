@@ -101,6 +101,7 @@ def test_a_reduced_run_is_read_without_its_unloaded_rows(reduced_run, capsys):
     obj = json.loads(capsys.readouterr().out)
     assert obj["kind"] == "friction_record" and obj["usable"] is True
     assert obj["n_rows"] == N - 100
+    assert obj["left_out"] == {"count": 100, "rows": f"1-60, {N - 39}-{N}"}
     assert obj["data"]["t"] == pytest.approx(t[60:-40].tolist())
     assert obj["data"]["normal_stress"] == pytest.approx((sigma[60:-40] * 1e6).tolist())
     assert any(
@@ -116,6 +117,7 @@ def test_a_reduced_run_is_read_without_its_unloaded_rows(reduced_run, capsys):
     obj = json.loads(capsys.readouterr().out)
     assert obj["n_rows"] == N - 100
     assert not any("left out" in w for w in obj["warnings"])
+    assert obj["left_out"] == {"count": 0, "rows": ""}
     assert main(["extract", str(path), "--rows", "61:2000"]) == 0
     assert main(["inspect", str(path), "--rows", "0:5"]) == 2
     assert "--rows '0:5'" in capsys.readouterr().err
