@@ -25,6 +25,7 @@ COMMANDS = {
     "fit": "fit",
     "inspect": "inspect",
     "extract": "extract",
+    "reduce": "reduce",
     "phase": "phase",
     "simulate": "simulate",
     "synth": "synth",

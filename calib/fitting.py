@@ -449,6 +449,7 @@ def fit(
     progress: ProgressCallback | None = None,
     columns=None,
     format: str | None = None,
+    reduce=None,
 ) -> FitResult:
     """Calibrate friction laws on the data files of one experiment.
 
@@ -464,9 +465,10 @@ def fit(
         The command line that ran the fit (recorded in the results).
     progress : callable, optional
         ``progress(label, done, total)`` during long stages.
-    columns, format : optional
-        How to read files whose columns calib does not recognise
-        (:func:`calib.io.load_experiment`).
+    columns, format, reduce : optional
+        How to read files whose columns calib does not recognise, or raw records to
+        reduce by a recipe (:func:`calib.io.load_experiment`); the recipe and the raw
+        file's sha256 are recorded in each file's metadata in summary.json.
 
     Returns
     -------
@@ -478,7 +480,7 @@ def fit(
     files = [Path(f) for f in files]
     if not files:
         raise InputError("give at least one data file")
-    experiment = load_experiment(files, columns=columns, format=format)
+    experiment = load_experiment(files, columns=columns, format=format, reduce=reduce)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)

@@ -50,7 +50,7 @@ examples:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.options import add_columns_option
+    from calib.commands.options import add_columns_option, add_reduce_option
 
     parser.add_argument(
         "trace", metavar="FILE", help="a force trace (kind trace) or a friction record"
@@ -60,6 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the features as JSON (SI)")
     add_columns_option(parser)
+    add_reduce_option(parser)
 
 
 #: header keys of the trace carried over to the tables
@@ -246,7 +247,12 @@ def run(args: argparse.Namespace) -> int:
     from calib.features import trace_features
     from calib.io import load_file, record_segments
 
-    trace = load_file(args.trace, columns=parse_columns_option(args.columns), format=args.format)
+    trace = load_file(
+        args.trace,
+        columns=parse_columns_option(args.columns),
+        format=args.format,
+        reduce=args.reduce,
+    )
     if trace.kind == "friction_record":
         if args.out_dir:
             raise DataError(

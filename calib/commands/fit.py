@@ -44,7 +44,7 @@ IN_USE_REMEDY = "wait until that run finishes, or write elsewhere with --out DIR
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``calib fit``, in the order ``calib fit --help`` lists them."""
-    from calib.commands.options import add_columns_option
+    from calib.commands.options import add_columns_option, add_reduce_option
 
     _add_data_options(parser)
     _add_sampling_options(parser)
@@ -52,6 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _add_parameter_options(parser)
     _add_record_options(parser)
     add_columns_option(parser)
+    add_reduce_option(parser)
 
 
 def _add_data_options(parser: argparse.ArgumentParser) -> None:
@@ -245,6 +246,7 @@ def run(args: argparse.Namespace) -> int:
                 progress=progress,
                 columns=parse_columns_option(args.columns),
                 format=args.format,
+                reduce=args.reduce,
             )
     except OutputDirectoryInUse as exc:
         raise exc.with_remedy(IN_USE_REMEDY) from None

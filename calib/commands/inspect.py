@@ -33,7 +33,7 @@ examples:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.options import add_columns_option
+    from calib.commands.options import add_columns_option, add_reduce_option
 
     parser.add_argument("files", nargs="+", metavar="FILE", help="data files to read")
     parser.add_argument(
@@ -42,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="print what was read as JSON, values in SI units",
     )
     add_columns_option(parser)
+    add_reduce_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,7 +54,10 @@ def run(args: argparse.Namespace) -> int:
     from calib.io.summary import describe, to_json
 
     datasets = load_files(
-        args.files, columns=parse_columns_option(args.columns), format=args.format
+        args.files,
+        columns=parse_columns_option(args.columns),
+        format=args.format,
+        reduce=args.reduce,
     )
     if args.json:
         objects = [to_json(d) for d in datasets]

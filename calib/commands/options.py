@@ -397,6 +397,17 @@ def add_columns_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_reduce_option(parser: argparse.ArgumentParser) -> None:
+    """``--reduce RECIPE``: read each file as a raw record and reduce it by RECIPE."""
+    parser.add_argument(
+        "--reduce",
+        metavar="RECIPE",
+        help="read each file as a raw record (e.g. xlook channels in ADC bits) and reduce "
+        "it by RECIPE, a TOML recipe or an xlook reduction script (see 'calib reduce "
+        "--help'); the recipe and the raw file's sha256 go into the provenance",
+    )
+
+
 def parse_columns_option(values) -> dict | None:
     """The ``--columns`` values (a string or a list of them, as argparse gives) as a
     mapping field -> :class:`calib.io.ColumnRef`, or None when not given.

@@ -89,6 +89,13 @@ PROVENANCE_KEYS = frozenset(
         "dtime",
         "license",
         "citation",
+        # a record reduced from a raw file (calib.io.reduce)
+        "raw_file",
+        "raw_sha256",
+        "recipe",
+        "recipe_file",
+        "recipe_format",
+        "recipe_sha256",
     }
 )
 

@@ -65,6 +65,7 @@ def load_file(
     *,
     columns: str | Mapping[str, str] | Mapping[str, ColumnRef] | None = None,
     format: str | None = None,
+    reduce=None,
 ) -> DataSet:
     """Read one data file.
 
@@ -80,6 +81,10 @@ def load_file(
     format : str, optional
         The reader to use (``"calib-csv"``, ``"delimited"``, ``"xlook"``...); by
         default the one that recognises the file (:func:`calib.io.readers.choose_reader`).
+    reduce : path or Recipe, optional
+        Read the file as a raw record and reduce it by this recipe (a TOML recipe or
+        an xlook script, :mod:`calib.io.reduce`): the result is a friction record whose
+        header records the raw file's sha256 and the recipe.
 
     Returns
     -------
@@ -98,6 +103,8 @@ def load_file(
     from calib.io.readers import SNIFF_BYTES, choose_reader, get_reader
 
     mapping = _mapping(columns)
+    if reduce is not None:
+        return _reduced(path, reduce, mapping, format)
     reader = get_reader(format) if format is not None else None
     path_str = str(path)
     try:
@@ -113,6 +120,18 @@ def load_file(
     return reader.read(path_str, raw, columns=mapping)
 
 
+def _reduced(path, recipe, mapping, format) -> DataSet:
+    from calib.errors import InputError
+    from calib.io.reduce import reduce_file
+
+    if mapping:
+        raise InputError(
+            "a column mapping and a reduction recipe: say which column is which in the "
+            "recipe (its [fields] table, or the names it gives the columns)"
+        )
+    return reduce_file(path, recipe, format=format)
+
+
 def _mapping(columns) -> dict[str, ColumnRef]:
     if columns is None:
         return {}
@@ -126,16 +145,21 @@ def load_files(
     *,
     columns: str | Mapping[str, str] | None = None,
     format: str | None = None,
+    reduce=None,
 ) -> list[DataSet]:
     """Read several files, reporting the problems of every bad one in one DataError.
 
-    ``columns`` and ``format`` apply to every file (see :func:`load_file`).
+    ``columns``, ``format`` and ``reduce`` apply to every file (see :func:`load_file`).
     """
     mapping = _mapping(columns)
+    if reduce is not None:
+        from calib.io.reduce import load_recipe
+
+        reduce = load_recipe(reduce)
     datasets, failures = [], []
     for path in paths:
         try:
-            datasets.append(load_file(path, columns=mapping or None, format=format))
+            datasets.append(load_file(path, columns=mapping or None, format=format, reduce=reduce))
         except DataError as exc:
             failures.append(exc)
     if len(failures) == 1:
@@ -199,6 +223,7 @@ def load_experiment(
     *,
     columns: str | Mapping[str, str] | None = None,
     format: str | None = None,
+    reduce=None,
 ) -> Experiment:
     """Read the files of one experiment together.
 
@@ -206,7 +231,7 @@ def load_experiment(
     ----------
     paths : iterable of str or path-like
         Data files of any kind.
-    columns, format : optional
+    columns, format, reduce : optional
         As for :func:`load_file`, applied to every file.
 
     Returns
@@ -224,7 +249,7 @@ def load_experiment(
     paths = list(paths)
     if not paths:
         raise DataError("(no files)", ["load_experiment: paths is empty; give at least one file"])
-    datasets = load_files(paths, columns=columns, format=format)
+    datasets = load_files(paths, columns=columns, format=format, reduce=reduce)
     metadata, warnings, problems = merge_metadata(datasets)
     if problems:
         raise DataError(", ".join(str(p) for p in paths), problems)

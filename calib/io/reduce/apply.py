@@ -1,0 +1,273 @@
+"""Apply a recipe to a raw table, step by step, in float64.
+
+What each step does is documented on its class in :mod:`calib.io.reduce.recipe` and, for
+the xlook commands, in :mod:`calib.io.reduce.xlook_script`. Problems (a column that does
+not exist, a row out of range) are collected for every step, each naming the file, line
+and column of the step, and raised together as one :class:`calib.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib.errors import InputError
+from calib.io.reduce.expr import columns_of, evaluate
+from calib.io.reduce.recipe import (
+    Col,
+    Column,
+    Decimate,
+    DeleteColumn,
+    DeleteRows,
+    ElasticCorrection,
+    Loc,
+    Math,
+    RawTable,
+    Recipe,
+    ReducedTable,
+    Ref,
+    RemoveOffset,
+    Rename,
+    RunningSum,
+    Scale,
+    Zero,
+)
+
+#: at most this many problems are listed
+MAX_PROBLEMS = 20
+
+
+class StepError(Exception):
+    def __init__(self, loc: Loc, message: str):
+        super().__init__(f"{loc}: {message}")
+
+
+def _label(ref: Ref) -> str:
+    return f"column {ref}" if isinstance(ref, int) else f"column {ref!r}"
+
+
+class Table:
+    """The columns being reduced: number -> :class:`Column`, all of one length."""
+
+    def __init__(self, raw: RawTable):
+        self.columns = {
+            k: Column(c.name, c.unit, np.array(c.values, dtype=float))
+            for k, c in raw.columns.items()
+        }
+        self.n = raw.n_rows
+
+    def find(self, ref: Ref) -> int | None:
+        if isinstance(ref, int):
+            return ref if ref in self.columns else None
+        wanted = ref.strip().lower()
+        for number, c in self.columns.items():
+            if c.name.lower() == wanted:
+                return number
+        return None
+
+    def get(self, ref: Ref, loc: Loc) -> Column:
+        number = self.find(ref)
+        if number is None:
+            listing = ", ".join(f"{k} {c.name!r}" for k, c in self.columns.items())
+            raise StepError(loc, f"no {_label(ref)} (the columns now: {listing or 'none'})")
+        return self.columns[number]
+
+    def output(self, ref: Ref, like: Column | None, name: str | None, unit: str | None) -> Column:
+        """The column ``ref`` to write (created, zero-filled, when it does not exist)."""
+        number = self.find(ref)
+        if number is None:
+            number = ref if isinstance(ref, int) else max(self.columns, default=0) + 1
+            default_name = ref if isinstance(ref, str) else f"col{ref}"
+            self.columns[number] = Column(
+                default_name, like.unit if like is not None else "", np.zeros(self.n)
+            )
+        column = self.columns[number]
+        if name is not None:
+            column.name = name
+        if unit is not None:
+            column.unit = unit
+        return column
+
+    def rows(self, rows: tuple[int, int] | None, loc: Loc, *, clip: bool = False) -> slice:
+        """The slice of an inclusive row range (``last = -1``: the last row)."""
+        if rows is None:
+            return slice(0, self.n)
+        first, last = rows
+        if last == -1 or (clip and last >= self.n):
+            last = self.n - 1
+        if first < 0:
+            raise StepError(loc, f"rows {first}..{last}: the first row cannot be below 0")
+        if last >= self.n:
+            raise StepError(loc, f"rows {first}..{last}: the table has rows 0..{self.n - 1}")
+        if last < first:
+            raise StepError(loc, f"rows {first}..{last}: the last row is before the first")
+        return slice(first, last + 1)
+
+    def row(self, row: int, loc: Loc) -> int:
+        if not 0 <= row < self.n:
+            raise StepError(loc, f"row {row}: the table has rows 0..{self.n - 1}")
+        return row
+
+    def keep(self, mask: np.ndarray) -> None:
+        for c in self.columns.values():
+            c.values = c.values[mask]
+        self.n = int(mask.sum())
+
+
+def _values(table: Table, node: Col) -> np.ndarray:
+    return table.get(node.ref, node.loc).values
+
+
+def _math(table: Table, step: Math) -> None:
+    refs = columns_of(step.expr)
+    like = table.get(refs[0].ref, refs[0].loc) if refs else None
+    value = evaluate(step.expr, lambda node: _values(table, node))
+    where = table.rows(step.rows, step.loc)
+    out = table.output(step.out, like, step.name, step.unit)
+    out.values = out.values.copy()
+    out.values[where] = np.broadcast_to(value, (table.n,))[where]
+
+
+def _scale(table: Table, step: Scale) -> None:
+    source = table.get(step.column, step.loc)
+    values = source.values * step.factor
+    out = table.output(step.column if step.out is None else step.out, source, step.name, step.unit)
+    out.values = values
+
+
+def _running_sum(table: Table, step: RunningSum) -> None:
+    source = table.get(step.column, step.loc)
+    x = source.values
+    out = table.output(step.out, source, step.name, step.unit)
+    first = out.values[0] if table.n else 0.0
+    if step.start is not None:
+        first = step.start
+    if table.n:
+        total = np.empty(table.n)
+        total[0] = first
+        total[1:] = first + np.cumsum(x[1:])
+        out.values = total
+
+
+def _zero(table: Table, step: Zero) -> None:
+    c = table.get(step.column, step.loc)
+    c.values = c.values - c.values[table.row(step.row, step.loc)]
+
+
+def _remove_offset(table: Table, step: RemoveOffset) -> None:
+    c = table.get(step.column, step.loc)
+    first, last = table.row(step.first, step.loc), table.row(step.last, step.loc)
+    x = c.values.copy()
+    jump = x[last] - x[first]
+    if step.fill and last > first:
+        x[first:last] = x[first]
+    x[last:] -= jump
+    c.values = x
+
+
+def _delete_rows(table: Table, step: DeleteRows) -> None:
+    mask = np.ones(table.n, dtype=bool)
+    if step.rows is not None:
+        mask[table.rows(step.rows, step.loc, clip=True)] = False
+    if step.where is not None:
+        hit = np.broadcast_to(evaluate(step.where, lambda node: _values(table, node)), (table.n,))
+        mask &= ~hit.astype(bool)
+    table.keep(mask)
+
+
+def _delete_column(table: Table, step: DeleteColumn) -> None:
+    table.get(step.column, step.loc)
+    del table.columns[table.find(step.column)]
+
+
+def _elastic(table: Table, step: ElasticCorrection) -> None:
+    disp, shear = table.get(step.disp, step.loc), table.get(step.shear, step.loc)
+    k = step.stiffness
+    if step.stiffness_unit is not None:
+        k = _stiffness_in_columns(step, disp, shear)
+    if not (np.isfinite(k) and k != 0):
+        raise StepError(step.loc, f"stiffness {step.stiffness!r}: must be a non-zero number")
+    where = table.rows(step.rows, step.loc)
+    d, s = disp.values, shear.values
+    corrected = d[where] - (s[where] - s[where.start]) / k
+    out = table.output(step.out, disp, step.name, step.unit)
+    out.values = out.values.copy()
+    out.values[where] = corrected
+
+
+def _stiffness_in_columns(step: ElasticCorrection, disp: Column, shear: Column) -> float:
+    from calib.units import unit_factor
+
+    try:
+        d_scale = unit_factor(disp.unit, "length")[0]
+        s_scale = unit_factor(shear.unit, "pressure")[0]
+        k_scale = unit_factor(step.stiffness_unit, "pressure_per_length")[0]
+    except InputError as exc:
+        raise StepError(
+            step.loc,
+            f"the stiffness {step.stiffness:g} {step.stiffness_unit} needs the displacement "
+            f"in a length unit and the shear stress in a pressure unit (they are in "
+            f"{disp.unit!r} and {shear.unit!r}): {exc}",
+        ) from None
+    return step.stiffness * k_scale * d_scale / s_scale
+
+
+def _decimate(table: Table, step: Decimate) -> None:
+    if step.every < 1:
+        raise StepError(step.loc, f"every = {step.every}: must be a whole number >= 1")
+    where = table.rows(step.rows, step.loc)
+    mask = np.ones(table.n, dtype=bool)
+    inside = np.arange(where.start, where.stop)
+    mask[inside[(inside - where.start) % step.every != 0]] = False
+    table.keep(mask)
+
+
+def _rename(table: Table, step: Rename) -> None:
+    c = table.get(step.column, step.loc)
+    if step.name is not None:
+        c.name = step.name
+    if step.unit is not None:
+        c.unit = step.unit
+
+
+_APPLY = {
+    Math: _math,
+    Scale: _scale,
+    RunningSum: _running_sum,
+    Zero: _zero,
+    RemoveOffset: _remove_offset,
+    DeleteRows: _delete_rows,
+    DeleteColumn: _delete_column,
+    ElasticCorrection: _elastic,
+    Decimate: _decimate,
+    Rename: _rename,
+}
+
+
+def apply_recipe(raw: RawTable, recipe: Recipe) -> ReducedTable:
+    """The table ``recipe`` makes of ``raw``.
+
+    Raises
+    ------
+    InputError
+        Listing every step that could not be applied, each with its file, line and
+        column (a step that fails is skipped; the others still run).
+    """
+    table = Table(raw)
+    problems: list[str] = []
+    for step in recipe.steps:
+        try:
+            _APPLY[type(step)](table, step)
+        except StepError as exc:
+            problems.append(str(exc))
+        except InputError as exc:
+            problems.append(f"{step.loc}: {exc}")
+    if problems:
+        shown = problems[:MAX_PROBLEMS]
+        if len(problems) > MAX_PROBLEMS:
+            shown.append(f"... and {len(problems) - MAX_PROBLEMS} more")
+        raise InputError(
+            f"{recipe.source}: the recipe cannot be applied to {raw.path}:\n"
+            + "\n".join(f"  - {p}" for p in shown)
+        )
+    columns = tuple(table.columns[k] for k in sorted(table.columns))
+    return ReducedTable(raw, recipe, columns, table.n, recipe.notes + raw.notes)

@@ -1,0 +1,207 @@
+"""A reduced table as calib uses it: a friction record in SI, or a calib CSV file.
+
+The output columns become a friction record's fields by the recipe's ``[fields]``
+table, or else by their names as calib recognises them (``Time``, ``LP_disp``,
+``Shear_stress``, ``Nor_stress``, ``mu``... see ``data/README.md``), in the units the
+recipe gave them. The record's header carries the provenance: the raw file's sha256,
+the recipe's file, format, sha256 and text.
+"""
+
+from __future__ import annotations
+
+import json
+from types import MappingProxyType
+
+import numpy as np
+
+from calib.errors import DataError, InputError
+from calib.io.datasets import ColumnSource, FrictionRecord, HeaderValue
+from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
+from calib.io.reduce.recipe import Column, ReducedTable
+
+#: units as written by xlook that pint does not know
+_UNIT_SPELLINGS = {"sec": "s", "secs": "s", "msec": "ms", ".": "", "-": ""}
+
+
+def _unit(text: str) -> str:
+    from calib.units import UNIT_ALIASES
+
+    t = text.strip()
+    return _UNIT_SPELLINGS.get(t.lower(), UNIT_ALIASES.get(t.lower(), t))
+
+
+def field_columns(table: ReducedTable) -> tuple[dict[str, Column], list[str]]:
+    """calib field -> output column, and warnings (a field claimed twice, a missing one)."""
+    warnings: list[str] = []
+    by_name = {c.name.lower(): c for c in table.columns}
+    out: dict[str, Column] = {}
+    for field, name in table.recipe.fields.items():
+        column = by_name.get(name.lower())
+        if column is None:
+            raise InputError(
+                f"{table.recipe.source}: [fields] {field} = {name!r}: no such output column "
+                f"(the output columns: {', '.join(c.name for c in table.columns)})"
+            )
+        out[field] = column
+    for c in table.columns:
+        if any(c is v for v in out.values()):
+            continue
+        field = resolve_column(c.name)
+        if field not in RECORD_FIELDS:
+            continue
+        if field in out:
+            warnings.append(
+                f"output column {c.name!r} would be {field}, but {out[field].name!r} is; ignored"
+            )
+            continue
+        out[field] = c
+    return out, warnings
+
+
+def provenance(table: ReducedTable) -> dict[str, str]:
+    """The header keys that say where a reduced record came from (one line each)."""
+    recipe, raw = table.recipe, table.raw
+    return {
+        "source": f"reduced by calib from the raw file {raw.path}",
+        "raw_file": raw.path,
+        "raw_sha256": raw.sha256,
+        "recipe_file": recipe.source,
+        "recipe_format": recipe.format,
+        "recipe_sha256": recipe.sha256,
+        "recipe": json.dumps(recipe.text),
+    }
+
+
+def _si(field: str, column: Column, where: str) -> np.ndarray:
+    from calib.units import unit_factor
+
+    quantity = COLUMNS[field].quantity
+    try:
+        scale, offset = unit_factor(_unit(column.unit), quantity)
+    except InputError as exc:
+        raise InputError(
+            f"{where}: output column {column.name!r} is {field} but its unit "
+            f"{column.unit!r} is not one of {quantity} ({exc}); give it a unit in the recipe"
+        ) from None
+    return column.values * scale + offset
+
+
+def _check(arrays: dict[str, np.ndarray], fields: dict[str, Column], where: str) -> list[str]:
+    problems = []
+    t = arrays.get("t")
+    if t is not None and t.size > 1:
+        bad = np.flatnonzero(~(np.diff(t) > 0)) + 1
+        if bad.size:
+            problems.append(
+                f"{fields['t'].name!r} must increase: row {bad[0]} is {t[bad[0]]:.6g} s after "
+                f"{t[bad[0] - 1]:.6g} s ({bad.size} such rows)"
+            )
+    for field in ("normal_stress", "layer_thickness"):
+        x = arrays.get(field)
+        if x is None:
+            continue
+        bad = np.flatnonzero(~(x > 0))
+        if bad.size:
+            problems.append(
+                f"{fields[field].name!r} is {field}, which must be > 0: {bad.size} rows are not "
+                f"(rows {bad[0]}..{bad[-1]}; before contact?); delete them in the recipe "
+                "(delete_rows / r_row) or set them"
+            )
+    for field, x in arrays.items():
+        bad = np.flatnonzero(~np.isfinite(x))
+        if bad.size:
+            problems.append(
+                f"{fields[field].name!r}: {bad.size} values are not finite (first: row {bad[0]})"
+            )
+    return problems
+
+
+def to_record(table: ReducedTable) -> FrictionRecord:
+    """The friction record of a reduced table (fields in SI; provenance in the header).
+
+    Raises
+    ------
+    DataError
+        When the reduced columns are not a friction record (no time, a time that does
+        not increase, a normal stress <= 0...), saying which recipe and what to change.
+    """
+    from calib.io.records import build_friction_record
+
+    where = f"{table.raw.path} reduced by {table.recipe.source}"
+    fields, warnings = field_columns(table)
+    arrays = {f: _si(f, c, where) for f, c in fields.items()}
+    problems = _check(arrays, fields, where)
+    if problems:
+        raise DataError(where, problems)
+    header = {k: HeaderValue(k, v, v, None, None, 0) for k, v in provenance(table).items()}
+    numbers = {id(c): i + 1 for i, c in enumerate(table.columns)}
+    sources = {
+        f: ColumnSource(
+            f,
+            c.name,
+            numbers[id(c)],
+            c.unit,
+            False,
+            "reduced",
+            f"by the recipe {table.recipe.source}",
+        )
+        for f, c in fields.items()
+    }
+    info_fields = dict(
+        path=table.raw.path,
+        sha256=table.raw.sha256,
+        kind="friction_record",
+        n_rows=table.n_rows,
+        header=MappingProxyType(header),
+        comments=tuple(table.notes),
+        columns=MappingProxyType({f: c.unit for f, c in fields.items()}),
+        column_names=tuple(c.name for c in table.columns),
+        delimiter="",
+        format=f"{table.raw.format}, reduced by {table.recipe.format} recipe {table.recipe.source}",
+    )
+    listing = ", ".join(f"'{c.name}' [{c.unit}]" for c in table.columns)
+    return build_friction_record(
+        info_fields,
+        arrays,
+        header,
+        sources,
+        [*warnings, *table.notes],
+        where=f"the reduced columns ({listing})",
+        path=where,
+    )
+
+
+def write_reduced_csv(path, table: ReducedTable):
+    """Write the reduced table as calib CSV: the fields calib knows under their names, the
+    other columns as the recipe named them, each in its unit; provenance in the header,
+    the recipe's text and the lines not applied as comments."""
+    from calib.io.writers import _header_lines, _write_atomic
+
+    fields, _ = field_columns(table)
+    names, columns, problems = [], [], []
+    canonical = {id(c): f for f, c in fields.items()}
+    for c in table.columns:
+        field = canonical.get(id(c))
+        name = field or c.name
+        if "," in name or not name.strip():
+            raise InputError(f"output column {name!r}: a calib CSV name cannot hold a comma")
+        unit = _unit(c.unit)
+        names.append(f"{name} [{unit}]" if unit else name)
+        values = np.asarray(c.values, dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            problems.append(
+                f"output column {c.name!r}: {bad.size} values are not finite (rows "
+                f"{bad[0]}..{bad[-1]}); delete or set those rows in the recipe"
+            )
+        columns.append(("num", (values, 1.0, 0.0, None)))
+    if problems:
+        raise InputError(
+            f"{table.recipe.source}: cannot write {path}:\n"
+            + "\n".join(f"  - {p}" for p in problems)
+        )
+    comments = [f"recipe | {line}" for line in table.recipe.text.splitlines()]
+    comments += [f"not applied | {note}" for note in table.notes]
+    header = provenance(table)
+    head = _header_lines("friction_record", header, {}, comments)
+    return _write_atomic(path, head, names, columns, ",")
