@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from calib.errors import InputError
-from calib.io.reduce.expr import columns_of, evaluate
+from calib.io.reduce.expr import evaluate
 from calib.io.reduce.recipe import (
+    Call,
     Col,
     Column,
     Decimate,
@@ -21,6 +22,8 @@ from calib.io.reduce.recipe import (
     ElasticCorrection,
     Loc,
     Math,
+    Neg,
+    Num,
     RawTable,
     Recipe,
     ReducedTable,
@@ -117,12 +120,34 @@ def _values(table: Table, node: Col) -> np.ndarray:
     return table.get(node.ref, node.loc).values
 
 
+def _unit_of(node, table: Table) -> str | None:
+    """The unit of an expression, as text (None for a plain number): A/A is a pure
+    number, A*B and A/B are written out, a sum takes its first operand's unit."""
+    if isinstance(node, Num):
+        return None
+    if isinstance(node, Col):
+        return table.get(node.ref, node.loc).unit
+    if isinstance(node, Neg):
+        return _unit_of(node.operand, table)
+    if isinstance(node, Call):
+        return _unit_of(node.argument, table) if node.function == "abs" else ""
+    a, b = _unit_of(node.left, table), _unit_of(node.right, table)
+    if node.op in ("+", "-"):
+        return a if a is not None else b
+    if a is None or b is None:
+        return a if b is None else (b if node.op == "*" else f"1/{b}")
+    if node.op == "*":
+        return a or b if not (a and b) else f"{a}*{b}"
+    return "" if a == b else (f"{a}/{b}" if b else a)
+
+
 def _math(table: Table, step: Math) -> None:
-    refs = columns_of(step.expr)
-    like = table.get(refs[0].ref, refs[0].loc) if refs else None
     value = evaluate(step.expr, lambda node: _values(table, node))
     where = table.rows(step.rows, step.loc)
-    out = table.output(step.out, like, step.name, step.unit)
+    unit = step.unit
+    if unit is None and table.find(step.out) is None:
+        unit = _unit_of(step.expr, table) or ""
+    out = table.output(step.out, None, step.name, unit)
     out.values = out.values.copy()
     out.values[where] = np.broadcast_to(value, (table.n,))[where]
 

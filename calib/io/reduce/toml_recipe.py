@@ -99,8 +99,9 @@ class _Where:
             return Loc(self.path, self.steps[i] + 1, len(line) - len(line.lstrip()) + 1)
         return Loc(self.path, 1)
 
-    def key(self, i: int, key: str, *, inside: bool = False) -> Loc:
-        """Where the value of ``key`` of step ``i`` starts (``inside``: after its quote)."""
+    def key(self, i: int, key: str, *, inside: bool = False, name: bool = False) -> Loc:
+        """Where the value of ``key`` of step ``i`` starts (``inside``: after its quote;
+        ``name``: where the key itself starts)."""
         if i >= len(self.steps):
             return Loc(self.path, 1)
         pattern = re.compile(rf"\s*{re.escape(key)}\s*=\s*")
@@ -108,6 +109,8 @@ class _Where:
             if _HEADER_RE.match(self.lines[j]):
                 break
             m = pattern.match(self.lines[j])
+            if m and name:
+                return Loc(self.path, j + 1, len(m.group(0)) - len(m.group(0).lstrip()) + 1)
             if m:
                 quote = inside and self.lines[j][m.end() : m.end() + 1] in ("'", '"')
                 return Loc(self.path, j + 1, m.end() + 1 + (1 if quote else 0))
@@ -241,7 +244,7 @@ def _step(s, i: int, where: _Where, problems: list[str]):
     for key in unknown:
         hint = suggest(key, [*required, *optional])
         problems.append(
-            f"{where.key(i, key)}: {op}: unknown key {key!r}"
+            f"{where.key(i, key, name=True)}: {op}: unknown key {key!r}"
             + (f" (did you mean {hint!r}?)" if hint else "")
             + f"; keys: {', '.join([*required, *optional])}"
         )
