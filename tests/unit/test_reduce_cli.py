@@ -1,0 +1,157 @@
+"""``calib reduce`` and ``--reduce``: the reduced record as calib CSV with the raw file's
+sha256 and the recipe in its header; bad recipes exit 2 with file:line:column messages;
+the lines not applied are listed; inspect, extract and fit reduce on the fly. The raw run
+and its recipes come from test_reduce.py (built there byte by byte)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from test_reduce import (
+    CONTACT,
+    N,
+    TOML_RECIPE,
+    XLOOK_SCRIPT,
+    expected_columns,
+    raw_run,
+    xlook_bytes,
+)
+
+from calib.cli import main
+from calib.io import FrictionRecord, load_file
+
+
+@pytest.fixture
+def run_files(tmp_path):
+    channels, _ = raw_run()
+    raw = tmp_path / "p9999raw"
+    raw.write_bytes(xlook_bytes(channels))
+    script = tmp_path / "p9999_r"
+    script.write_text(XLOOK_SCRIPT)
+    toml = tmp_path / "p9999.toml"
+    toml.write_text(TOML_RECIPE)
+    return raw, script, toml, channels
+
+
+def _header(path) -> dict[str, str]:
+    out = {}
+    for line in path.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        key, eq, value = line[1:].partition("=")
+        if eq and "|" not in key:
+            out[key.strip()] = value.strip()
+    return out
+
+
+@pytest.mark.parametrize("which", ["xlook", "toml"])
+def test_reduce_writes_calib_csv_with_the_raw_sha256_and_the_recipe(
+    run_files, tmp_path, which, capsys
+):
+    raw, script, toml, channels = run_files
+    recipe = script if which == "xlook" else toml
+    out = tmp_path / "reduced.csv"
+    assert main(["reduce", str(raw), str(recipe), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    header = _header(out)
+    assert header["kind"] == "friction_record"
+    assert header["raw_sha256"] == hashlib.sha256(raw.read_bytes()).hexdigest()
+    assert header["recipe_sha256"] == hashlib.sha256(recipe.read_bytes()).hexdigest()
+    assert json.loads(header["recipe"]) == recipe.read_text()
+    assert header["recipe_format"] == which and f"wrote {out}" in printed
+    # the file reads back as a friction record with the reduced numbers, in SI
+    record = load_file(out)
+    want = expected_columns(channels)
+    assert isinstance(record, FrictionRecord) and record.n_rows == N - CONTACT
+    np.testing.assert_allclose(record.t, want["Time"], rtol=1e-15)
+    np.testing.assert_allclose(record.load_point_displacement, want["LP_disp"] * 1e-6, rtol=1e-14)
+    np.testing.assert_allclose(record.shear_stress, want["Shear_stress"] * 1e6, rtol=1e-14)
+    np.testing.assert_allclose(record.mu, want["mu"], rtol=1e-15)
+    assert not [w for w in record.warnings if "recipe" in w or "sha256" in w]
+
+
+def test_lines_not_applied_are_listed_with_their_numbers(run_files, tmp_path, capsys):
+    raw, script, _, _ = run_files
+    out = tmp_path / "reduced.csv"
+    assert main(["reduce", str(raw), str(script), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    lines = XLOOK_SCRIPT.splitlines()
+    comments = out.read_text()
+    for word in ("read p9999raw", "plotall 6 7", "qi 1 7 9"):
+        number = next(i for i, line in enumerate(lines, 1) if line.startswith(word))
+        assert f"note: line {number}: '{word}" in printed
+        assert f"# not applied | line {number}: '{word}" in comments
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "where"),
+    [
+        ("bad.toml", "[[step]]\nop = 'math'\nout = 'mu'\nexpr = 'Vert_load / / 2'\n", ":4:21:"),
+        ("bad_r", "begin\nmath 1 * 2 = 3 a b\nsummation 1 x Time sec\nend\n", ":3:13:"),
+        ("late_r", "begin\nzero 2 5000\nend\n", ":2:1:"),
+    ],
+)
+def test_a_bad_recipe_exits_2_naming_file_line_and_column(run_files, tmp_path, name, text, where):
+    raw = run_files[0]
+    recipe = tmp_path / name
+    recipe.write_text(text)
+    out = tmp_path / "reduced.csv"
+    proc = subprocess.run(
+        [sys.executable, "-m", "calib", "reduce", str(raw), str(recipe), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert f"{recipe}{where}" in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_inspect_reduce_gives_the_fields_and_the_provenance(run_files, capsys):
+    raw, script, _, channels = run_files
+    assert main(["inspect", "--json", str(raw), "--reduce", str(script)]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["kind"] == "friction_record" and obj["n_rows"] == N - CONTACT
+    want = expected_columns(channels)
+    np.testing.assert_allclose(obj["data"]["normal_stress"], want["Nor_stress"] * 1e6)
+    assert (
+        obj["metadata"]["recipe_sha256"]["value"] == hashlib.sha256(script.read_bytes()).hexdigest()
+    )
+
+
+def test_extract_reduce_finds_the_velocity_step(run_files, capsys):
+    raw, _, toml, _ = run_files
+    assert main(["extract", str(raw), "--reduce", str(toml), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    text = json.dumps(obj)
+    assert "step_up" in text
+
+
+def test_fit_is_given_the_reduced_record_and_records_the_recipe(run_files, monkeypatch):
+    import calib.fitting as fitting
+    import calib.io
+
+    raw, script, _, _ = run_files
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    real = calib.io.load_experiment
+
+    def spy(files, **reading):
+        seen["experiment"] = real(files, **reading)
+        raise Stop
+
+    monkeypatch.setattr(calib.io, "load_experiment", spy)
+    with pytest.raises(Stop):
+        fitting.fit([raw], fitting.FitSettings(posterior=False), reduce=script)
+    (record,) = fitting._file_records(seen["experiment"], None)
+    assert record.sha256 == hashlib.sha256(raw.read_bytes()).hexdigest()
+    assert record.metadata["recipe_sha256"].value == hashlib.sha256(script.read_bytes()).hexdigest()
+    assert json.loads(record.metadata["recipe"].value) == XLOOK_SCRIPT
