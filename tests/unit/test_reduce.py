@@ -266,9 +266,10 @@ def test_without_deleting_the_precontact_rows_the_record_is_refused_with_the_fix
     with pytest.raises(DataError) as err:
         load_file(raw, reduce=recipe)
     message = str(err.value)
-    bad = np.flatnonzero(channels[4][2] <= 0)  # normal-stress bits at or below 0
-    assert f"must be > 0: {bad.size} rows are not (rows {bad[0]}..{bad[-1]};" in message
-    assert bad[-1] == CONTACT - 1 and "delete them in the recipe" in message
+    sn = channels[4][2]  # normal-stress bits: where 0, mu = 0/0 and the row is left out
+    bad = np.flatnonzero(sn[sn != 0] <= 0)  # the rows left with a normal stress below 0
+    assert f"must be > 0: {bad.size} rows are not (rows {bad[0]}..{bad[-1]}" in message
+    assert "delete them in the recipe" in message and "not finite in rows" in message
 
 
 # -- xlook's commands, one at a time, on small tables ------------------------------------
@@ -342,6 +343,21 @@ def test_ec_is_the_displacement_less_the_shear_change_over_the_stiffness(tmp_pat
         want[i] = d[1] if i == 1 else want[i - 1] + (d[i] - d[i - 1]) - (s[i] - s[i - 1]) / 0.5
     np.testing.assert_allclose(got["ecd"], want, rtol=1e-6)  # float32 input
     np.testing.assert_allclose(got["ecd"][1:5], d[1:5] - (s[1:5] - s[1]) / 0.5, rtol=1e-6)
+
+
+def test_rows_where_a_field_is_not_finite_are_left_out_with_a_note(tmp_path):
+    b = np.array([1, 2, 0, 4, 5, 0, 7, 8, 9, 10], float)
+    columns = [("Time", "s", X + 1), ("Shear_stress", "MPa", X), ("Nor_stress", "MPa", b)]
+    got, table = _reduce(
+        tmp_path, "math 3 - 4 = 5 x u\nmath 2 / 3 : 4 mu .\nmath 2 / 5 : 6 junk .", columns
+    )
+    keep = b != 0  # 0/0 and 2/0: mu is not finite there
+    np.testing.assert_array_equal(got["mu"], X[keep] / b[keep])
+    # 3 / (4 - 4) in row 3: a column that is not a field, not finite in a row kept
+    assert table.n_rows == 8 and "junk" not in got and "x" in got
+    notes = "\n".join(table.notes)
+    assert "column 'mu' is not finite in rows 2, 5: those rows are left out" in notes
+    assert "column 'junk' is not finite in 1 rows: left out" in notes
 
 
 def test_toml_where_decimate_set_and_rename(tmp_path):

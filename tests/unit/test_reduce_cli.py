@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from test_reduce import (
     CONTACT,
-    N,
     TOML_RECIPE,
     XLOOK_SCRIPT,
+    N,
     expected_columns,
     raw_run,
     xlook_bytes,

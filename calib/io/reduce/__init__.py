@@ -21,7 +21,7 @@ from calib.errors import InputError
 from calib.io.reduce.apply import apply_recipe
 from calib.io.reduce.raw import read_raw
 from calib.io.reduce.recipe import RawTable, Recipe, ReducedTable
-from calib.io.reduce.record import to_record, write_reduced_csv
+from calib.io.reduce.record import finite_table, to_record, write_reduced_csv
 from calib.io.reduce.toml_recipe import parse_toml_recipe
 from calib.io.reduce.xlook_script import looks_like_xlook_script, parse_xlook_script
 
@@ -55,9 +55,13 @@ def load_recipe(recipe) -> Recipe:
 
 
 def reduce_table(raw_path, recipe, *, format: str | None = None) -> ReducedTable:
-    """The reduced table of a raw file (``recipe``: a Recipe or a recipe file)."""
+    """The reduced table of a raw file (``recipe``: a Recipe or a recipe file).
+
+    Rows where a field (time, displacement, mu, stresses...) is not finite are left out,
+    and so are other columns that are not finite somewhere, each with a note.
+    """
     recipe = load_recipe(recipe)
-    return apply_recipe(read_raw(raw_path, format=format), recipe)
+    return finite_table(apply_recipe(read_raw(raw_path, format=format), recipe))
 
 
 def reduce_file(raw_path, recipe, *, format: str | None = None):

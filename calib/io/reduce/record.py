@@ -58,6 +58,51 @@ def field_columns(table: ReducedTable) -> tuple[dict[str, Column], list[str]]:
     return out, warnings
 
 
+def _rows_text(rows: np.ndarray) -> str:
+    shown = ", ".join(map(str, rows[:5].tolist()))
+    return shown + (f", ... ({rows.size} rows)" if rows.size > 5 else "")
+
+
+def finite_table(table: ReducedTable) -> ReducedTable:
+    """``table`` without the rows where a field's value is not finite (0/0 where a
+    script divides by a normal stress it zeroed) and without the other columns that
+    still hold such values, each left out with a note (row numbers after the recipe)."""
+    import dataclasses
+
+    fields, _ = field_columns(table)
+    claimed = {id(c) for c in fields.values()}
+    bad = np.zeros(table.n_rows, dtype=bool)
+    notes = []
+    for c in table.columns:
+        if id(c) in claimed:
+            rows = np.flatnonzero(~np.isfinite(c.values))
+            if rows.size:
+                notes.append(
+                    f"column {c.name!r} is not finite in rows {_rows_text(rows)}: "
+                    "those rows are left out"
+                )
+                bad[rows] = True
+    keep = ~bad
+    columns = []
+    for c in table.columns:
+        values = c.values[keep]
+        rows = np.flatnonzero(~np.isfinite(values))
+        if rows.size:
+            notes.append(f"column {c.name!r} is not finite in {rows.size} rows: left out")
+            continue
+        columns.append(Column(c.name, c.unit, values))
+    if not notes:
+        return table
+    if table.recipe.fields:
+        names = {c.name.lower() for c in columns}
+        lost = [n for n in table.recipe.fields.values() if n.lower() not in names]
+        if lost:
+            raise InputError(f"{table.recipe.source}: [fields] names {lost}, left out")
+    return dataclasses.replace(
+        table, columns=tuple(columns), n_rows=int(keep.sum()), notes=(*table.notes, *notes)
+    )
+
+
 def provenance(table: ReducedTable) -> dict[str, str]:
     """The header keys that say where a reduced record came from (one line each)."""
     recipe, raw = table.recipe, table.raw
@@ -104,8 +149,8 @@ def _check(arrays: dict[str, np.ndarray], fields: dict[str, Column], where: str)
         if bad.size:
             problems.append(
                 f"{fields[field].name!r} is {field}, which must be > 0: {bad.size} rows are not "
-                f"(rows {bad[0]}..{bad[-1]}; before contact?); delete them in the recipe "
-                "(delete_rows / r_row) or set them"
+                f"(rows {bad[0]}..{bad[-1]} of the reduced table; before contact?); delete "
+                "them in the recipe (delete_rows / r_row) or set them"
             )
     for field, x in arrays.items():
         bad = np.flatnonzero(~np.isfinite(x))
@@ -132,7 +177,8 @@ def to_record(table: ReducedTable) -> FrictionRecord:
     arrays = {f: _si(f, c, where) for f, c in fields.items()}
     problems = _check(arrays, fields, where)
     if problems:
-        raise DataError(where, problems)
+        left_out = [f"(note: {n})" for n in table.notes if "not finite" in n]
+        raise DataError(where, problems + left_out)
     header = {k: HeaderValue(k, v, v, None, None, 0) for k, v in provenance(table).items()}
     numbers = {id(c): i + 1 for i, c in enumerate(table.columns)}
     sources = {
@@ -200,7 +246,8 @@ def write_reduced_csv(path, table: ReducedTable):
             f"{table.recipe.source}: cannot write {path}:\n"
             + "\n".join(f"  - {p}" for p in problems)
         )
-    comments = [f"recipe | {line}" for line in table.recipe.text.splitlines()]
+    comments = [f"column | {field} <- {c.name!r} [{c.unit}]" for field, c in fields.items()]
+    comments += [f"recipe | {line}" for line in table.recipe.text.splitlines()]
     comments += [f"not applied | {note}" for note in table.notes]
     header = provenance(table)
     head = _header_lines("friction_record", header, {}, comments)
