@@ -93,6 +93,7 @@ def run_pipeline(pipeline, *, out_dir: str | Path | None = None, progress=None) 
             out_dir=out,
             command=command,
             progress=progress,
+            reduce=pipeline.reduce,
         )
         return [Path(written)]
     if isinstance(pipeline, ValidationPipeline):

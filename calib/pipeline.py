@@ -71,6 +71,8 @@ QuantityText = int | float | str
 
 class DataTable(_Table):
     files: list[str] = Field(min_length=1)
+    #: a reduction recipe (TOML or an xlook script) for raw files (calib.io.reduce)
+    reduce: str | None = None
 
 
 class ModelsTable(_Table):
@@ -203,6 +205,8 @@ class FitPipeline:
     progress: bool = True
 
     kind: str = "fit"
+    #: the reduction recipe the files are read through (None: files read as they are)
+    reduce: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -517,8 +521,27 @@ def _read_fit(doc: FitDocument, path, base, problems, check_files) -> FitPipelin
     settings = _settings(doc, problems, resume=doc.output.resume, posterior=doc.posterior)
     if problems:
         return None
+    reduce = _recipe(doc.data.reduce, base, problems, check_files) if doc.data.reduce else None
+    if problems:
+        return None
     out = _path(base, doc.output.dir) if doc.output.dir else None
-    return FitPipeline(path, tuple(files), settings, out, doc.sampler.progress)
+    return FitPipeline(path, tuple(files), settings, out, doc.sampler.progress, reduce=reduce)
+
+
+def _recipe(given: str, base: Path, problems: _Problems, check_files: bool) -> Path | None:
+    """The ``[data] reduce`` recipe file, read now (when files are checked) so that its
+    problems come with the pipeline's."""
+    from calib.io.reduce import load_recipe
+
+    recipe = _path(base, given)
+    if not check_files:
+        return recipe
+    try:
+        load_recipe(recipe)
+    except InputError as exc:
+        problems.append(f"[data] reduce: {exc}")
+        return None
+    return recipe
 
 
 def _stiffnesses(design: DesignTable, problems: _Problems):

@@ -155,3 +155,29 @@ def test_fit_is_given_the_reduced_record_and_records_the_recipe(run_files, monke
     assert record.sha256 == hashlib.sha256(raw.read_bytes()).hexdigest()
     assert record.metadata["recipe_sha256"].value == hashlib.sha256(script.read_bytes()).hexdigest()
     assert json.loads(record.metadata["recipe"].value) == XLOOK_SCRIPT
+
+
+def test_a_pipeline_reads_its_files_through_the_reduce_recipe(run_files, tmp_path, monkeypatch):
+    import calib.jobs
+    from calib.pipeline import PipelineError, load_pipeline
+
+    raw, script, _, _ = run_files
+    pipeline = tmp_path / "run.toml"
+    pipeline.write_text(
+        f'kind = "fit"\nposterior = false\n[data]\nfiles = ["{raw.name}"]\n'
+        f'reduce = "{script.name}"\n'
+    )
+    loaded = load_pipeline(pipeline)
+    assert loaded.reduce == script
+    seen = {}
+    monkeypatch.setattr(
+        calib.jobs, "fit_and_report", lambda files, settings, **kw: seen.update(kw) or tmp_path
+    )
+    calib.jobs.run_pipeline(loaded)
+    assert seen["reduce"] == script
+    # a recipe that cannot be read is an error of the pipeline, with its line and column
+    bad = tmp_path / "bad_r"
+    bad.write_text("begin\nzero x 1\nend\n")
+    pipeline.write_text(pipeline.read_text().replace(script.name, bad.name))
+    with pytest.raises(PipelineError, match=rf"(?s)\[data\] reduce: .*{bad}:2:6:"):
+        load_pipeline(pipeline)
