@@ -400,6 +400,32 @@ def test_xlook_script_notes_list_every_line_not_applied_with_its_number(run_file
         assert f"line {number}: '{word}" in notes
     assert f"lines {lines.index('end') + 2}-{len(lines)} not read" in notes
     assert len(recipe.steps) == 17
+    # a command that changes columns in xlook is said to, apart from plotting and fitting
+    recipe = parse_recipe("begin\nstrain 8 3 7 0 -1 shear_str .\nplotall 8 6\nend\n", "x_r")
+    assert (
+        "line 2: 'strain 8 3 7 0 -1 shear_str .': not applied (an xlook command that "
+        "changes columns" in recipe.notes[0]
+    )
+    assert "changes columns" not in recipe.notes[1] and "line 3: 'plotall 8 6'" in recipe.notes[1]
+
+
+def test_a_delimited_text_raw_file_is_reduced_like_the_xlook_file(run_files, tmp_path):
+    raw, _, toml, channels, _ = run_files
+    text = tmp_path / "raw.txt"
+    names = "\t".join(f"{name}({unit})" for name, unit, _ in channels)
+    rows = np.column_stack([np.asarray(c[2], dtype=np.float32) for c in channels])
+    text.write_text(
+        "run p9999, exported\n"
+        + names
+        + "\n"
+        + "\n".join("\t".join(f"{v:.9g}" for v in row) for row in rows)
+        + "\n"
+    )
+    got = {c.name: c.values for c in reduce_table(text, toml).columns}
+    want = {c.name: c.values for c in reduce_table(raw, toml).columns}
+    assert read_raw(text).format == "delimited" and set(got) == set(want)
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
 
 
 @pytest.mark.parametrize(

@@ -109,6 +109,63 @@ USAGE = {
 }
 #: script structure: read, not applied, not listed
 _STRUCTURE = frozenset({"begin", "com_file"})
+#: xlook commands (cmds1.c) that change or add columns, which calib does not apply: the
+#: columns they write differ from xlook's (plotting, fitting and the rest change nothing)
+DATA_COMMANDS = frozenset(
+    [
+        "r_spike",
+        "decimat",
+        "decimat_r",
+        "smooth",
+        "median_smooth",
+        "positive",
+        "compress",
+        "sort",
+        "r_mean",
+        "z_min",
+        "z_max",
+        "deriv",
+        "ras",
+        "strain",
+        "cs",
+        "rgt",
+        "cgt",
+        "vc",
+        "r_trend",
+        "r_trend_o",
+        "interpolate",
+        "interpolate_r",
+        "offset",
+        "exp",
+        "ln",
+        "log",
+        "power",
+        "col_power",
+        "recip",
+        "trig",
+        "curv",
+        "peak",
+        "slope",
+        "pdf",
+        "pdfauto",
+        "polyfit",
+        "polyfit_i",
+        "mem",
+        "r_row_col",
+        "zero_all",
+        "normal",
+        "chisqr",
+        "scchisqr",
+        "genexp",
+        "gensin",
+        "Poly4",
+        "Power1",
+        "Power2",
+        "ExpLin",
+        "rclow",
+        "rcph",
+    ]
+)
 
 
 def _scan(text: str, start: int, fmt: str, loc: Loc, command: str):
@@ -228,6 +285,12 @@ def parse_xlook_script(text: str, path: str) -> Recipe:
         if command == "read":
             notes.append(
                 f"line {number}: {stripped!r}: not applied (calib reduces the file it is given)"
+            )
+            continue
+        if command in DATA_COMMANDS:
+            notes.append(
+                f"line {number}: {stripped!r}: not applied (an xlook command that changes "
+                "columns; calib does not apply it, so the columns it writes are not xlook's)"
             )
             continue
         if command not in FORMATS:
