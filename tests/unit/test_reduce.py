@@ -288,6 +288,16 @@ def _reduce(tmp_path, script, columns=None):
     return {c.name: c.values for c in table.columns}, table
 
 
+def test_xlook_columns_are_the_header_slots_so_an_unused_slot_keeps_its_number(tmp_path):
+    # slot 2 (0-based) is unused: the channel after it is column 4, as xlook reads it
+    columns = [("a", "u", X), ("b", "u", 2 * X), ("no_val", "", []), ("d", "u", 3 * X)]
+    got, table = _reduce(tmp_path, "math 4 + 1 = 5 e u\nmath 2 * 4 : 6 f u", columns)
+    assert [c.name for c in table.columns] == ["a", "b", "d", "e", "f"]
+    np.testing.assert_array_equal(got["e"], 3 * X + 1)
+    np.testing.assert_array_equal(got["f"], 2 * X * 3 * X)
+    assert sorted(read_raw(tmp_path / "small").columns) == [1, 2, 4]
+
+
 def test_offset_int_shifts_from_the_second_row_and_fills_only_with_y(tmp_path):
     x = np.array([0, 1, 2, 50, 60, 10, 11, 12, 13, 14], float)
     got, _ = _reduce(tmp_path, "offset_int 1 2 5 y", [("a", "u", x)])

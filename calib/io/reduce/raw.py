@@ -30,7 +30,10 @@ def _file_bytes(path: str) -> bytes:
 
 
 def read_raw(path, *, format: str | None = None) -> RawTable:
-    """Every channel of a raw file, numbered 1, 2, ... in file order, in its own units.
+    """Every channel of a raw file in its own units, numbered as xlook numbers columns.
+
+    An xlook file's header slot s (0-based) is column s + 1, so unused slots keep their
+    numbers; a text table's columns are 1, 2, ... from the left.
 
     Parameters
     ----------
@@ -69,7 +72,9 @@ def _xlook_raw(path: str, data: bytes) -> RawTable:
         )
     if problems:
         raise DataError(path, problems)
-    columns = {c.number: Column(c.name, c.units, values[c.number][0]) for c in channels}
+    # xlook reads header slot s into its column s + 1 (``reed`` in xlook's filtersm.c);
+    # unused (no_val) slots keep their numbers
+    columns = {c.slot + 1: Column(c.name, c.units, values[c.number][0]) for c in channels}
     n = lengths.pop() if lengths else 0
     return RawTable(path, hashlib.sha256(data).hexdigest(), f"xlook ({slots} slots)", columns, n)
 

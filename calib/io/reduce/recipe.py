@@ -1,10 +1,10 @@
 """The typed model of a reduction: where each part was written, the steps, the tables.
 
 A recipe is a list of steps applied in order to a table of columns. A column is named
-by its number (``int``: the raw file's channels are 1, 2, ... in file order, as xlook
-numbers them) or by its current name (``str``, compared case-insensitively). Rows are
-numbered from 0, as xlook numbers them; a row range ``(first, last)`` includes both
-ends and ``last = -1`` means the last row.
+by its number (``int``: an xlook file's slot s is column s + 1, as xlook numbers them; a
+text table's columns are 1, 2, ... from the left) or by its current name (``str``,
+compared case-insensitively). Rows are numbered from 0, as xlook numbers them; a row
+range ``(first, last)`` includes both ends and ``last = -1`` means the last row.
 
 Every step keeps the :class:`Loc` it was written at, so that a problem found while
 parsing or applying it names the file, line and column.

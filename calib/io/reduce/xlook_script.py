@@ -11,8 +11,10 @@ xlook's source: the command parsers in ``cmds1.c`` (``do_math``, ``do_mathint``,
 ``null_col``).
 
 Columns and rows
-    Columns are numbered from 1 (xlook keeps column 0 as a scratch column); the raw
-    file's channels are columns 1, 2, ... in file order. Rows are numbered from 0. A row
+    Columns are numbered from 1 (xlook keeps column 0 as a scratch column): the raw
+    file's header slot s (0-based) is column s + 1 (``reed`` in ``filtersm.c`` reads the
+    slots into columns 1, 2, ...), so an unused ``no_val`` slot keeps its number. Rows
+    are numbered from 0. A row
     range ``first last`` includes both ends, and ``last = -1`` means the last row
     (``check_row``). Commas count as spaces (``zero 4,42`` is ``zero 4 42``).
 ``math C OP V = OUT NAME UNIT``
