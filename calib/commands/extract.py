@@ -261,6 +261,11 @@ def run(args: argparse.Namespace) -> int:
         history = record_segments(trace)
         if args.json:
             payload = {"path": args.trace, "kind": trace.kind, **history.as_dict()}
+            if "recipe_sha256" in trace.header:  # a record reduced by --reduce
+                payload["reduced"] = {
+                    k: trace.header[k].value
+                    for k in ("raw_sha256", "recipe_file", "recipe_format", "recipe_sha256")
+                }
             print(json.dumps(payload, indent=1, allow_nan=False))
         else:
             print(_record_summary(history, trace, args.trace))

@@ -128,8 +128,9 @@ def test_extract_reduce_finds_the_velocity_step(run_files, capsys):
     raw, _, toml, _ = run_files
     assert main(["extract", str(raw), "--reduce", str(toml), "--json"]) == 0
     obj = json.loads(capsys.readouterr().out)
-    text = json.dumps(obj)
-    assert "step_up" in text
+    assert "step_up" in json.dumps(obj["segments"])
+    assert obj["reduced"]["recipe_sha256"] == hashlib.sha256(toml.read_bytes()).hexdigest()
+    assert obj["reduced"]["raw_sha256"] == hashlib.sha256(raw.read_bytes()).hexdigest()
 
 
 def test_fit_is_given_the_reduced_record_and_records_the_recipe(run_files, monkeypatch):

@@ -255,7 +255,7 @@ def looks_like_xlook_script(text: str) -> bool:
         word = line.replace(",", " ").split()
         if not word or word[0].startswith("#"):
             continue
-        return word[0] in _STRUCTURE or word[0] in FORMATS
+        return word[0] in _STRUCTURE | set(FORMATS) | DATA_COMMANDS | {"read", "doit"}
     return False
 
 
