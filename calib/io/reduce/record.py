@@ -10,12 +10,12 @@ the recipe's file, format, sha256 and text.
 from __future__ import annotations
 
 import json
-from types import MappingProxyType
+import re
 
 import numpy as np
 
 from calib.errors import DataError, InputError
-from calib.io.datasets import ColumnSource, FrictionRecord, HeaderValue
+from calib.io.datasets import FrictionRecord
 from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
 from calib.io.reduce.recipe import Column, ReducedTable
 
@@ -131,103 +131,90 @@ def _si(field: str, column: Column, where: str) -> np.ndarray:
     return column.values * scale + offset
 
 
-def _check(arrays: dict[str, np.ndarray], fields: dict[str, Column], where: str) -> list[str]:
-    problems = []
-    t = arrays.get("t")
-    if t is not None and t.size > 1:
-        bad = np.flatnonzero(~(np.diff(t) > 0)) + 1
-        if bad.size:
-            problems.append(
-                f"{fields['t'].name!r} must increase: row {bad[0]} is {t[bad[0]]:.6g} s after "
-                f"{t[bad[0] - 1]:.6g} s ({bad.size} such rows)"
-            )
+def _hints(fields: dict[str, Column]) -> list[str]:
+    """What to do about a normal stress or layer thickness <= 0 (rows before contact)."""
+    out = []
     for field in ("normal_stress", "layer_thickness"):
-        x = arrays.get(field)
-        if x is None:
-            continue
-        bad = np.flatnonzero(~(x > 0))
+        c = fields.get(field)
+        bad = np.flatnonzero(~(c.values > 0)) if c is not None else np.zeros(0, int)
         if bad.size:
-            problems.append(
-                f"{fields[field].name!r} is {field}, which must be > 0: {bad.size} rows are not "
-                f"(rows {bad[0]}..{bad[-1]} of the reduced table; before contact?); delete "
-                "them in the recipe (delete_rows / r_row) or set them"
+            out.append(
+                f"{c.name!r} is {field}, which must be > 0: {bad.size} rows are not (rows "
+                f"{bad[0]}..{bad[-1]} of the reduced table; before contact?); delete them in "
+                "the recipe (delete_rows / r_row) or set them"
             )
-    for field, x in arrays.items():
-        bad = np.flatnonzero(~np.isfinite(x))
-        if bad.size:
-            problems.append(
-                f"{fields[field].name!r}: {bad.size} values are not finite (first: row {bad[0]})"
-            )
-    return problems
+    return out
 
 
 def to_record(table: ReducedTable) -> FrictionRecord:
     """The friction record of a reduced table (fields in SI; provenance in the header).
 
+    The record is read from the table's calib CSV (in memory) by calib's own CSV
+    reader, so that it obeys the same rules as the file ``calib reduce --out`` writes;
+    its path and sha256 are then the raw file's.
+
     Raises
     ------
     DataError
         When the reduced columns are not a friction record (no time, a time that does
-        not increase, a normal stress <= 0...), saying which recipe and what to change.
+        not increase, a normal stress <= 0...), naming the rows of the reduced table.
     """
-    from calib.io.records import build_friction_record
+    import dataclasses
+
+    from calib.io.readers import get_reader
 
     where = f"{table.raw.path} reduced by {table.recipe.source}"
     fields, warnings = field_columns(table)
-    arrays = {f: _si(f, c, where) for f, c in fields.items()}
-    problems = _check(arrays, fields, where)
-    if problems:
+    for f, c in fields.items():
+        _si(f, c, where)  # a unit that is not the field's quantity, said in recipe terms
+    text, first = csv_text(table, fields_only=True)
+    try:
+        record = get_reader("calib-csv").read(where, text.encode("utf-8"))
+    except DataError as exc:
+        problems = [
+            _LINE_RE.sub(lambda m: f"row {int(m.group(1)) - first}", p) for p in exc.problems
+        ]
         left_out = [f"(note: {n})" for n in table.notes if "not finite" in n]
-        raise DataError(where, problems + left_out)
-    header = {k: HeaderValue(k, v, v, None, None, 0) for k, v in provenance(table).items()}
-    numbers = {id(c): i + 1 for i, c in enumerate(table.columns)}
-    sources = {
-        f: ColumnSource(
-            f,
-            c.name,
-            numbers[id(c)],
-            c.unit,
-            False,
-            "reduced",
-            f"by the recipe {table.recipe.source}",
+        raise DataError(where, _hints(fields) + problems + left_out) from None
+    if not isinstance(record, FrictionRecord):
+        raise DataError(
+            where,
+            [
+                f"the reduced columns ({', '.join(c.name for c in table.columns)}) are not a "
+                "friction record: name them as calib knows them (Time, LP_disp, mu, "
+                "Shear_stress, Nor_stress...) or say which is which in [fields]"
+            ],
         )
-        for f, c in fields.items()
-    }
-    info_fields = dict(
+    info = dataclasses.replace(
+        record.info,
         path=table.raw.path,
         sha256=table.raw.sha256,
-        kind="friction_record",
-        n_rows=table.n_rows,
-        header=MappingProxyType(header),
-        comments=tuple(table.notes),
-        columns=MappingProxyType({f: c.unit for f, c in fields.items()}),
-        column_names=tuple(c.name for c in table.columns),
-        delimiter="",
         format=f"{table.raw.format}, reduced by {table.recipe.format} recipe {table.recipe.source}",
+        comments=tuple(table.notes),
+        warnings=(*record.info.warnings, *warnings, *table.notes),
     )
-    listing = ", ".join(f"'{c.name}' [{c.unit}]" for c in table.columns)
-    return build_friction_record(
-        info_fields,
-        arrays,
-        header,
-        sources,
-        [*warnings, *table.notes],
-        where=f"the reduced columns ({listing})",
-        path=where,
-    )
+    return dataclasses.replace(record, info=info)
 
 
-def write_reduced_csv(path, table: ReducedTable):
-    """Write the reduced table as calib CSV: the fields calib knows under their names, the
-    other columns as the recipe named them, each in its unit; provenance in the header,
-    the recipe's text and the lines not applied as comments."""
-    from calib.io.writers import _header_lines, _write_atomic
+_LINE_RE = re.compile(r"\bline (\d+)")
+
+
+def csv_text(table: ReducedTable, *, fields_only: bool = False) -> tuple[str, int]:
+    """The calib CSV of a reduced table, and the line number of its first data row.
+
+    The fields calib knows are written under their names, the other columns (unless
+    ``fields_only``) as the recipe named them, each in its unit; provenance in the
+    header, the field map, the recipe's text and the lines not applied as comments.
+    """
+    from calib.io.writers import _format, _header_lines
 
     fields, _ = field_columns(table)
-    names, columns, problems = [], [], []
     canonical = {id(c): f for f, c in fields.items()}
+    names, cells, problems = [], [], []
     for c in table.columns:
         field = canonical.get(id(c))
+        if field is None and fields_only:
+            continue
         name = field or c.name
         if "," in name or not name.strip():
             raise InputError(f"output column {name!r}: a calib CSV name cannot hold a comma")
@@ -240,15 +227,24 @@ def write_reduced_csv(path, table: ReducedTable):
                 f"output column {c.name!r}: {bad.size} values are not finite (rows "
                 f"{bad[0]}..{bad[-1]}); delete or set those rows in the recipe"
             )
-        columns.append(("num", (values, 1.0, 0.0, None)))
+            continue
+        cells.append(_format(values, 1.0, 0.0))
     if problems:
         raise InputError(
-            f"{table.recipe.source}: cannot write {path}:\n"
+            f"{table.recipe.source}: the reduced table cannot be written:\n"
             + "\n".join(f"  - {p}" for p in problems)
         )
     comments = [f"column | {field} <- {c.name!r} [{c.unit}]" for field, c in fields.items()]
     comments += [f"recipe | {line}" for line in table.recipe.text.splitlines()]
     comments += [f"not applied | {note}" for note in table.notes]
-    header = provenance(table)
-    head = _header_lines("friction_record", header, {}, comments)
-    return _write_atomic(path, head, names, columns, ",")
+    head = _header_lines("friction_record", provenance(table), {}, comments)
+    rows = map(",".join, zip(*cells, strict=True))
+    text = "\n".join([*head, ",".join(names), *rows]) + "\n"
+    return text, len(head) + 2
+
+
+def write_reduced_csv(path, table: ReducedTable):
+    """Write the reduced table as calib CSV (:func:`csv_text`), atomically."""
+    from calib.atomic import atomic_write_text
+
+    return atomic_write_text(path, csv_text(table)[0])
