@@ -37,6 +37,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("recipe", metavar="RECIPE", help="a TOML recipe or an xlook script")
     parser.add_argument("--out", metavar="FILE.csv", help="write the reduced record here")
     parser.add_argument(
+        "--precision",
+        choices=("float64", "float32"),
+        help="float32: compute as xlook does (float32 values and sums, to reproduce a lab's "
+        "xlook numbers, rounding included); default: the recipe's (float64 unless a TOML "
+        'recipe says precision = "float32")',
+    )
+    parser.add_argument(
         "--format",
         metavar="NAME",
         help="read RAW as this format (xlook, delimited, calib-csv) instead of the one recognised",
@@ -44,16 +51,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from calib.io.reduce import reduce_table, write_reduced_csv
+    import dataclasses
+
+    from calib.io.reduce import load_recipe, reduce_table, write_reduced_csv
     from calib.io.reduce.record import field_columns
 
-    table = reduce_table(args.raw, args.recipe, format=args.format)
+    recipe = load_recipe(args.recipe)
+    if args.precision:
+        recipe = dataclasses.replace(recipe, precision=args.precision)
+    table = reduce_table(args.raw, recipe, format=args.format)
     fields, warnings = field_columns(table)
     names = {id(c): f for f, c in fields.items()}
     lines = [
         f"{args.raw} ({table.raw.format}, {table.raw.n_rows} rows, sha256 {table.raw.sha256})",
         f"reduced by {table.recipe.source} ({table.recipe.format}, "
-        f"{len(table.recipe.steps)} steps applied, sha256 {table.recipe.sha256}): "
+        f"{len(table.recipe.steps)} steps applied in {table.recipe.precision}, sha256 "
+        f"{table.recipe.sha256}): "
         f"{table.n_rows} rows",
     ]
     for c in table.columns:

@@ -95,6 +95,7 @@ PROVENANCE_KEYS = frozenset(
         "recipe",
         "recipe_file",
         "recipe_format",
+        "recipe_precision",
         "recipe_sha256",
     }
 )

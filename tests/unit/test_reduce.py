@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import struct
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -353,6 +354,34 @@ def test_ec_is_the_displacement_less_the_shear_change_over_the_stiffness(tmp_pat
         want[i] = d[1] if i == 1 else want[i - 1] + (d[i] - d[i - 1]) - (s[i] - s[i - 1]) / 0.5
     np.testing.assert_allclose(got["ecd"], want, rtol=1e-6)  # float32 input
     np.testing.assert_allclose(got["ecd"][1:5], d[1:5] - (s[1:5] - s[1]) / 0.5, rtol=1e-6)
+
+
+def test_float32_precision_rounds_as_xlook_does(tmp_path):
+    # 20000 periods of 1 s, then 1 ms ones: near t = 2e4 s float32's spacing is 2**-9 s,
+    # so xlook's float32 running sum adds 2**-9 s (0.001 rounds up to one spacing) per
+    # 1 ms sample; float64 adds 0.001
+    period = np.r_[np.full(20000, 10000.0), np.full(50, 10.0)]
+    script = "math 1 / 10000 = 1 Time sec\nsummation 1 1 Time sec"
+    got64, _ = _reduce(tmp_path, script, [("period", "bit", period)])
+    raw = tmp_path / "small"
+    table = reduce_table(raw, replace(load_recipe(tmp_path / "small_r"), precision="float32"))
+    t32 = table.columns[0].values
+    assert t32[19999] == 20000.0 and got64["Time"][19999] == 20000.0
+    np.testing.assert_array_equal(np.diff(t32[19999:]), 2.0**-9)
+    np.testing.assert_allclose(np.diff(got64["Time"][19999:]), 0.001, rtol=1e-9)
+    # the elastic correction accumulates in float32 in xlook's order: the same recurrence
+    # written out here in float32 gives the same numbers, bit for bit
+    d = np.float32(np.cumsum(np.full(300, 0.37)))
+    s = np.float32(3 + np.sin(np.arange(300) / 7.0))
+    got, _ = _reduce(tmp_path, "ec 1 2 3 0 -1 0.148 ecd um", [("d", "um", d), ("s", "MPa", s)])
+    table = reduce_table(raw, replace(load_recipe(tmp_path / "small_r"), precision="float32"))
+    want = [d[0]]
+    for i in range(1, 300):
+        want.append(
+            np.float32(want[-1] + (d[i] - d[i - 1])) - (s[i] - s[i - 1]) / np.float32(0.148)
+        )
+    np.testing.assert_array_equal(table.columns[2].values, np.array(want, dtype=np.float32))
+    assert not np.array_equal(got["ecd"], table.columns[2].values)  # float64 differs
 
 
 def test_rows_where_a_field_is_not_finite_are_left_out_with_a_note(tmp_path):

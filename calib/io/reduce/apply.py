@@ -1,4 +1,7 @@
-"""Apply a recipe to a raw table, step by step, in float64.
+"""Apply a recipe to a raw table, step by step, in float64 (or, with the recipe's
+``precision = "float32"``, in float32 as xlook computes: every value, constant and
+intermediate result rounded to float32, running sums and the elastic correction
+accumulated row by row in xlook's order, to reproduce a lab's xlook numbers).
 
 What each step does is documented on its class in :mod:`calib.io.reduce.recipe` and, for
 the xlook commands, in :mod:`calib.io.reduce.xlook_script`. Problems (a column that does
@@ -51,9 +54,10 @@ def _label(ref: Ref) -> str:
 class Table:
     """The columns being reduced: number -> :class:`Column`, all of one length."""
 
-    def __init__(self, raw: RawTable):
+    def __init__(self, raw: RawTable, dtype=np.float64):
+        self.dtype = np.dtype(dtype)
         self.columns = {
-            k: Column(c.name, c.unit, np.array(c.values, dtype=float))
+            k: Column(c.name, c.unit, np.array(c.values, dtype=self.dtype))
             for k, c in raw.columns.items()
         }
         self.n = raw.n_rows
@@ -81,7 +85,7 @@ class Table:
             number = ref if isinstance(ref, int) else max(self.columns, default=0) + 1
             default_name = ref if isinstance(ref, str) else f"col{ref}"
             self.columns[number] = Column(
-                default_name, like.unit if like is not None else "", np.zeros(self.n)
+                default_name, like.unit if like is not None else "", np.zeros(self.n, self.dtype)
             )
         column = self.columns[number]
         if name is not None:
@@ -109,6 +113,12 @@ class Table:
         if not 0 <= row < self.n:
             raise StepError(loc, f"row {row}: the table has rows 0..{self.n - 1}")
         return row
+
+    def settle(self) -> None:
+        """Every column in the table's precision (after a step)."""
+        for c in self.columns.values():
+            if c.values.dtype != self.dtype:
+                c.values = c.values.astype(self.dtype)
 
     def keep(self, mask: np.ndarray) -> None:
         for c in self.columns.values():
@@ -167,10 +177,9 @@ def _running_sum(table: Table, step: RunningSum) -> None:
     if step.start is not None:
         first = step.start
     if table.n:
-        total = np.empty(table.n)
-        total[0] = first
-        total[1:] = first + np.cumsum(x[1:])
-        out.values = total
+        # xlook's order: out[i] = x[i] + out[i-1], one row after the other
+        terms = np.concatenate([np.asarray([first], dtype=table.dtype), x[1:]])
+        out.values = np.cumsum(terms, dtype=table.dtype)
 
 
 def _zero(table: Table, step: Zero) -> None:
@@ -212,11 +221,26 @@ def _elastic(table: Table, step: ElasticCorrection) -> None:
     if not (np.isfinite(k) and k != 0):
         raise StepError(step.loc, f"stiffness {step.stiffness!r}: must be a non-zero number")
     where = table.rows(step.rows, step.loc)
-    d, s = disp.values, shear.values
-    corrected = d[where] - (s[where] - s[where.start]) / k
+    d, s = disp.values[where], shear.values[where]
+    if table.dtype == np.float32:
+        corrected = _elastic_float32(d, s, np.float32(k))
+    else:
+        corrected = d - (s - s[0]) / k
     out = table.output(step.out, disp, step.name, step.unit)
     out.values = out.values.copy()
     out.values[where] = corrected
+
+
+def _elastic_float32(d: np.ndarray, s: np.ndarray, k: np.float32) -> np.ndarray:
+    """xlook's elastic_corr recurrence, in float32 and its order of operations."""
+    out = np.empty(d.size, dtype=np.float32)
+    if d.size:
+        out[0] = d[0]
+    prev = out[0] if d.size else np.float32(0)
+    for i in range(1, d.size):
+        prev = (prev + (d[i] - d[i - 1])) - (s[i] - s[i - 1]) / k
+        out[i] = prev
+    return out
 
 
 def _stiffness_in_columns(step: ElasticCorrection, disp: Column, shear: Column) -> float:
@@ -277,11 +301,12 @@ def apply_recipe(raw: RawTable, recipe: Recipe) -> ReducedTable:
         Listing every step that could not be applied, each with its file, line and
         column (a step that fails is skipped; the others still run).
     """
-    table = Table(raw)
+    table = Table(raw, np.float32 if recipe.precision == "float32" else np.float64)
     problems: list[str] = []
     for step in recipe.steps:
         try:
             _APPLY[type(step)](table, step)
+            table.settle()
         except StepError as exc:
             problems.append(str(exc))
         except InputError as exc:
@@ -294,5 +319,8 @@ def apply_recipe(raw: RawTable, recipe: Recipe) -> ReducedTable:
             f"{recipe.source}: the recipe cannot be applied to {raw.path}:\n"
             + "\n".join(f"  - {p}" for p in shown)
         )
-    columns = tuple(table.columns[k] for k in sorted(table.columns))
+    columns = tuple(
+        Column(c.name, c.unit, c.values.astype(np.float64))
+        for c in (table.columns[k] for k in sorted(table.columns))
+    )
     return ReducedTable(raw, recipe, columns, table.n, recipe.notes + raw.notes)

@@ -232,6 +232,8 @@ class Recipe:
     fields : dict
         calib field -> output column name, where the recipe says which column is which
         (otherwise the output columns are recognised by their names).
+    precision : str
+        ``"float64"`` (calib's default) or ``"float32"`` (xlook's arithmetic).
     """
 
     steps: tuple[Step, ...]
@@ -240,6 +242,8 @@ class Recipe:
     format: str
     notes: tuple[str, ...] = ()
     fields: dict[str, str] = field(default_factory=dict)
+    #: "float64", or "float32" to compute as xlook does (its numbers, its rounding)
+    precision: str = "float64"
 
     @property
     def sha256(self) -> str:

@@ -113,6 +113,7 @@ def provenance(table: ReducedTable) -> dict[str, str]:
         "recipe_file": recipe.source,
         "recipe_format": recipe.format,
         "recipe_sha256": recipe.sha256,
+        "recipe_precision": recipe.precision,
         "recipe": json.dumps(recipe.text),
     }
 

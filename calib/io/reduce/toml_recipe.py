@@ -296,12 +296,15 @@ def parse_toml_recipe(text: str, path: str) -> Recipe:
         message = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(exc))
         raise InputError(f"{where}: not valid TOML: {message}") from None
     problems: list[str] = []
-    unknown = sorted(set(doc) - {"step", "fields"})
+    unknown = sorted(set(doc) - {"step", "fields", "precision"})
     if unknown:
         problems.append(
             f"{path}: unknown top-level key(s) {', '.join(unknown)}; a recipe "
-            "has [[step]] tables and an optional [fields] table"
+            "has [[step]] tables, an optional [fields] table and precision"
         )
+    precision = doc.get("precision", "float64")
+    if precision not in ("float64", "float32"):
+        problems.append(f"{path}: precision = {precision!r}: expected 'float64' or 'float32'")
     raw_steps = doc.get("step", [])
     if not isinstance(raw_steps, list) or not raw_steps:
         problems.append(f"{path}: no steps: write one [[step]] table per step")
@@ -313,4 +316,4 @@ def parse_toml_recipe(text: str, path: str) -> Recipe:
         raise InputError(
             f"{path}: the recipe cannot be read:\n" + "\n".join(f"  - {p}" for p in problems)
         )
-    return Recipe(tuple(steps), path, text, "toml", (), fields)
+    return Recipe(tuple(steps), path, text, "toml", (), fields, precision)
