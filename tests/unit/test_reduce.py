@@ -525,3 +525,54 @@ def test_a_step_that_cannot_be_applied_names_its_line_and_the_columns(tmp_path):
 def test_a_file_that_is_neither_format_is_refused():
     with pytest.raises(InputError, match="neither a TOML recipe"):
         parse_recipe("hello world\n", "r.txt")
+
+
+FIELDS_RECIPE = """\
+[fields]
+t = "secs"
+disp = "lvdt"
+mu = "fric"
+
+[[step]]
+op = "scale"
+column = "#1"
+by = "1e-4 s"
+name = "secs"
+
+[[step]]
+op = "running_sum"
+column = "secs"
+out = "secs"
+
+[[step]]
+op = "scale"
+column = 2
+by = "0.076472 um"
+name = "lvdt"
+
+[[step]]
+op = "math"
+out = "fric"
+expr = "#3 * 1.597778959e-3 / (#5 * 3.31712805707e-3)"
+
+[[step]]
+op = "delete_rows"
+rows = [0, 59]
+"""
+
+
+def test_fields_say_which_column_is_which_when_the_names_are_not_calibs(run_files, tmp_path):
+    raw, _, _, channels, _ = run_files
+    recipe = tmp_path / "fields.toml"
+    recipe.write_text(FIELDS_RECIPE)
+    record = load_file(raw, reduce=recipe)
+    want = expected_columns(channels)
+    np.testing.assert_allclose(record.t, want["Time"], rtol=1e-12)
+    # no reset removed and no zero in this recipe: the scaled bits as they are
+    bits = np.asarray(channels[1][2], dtype=np.float32)[CONTACT:].astype(float)
+    np.testing.assert_allclose(record.load_point_displacement * 1e6, bits * DISP_UM, rtol=1e-12)
+    np.testing.assert_allclose(record.mu, want["mu"], rtol=1e-12)
+    # without mu the record is incomplete, and the message says how a recipe names it
+    recipe.write_text(FIELDS_RECIPE.replace('mu = "fric"\n', "").replace('"fric"', '"fr"'))
+    with pytest.raises(DataError, match=r"(?s)missing the friction coefficient.*\[fields\]"):
+        load_file(raw, reduce=recipe)

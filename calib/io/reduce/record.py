@@ -172,9 +172,12 @@ def to_record(table: ReducedTable) -> FrictionRecord:
     try:
         record = get_reader("calib-csv").read(where, text.encode("utf-8"))
     except DataError as exc:
-        problems = [
-            _LINE_RE.sub(lambda m: f"row {int(m.group(1)) - first}", p) for p in exc.problems
-        ]
+        problems = [_LINE_RE.sub(lambda m: _row(m, first), p) for p in exc.problems]
+        if any("--columns" in p for p in problems):
+            problems.append(
+                "in a recipe: give the output columns names calib knows (Time, LP_disp, mu, "
+                "Shear_stress, Nor_stress...), or say which is which in its [fields] table"
+            )
         left_out = [f"(note: {n})" for n in table.notes if "not finite" in n]
         raise DataError(where, _hints(fields) + problems + left_out) from None
     if not isinstance(record, FrictionRecord):
@@ -198,6 +201,12 @@ def to_record(table: ReducedTable) -> FrictionRecord:
 
 
 _LINE_RE = re.compile(r"\bline (\d+)")
+
+
+def _row(m: re.Match, first: int) -> str:
+    """A line of the in-memory CSV as a row of the reduced table."""
+    line = int(m.group(1))
+    return f"row {line - first}" if line >= first else "the reduced columns"
 
 
 def csv_text(table: ReducedTable, *, fields_only: bool = False) -> tuple[str, int]:
