@@ -190,7 +190,10 @@ def _build(op: str, s: dict, i: int, where: _Where):
         start = opt("start", _number)
         return RunningSum(column, _ref(s["out"], at("out"), "out"), loc, name, unit, start)
     if op == "zero":
-        return Zero(column, int(_number(s["row"], at("row"), "row")), loc)
+        row = s["row"]
+        if isinstance(row, bool) or not isinstance(row, int):
+            raise InputError(f"{at('row')}: row = {row!r}: expected a whole number (from 0)")
+        return Zero(column, row, loc)
     if op == "remove_offset":
         fill = s.get("fill", True)
         if not isinstance(fill, bool):
