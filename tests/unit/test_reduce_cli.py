@@ -75,6 +75,17 @@ def test_reduce_writes_calib_csv_with_the_raw_sha256_and_the_recipe(
     assert not [w for w in record.warnings if "recipe" in w or "sha256" in w]
 
 
+def test_the_out_folder_is_made_and_an_unwritable_out_is_a_user_error(run_files, tmp_path, capsys):
+    raw, script, _, _ = run_files
+    out = tmp_path / "new" / "folder" / "reduced.csv"
+    assert main(["reduce", str(raw), str(script), "--out", str(out)]) == 0
+    assert load_file(out).n_rows == N - CONTACT
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["reduce", str(raw), str(script), "--out", str(blocker / "x.csv")]) == 2
+    assert "cannot write the reduced record" in capsys.readouterr().err
+
+
 def test_lines_not_applied_are_listed_with_their_numbers(run_files, tmp_path, capsys):
     raw, script, _, _ = run_files
     out = tmp_path / "reduced.csv"

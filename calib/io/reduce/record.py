@@ -255,6 +255,16 @@ def csv_text(table: ReducedTable, *, fields_only: bool = False) -> tuple[str, in
 
 def write_reduced_csv(path, table: ReducedTable):
     """Write the reduced table as calib CSV (:func:`csv_text`), atomically."""
+    from pathlib import Path
+
     from calib.atomic import atomic_write_text
 
-    return atomic_write_text(path, csv_text(table)[0])
+    text = csv_text(table)[0]
+    target = Path(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return atomic_write_text(target, text)
+    except OSError as exc:
+        raise InputError(
+            f"{target}: cannot write the reduced record ({exc.strerror or exc})"
+        ) from None
