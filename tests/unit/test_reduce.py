@@ -576,3 +576,19 @@ def test_fields_say_which_column_is_which_when_the_names_are_not_calibs(run_file
     recipe.write_text(FIELDS_RECIPE.replace('mu = "fric"\n', "").replace('"fric"', '"fr"'))
     with pytest.raises(DataError, match=r"(?s)missing the friction coefficient.*\[fields\]"):
         load_file(raw, reduce=recipe)
+
+
+@pytest.mark.parametrize(
+    "expr",
+    ["__import__('os').system('true')", "a.__class__", "open('x')", "a ** 2", "a; b", "[a]"],
+)
+def test_an_expression_is_data_never_code(expr):
+    # only columns, numbers, + - * /, parentheses and five functions: anything else is an
+    # error of the recipe (a.__class__ is read as a column name, which then does not exist)
+    text = f'[[step]]\nop = "math"\nout = "x"\nexpr = "{expr}"\n'
+    if expr == "a.__class__":
+        recipe = parse_recipe(text, "r.toml")
+        assert recipe.steps[0].expr.ref == "a.__class__"
+        return
+    with pytest.raises(InputError, match=r"r\.toml:4:"):
+        parse_recipe(text, "r.toml")
