@@ -592,3 +592,23 @@ def test_an_expression_is_data_never_code(expr):
         return
     with pytest.raises(InputError, match=r"r\.toml:4:"):
         parse_recipe(text, "r.toml")
+
+
+def test_the_recipe_in_data_readme_reads_and_reduces(run_files):
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "data" / "README.md").read_text()
+    block = readme.split("## Reduction recipes", 1)[1].split("```toml\n", 1)[1].split("```")[0]
+    recipe = parse_recipe(block, "README.toml")
+    assert [type(s).__name__ for s in recipe.steps][:2] == ["Scale", "RunningSum"]
+    raw = run_files[0]
+    # on the test run (1200 rows): the README's row numbers are beyond its end, and each
+    # such step is reported with its line in the recipe ([[step]] 6 and 7)
+    steps = [i for i, line in enumerate(block.splitlines(), 1) if line == "[[step]]"]
+    from calib.io.reduce import apply_recipe
+
+    with pytest.raises(InputError) as err:
+        apply_recipe(read_raw(raw), recipe)
+    message = str(err.value)
+    assert f"README.toml:{steps[5]}:1: row 18593: the table has rows 0..{N - 1}" in message
+    assert f"README.toml:{steps[6]}:1: row 1459: the table has rows 0..{N - 1}" in message
