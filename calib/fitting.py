@@ -451,6 +451,7 @@ def fit(
     format: str | None = None,
     encoding: str | None = None,
     rows=None,
+    reduce=None,
 ) -> FitResult:
     """Calibrate friction laws on the data files of one experiment.
 
@@ -466,9 +467,11 @@ def fit(
         The command line that ran the fit (recorded in the results).
     progress : callable, optional
         ``progress(label, done, total)`` during long stages.
-    columns, format, encoding, rows : optional
-        How to read files whose columns calib does not recognise, their text encoding
-        and the data rows to use (:func:`calib.io.load_experiment`).
+    columns, format, encoding, rows, reduce : optional
+        How to read files whose columns calib does not recognise, their text encoding,
+        the data rows to use, or raw records to reduce by a recipe
+        (:func:`calib.io.load_experiment`); the recipe and the raw file's sha256 are
+        recorded in each file's metadata in summary.json.
 
     Returns
     -------
@@ -481,7 +484,7 @@ def fit(
     if not files:
         raise InputError("give at least one data file")
     experiment = load_experiment(
-        files, columns=columns, format=format, encoding=encoding, rows=rows
+        files, columns=columns, format=format, encoding=encoding, rows=rows, reduce=reduce
     )
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:

@@ -50,7 +50,7 @@ examples:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.options import add_columns_option
+    from calib.commands.options import add_columns_option, add_reduce_option
 
     parser.add_argument(
         "trace", metavar="FILE", help="a force trace (kind trace) or a friction record"
@@ -60,6 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the features as JSON (SI)")
     add_columns_option(parser)
+    add_reduce_option(parser)
 
 
 #: header keys of the trace carried over to the tables
@@ -255,6 +256,11 @@ def run(args: argparse.Namespace) -> int:
         history = record_segments(trace)
         if args.json:
             payload = {"path": args.trace, "kind": trace.kind, **history.as_dict()}
+            if "recipe_sha256" in trace.header:  # a record reduced by --reduce
+                payload["reduced"] = {
+                    k: trace.header[k].value
+                    for k in ("raw_sha256", "recipe_file", "recipe_format", "recipe_sha256")
+                }
             print(json.dumps(payload, indent=1, allow_nan=False))
         else:
             print(_record_summary(history, trace, args.trace))

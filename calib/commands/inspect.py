@@ -50,7 +50,7 @@ examples:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from calib.commands.options import add_columns_option
+    from calib.commands.options import add_columns_option, add_reduce_option
 
     parser.add_argument("files", nargs="+", metavar="FILE", help="data files to read")
     parser.add_argument(
@@ -59,6 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="print what was read as JSON, values in SI units",
     )
     add_columns_option(parser)
+    add_reduce_option(parser)
 
 
 def _inspect(path: str, options: dict):

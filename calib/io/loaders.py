@@ -66,6 +66,7 @@ def load_file(
     format: str | None = None,
     encoding: str | None = None,
     rows: str | tuple | None = None,
+    reduce=None,
 ) -> DataSet:
     """Read one data file.
 
@@ -89,6 +90,10 @@ def load_file(
         ``"1:10,20:"`` (:func:`calib.io.raw.parse_row_selection`). Data rows are counted
         from the first line after the column line (and its units line) that is neither
         blank nor a ``#`` comment; records, in a binary file.
+    reduce : path or Recipe, optional
+        Read the file as a raw record and reduce it by this recipe (a TOML recipe or
+        an xlook script, :mod:`calib.io.reduce`): the result is a friction record whose
+        header records the raw file's sha256 and the recipe.
 
     Rows that a friction record cannot use (normal stress <= 0 before loading or after
     unloading, a repeated time stamp, a row out of time order) are left out with a
@@ -112,6 +117,8 @@ def load_file(
     from calib.io.readers import SNIFF_BYTES, choose_reader, get_reader
 
     mapping = _mapping(columns)
+    if reduce is not None:
+        return _reduced(path, reduce, mapping, format)
     reader = get_reader(format) if format is not None else None
     path_str = str(path)
     options = {}
@@ -144,6 +151,18 @@ def check_encoding(name: str) -> str:
         ) from None
 
 
+def _reduced(path, recipe, mapping, format) -> DataSet:
+    from calib.errors import InputError
+    from calib.io.reduce import reduce_file
+
+    if mapping:
+        raise InputError(
+            "a column mapping and a reduction recipe: say which column is which in the "
+            "recipe (its [fields] table, or the names it gives the columns)"
+        )
+    return reduce_file(path, recipe, format=format)
+
+
 def _mapping(columns) -> dict[str, ColumnRef]:
     if columns is None:
         return {}
@@ -159,19 +178,29 @@ def load_files(
     format: str | None = None,
     encoding: str | None = None,
     rows: str | tuple | None = None,
+    reduce=None,
 ) -> list[DataSet]:
     """Read several files, reporting the problems of every bad one in one DataError.
 
-    ``columns``, ``format``, ``encoding`` and ``rows`` apply to every file (see
-    :func:`load_file`).
+    ``columns``, ``format``, ``encoding``, ``rows`` and ``reduce`` apply to every file
+    (see :func:`load_file`).
     """
     mapping = _mapping(columns)
+    if reduce is not None:
+        from calib.io.reduce import load_recipe
+
+        reduce = load_recipe(reduce)
     datasets, failures = [], []
     for path in paths:
         try:
             datasets.append(
                 load_file(
-                    path, columns=mapping or None, format=format, encoding=encoding, rows=rows
+                    path,
+                    columns=mapping or None,
+                    format=format,
+                    encoding=encoding,
+                    rows=rows,
+                    reduce=reduce,
                 )
             )
         except DataError as exc:
@@ -239,6 +268,7 @@ def load_experiment(
     format: str | None = None,
     encoding: str | None = None,
     rows: str | tuple | None = None,
+    reduce=None,
 ) -> Experiment:
     """Read the files of one experiment together.
 
@@ -246,7 +276,7 @@ def load_experiment(
     ----------
     paths : iterable of str or path-like
         Data files of any kind.
-    columns, format, encoding, rows : optional
+    columns, format, encoding, rows, reduce : optional
         As for :func:`load_file`, applied to every file.
 
     Returns
@@ -264,7 +294,9 @@ def load_experiment(
     paths = list(paths)
     if not paths:
         raise DataError("(no files)", ["load_experiment: paths is empty; give at least one file"])
-    datasets = load_files(paths, columns=columns, format=format, encoding=encoding, rows=rows)
+    datasets = load_files(
+        paths, columns=columns, format=format, encoding=encoding, rows=rows, reduce=reduce
+    )
     metadata, warnings, problems = merge_metadata(datasets)
     if problems:
         raise DataError(", ".join(str(p) for p in paths), problems)

@@ -1,0 +1,270 @@
+"""A reduced table as calib uses it: a friction record in SI, or a calib CSV file.
+
+The output columns become a friction record's fields by the recipe's ``[fields]``
+table, or else by their names as calib recognises them (``Time``, ``LP_disp``,
+``Shear_stress``, ``Nor_stress``, ``mu``... see ``data/README.md``), in the units the
+recipe gave them. The record's header carries the provenance: the raw file's sha256,
+the recipe's file, format, sha256 and text.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+
+from calib.errors import DataError, InputError
+from calib.io.datasets import FrictionRecord
+from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
+from calib.io.reduce.recipe import Column, ReducedTable
+
+#: units as written by xlook that pint does not know
+_UNIT_SPELLINGS = {"sec": "s", "secs": "s", "msec": "ms", ".": "", "-": ""}
+
+
+def _unit(text: str) -> str:
+    from calib.units import UNIT_ALIASES
+
+    t = text.strip()
+    return _UNIT_SPELLINGS.get(t.lower(), UNIT_ALIASES.get(t.lower(), t))
+
+
+def field_columns(table: ReducedTable) -> tuple[dict[str, Column], list[str]]:
+    """calib field -> output column, and warnings (a field claimed twice, a missing one)."""
+    warnings: list[str] = []
+    by_name = {c.name.lower(): c for c in table.columns}
+    out: dict[str, Column] = {}
+    for field, name in table.recipe.fields.items():
+        column = by_name.get(name.lower())
+        if column is None:
+            raise InputError(
+                f"{table.recipe.source}: [fields] {field} = {name!r}: no such output column "
+                f"(the output columns: {', '.join(c.name for c in table.columns)})"
+            )
+        out[field] = column
+    for c in table.columns:
+        if any(c is v for v in out.values()):
+            continue
+        field = resolve_column(c.name)
+        if field not in RECORD_FIELDS:
+            continue
+        if field in out:
+            warnings.append(
+                f"output column {c.name!r} would be {field}, but {out[field].name!r} is; ignored"
+            )
+            continue
+        out[field] = c
+    return out, warnings
+
+
+def _rows_text(rows: np.ndarray) -> str:
+    shown = ", ".join(map(str, rows[:5].tolist()))
+    return shown + (f", ... ({rows.size} rows)" if rows.size > 5 else "")
+
+
+def finite_table(table: ReducedTable) -> ReducedTable:
+    """``table`` without the rows where a field's value is not finite (0/0 where a
+    script divides by a normal stress it zeroed) and without the other columns that
+    still hold such values, each left out with a note (row numbers after the recipe)."""
+    import dataclasses
+
+    fields, _ = field_columns(table)
+    claimed = {id(c) for c in fields.values()}
+    bad = np.zeros(table.n_rows, dtype=bool)
+    notes = []
+    for c in table.columns:
+        if id(c) in claimed:
+            rows = np.flatnonzero(~np.isfinite(c.values))
+            if rows.size:
+                notes.append(
+                    f"column {c.name!r} is not finite in rows {_rows_text(rows)}: "
+                    "those rows are left out"
+                )
+                bad[rows] = True
+    keep = ~bad
+    columns = []
+    for c in table.columns:
+        values = c.values[keep]
+        rows = np.flatnonzero(~np.isfinite(values))
+        if rows.size:
+            notes.append(f"column {c.name!r} is not finite in {rows.size} rows: left out")
+            continue
+        columns.append(Column(c.name, c.unit, values))
+    if not notes:
+        return table
+    if table.recipe.fields:
+        names = {c.name.lower() for c in columns}
+        lost = [n for n in table.recipe.fields.values() if n.lower() not in names]
+        if lost:
+            raise InputError(f"{table.recipe.source}: [fields] names {lost}, left out")
+    return dataclasses.replace(
+        table, columns=tuple(columns), n_rows=int(keep.sum()), notes=(*table.notes, *notes)
+    )
+
+
+def provenance(table: ReducedTable) -> dict[str, str]:
+    """The header keys that say where a reduced record came from (one line each)."""
+    recipe, raw = table.recipe, table.raw
+    return {
+        "source": f"reduced by calib from the raw file {raw.path}",
+        "raw_file": raw.path,
+        "raw_sha256": raw.sha256,
+        "recipe_file": recipe.source,
+        "recipe_format": recipe.format,
+        "recipe_sha256": recipe.sha256,
+        "recipe_precision": recipe.precision,
+        "recipe": json.dumps(recipe.text),
+    }
+
+
+def _si(field: str, column: Column, where: str) -> np.ndarray:
+    from calib.units import unit_factor
+
+    quantity = COLUMNS[field].quantity
+    try:
+        scale, offset = unit_factor(_unit(column.unit), quantity)
+    except InputError as exc:
+        raise InputError(
+            f"{where}: output column {column.name!r} is {field} but its unit "
+            f"{column.unit!r} is not one of {quantity} ({exc}); give it a unit in the recipe"
+        ) from None
+    return column.values * scale + offset
+
+
+def _hints(fields: dict[str, Column]) -> list[str]:
+    """What to do about a normal stress or layer thickness <= 0 (rows before contact)."""
+    out = []
+    for field in ("normal_stress", "layer_thickness"):
+        c = fields.get(field)
+        bad = np.flatnonzero(~(c.values > 0)) if c is not None else np.zeros(0, int)
+        if bad.size:
+            out.append(
+                f"{c.name!r} is {field}, which must be > 0: {bad.size} rows are not (rows "
+                f"{bad[0]}..{bad[-1]} of the reduced table; before contact?); delete them in "
+                "the recipe (delete_rows / r_row) or set them"
+            )
+    return out
+
+
+def to_record(table: ReducedTable) -> FrictionRecord:
+    """The friction record of a reduced table (fields in SI; provenance in the header).
+
+    The record is read from the table's calib CSV (in memory) by calib's own CSV
+    reader, so that it obeys the same rules as the file ``calib reduce --out`` writes;
+    its path and sha256 are then the raw file's.
+
+    Raises
+    ------
+    DataError
+        When the reduced columns are not a friction record (no time, a time that does
+        not increase, a normal stress <= 0...), naming the rows of the reduced table.
+    """
+    import dataclasses
+
+    from calib.io.readers import get_reader
+
+    where = f"{table.raw.path} reduced by {table.recipe.source}"
+    fields, warnings = field_columns(table)
+    for f, c in fields.items():
+        _si(f, c, where)  # a unit that is not the field's quantity, said in recipe terms
+    text, first = csv_text(table, fields_only=True)
+    try:
+        record = get_reader("calib-csv").read(where, text.encode("utf-8"))
+    except DataError as exc:
+        problems = [_LINE_RE.sub(lambda m: _row(m, first), p) for p in exc.problems]
+        if any("--columns" in p for p in problems):
+            problems.append(
+                "in a recipe: give the output columns names calib knows (Time, LP_disp, mu, "
+                "Shear_stress, Nor_stress...), or say which is which in its [fields] table"
+            )
+        left_out = [f"(note: {n})" for n in table.notes if "not finite" in n]
+        raise DataError(where, _hints(fields) + problems + left_out) from None
+    if not isinstance(record, FrictionRecord):
+        raise DataError(
+            where,
+            [
+                f"the reduced columns ({', '.join(c.name for c in table.columns)}) are not a "
+                "friction record: name them as calib knows them (Time, LP_disp, mu, "
+                "Shear_stress, Nor_stress...) or say which is which in [fields]"
+            ],
+        )
+    info = dataclasses.replace(
+        record.info,
+        path=table.raw.path,
+        sha256=table.raw.sha256,
+        format=f"{table.raw.format}, reduced by {table.recipe.format} recipe {table.recipe.source}",
+        comments=tuple(table.notes),
+        warnings=(*record.info.warnings, *warnings, *table.notes),
+    )
+    return dataclasses.replace(record, info=info)
+
+
+_LINE_RE = re.compile(r"\bline (\d+)")
+
+
+def _row(m: re.Match, first: int) -> str:
+    """A line of the in-memory CSV as a row of the reduced table."""
+    line = int(m.group(1))
+    return f"row {line - first}" if line >= first else "the reduced columns"
+
+
+def csv_text(table: ReducedTable, *, fields_only: bool = False) -> tuple[str, int]:
+    """The calib CSV of a reduced table, and the line number of its first data row.
+
+    The fields calib knows are written under their names, the other columns (unless
+    ``fields_only``) as the recipe named them, each in its unit; provenance in the
+    header, the field map, the recipe's text and the lines not applied as comments.
+    """
+    from calib.io.writers import _format, _header_lines
+
+    fields, _ = field_columns(table)
+    canonical = {id(c): f for f, c in fields.items()}
+    names, cells, problems = [], [], []
+    for c in table.columns:
+        field = canonical.get(id(c))
+        if field is None and fields_only:
+            continue
+        name = field or c.name
+        if "," in name or not name.strip():
+            raise InputError(f"output column {name!r}: a calib CSV name cannot hold a comma")
+        unit = _unit(c.unit)
+        names.append(f"{name} [{unit}]" if unit else name)
+        values = np.asarray(c.values, dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            problems.append(
+                f"output column {c.name!r}: {bad.size} values are not finite (rows "
+                f"{bad[0]}..{bad[-1]}); delete or set those rows in the recipe"
+            )
+            continue
+        cells.append(_format(values, 1.0, 0.0))
+    if problems:
+        raise InputError(
+            f"{table.recipe.source}: the reduced table cannot be written:\n"
+            + "\n".join(f"  - {p}" for p in problems)
+        )
+    comments = [f"column | {field} <- {c.name!r} [{c.unit}]" for field, c in fields.items()]
+    comments += [f"recipe | {line}" for line in table.recipe.text.splitlines()]
+    comments += [f"not applied | {note}" for note in table.notes]
+    head = _header_lines("friction_record", provenance(table), {}, comments)
+    rows = map(",".join, zip(*cells, strict=True))
+    text = "\n".join([*head, ",".join(names), *rows]) + "\n"
+    return text, len(head) + 2
+
+
+def write_reduced_csv(path, table: ReducedTable):
+    """Write the reduced table as calib CSV (:func:`csv_text`), atomically."""
+    from pathlib import Path
+
+    from calib.atomic import atomic_write_text
+
+    text = csv_text(table)[0]
+    target = Path(path)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return atomic_write_text(target, text)
+    except OSError as exc:
+        raise InputError(
+            f"{target}: cannot write the reduced record ({exc.strerror or exc})"
+        ) from None
