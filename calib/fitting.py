@@ -855,6 +855,10 @@ def _hold_table(run: _Run, data: _Data, problems: dict[str, Problem]):
     on the data and on each law's least-squares fit of the record (its predicted friction
     at the fitted parameters, measured the same way, with errors from the fit's
     covariance), and each record's healing rate: ([HoldRecord], [HealingRecord])."""
+    if not getattr(data.experiment, "friction_records", ()):
+        # nothing to measure; and the import below loads (on a fresh install: compiles,
+        # minutes) the rate-and-state engine, which a fit of other data never uses
+        return [], []
     from calib.analysis.healing import measure_holds
     from calib.estimators import _LeastSquares
     from calib.io.segments import record_segments
