@@ -539,7 +539,7 @@ def progress_reporter(enabled: bool = True):
     logger.setLevel(logging.INFO)
     bars = _Bars() if enabled and sys.stderr.isatty() else None
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _compile_notices(logger if enabled else None):
             # the same messages reach the terminal through logging
             warnings.simplefilter("ignore", CalibWarning)
             yield bars
@@ -548,3 +548,46 @@ def progress_reporter(enabled: bool = True):
             bars.close()
         logger.removeHandler(handler)
         logger.setLevel(old_level)
+
+
+@contextlib.contextmanager
+def _compile_notices(logger):
+    """A line on stderr when numba compiles one of calib's kernels (after a fresh
+    install, before its machine code is cached on disk), and how long it took: a first
+    run is slow for that reason, and says so (numba's event API, ``numba:compile``)."""
+    if logger is None:
+        yield
+        return
+    import time
+
+    from numba.core import event
+
+    class _Listener(event.Listener):
+        depth = 0
+
+        def on_start(self, ev):
+            self.depth += 1
+            if self.depth == 1:
+                self.name = _compiled_name(ev)
+                self.t0 = time.perf_counter()
+                logger.info("compiling %s (once: the machine code is cached on disk)", self.name)
+
+        def on_end(self, ev):
+            self.depth -= 1
+            if self.depth == 0:
+                logger.info("compiled %s in %.0f s", self.name, time.perf_counter() - self.t0)
+
+    listener = _Listener()
+    event.register("numba:compile", listener)
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)
+
+
+def _compiled_name(ev) -> str:
+    dispatcher = ev.data.get("dispatcher")
+    func = getattr(dispatcher, "py_func", None)
+    if func is None:
+        return "a kernel"
+    return f"{func.__module__.removeprefix('calib.')}.{func.__qualname__}"

@@ -137,3 +137,25 @@ def test_progress_bars_of_parallel_stages_take_free_lines():
     bars("law II evidence", 5, 10)
     assert bars.bars["law II evidence"].n == 5
     bars.close()
+
+
+def test_a_kernel_being_compiled_is_announced_with_its_time(capsys):
+    """A first run after install compiles numba kernels for minutes: the stage lines
+    say so (and nothing is said when the machine code comes from the cache)."""
+    from numba import njit
+
+    from calib.commands.options import progress_reporter
+
+    @njit
+    def _fresh(x):
+        return x + 1
+
+    with progress_reporter(True):
+        assert _fresh(1) == 2
+        assert _fresh(2) == 3  # compiled once
+    err = capsys.readouterr().err
+    assert err.count("compiling test_cli.") == 1 and "._fresh (once" in err, err
+    assert "._fresh in " in err
+    with progress_reporter(False):
+        _fresh(1.5)  # a new specialisation, compiled quietly
+    assert "compiling" not in capsys.readouterr().err
