@@ -3,9 +3,12 @@
 :class:`ProcessPool` runs jobs in ``size`` worker processes. It is built so that
 closing it always completes, whatever state the workers are in:
 
-- **No fork.** Workers are started with ``spawn``: a fresh interpreter, never a copy
-  of a process that may already run threads (numba's, OpenBLAS's, a progress relay's),
-  whose locks could be held by a thread that does not exist in the copy.
+- **No fork.** Each worker is a fresh interpreter (``python -c``, in a process group
+  of its own), never a copy of a process that may already run threads (numba's,
+  OpenBLAS's), whose locks could be held by a thread that does not exist in the copy.
+  Unlike multiprocessing's ``spawn`` it does not import the caller's ``__main__``
+  again: a script that calls ``calib.fit(..., workers=2)`` needs no
+  ``if __name__ == "__main__"`` guard. The worker gets the caller's ``sys.path``.
 - **No shared locks.** Each worker has its own pipe to the parent, which sends it one
   job at a time and reads its results, progress events and errors there. There is no
   shared task queue whose lock a stopped worker could hold (``multiprocessing.Pool``'s
@@ -25,8 +28,9 @@ closing it always completes, whatever state the workers are in:
   dies (``kill -9`` included); the worker's pipe then closes too, so an idle worker
   exits at once.
 
-A worker ignores Ctrl-C: the parent stops the pool. Jobs and their results cross the
-pipe pickled, so a job's function must be importable by name.
+A worker ignores Ctrl-C (its own process group does not get the terminal's SIGINT):
+the parent stops the pool. Jobs and their results cross the pipe pickled, so a job's
+function must be importable by name (not defined in ``__main__``).
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import math
 import multiprocessing
 import os
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -142,13 +147,18 @@ def _serve(conn: Connection) -> None:
             _send(_error_message(WorkerError(f"a job's result could not be sent: {error}")))
 
 
-def _worker_main(conn: Connection, parent: int, initializer: Callable | None) -> None:
-    """A worker process's whole life (module docstring)."""
+def _worker_main(argv: list[str]) -> None:
+    """A worker process's whole life (module docstring): ``argv`` is the pipe's file
+    descriptor and the parent's pid; the parent's ``sys.path`` and the initializer come
+    first through the pipe."""
     global _channel
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _unwind)
+    conn = Connection(int(argv[0]))
     try:
-        die_with_parent(parent)
+        die_with_parent(int(argv[1]))
+        sys.path[:] = conn.recv()
+        initializer = conn.recv()
         _channel = conn
         if initializer is not None:
             initializer()
@@ -187,10 +197,44 @@ class ChannelProgress:
 
 
 class _Worker:
-    def __init__(self, process, conn: Connection):
+    def __init__(self, process: subprocess.Popen, conn: Connection):
         self.process = process
         self.conn = conn
         self.job: int | None = None  # index of the job it runs
+
+
+#: what a worker process runs
+_ENTRY = "import sys; from calib.workers import _worker_main; _worker_main(sys.argv[1:])"
+
+
+def _start(initializer: Callable | None) -> _Worker:
+    """One worker process, with the caller's sys.path and ``initializer``."""
+    import calib
+
+    mine, theirs = multiprocessing.Pipe(duplex=True)
+    # calib itself must import before the worker reads sys.path from the pipe
+    home = os.path.dirname(os.path.dirname(os.path.abspath(calib.__file__)))
+    path = os.pathsep.join(filter(None, [home, os.environ.get("PYTHONPATH")]))
+    try:
+        process = subprocess.Popen(
+            [sys.executable, "-c", _ENTRY, str(theirs.fileno()), str(os.getpid())],
+            pass_fds=(theirs.fileno(),),
+            stdin=subprocess.DEVNULL,
+            env={**os.environ, "PYTHONPATH": path},
+            process_group=0,
+        )
+    finally:
+        theirs.close()  # the worker holds the only other end: its death closes it
+    worker = _Worker(process, mine)
+    try:
+        mine.send(sys.path)
+        mine.send(initializer)
+    except OSError:
+        process.wait(KILL_WAIT)
+        raise WorkerError(
+            f"a worker process could not start (exit status {process.returncode})"
+        ) from None
+    return worker
 
 
 class ProcessPool:
@@ -212,19 +256,9 @@ class ProcessPool:
         self._progress: Callable | None = None
         self._closed = False
         self._workers: list[_Worker] = []
-        context = multiprocessing.get_context("spawn")
         try:
             for _ in range(self.size):
-                mine, theirs = context.Pipe(duplex=True)
-                process = context.Process(
-                    target=_worker_main,
-                    args=(theirs, os.getpid(), initializer),
-                    daemon=True,
-                    name="calib-worker",
-                )
-                process.start()
-                theirs.close()  # the worker holds the only other end: its death closes it
-                self._workers.append(_Worker(process, mine))
+                self._workers.append(_start(initializer))
         except BaseException:
             self.close()
             raise
@@ -278,8 +312,9 @@ class ProcessPool:
         try:
             return worker.conn.recv()
         except (EOFError, OSError):
-            worker.process.join(1.0)
-            code = worker.process.exitcode
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                worker.process.wait(1.0)
+            code = worker.process.returncode
             how = f"was killed by signal {-code}" if code and code < 0 else f"exited ({code})"
             raise WorkerError(
                 f"worker process {worker.process.pid} {how} while running job {worker.job}"
@@ -325,19 +360,21 @@ class ProcessPool:
             if worker.job is None:
                 with contextlib.suppress(OSError, ValueError):
                     worker.conn.send(None)  # idle: exit now
-            elif worker.process.is_alive():
-                with contextlib.suppress(OSError, ValueError):
+            elif worker.process.poll() is None:
+                with contextlib.suppress(OSError):
                     worker.process.terminate()  # on a job: unwind
         for worker in self._workers:
             worker.conn.close()
         deadline = time.monotonic() + self.grace
         for worker in self._workers:
-            worker.process.join(max(0.0, deadline - time.monotonic()))
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                worker.process.wait(max(0.0, deadline - time.monotonic()))
         for worker in self._workers:
-            if worker.process.exitcode is None:
-                with contextlib.suppress(OSError, ValueError):
+            if worker.process.poll() is None:
+                with contextlib.suppress(OSError):
                     worker.process.kill()
-                worker.process.join(KILL_WAIT)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    worker.process.wait(KILL_WAIT)
 
     def __enter__(self):
         return self

@@ -191,3 +191,24 @@ def test_workers_die_quietly_with_their_parent(jobs):
         for p in pids:
             if _running(p):
                 os.kill(p, signal.SIGKILL)
+
+
+SCRIPT = """
+from calib.workers import ProcessPool
+print("script ran", flush=True)
+with ProcessPool(2) as pool:
+    print(pool.map(abs, [-1, -2, 3]), flush=True)
+"""
+
+
+def test_a_script_without_a_main_guard_is_not_run_again_by_its_workers(tmp_path):
+    """multiprocessing's spawn imports the caller's __main__ in every worker: a script
+    calling calib.fit(workers=2) at its top level would run again in each."""
+    script = tmp_path / "notebook_export.py"
+    script.write_text(SCRIPT)
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("script ran") == 1
+    assert "[1, 2, 3]" in done.stdout
