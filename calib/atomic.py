@@ -24,6 +24,8 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
+from calib.errors import InputError
+
 #: permission bits of a newly created file (the target's own bits are kept on overwrite)
 NEW_FILE_MODE = 0o644
 
@@ -135,3 +137,41 @@ def write_columns(path: str | os.PathLike[str], columns: Mapping[str, Any]) -> P
     lines = [",".join(columns)]
     lines += [",".join(repr(float(a[i])) for a in arrays) for i in range(arrays[0].size)]
     return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def check_output_dir(path: str | os.PathLike[str], what: str = "output directory") -> Path:
+    """``path`` as a Path if it is, or can be made, a directory to write in; creates nothing.
+
+    Raises :class:`calib.errors.InputError` naming ``what`` (e.g. ``"--out-dir"``), the
+    path and the fix when it is a file, lies under a file, or is in a directory this
+    process may not write in. (Root may write anywhere: ``os.access`` says so.)
+    """
+    target = Path(path)
+    probe = target
+    while not (probe.exists() or probe.is_symlink()) and probe.parent != probe:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        if probe == target:
+            reason = "it is a file, not a directory"
+        else:
+            reason = f"{probe} is a file, not a directory, so nothing can be made under it"
+        raise InputError(f"{what} {target}: {reason}; choose another {what}")
+    if probe.is_dir() and not os.access(probe, os.W_OK | os.X_OK):
+        where = "it" if probe == target else str(probe)
+        raise InputError(
+            f"{what} {target}: no permission to write in {where}; choose a {what} you may "
+            "write in, or change its permissions"
+        )
+    return target
+
+
+def make_output_dir(path: str | os.PathLike[str], what: str = "output directory") -> Path:
+    """:func:`check_output_dir`, then the directory made (with its parents) if absent."""
+    target = check_output_dir(path, what)
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(
+            f"{what} {target}: cannot create it ({exc.strerror or exc}); choose another {what}"
+        ) from None
+    return target

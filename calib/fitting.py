@@ -196,7 +196,7 @@ class _Data:
     step_windows: list = field(default_factory=list)
 
 
-def _observables(experiment, out: Path | None, settings: FitSettings | None = None) -> _Data:
+def _observables(experiment, staging: _Staging, settings: FitSettings | None = None) -> _Data:
     """Observables from the loaded data sets (traces first reduced to tables; friction
     records cut into windows: one per step, and the window the posterior fits)."""
     from calib.io import record_segments
@@ -208,7 +208,7 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
     vc_tables = list(experiment.vc_tables)
     stop_tables = list(experiment.stop_start_tables)
     if experiment.traces:
-        extra_vc, extra_stops = _trace_features(experiment.traces, out, data.notes)
+        extra_vc, extra_stops = _trace_features(experiment.traces, staging, data.notes)
         vc_tables += extra_vc
         stop_tables += extra_stops
     if vc_tables:
@@ -259,20 +259,20 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
     return data
 
 
-def _trace_features(traces, out: Path | None, notes: list[str]):
+def _trace_features(traces, staging: _Staging, notes: list[str]):
     """V_c rows and stop-start rows from traces (:mod:`calib.features`), as loaded tables.
 
-    The tables are written to DIR/data/ in the formats ``calib extract`` writes, so
-    what was fitted can be inspected and refitted.
+    The tables go to DIR/data/ (with the first results: they are staged until then) in
+    the formats ``calib extract`` writes, so what was fitted can be inspected and
+    refitted; the tables are named by that path.
     """
-    import tempfile
-
     from calib.features import trace_features
     from calib.io import load_file, write_stop_start, write_vc_table
 
     vc, stops = [], []
-    folder = (out / "data") if out is not None else Path(tempfile.mkdtemp(prefix="calib-"))
+    folder = staging.folder / "data"
     folder.mkdir(parents=True, exist_ok=True)
+    load = partial(_load_staged, staging, load_file)
     for trace in traces:
         feats = trace_features(trace)
         notes.extend(f"{trace.path}: {n}" for n in feats.notes)
@@ -293,7 +293,7 @@ def _trace_features(traces, out: Path | None, notes: list[str]):
                     "in (Vc_lo, Vc_hi]; Vc is the midpoint, Vc_err its uniform error",
                 ),
             )
-            vc.append(load_file(path))
+            vc.append(load(path))
         if feats.stop_spikes:
             sp = feats.stop_spikes
             path = folder / f"{stem}_stopstart.csv"
@@ -306,10 +306,53 @@ def _trace_features(traces, out: Path | None, notes: list[str]):
                 V=float(np.median([s.V for s in sp])),
                 comments=(f"stiction spikes extracted from {trace.path}",),
             )
-            stops.append(load_file(path))
+            stops.append(load(path))
         if not feats.transitions and not feats.stop_spikes:
             notes.append(f"{trace.path}: no transition and no stop found in the trace")
     return vc, stops
+
+
+class _Staging:
+    """Files a fit makes before it has results (the SI copies of the data, the tables
+    of traces): kept in a temporary folder and put in place by the first save, so that
+    a run that fails before then leaves the output directory as it found it."""
+
+    def __init__(self, out: Path | None):
+        import tempfile
+
+        self.out = out
+        self._tmp = tempfile.TemporaryDirectory(prefix="calib-fit-")
+        self.folder = Path(self._tmp.name)
+        self.pending: list[Path] = []  # relative to folder (and to out)
+
+    def add(self, path: Path) -> Path:
+        """Register a file written under ``folder``; returns its path once in place."""
+        rel = Path(path).relative_to(self.folder)
+        self.pending.append(rel)
+        return rel if self.out is None else self.out / rel
+
+    def publish(self) -> None:
+        """Put the staged files in place in ``out`` (each atomically)."""
+        from calib.atomic import atomic_write_bytes
+
+        if self.out is None:
+            return
+        for rel in self.pending:
+            (self.out / rel).parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_bytes(self.out / rel, (self.folder / rel).read_bytes())
+        self.pending.clear()
+
+    def cleanup(self) -> None:
+        self._tmp.cleanup()
+
+
+def _load_staged(staging: _Staging, load_file, path: Path):
+    """A table written to the staging folder, loaded and named by its final path."""
+    final = staging.add(path)
+    table = load_file(path)
+    if staging.out is None:
+        return table
+    return replace(table, info=replace(table.info, path=str(final)))
 
 
 def _with_states(keys, settings: FitSettings) -> tuple[str, ...]:
@@ -397,6 +440,8 @@ class _Run:
     #: per friction-record window of the posterior: its columns (data, and per law the
     #: best fit, residuals and band), written to record_<i>.csv
     records: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: what waits for the first save (the data copies); None once published
+    staging: _Staging | None = None
 
     def warn(self, message: str) -> None:
         if message not in self.warnings:
@@ -426,11 +471,15 @@ class _Run:
         )
 
     def save(self) -> None:
-        """Write summary.json and the model curves so far (atomically)."""
+        """Write summary.json and the model curves so far (atomically); the first save,
+        after the first stage with results, also puts the staged data copies in place."""
         if self.out is None:
             return
-        from calib.atomic import atomic_write_text, write_columns
+        from calib.atomic import atomic_write_text, make_output_dir, write_columns
 
+        make_output_dir(self.out)
+        if self.staging is not None:
+            self.staging.publish()
         if self.predictive:
             write_columns(self.out / "predictive.csv", self.predictive)
         for i, cols in self.records.items():
@@ -459,7 +508,9 @@ def fit(
     settings : FitSettings, optional
     out_dir : path, optional
         Where summary.json, samples, chains and data copies go as the stages finish;
-        in memory only when None.
+        in memory only when None. Nothing is written there before the first stage has
+        results: a fit that fails earlier (unreadable data, a parameter without a
+        value) leaves the directory as it was.
     command : str
         The command line that ran the fit (recorded in the results).
     progress : callable, optional
@@ -472,6 +523,34 @@ def fit(
     -------
     FitResult
     """
+    prepared = prepare_fit(
+        files, settings, out_dir=out_dir, command=command, columns=columns, format=format
+    )
+    return fit_prepared(prepared, progress)
+
+
+@dataclass
+class PreparedFit:
+    """A fit whose data are read and checked and whose problems are built, with nothing
+    written yet (:func:`prepare_fit`); :func:`fit_prepared` runs it."""
+
+    run: _Run
+    data: _Data
+    problems: dict[str, Problem]
+
+
+def prepare_fit(
+    files: Iterable[str | Path],
+    settings: FitSettings | None = None,
+    *,
+    out_dir: str | Path | None = None,
+    command: str = "",
+    columns=None,
+    format: str | None = None,
+) -> PreparedFit:
+    """Everything of :func:`fit` that can fail on the user's input, writing nothing:
+    the files read, the observables, the laws and their problems (priors, fixed and
+    free parameters, header values)."""
     from calib.io import load_experiment
 
     settings = settings or FitSettings()
@@ -480,29 +559,42 @@ def fit(
         raise InputError("give at least one data file")
     experiment = load_experiment(files, columns=columns, format=format)
     out = Path(out_dir) if out_dir is not None else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-    run = _Run(settings, command, out)
-    data = _observables(experiment, out, settings)
-    for note in data.notes:
-        run.warn(note)
-    run.laws = _with_states(settings.models or default_models(data.observables), settings)
-    run.files = _file_records(experiment, out)
-    run.save()
-    problems = _problems(run, data)
-    with _fft_workers(resolve_workers(settings, len(run.laws))):
-        if any(o.name != "stop_start" or o.has_closed_form for o in data.observables):
-            _estimate(run, data, problems)
-            run.save()
-        if data.stop_tables:
-            _estimate_stop_start(run, data, problems)
-            run.save()
-        if settings.posterior and problems:
-            _bayes(run, data, problems, progress)
-            run.save()
-        elif settings.posterior:
-            run.warn("no data for the posterior: posteriors and evidence were not computed")
-    run.save()
+    staging = _Staging(out)
+    try:
+        run = _Run(settings, command, out, staging=staging)
+        data = _observables(experiment, staging, settings)
+        for note in data.notes:
+            run.warn(note)
+        run.laws = _with_states(settings.models or default_models(data.observables), settings)
+        run.files = _file_records(experiment, staging)
+        problems = _problems(run, data)
+    except BaseException:
+        staging.cleanup()
+        raise
+    return PreparedFit(run, data, problems)
+
+
+def fit_prepared(prepared: PreparedFit, progress: ProgressCallback | None = None) -> FitResult:
+    """Run the stages of a :func:`prepare_fit`, saving after each one."""
+    run, data, problems = prepared.run, prepared.data, prepared.problems
+    settings = run.settings
+    try:
+        with _fft_workers(resolve_workers(settings, len(run.laws))):
+            if any(o.name != "stop_start" or o.has_closed_form for o in data.observables):
+                _estimate(run, data, problems)
+                run.save()
+            if data.stop_tables:
+                _estimate_stop_start(run, data, problems)
+                run.save()
+            if settings.posterior and problems:
+                _bayes(run, data, problems, progress)
+                run.save()
+            elif settings.posterior:
+                run.warn("no data for the posterior: posteriors and evidence were not computed")
+        run.save()
+    finally:
+        if run.staging is not None:
+            run.staging.cleanup()
     return run.result()
 
 
@@ -519,15 +611,17 @@ def run_fit(
     returns the output directory. (:func:`calib.jobs.fit_and_report` adds the report.)
 
     Holds the directory's lock while it writes (:mod:`calib.io.lock`): another run there
-    raises ``OutputDirectoryInUse`` before anything is touched.
+    raises ``OutputDirectoryInUse`` before anything is touched. An unusable directory
+    is refused, and the data are read and checked, before the directory is made.
     """
-    from calib.io.lock import lock_output_dir
+    from calib.io.lock import claim_output_dir
 
     files = [Path(f) for f in files]
     out = Path(out_dir) if out_dir else default_out_dir(files)
-    out.mkdir(parents=True, exist_ok=True)
-    with lock_output_dir(out, command=command):  # one run per output directory
-        fit(files, settings, out_dir=out, command=command, progress=progress, **reading)
+    with claim_output_dir(out, command=command) as take:  # one run per output directory
+        prepared = prepare_fit(files, settings, out_dir=out, command=command, **reading)
+        take()
+        fit_prepared(prepared, progress)
     return out
 
 
@@ -551,23 +645,28 @@ class _fft_workers:
         return self._context.__exit__(*exc)
 
 
-def _file_records(experiment, out: Path | None) -> list[FileRecord]:
-    """Provenance of each file, with an SI copy of tables in DIR/data/."""
+def _file_records(experiment, staging: _Staging) -> list[FileRecord]:
+    """Provenance of each file, with an SI copy of tables for DIR/data/ (staged)."""
     from calib.io import write_stop_start, write_vc_table
 
     records = []
+    out = staging.out
     if out is not None:
-        (out / "data").mkdir(exist_ok=True)
+        (staging.folder / "data").mkdir(exist_ok=True)
     for i, ds in enumerate(experiment.datasets):
         rel = Path("data") / f"data_{i}.csv"
         copied = None
         if out is not None and ds.info.kind == "vc_table":
+            path = staging.folder / rel
             write_vc_table(
-                out / rel, ds.k, ds.Vc, ds.Vc_err, ds.direction, Vc_lo=ds.Vc_lo, Vc_hi=ds.Vc_hi
+                path, ds.k, ds.Vc, ds.Vc_err, ds.direction, Vc_lo=ds.Vc_lo, Vc_hi=ds.Vc_hi
             )
+            staging.add(path)
             copied = str(rel)
         elif out is not None and ds.info.kind == "stop_start":
-            write_stop_start(out / rel, ds.stop_time, ds.spike, ds.spike_err, k=ds.k, V=ds.V)
+            path = staging.folder / rel
+            write_stop_start(path, ds.stop_time, ds.spike, ds.spike_err, k=ds.k, V=ds.V)
+            staging.add(path)
             copied = str(rel)
         records.append(
             FileRecord(

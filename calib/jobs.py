@@ -31,15 +31,20 @@ def fit_and_report(
 
     A report that cannot be built does not lose the fit: its reason is added to the
     warnings in summary.json. Returns the output directory.
+
+    A run that fails before its first stage has results (an unusable output directory,
+    unreadable data, a parameter without a value) leaves the output directory as it
+    found it, and makes none.
     """
-    from calib.fitting import SUMMARY_NAME, default_out_dir, run_fit
-    from calib.io.lock import lock_output_dir
+    from calib.fitting import SUMMARY_NAME, default_out_dir, fit_prepared, prepare_fit
+    from calib.io.lock import claim_output_dir
 
     files = [Path(f) for f in files]
     out = Path(out_dir) if out_dir else default_out_dir(files)
-    out.mkdir(parents=True, exist_ok=True)
-    with lock_output_dir(out, command=command):
-        run_fit(files, settings, out_dir=out, command=command, progress=progress, **reading)
+    with claim_output_dir(out, command=command) as take:
+        prepared = prepare_fit(files, settings, out_dir=out, command=command, **reading)
+        take()
+        fit_prepared(prepared, progress)
         log.info("writing the report")
         from calib.reporting import build_report
 
@@ -60,13 +65,12 @@ def fit_and_report(
 
 def run_validation(pipeline, *, command: str = "", progress: Callable | None = None) -> list[Path]:
     """A validation pipeline: every replica fitted, then validation.json and report.html."""
-    from calib.atomic import write_json_atomic
+    from calib.atomic import make_output_dir, write_json_atomic
     from calib.io.lock import lock_output_dir
     from calib.pipeline import fit_replicas, validation_payload
     from calib.reporting.validation import write_validation_report
 
-    out = Path(pipeline.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_output_dir(pipeline.out_dir)
     with lock_output_dir(out, command=command):  # one run per output directory
         results = fit_replicas(pipeline, command=command, progress=progress)
         payload = validation_payload(pipeline, results)

@@ -71,14 +71,11 @@ def _tables(features, trace, out_dir) -> list[str]:
 
     import numpy as np
 
+    from calib.atomic import make_output_dir
     from calib.errors import InputError
     from calib.io import write_stop_start, write_vc_table
 
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out-dir {out_dir}: cannot create ({exc.strerror or exc})") from None
+    out = make_output_dir(out_dir, "--out-dir")
     header = {key: trace.header[key].raw for key in CARRIED if key in trace.header}
     header["source"] = f"extracted by calib extract from {Path(trace.path).name}"
     header["trace_sha256"] = trace.sha256
@@ -246,6 +243,10 @@ def run(args: argparse.Namespace) -> int:
     from calib.features import trace_features
     from calib.io import load_file, record_segments
 
+    if args.out_dir:  # an unusable --out-dir is refused before the trace is read
+        from calib.atomic import check_output_dir
+
+        check_output_dir(args.out_dir, "--out-dir")
     trace = load_file(args.trace, columns=parse_columns_option(args.columns), format=args.format)
     if trace.kind == "friction_record":
         if args.out_dir:

@@ -45,7 +45,7 @@ import socket
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -62,6 +62,7 @@ __all__ = [
     "DirectoryLock",
     "LockHolder",
     "OutputDirectoryInUse",
+    "claim_output_dir",
     "lock_output_dir",
     "read_holder",
 ]
@@ -261,7 +262,13 @@ class DirectoryLock:
                 return
         if not self.directory.is_dir():
             raise CalibError(f"output directory {self.directory} does not exist")
-        self._take(LockHolder.this_process(self.command))
+        try:
+            self._take(LockHolder.this_process(self.command))
+        except OSError as exc:  # a directory this process may not write in, a full disk
+            raise CalibError(
+                f"{self.path}: cannot create or lock it ({exc.strerror or exc}); the output "
+                f"directory {self.directory} must be one this process may write in"
+            ) from None
         with _HELD_GUARD:
             _HELD[self._key] = [self, 1]
 
@@ -294,9 +301,12 @@ class DirectoryLock:
                 if not _same_file(fd, self.path):
                     os.close(fd)
                     continue
-                previous = _read_fd(fd, wait=False)
+                raw = os.pread(fd, _MAX_LOCK_BYTES, 0)
+                previous = LockHolder.from_json(raw.decode("utf-8", "replace"))
                 if previous is not None:
                     _warn_stale(self.directory, previous)
+                elif raw.strip():
+                    _warn_garbage(self.path, raw)
                 _write_record(fd, holder)
                 self._fd = fd  # kept open: closing it would drop the lock
                 return
@@ -334,6 +344,33 @@ def lock_output_dir(directory: str | os.PathLike[str], *, command: str = "") -> 
     """Hold ``directory``'s lock for the ``with`` block (see :class:`DirectoryLock`)."""
     with DirectoryLock(directory, command=command):
         yield
+
+
+@contextlib.contextmanager
+def claim_output_dir(
+    directory: str | os.PathLike[str], *, command: str = ""
+) -> Iterator[Callable[[], Path]]:
+    """For a job that checks its input before it makes its output directory.
+
+    Yields ``take()``, which makes the directory (:func:`calib.atomic.make_output_dir`)
+    and holds its lock until the block ends. On entry, an unusable directory (a file,
+    under a file, not writable) is refused having created nothing, and an existing
+    directory is locked at once, so that a run there refuses this job before it reads
+    its data. A job that fails before ``take()`` leaves no directory behind.
+    """
+    from calib.atomic import check_output_dir, make_output_dir
+
+    path = check_output_dir(directory)
+    with contextlib.ExitStack() as held:
+
+        def take() -> Path:
+            make_output_dir(path)
+            held.enter_context(DirectoryLock(path, command=command))  # re-entrant
+            return path
+
+        if path.is_dir():
+            take()
+        yield take
 
 
 # ------------------------------------------------------------------------- helpers
@@ -402,6 +439,19 @@ def _warn_stale(directory: Path, previous: LockHolder) -> None:
         "(killed or crashed?): %s",
         directory,
         previous.describe(),
+    )
+
+
+def _warn_garbage(path: Path, raw: bytes) -> None:
+    """A lock file that no run of calib wrote (or a torn one), taken over: say what was in it."""
+    shown = raw[:80].decode("utf-8", "replace")
+    more = f" ... ({len(raw)} bytes read)" if len(raw) > 80 else ""
+    logger.warning(
+        "%s: taking over a lock file that is not a calib lock record (no run holds it); "
+        "it held %r%s",
+        path,
+        shown,
+        more,
     )
 
 

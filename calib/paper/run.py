@@ -36,9 +36,9 @@ def run_paper(
     calib.io.lock.OutputDirectoryInUse
         Before anything is computed or written, when another run holds the directory.
     """
+    from calib.atomic import make_output_dir
     from calib.io.lock import lock_output_dir
 
-    out = Path(settings.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_output_dir(settings.out_dir)
     with lock_output_dir(out, command=command):
         return write_outputs(compute(settings, progress=progress), progress=progress)
