@@ -16,6 +16,7 @@ import numpy as np
 
 from calib.errors import DataError
 from calib.io.datasets import ColumnSource, FileInfo, FrictionRecord, HeaderValue
+from calib.io.plausible import record_warnings
 
 HOW_TO_MAP = (
     "name the columns as calib knows them (e.g. 'Time (s)', 'Displ (um)', 'Friction', "
@@ -83,6 +84,7 @@ def build_friction_record(
         disp = _displacement_from_velocity(t, vel, sources)
     if vel is None:
         vel = _velocity_from_displacement(t, disp, n, sources)
+    warnings.extend(record_warnings(t, vel, mu, sources))
     info = FileInfo(
         **info_fields,
         warnings=tuple(warnings),

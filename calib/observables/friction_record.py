@@ -312,6 +312,7 @@ def record_windows(
     """
     from calib.io.segments import record_segments
 
+    _check_fittable(record)
     history = history if history is not None else record_segments(record)
     segs = list(history.segments)
     slides = [i for i, s in enumerate(segs) if s.kind not in ("transition", "hold")]
@@ -366,6 +367,21 @@ def record_windows(
             )
         )
     return out
+
+
+def _check_fittable(record) -> None:
+    """Refuse, before any fitting, a record whose friction does not change (a channel
+    never recorded, a column of zeros): no law's parameters can be told from it."""
+    from calib.io.plausible import constant_mu, describe_source
+
+    flat = constant_mu(record.mu)
+    if flat:
+        raise InputError(
+            f"{record.path}: cannot be fitted: {flat} (from "
+            f"{describe_source(record.sources.get('mu'), 'mu')}); no friction law can be "
+            "fitted to a friction that never changes. Is that column the recorded friction "
+            "coefficient? (map another with --columns 'mu=NAME')"
+        )
 
 
 def _window(record, segs, first: int, last: int, label: str, trend: bool, i_first=None):
