@@ -81,6 +81,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     _record(parser, "--dt", metavar="DT", help="sample interval (default: about 1000 samples)")
     _record(parser, "--json", action="store_true", help="dry laws: print the record as JSON (SI)")
+    _record(
+        parser,
+        "--max-steps",
+        type=int,
+        metavar="N",
+        help="dry laws: cap on the integrator's steps (default 2000000); a long drive of "
+        "many segments, or many output times, may need more",
+    )
     _record(parser, "--out", metavar="FILE.csv", help="write the trace or record here")
     _record(parser, "--plot", metavar="FILE.png", help="plot the record to a PNG")
     add_parameter_options(parser, laws=_simulated_laws(), skip=("k",), record=True)
@@ -190,7 +198,11 @@ def _run_healing_melting(args: argparse.Namespace) -> int:
     from calib.laws import get_law
     from calib.units import parse_quantity
 
-    _refuse(args, {"--v-init": "v_init", "--json": "json"}, "healing-melting")
+    _refuse(
+        args,
+        {"--v-init": "v_init", "--json": "json", "--max-steps": "max_steps"},
+        "healing-melting",
+    )
     start = args.start or "rest"
     params = parameters_from_args(args, get_law(args.model))
     k = parse_stiffnesses([args.k])[0]
@@ -283,7 +295,12 @@ def _run_rate_state(args: argparse.Namespace) -> int:
     v_init = None
     if args.v_init is not None:
         v_init = parse_quantity(args.v_init, "velocity", name="--v-init")
-    traj = simulate(law, params, drive, t, v_init=v_init)
+    steps = {}
+    if args.max_steps is not None:
+        if args.max_steps < 1:
+            raise InputError(f"--max-steps: must be a whole number >= 1, got {args.max_steps}")
+        steps["max_steps"] = args.max_steps
+    traj = simulate(law, params, drive, t, v_init=v_init, **steps)
     if args.json:
         print(json.dumps(traj.as_dict()))
     else:

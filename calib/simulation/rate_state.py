@@ -456,6 +456,17 @@ class ForwardModel:
 
 
 @functools.lru_cache(maxsize=16)
+def _max_steps_advice(drive: DriveHistory, n_times: int, max_steps: int) -> str:
+    """What to change when the step cap is reached: each drive segment and each output
+    time costs integration steps."""
+    return (
+        f" (the cap is {max_steps} steps; this drive has {len(drive.durations)} segment(s) "
+        f"and {n_times} output time(s), each of which costs steps). To go on: ask for fewer "
+        "output times (a larger --dt), make the drive coarser (fewer, longer segments), or "
+        "raise the cap (max_steps; calib simulate --max-steps N)"
+    )
+
+
 def _model(law, drive, t_key, rtol, atol, max_steps, imposed_velocity, method) -> ForwardModel:
     """The forward model of one law, drive and sample grid (kept: loops of simulate() over
     parameter values build it once)."""
@@ -544,10 +555,13 @@ def simulate(
     run = model.run(dict(checked), v_init=v_init)
     status = int(run.status[0])
     if status != _k.STATUS_OK:
-        raise SimulationFailed(
+        message = (
             f"law {law.key}: the simulation failed after {int(run.steps[0])} steps: "
             + _k.STATUS_TEXT.get(status, f"status {status}")
         )
+        if status == _k.STATUS_MAX_STEPS:
+            message += _max_steps_advice(drive, model.t.size, max_steps)
+        raise SimulationFailed(message)
     v0 = checked["v0"] if v_init is None else v_init
     ts = model.t
     x_lp = model.load_point
