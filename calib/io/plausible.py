@@ -59,15 +59,17 @@ def record_warnings(
     if speed.size and np.isfinite(speed).any():
         fastest = float(np.nanmax(speed))
         if fastest > MAX_LOAD_POINT_VELOCITY:
-            origin = sources.get("load_point_velocity")
+            origin, how, key = sources.get("load_point_velocity"), "read from", "vel"
             if origin is None or origin.how == "derived":
-                origin = sources.get("load_point_displacement")
+                origin, how, key = sources.get("load_point_displacement"), "computed from", "disp"
+            name = origin.column if origin is not None and origin.column else "NAME"
+            unit = "um/s" if key == "vel" else "um"
             at = float(np.asarray(t, float)[int(np.nanargmax(speed))])
             out.append(
                 f"the load point moves at up to {fastest:.4g} m/s (at t = {at:.6g} s), faster "
                 f"than a friction experiment runs (> {MAX_LOAD_POINT_VELOCITY:g} m/s); it was "
-                f"computed from {describe_source(origin, 'the displacement')}: is that unit "
-                "right? (map the column with its unit, e.g. --columns 'disp=Disp[um]')"
+                f"{how} {describe_source(origin, key)}: is that unit right? (map the column "
+                f"with its unit, e.g. --columns '{key}={name}[{unit}]')"
             )
     flat = constant_mu(mu)
     if flat:

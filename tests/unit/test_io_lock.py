@@ -231,3 +231,17 @@ def test_fallback_never_takes_over_another_hosts_lock(tmp_path, no_flock):
         DirectoryLock(tmp_path).acquire()
     assert f"remove {tmp_path / LOCK_NAME}" in str(info.value)
     assert read_holder(tmp_path) == far
+
+
+def test_a_garbage_lock_file_is_taken_over_with_a_warning(tmp_path, caplog):
+    """A lock file that no calib run wrote (here: text of another program) is taken
+    over, and the warning names the file and what was in it."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK_NAME).write_text("held by the backup job\n")
+    with caplog.at_level("WARNING", logger="calib.io.lock"), lock_output_dir(out):
+        assert read_holder(out).pid == os.getpid()
+    assert str(out / LOCK_NAME) in caplog.text
+    assert "not a calib lock record" in caplog.text
+    assert "held by the backup job" in caplog.text
+    assert not (out / LOCK_NAME).exists()
