@@ -5,7 +5,9 @@ simulation) -> emcee posterior and evidence -> Bayes factors for every pair of l
 -> :class:`calib.results.FitResult`. :func:`run_fit` writes it, stage by stage, into an
 output directory (``summary.json`` after every stage, so an interrupted run keeps
 what it finished; samples, predictive bands, the data in SI, chains) and builds the
-report.
+report. Nothing is written before the first stage has results (:func:`prepare_fit`
+reads and checks everything first), so a run that fails early leaves the directory
+as it found it.
 
 Everything here is law-agnostic: the laws, parameters, priors and units come from
 what each law and observable declares (:mod:`calib.laws`, :mod:`calib.observables`).
@@ -440,7 +442,7 @@ class _Run:
     #: per friction-record window of the posterior: its columns (data, and per law the
     #: best fit, residuals and band), written to record_<i>.csv
     records: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
-    #: what waits for the first save (the data copies); None once published
+    #: the files that wait for the first save (the SI copies of the data, trace tables)
     staging: _Staging | None = None
 
     def warn(self, message: str) -> None:

@@ -22,6 +22,8 @@ Stages, each saved in the output directory as soon as it is done:
   5. report.html / report.md with figures, summary.json, samples and chains.
 
 An interrupted run keeps the stages it finished; --resume continues the chains.
+A run that fails before its first stage is done (bad data, a parameter without a
+value) leaves the output directory as it found it, and makes none.
 One run at a time per output directory: a second run on a directory in use stops
 at once (exit status 2) and names the run that holds it (DIR/.calib.lock).
 

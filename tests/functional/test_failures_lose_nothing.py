@@ -161,9 +161,10 @@ def test_an_output_directory_that_is_a_file_or_under_one(tmp_path, capsys):
         ["extract", str(ROOT / "data" / "hexadecane_trace.csv"), "--out-dir", str(under)], capsys
     )
     assert f"--out-dir {under}: {afile} is a file" in err
-    pipeline = ROOT / "pipelines" / "hexadecane.toml"
-    err = _refused(["run", str(pipeline), "--out", str(under), "--quiet"], capsys)
-    assert f"{afile} is a file, not a directory" in err
+    for name in ("hexadecane.toml", "synthetic_validation.toml", "batista_carlson_1998.toml"):
+        pipeline = ROOT / "pipelines" / name  # a fit, a validation, the paper
+        err = _refused(["run", str(pipeline), "--out", str(under), "--quiet"], capsys)
+        assert f"{afile} is a file, not a directory" in err
     assert afile.read_text() == "not a directory\n"
 
 
