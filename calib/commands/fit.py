@@ -207,6 +207,11 @@ def run(args: argparse.Namespace) -> int:
     from calib.jobs import fit_and_report
     from calib.results import FitResult
 
+    folders = [f for f in args.files if Path(f).is_dir()]
+    if folders:
+        raise InputError(
+            ", ".join(folders) + ": a directory, not a data file; give the data files in it"
+        )
     missing = [f for f in args.files if not Path(f).is_file()]
     if missing:
         raise InputError("no such file: " + ", ".join(missing))

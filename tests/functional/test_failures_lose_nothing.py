@@ -260,3 +260,12 @@ def test_simulate_at_the_step_cap_says_what_to_change(capsys):
     assert "--dt" in err and "--max-steps N" in err and "coarser" in err
     err = _refused([*args[:-1], "0"], capsys)
     assert "--max-steps: must be a whole number >= 1, got 0" in err
+
+
+# ---------------------------------------------------------------------- found by probing
+
+
+def test_a_directory_given_as_data_is_named_as_one(tmp_path, capsys):
+    """It was 'no such file: DIR'."""
+    err = _refused(["fit", str(DATA), str(tmp_path), *QUICK], capsys)
+    assert f"{tmp_path}: a directory, not a data file" in err
