@@ -553,14 +553,15 @@ def prepare_fit(
     """Everything of :func:`fit` that can fail on the user's input, writing nothing:
     the files read, the observables, the laws and their problems (priors, fixed and
     free parameters, header values)."""
+    from calib.atomic import check_output_dir
     from calib.io import load_experiment
 
     settings = settings or FitSettings()
     files = [Path(f) for f in files]
     if not files:
         raise InputError("give at least one data file")
+    out = check_output_dir(out_dir) if out_dir is not None else None
     experiment = load_experiment(files, columns=columns, format=format)
-    out = Path(out_dir) if out_dir is not None else None
     staging = _Staging(out)
     try:
         run = _Run(settings, command, out, staging=staging)

@@ -269,3 +269,20 @@ def test_a_directory_given_as_data_is_named_as_one(tmp_path, capsys):
     """It was 'no such file: DIR'."""
     err = _refused(["fit", str(DATA), str(tmp_path), *QUICK], capsys)
     assert f"{tmp_path}: a directory, not a data file" in err
+
+
+def test_the_python_fit_checks_its_output_directory_before_reading(tmp_path, monkeypatch):
+    """calib.fitting.fit (calib.fit) without the CLI: an output path under a file is
+    refused before the data are read, not after the first stage has run."""
+    import calib.io
+    from calib.errors import InputError
+    from calib.fitting import FitSettings, fit
+
+    def never(*args, **kwargs):
+        raise AssertionError("the data were read before the output directory was checked")
+
+    monkeypatch.setattr(calib.io, "load_experiment", never)
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    with pytest.raises(InputError, match="is a file, not a directory"):
+        fit([DATA], FitSettings(posterior=False), out_dir=afile / "out")
