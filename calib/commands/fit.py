@@ -22,6 +22,8 @@ Stages, each saved in the output directory as soon as it is done:
   5. report.html / report.md with figures, summary.json, samples and chains.
 
 An interrupted run keeps the stages it finished; --resume continues the chains.
+A run that fails before its first stage is done (bad data, a parameter without a
+value) leaves the output directory as it found it, and makes none.
 One run at a time per output directory: a second run on a directory in use stops
 at once (exit status 2) and names the run that holds it (DIR/.calib.lock).
 
@@ -206,6 +208,11 @@ def run(args: argparse.Namespace) -> int:
     from calib.jobs import fit_and_report
     from calib.results import FitResult
 
+    folders = [f for f in args.files if Path(f).is_dir()]
+    if folders:
+        raise InputError(
+            ", ".join(folders) + ": a directory, not a data file; give the data files in it"
+        )
     missing = [f for f in args.files if not Path(f).is_file()]
     if missing:
         raise InputError("no such file: " + ", ".join(missing))
