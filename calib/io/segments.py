@@ -1063,9 +1063,37 @@ def detect_segments(
 
 
 def record_segments(record, **kwargs) -> LoadPointHistory:
-    """:func:`detect_segments` of a :class:`calib.io.FrictionRecord`: on its displacement
-    column when the file has one, else on its velocity column."""
+    """The segments of a :class:`calib.io.FrictionRecord`: on its displacement column when
+    the file has one, those of the whole-run segmentation
+    (:func:`calib.io.runs.run_history`: per sampling regime, resets removed, every segment
+    persisting over a displacement well above the noise); else :func:`detect_segments`
+    on its velocity column. ``kwargs`` (options of :func:`detect_segments`) select
+    :func:`detect_segments` on the displacement instead."""
     source = record.info.column_sources.get("load_point_displacement")
     if source is not None and source.how != "derived":
-        return detect_segments(record.t, displacement=record.load_point_displacement, **kwargs)
+        if kwargs:
+            return detect_segments(record.t, displacement=record.load_point_displacement, **kwargs)
+        from calib.io.runs import run_history
+
+        return run_history(record.t, record.load_point_displacement)[0]
     return detect_segments(record.t, velocity=record.load_point_velocity, **kwargs)
+
+
+def numbered_changes(history: LoadPointHistory) -> list[int]:
+    """The segments (indices into ``history.segments``) that ``calib fit --steps``
+    numbers 1, 2, ...: each velocity step and each hold after a slide (a slide that
+    follows a hold belongs to the hold's slide-hold-slide, and a change with no slide
+    before it is not numbered)."""
+    segs = history.segments
+    slides = [i for i, s in enumerate(segs) if s.kind not in ("transition", "hold")]
+    changes = []
+    for i, s in enumerate(segs):
+        if i == 0 or s.kind not in ("step_up", "step_down", "hold"):
+            continue
+        previous = [j for j in range(i) if segs[j].kind != "transition"]
+        if s.kind != "hold" and previous and segs[previous[-1]].kind == "hold":
+            continue  # the slide after a hold belongs to the hold's window
+        if not any(j < i for j in slides):
+            continue  # nothing steady before it
+        changes.append(i)
+    return changes

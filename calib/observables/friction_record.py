@@ -310,21 +310,12 @@ def record_windows(
     history : LoadPointHistory, optional
         The record's segments (default: detected, :func:`calib.io.segments.record_segments`).
     """
-    from calib.io.segments import record_segments
+    from calib.io.segments import numbered_changes, record_segments
 
     history = history if history is not None else record_segments(record)
     segs = list(history.segments)
     slides = [i for i, s in enumerate(segs) if s.kind not in ("transition", "hold")]
-    changes = []
-    for i, s in enumerate(segs):
-        if i == 0 or s.kind not in ("step_up", "step_down", "hold"):
-            continue
-        previous = [j for j in range(i) if segs[j].kind != "transition"]
-        if s.kind != "hold" and previous and segs[previous[-1]].kind == "hold":
-            continue  # the slide after a hold belongs to the hold's window
-        if not any(j < i for j in slides):
-            continue  # nothing steady before it
-        changes.append(i)
+    changes = numbered_changes(history)
     if joint or not changes:
         return [_window(record, segs, 0, len(segs) - 1, "whole record", trend)]
     numbered = list(enumerate(changes, 1))
