@@ -199,7 +199,7 @@ class _Data:
 def _observables(experiment, out: Path | None, settings: FitSettings | None = None) -> _Data:
     """Observables from the loaded data sets (traces first reduced to tables; friction
     records cut into windows: one per step, and the window the posterior fits)."""
-    from calib.io import record_segments
+    from calib.io.runs import fit_plan
     from calib.observables import CriticalVelocities, StopStartSpikes
     from calib.observables.friction_record import record_windows
 
@@ -229,10 +229,14 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
     singles = []  # the window of each record that the main fit and the posterior see
     for record in getattr(experiment, "friction_records", ()):
         trend = settings.trend == "linear"
-        steps = "all" if settings.steps is None else settings.steps
-        history = record_segments(record)  # found once: the costly part on long records
+        # segments and steady-state windows found once: the costly part on long records
+        plan = fit_plan(record)
+        history = plan.history
+        steps = plan.steps("all" if settings.steps is None else settings.steps)
+        if plan.note() and steps != settings.steps:
+            data.notes.append(f"{record.path}: {plan.note()}")
         windows = record_windows(
-            record, steps=steps, trend=trend, joint=settings.joint, history=history
+            record, steps=steps, trend=trend, joint=settings.joint, history=history, rows=plan.rows
         )
         main = windows
         if len(windows) > 1:
@@ -834,7 +838,7 @@ def _hold_features(sets, *, law, window, history, starts, peak_err) -> np.ndarra
             row += [math.nan] * 4 if h is None else [h.mu_steady, h.peak, h.relaxation, h.t_peak]
         beta = math.nan
         times = [by_start[t].hold_time for t in starts if t in by_start]
-        if len(by_start) == len(starts) and has_healing_rate(times):
+        if all(t in by_start for t in starts) and has_healing_rate(times):
             beta, _ = healing_rate([by_start[t].hold_time for t in starts], row[1::4], peak_err)
         rows.append([*row, beta])
     return np.array(rows, float)
@@ -853,7 +857,7 @@ def _hold_table(run: _Run, data: _Data, problems: dict[str, Problem]):
     healing: list[HealingRecord] = []
     for record in getattr(data.experiment, "friction_records", ()):
         history = record_segments(record)
-        measured = measure_holds(record.t, record.mu, history)
+        measured = measure_holds(record.t, record.mu, history, normal_stress=record.normal_stress)
         for note in measured.notes:
             run.warn(f"{record.path}: {note}")
         if not measured.holds:

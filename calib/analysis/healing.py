@@ -35,6 +35,12 @@ L sigma^2 / n, so correlated noise widens every error):
    4 sigma biases the peak down by 0.5 standard error, as the quadratic misses the
    asymmetric peak; one of 1.5 sigma up by 0.25, as the band follows the noise).
 
+A hold during which the normal stress changes (the medians of the 20 samples before
+and after it, or at its start and end, differ by more than 5 %; given
+``normal_stress``) is not a healing measurement: its friction drops or rises with the
+normal stress, not with the contacts' aging. It is left out of the holds and of the
+healing rate, and a note says so.
+
 Standard errors of the fitted values are those of the least-squares coefficients with
 the record's sigma (times sqrt(L)), at the located time; Delta mu_peak and Delta mu_min
 add mu_steady's in quadrature. On noise-free input (sigma = 0) the windows shrink to
@@ -144,6 +150,7 @@ def measure_holds(
     history: LoadPointHistory,
     *,
     noise: tuple[float, float] | None = None,
+    normal_stress=None,
 ) -> HealingMeasurement:
     """Measure every hold of a friction record (:mod:`module notes <calib.analysis.healing>`).
 
@@ -160,6 +167,10 @@ def measure_holds(
         The noise of ``mu`` (default: measured on ``mu`` by
         :func:`calib.io.segments.sample_noise`); (0, 1) for a noise-free curve such as a
         law's prediction.
+    normal_stress : (n,) Pa, optional
+        The normal stress at ``t``. A hold during which it changes (see
+        :func:`normal_stress_change`) is not a healing measurement: it is left out, with
+        a note, of the holds and of the healing rate.
     """
     t = np.asarray(t, float)
     mu = np.asarray(mu, float)
@@ -185,6 +196,15 @@ def measure_holds(
         if not before or before[-1].kind == "hold" or not after or segs[after[0]].kind == "hold":
             notes.append(f"{label}: no slide before and after it; not measured")
             continue
+        if normal_stress is not None:
+            change = normal_stress_change(t, normal_stress, before[-1], seg, segs[after[0]])
+            if change is not None:
+                notes.append(
+                    f"{label}: the normal stress changed during it ({change[0] / 1e6:.4g} -> "
+                    f"{change[1] / 1e6:.4g} MPa), so it is not a healing measurement; left "
+                    "out of the holds and of the healing rate"
+                )
+                continue
         slide, t_reload = before[-1], segs[i + 1].t_start
         j_end = after[0] + 1
         t_slide_end = segs[j_end].t_start if j_end < len(segs) else math.inf
@@ -198,6 +218,34 @@ def measure_holds(
         errors = [h.peak_err for h in holds]
         beta, beta_err = healing_rate(times, [h.peak for h in holds], errors)
     return HealingMeasurement(tuple(holds), sigma, factor, beta, beta_err, tuple(notes))
+
+
+def normal_stress_change(t, normal_stress, slide, hold, reslide, rows: int = 20):
+    """(before, after) normal stress (Pa) when it changes across a hold, else None: the
+    medians of the last ``rows`` samples of the slide before it and of the first of the
+    slide after it, or of the first and last of the hold itself, differ by more than
+    :data:`calib.io.runs.NORMAL_TOLERANCE` (5 %) of the larger."""
+    from calib.io.runs import NORMAL_TOLERANCE
+
+    t = np.asarray(t, float)
+    sn = np.asarray(normal_stress, float)
+
+    def median(a: float, b: float, last: bool) -> float:
+        idx = np.flatnonzero((t >= a) & (t <= b))
+        if idx.size == 0:
+            return math.nan
+        idx = idx[-rows:] if last else idx[:rows]
+        return float(np.median(sn[idx]))
+
+    pairs = [
+        (median(slide.t_start, slide.t_end, True), median(reslide.t_start, reslide.t_end, False)),
+        (median(hold.t_start, hold.t_end, False), median(hold.t_start, hold.t_end, True)),
+    ]
+    for s0, s1 in pairs:
+        finite = math.isfinite(s0) and math.isfinite(s1)
+        if finite and abs(s1 - s0) > NORMAL_TOLERANCE * max(abs(s0), abs(s1)):
+            return s0, s1
+    return None
 
 
 class _NotMeasured(Exception):

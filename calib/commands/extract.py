@@ -10,15 +10,33 @@ SUMMARY = (
     "friction record (velocity steps, holds)"
 )
 DESCRIPTION = """\
-FRICTION RECORDS (velocity steps, slide-hold-slide): find the segments of constant
-load-point velocity from the load-point displacement (piecewise linear; or from a
-velocity column, piecewise constant) and list each one: index, kind (initial,
+FRICTION RECORDS (velocity steps, slide-hold-slide, whole lab runs): find the segments
+of constant load-point velocity from the load-point displacement (piecewise linear; or
+from a velocity column, piecewise constant) and list each one: index, kind (initial,
 step_up, step_down, hold, or transition: the machine's short ramp between two
 velocities), velocity with its standard error, start and end time, start and end
-load-point displacement. The detection is robust to noise, to correlated noise
-(errors from the record's long-run variance) and to sampling gaps; short
-excursions of the record (sensor jumps) are left out of the fits. See
-calib.io.segments for the method.
+load-point displacement. See calib.io.runs and calib.io.segments for the rules:
+- sampling regimes (the interval changing by more than a factor 2.5) are segmented
+  each with its own displacement noise;
+- transducer resets (an increment outside the range of the neighbouring velocities
+  by more than 10 sqrt(2) noise sigmas) are removed;
+- a segment must persist over a displacement well above the noise: |v - v_neighbour|
+  times its duration at least 10 long-run noise sigmas, else it joins the neighbour;
+- rows with normal stress <= 0 are not in contact; the loading and unloading ends run
+  to (from) where the normal stress is within 5 % of the first (last) slide's;
+- a segment whose normal stress changes by more than 5 % holds a normal-stress change;
+- an unload-reload cycle is a segment moving the load point back and the slide after.
+Then the steps, numbered as 'calib fit --steps' takes them: each velocity step and hold
+(kind "velocity step up/down", "hold", "hold with normal-stress change", "unload",
+"reload") and each normal-stress change during sliding (no number). Each says whether
+it can be fitted (and why not), its normal stress, and its fit window (rows): by
+default from the steady state of the slide before it (friction medians over 20 equal
+stretches of displacement within 3 block-noise sigmas of the level of the slide's
+last quarter), never more slip before the change than after it, to where the slide
+after it has been steady for as much slip as its transient took (and at least a
+quarter of the slide). --window BEFORE,AFTER sets it instead: a length each (e.g.
+'50um,200um': load-point slip before and after the change; for a hold, after counts
+from the reload) or a row count each ('2000,5000': rows before and after the change).
 
 FORCE TRACES: cut a force trace into segments of constant drive velocity (V = 0: a stop) and
 judge each moving segment stick slip or steady against the trace's noise level
@@ -59,7 +77,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out-dir", metavar="DIR", help="write the V_c and stop-start tables here (traces)"
     )
     parser.add_argument("--json", action="store_true", help="print the features as JSON (SI)")
+    parser.add_argument(
+        "--window",
+        metavar="BEFORE,AFTER",
+        help="fit window of every step of a friction record: load-point slip before and "
+        "after the change ('50um,200um') or rows ('2000,5000'); default: the steady-state "
+        "rule (see above)",
+    )
     add_columns_option(parser)
+
+
+def parse_window(text: str | None):
+    """``--window BEFORE,AFTER``: (rows, rows) as ints or (slip, slip) in m; None for
+    None."""
+    from calib.errors import InputError
+    from calib.units import parse_quantity
+
+    if text is None:
+        return None
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise InputError(f"--window: expected BEFORE,AFTER (e.g. '50um,200um'), got {text!r}")
+    if all(p.isdigit() for p in parts):
+        rows = (int(parts[0]), int(parts[1]))
+        if min(rows) < 1:
+            raise InputError(f"--window: row counts must be >= 1, got {text!r}")
+        return rows
+    if any(p.isdigit() for p in parts):
+        raise InputError(
+            f"--window: give both as rows ('2000,5000') or both as lengths ('50um,200um'), "
+            f"got {text!r}"
+        )
+    slips = tuple(parse_quantity(p, "length", name="--window") for p in parts)
+    if min(slips) <= 0:
+        raise InputError(f"--window: the slips must be > 0, got {text!r}")
+    return slips
 
 
 #: header keys of the trace carried over to the tables
@@ -238,6 +290,62 @@ def _record_summary(history, record, path: str) -> str:
     return "\n".join(lines)
 
 
+def _has_displacement(record) -> bool:
+    source = record.info.column_sources.get("load_point_displacement")
+    return source is not None and source.how != "derived"
+
+
+def _run_summary(run, record) -> str:
+    """The run-level lines: regimes, resets, parts and the steps with their windows."""
+    import math
+
+    from calib.io.runs import normal_stress_changed
+
+    t = record.t
+    lines = []
+    if len(run.regimes) > 1:
+        lines.append(
+            "sampling regimes: "
+            + ", ".join(
+                f"{r.dt:.3g} s from t = {t[r.i_start]:g} s (noise {r.noise * 1e6:.3g} um)"
+                for r in run.regimes
+            )
+        )
+    for r in run.resets:
+        lines.append(f"transducer reset at t = {r.t:g} s (row {r.row}): {r.jump * 1e6:.6g} um")
+    for p in run.parts:
+        lines.append(f"{p.kind}: rows {p.i_start}-{p.i_end - 1}, t {p.t_start:g} to {p.t_end:g} s")
+    if not run.steps:
+        return "\n".join(lines)
+
+    def mpa(x):
+        return "-" if not math.isfinite(x) else f"{x / 1e6:.4g}"
+
+    lines.append(
+        f"steps ('calib fit --steps N'):\n{'N':>3} {'kind':<30} {'t [s]':>10} "
+        f"{'V before -> after [um/s]':>25} {'sigma_n [MPa]':>14} {'fit rows':>15} "
+        f"{'slip [um]':>15} window"
+    )
+    for s in run.steps:
+        number = "-" if s.number is None else str(s.number)
+        first, _, end = s.window
+        slip = (
+            "-"
+            if not math.isfinite(s.slip_before)
+            else f"{s.slip_before * 1e6:.4g}+{s.slip_after * 1e6:.4g}"
+        )
+        sigma = mpa(s.sigma_n)
+        if math.isfinite(s.sigma_n_after) and normal_stress_changed(s.sigma_n, s.sigma_n_after):
+            sigma += f"->{mpa(s.sigma_n_after)}"
+        lines.append(
+            f"{number:>3} {s.kind:<30} {s.t:10.6g} "
+            f"{f'{s.v_before * 1e6:.4g} -> {s.v_after * 1e6:.4g}':>25} {sigma:>14} "
+            f"{f'{first}-{end - 1}':>15} {slip:>15} "
+            + (s.window_rule if s.fittable else f"not fitted: {s.reason}")
+        )
+    return "\n".join(lines)
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
@@ -245,6 +353,7 @@ def run(args: argparse.Namespace) -> int:
     from calib.errors import DataError
     from calib.features import trace_features
     from calib.io import load_file, record_segments
+    from calib.io.runs import record_run
 
     trace = load_file(args.trace, columns=parse_columns_option(args.columns), format=args.format)
     if trace.kind == "friction_record":
@@ -252,12 +361,18 @@ def run(args: argparse.Namespace) -> int:
             raise DataError(
                 args.trace, ["--out-dir writes the tables of a force trace; this is a record"]
             )
-        history = record_segments(trace)
+        window = parse_window(args.window)
+        run = record_run(trace, window=window) if _has_displacement(trace) else None
+        history = run.history if run is not None else record_segments(trace)
         if args.json:
             payload = {"path": args.trace, "kind": trace.kind, **history.as_dict()}
+            if run is not None:
+                payload |= run.as_dict()
             print(json.dumps(payload, indent=1, allow_nan=False))
         else:
             print(_record_summary(history, trace, args.trace))
+            if run is not None:
+                print(_run_summary(run, trace))
         return 0
     if trace.kind != "trace":
         raise DataError(

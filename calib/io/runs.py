@@ -52,11 +52,14 @@ um per sample. The rules, in order:
    normal-stress change, moves the load point back, or has no forward slide before or
    after it; :attr:`RunStep.reason` says which.
 7. **Fit windows** (:func:`steady_start`): the friction of a slide, as medians over
-   :data:`STEADY_BLOCKS` equal stretches of its load-point displacement, is steady from
+   :data:`STEADY_BLOCKS` equal stretches of its load-point displacement (equal times, the
+   velocity being constant), is steady from
    the first block after which every block lies within :data:`STEADY_Z` block noise of
-   the straight line (level and linear trend) fitted to the blocks of the slide's second
-   half (the block noise: the larger of their scatter about that line and what the
-   friction's sample noise sigma gives, 1.2533 sigma / sqrt(rows)). A step's window
+   the level of the slide's last quarter (the median of its blocks; a slip-hardening
+   trend so shortens the steady part). The block noise is that of a median of the
+   block's rows, 1.2533 sigma sqrt(L / rows), with the friction's sample noise sigma and
+   long-run factor L measured on the slide (:func:`calib.io.segments.sample_noise`).
+   A step's window
    starts at the steady start of the slide before it, but never more load-point slip
    before the change than the window has after it; it ends after the slide after the
    change (for a hold, the slide after the hold) has been steady for as much slip as its
@@ -594,7 +597,7 @@ def _levels(sigma_n: np.ndarray, seg: LoadPointSegment) -> tuple[float, float]:
     )
 
 
-def _changed(s0: float, s1: float) -> bool:
+def normal_stress_changed(s0: float, s1: float) -> bool:
     """Whether two normal-stress levels differ (rule 4)."""
     return abs(s1 - s0) > NORMAL_TOLERANCE * max(abs(s0), abs(s1))
 
@@ -656,14 +659,15 @@ def _parts(t, sigma_n, history: LoadPointHistory) -> list[RunPart]:
 # 7. fit windows
 
 
-def steady_start(disp: np.ndarray, mu: np.ndarray, a: int, b: int, mu_noise: float) -> int:
+def steady_start(t: np.ndarray, mu: np.ndarray, a: int, b: int) -> int:
     """The first row of rows [a, b) (one slide) from which its friction is steady
     (rule 7): block means over :data:`STEADY_BLOCKS` equal stretches of displacement,
-    each within :data:`STEADY_Z` block noise of the line fitted to the second half's
-    blocks."""
+    each within :data:`STEADY_Z` block noise of the level of the last quarter's blocks."""
     if b - a < 2 * STEADY_BLOCKS:
         return a
-    d = disp[a:b]
+    # equal stretches of displacement are equal times over a slide (constant velocity);
+    # times, unlike a displacement sampled at 1 kHz, have no noise
+    d = t[a:b]
     edges = np.linspace(d[0], d[-1], STEADY_BLOCKS + 1)
     if not edges[-1] > edges[0]:
         return a
@@ -671,16 +675,14 @@ def steady_start(disp: np.ndarray, mu: np.ndarray, a: int, b: int, mu_noise: flo
     count = np.bincount(k, minlength=STEADY_BLOCKS).astype(float)
     values = mu[a:b]
     mean = np.array([np.median(values[k == j]) if count[j] else 0.0 for j in range(STEADY_BLOCKS)])
-    centre = 0.5 * (edges[:-1] + edges[1:])
     full = count > 0
-    half = full & (np.arange(STEADY_BLOCKS) >= STEADY_BLOCKS // 2)
-    if half.sum() < 3:
+    last = full & (np.arange(STEADY_BLOCKS) >= STEADY_BLOCKS - STEADY_BLOCKS // 4)
+    if last.sum() < 3:
         return a
-    slope, level = np.polyfit(centre[half], mean[half], 1, w=np.sqrt(count[half]))
-    resid = mean - (level + slope * centre)
-    scatter = 1.4826 * float(np.median(np.abs(resid[half] - np.median(resid[half]))))
-    # a median of n samples: 1.2533 sigma / sqrt(n) for white noise
-    noise = np.maximum(scatter, 1.2533 * mu_noise / np.sqrt(np.maximum(count, 1)))
+    resid = mean - float(np.median(mean[last]))
+    # a median of n samples: 1.2533 sigma sqrt(L / n), L the long-run factor
+    sigma, factor = sample_noise(t[a:b], mu[a:b])
+    noise = 1.2533 * sigma * math.sqrt(factor) / np.sqrt(np.maximum(count, 1))
     bad = np.flatnonzero(full & (np.abs(resid) > STEADY_Z * noise))
     if bad.size == 0:
         return a
@@ -705,7 +707,7 @@ class _Window:
     slip_after: float
 
 
-def _fit_window(t, disp, mu, mu_noise, before, after, change_row, window) -> _Window:
+def _fit_window(t, mu, before, after, change_row, window) -> _Window:
     """Rows of the fit window of a change between slide ``before`` and slide ``after``
     (LoadPointSegments; for a hold, ``after`` is the slide after it), rule 7."""
     vb, va = before.velocity, after.velocity
@@ -719,7 +721,7 @@ def _fit_window(t, disp, mu, mu_noise, before, after, change_row, window) -> _Wi
             end = _row_at(t, after.t_start + float(wa) / va, after.i_start, after.i_end)
         rule = "user"
     else:
-        s_after = steady_start(disp, mu, after.i_start, after.i_end, mu_noise)
+        s_after = steady_start(t, mu, after.i_start, after.i_end)
         transient = float(t[min(s_after, after.i_end - 1)] - after.t_start)
         steady_for = max(transient, 0.25 * after.duration)
         end = _row_at(
@@ -727,7 +729,7 @@ def _fit_window(t, disp, mu, mu_noise, before, after, change_row, window) -> _Wi
         )
         end = max(end, min(after.i_end, after.i_start + 2 * STEADY_BLOCKS))
         slip_after = va * float(t[end - 1] - after.t_start)
-        s_before = steady_start(disp, mu, before.i_start, before.i_end, mu_noise)
+        s_before = steady_start(t, mu, before.i_start, before.i_end)
         s_before = min(s_before, max(before.i_start, before.i_end - 2 * STEADY_BLOCKS))
         cap = _row_at(t, before.t_end - slip_after / vb, before.i_start, before.i_end)
         first = max(s_before, cap)
@@ -765,7 +767,7 @@ def _reason(parts, sigma_n, w: _Window, v_before, v_after, hold_v) -> str:
         m = min(LEVEL_ROWS, max(1, (w.end - w.first) // 4))
         s0 = float(np.median(sigma_n[w.first : w.first + m]))
         s1 = float(np.median(sigma_n[w.end - m : w.end]))
-        if _changed(s0, s1):
+        if normal_stress_changed(s0, s1):
             return (
                 f"the normal stress changes in its window ({s0 / 1e6:.4g} -> {s1 / 1e6:.4g} "
                 "MPa); calib's simulation holds it constant"
@@ -781,7 +783,7 @@ def _change_kind(history, i: int, before: int, parts, sigma_n) -> str:
             stop = min([p.i_start for p in parts if p.kind == "unloading"] + [s.i_end])
             if stop - s.i_start >= 2:
                 inside = replace_rows(s, s.i_start, stop)
-                if _changed(*_levels(sigma_n, inside)):
+                if normal_stress_changed(*_levels(sigma_n, inside)):
                     return "hold with normal-stress change"
         return "hold"
     if s.velocity < -history.hold_velocity:
@@ -801,7 +803,6 @@ def _steps(t, disp, mu, sigma_n, history, parts, window) -> list[RunStep]:
     """Rule 6: the numbered changes, and the normal-stress changes during sliding."""
     segs = history.segments
     hold_v = history.hold_velocity
-    mu_noise = sample_noise(t, mu)[0] if mu is not None and t.size >= 4 else 0.0
     slides = [j for j, s in enumerate(segs) if s.kind not in ("transition", "hold")]
     level = (
         (lambda a, b: math.nan)
@@ -823,7 +824,7 @@ def _steps(t, disp, mu, sigma_n, history, parts, window) -> list[RunStep]:
             and a_seg.velocity > hold_v
             and mu is not None
         ):
-            w = _fit_window(t, disp, mu, mu_noise, b_seg, a_seg, change_row, window)
+            w = _fit_window(t, mu, b_seg, a_seg, change_row, window)
         else:
             end = a_seg.i_end if a_seg is not None else s.i_end
             w = _Window(b_seg.i_start, change_row, end, "none", math.nan, math.nan)
@@ -871,7 +872,7 @@ def _normal_changes(t, sigma_n, history, parts) -> list[RunStep]:
         if any(_overlap(p, s.i_start, s.i_end) for p in ends):
             continue
         s0, s1 = _levels(sigma_n, s)
-        if not _changed(s0, s1):
+        if not normal_stress_changed(s0, s1):
             continue
         out.append(
             RunStep(
@@ -955,3 +956,42 @@ def record_run(record, *, window=None) -> RunSegmentation:
         record.normal_stress,
         window=window,
     )
+
+
+@dataclass(frozen=True)
+class FitPlan:
+    """What ``calib fit`` fits of a friction record: its segments, the fit window (rows)
+    of each numbered step, the numbers that can be fitted, and the others with why not."""
+
+    history: LoadPointHistory
+    rows: dict
+    fittable: tuple[int, ...]
+    skipped: tuple[tuple[int, str], ...]
+
+    def steps(self, requested):
+        """The steps to fit: those requested, or for 'all' the ones that can be fitted
+        (all when none can, so that calib fit says why)."""
+        if requested != "all" or not self.skipped or not self.fittable:
+            return requested
+        return self.fittable
+
+    def note(self) -> str:
+        """Which steps 'all' leaves out, and why ('' when none)."""
+        if not self.skipped or not self.fittable:
+            return ""
+        return "steps not fitted: " + "; ".join(f"{n}: {why}" for n, why in self.skipped)
+
+
+def fit_plan(record, *, window=None) -> FitPlan:
+    """The :class:`FitPlan` of a record: from :func:`record_run` when it has a
+    displacement column, else its segments alone (default windows)."""
+    from calib.io.segments import record_segments
+
+    source = record.info.column_sources.get("load_point_displacement")
+    if source is None or source.how == "derived":
+        return FitPlan(record_segments(record), {}, (), ())
+    run = record_run(record, window=window)
+    numbered = [s for s in run.steps if s.number is not None]
+    rows = {s.number: (s.window[0], s.window[2]) for s in numbered if s.window_rule != "none"}
+    skipped = tuple((s.number, s.reason) for s in numbered if not s.fittable)
+    return FitPlan(run.history, rows, run.fittable_numbers(), skipped)

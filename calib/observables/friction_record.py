@@ -286,7 +286,7 @@ def _forward_model(law, window: FrictionRecordWindow):
 
 
 def record_windows(
-    record, *, steps="all", trend: bool = False, joint: bool = False, history=None
+    record, *, steps="all", trend: bool = False, joint: bool = False, history=None, rows=None
 ) -> list[FrictionRecordWindow]:
     """The windows of a friction record to fit.
 
@@ -309,6 +309,9 @@ def record_windows(
         simulation, sharing the law's parameters).
     history : LoadPointHistory, optional
         The record's segments (default: detected, :func:`calib.io.segments.record_segments`).
+    rows : mapping of int to (int, int), optional
+        Step number -> (first row, end row) of its window, instead of the default (the
+        fit windows of :mod:`calib.io.runs`, which ``calib fit`` passes).
     """
     from calib.io.segments import numbered_changes, record_segments
 
@@ -344,7 +347,11 @@ def record_windows(
             held = segs[i].time_at_velocity
             label = f"step {n} (hold of {held:.3g} s at {v0 * 1e6:.3g} um/s)"
         start = segs[before].i_start + (segs[before].i_end - segs[before].i_start) // 2
-        window = _window(record, segs, before, end, label, trend, i_first=start)
+        stop = None
+        if rows is not None and n in rows:
+            start, stop = (int(x) for x in rows[n])
+            end = max(j for j in range(len(segs)) if segs[j].i_start < stop)
+        window = _window(record, segs, before, end, label, trend, i_first=start, i_last=stop)
         out.append(
             replace(
                 window,
@@ -359,9 +366,11 @@ def record_windows(
     return out
 
 
-def _window(record, segs, first: int, last: int, label: str, trend: bool, i_first=None):
+def _window(
+    record, segs, first: int, last: int, label: str, trend: bool, i_first=None, i_last=None
+):
     """Samples from the start of segment ``first`` (or sample ``i_first`` inside it) to
-    the end of segment ``last``.
+    the end of segment ``last`` (or to sample ``i_last`` inside it, exclusive).
 
     The simulation starts in steady sliding, so a window starts in a slide: leading
     holds and transitions are left out (an error when nothing else is left). Each
@@ -377,7 +386,7 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
             "starts in steady sliding; choose the steps to fit with --steps"
         )
     i0 = segs[first].i_start if i_first is None else int(i_first)
-    i1 = segs[last].i_end
+    i1 = segs[last].i_end if i_last is None else int(i_last)
     t = np.asarray(record.t[i0:i1], float)
     t0 = t[0]
     edges = [t0] + [max(s.t_start, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]
