@@ -8,7 +8,8 @@ um per sample. The rules, in order:
 
 1. **Sampling regimes.** The sampling interval, smoothed by a running median of
    :data:`REGIME_MEDIAN` intervals, starts a new regime where it differs from the
-   regime's first (smoothed) interval by more than a factor :data:`REGIME_RATIO`;
+   regime's reference (the median of its first :data:`REGIME_MEDIAN` smoothed
+   intervals) by more than a factor :data:`REGIME_RATIO`;
    regimes of fewer than :data:`REGIME_MIN_ROWS` rows join the one before. Each regime
    has its own displacement noise sigma (:func:`calib.io.segments.sample_noise`: the
    median absolute deviation of each sample from the line through its neighbours) and
@@ -88,7 +89,7 @@ from calib.io.segments import (
 )
 
 #: running-median width (intervals) of the sampling interval
-REGIME_MEDIAN = 15
+REGIME_MEDIAN = 51
 #: a new sampling regime where the interval changes by more than this factor
 REGIME_RATIO = 2.5
 #: a shorter regime joins the one before
@@ -269,11 +270,11 @@ def sampling_regimes(t: np.ndarray) -> list[tuple[int, int, float]]:
     if n < 3:
         return [(0, n, float(np.median(np.diff(t))) if n > 1 else 0.0)]
     dt = np.diff(t)
-    smooth = np.log(median_filter(dt, size=min(REGIME_MEDIAN, dt.size), mode="nearest"))
+    smooth = np.log(median_filter(dt, size=min(REGIME_MEDIAN, dt.size), mode="reflect"))
     limit = math.log(REGIME_RATIO)
     starts = [0]
-    ref = smooth[0]
-    # a new regime where the smoothed interval leaves the band around the reference
+    # a regime's reference: the median of its first REGIME_MEDIAN smoothed intervals
+    ref = float(np.median(smooth[:REGIME_MEDIAN]))
     i = 0
     while True:
         out = np.flatnonzero(np.abs(smooth[i:] - ref) > limit)
@@ -283,7 +284,7 @@ def sampling_regimes(t: np.ndarray) -> list[tuple[int, int, float]]:
         # interval i is between rows i and i + 1; a row belongs to the regime of the
         # interval after it (the first row of a phase sampled anew is that phase's)
         starts.append(i)
-        ref = smooth[i]
+        ref = float(np.median(smooth[i : i + REGIME_MEDIAN]))
     bounds = [*sorted({s for s in starts if 0 <= s < n}), n]
     merged = [bounds[0]]
     for b in bounds[1:-1]:

@@ -252,3 +252,57 @@ def test_input_errors():
         detect_segments([0, 1, 2], velocity=[0, np.nan, 2])
     with pytest.raises(InputError, match="min_samples"):
         detect_segments([0, 1, 2], displacement=[0, 1, 2], min_samples=1)
+
+
+# ----------------------------------------------------------------------------------------
+# whole runs (calib.io.runs): sampling regimes and transducer resets
+
+
+def test_sampling_regimes_split_where_the_interval_changes(rng):
+    from calib.io.runs import sampling_regimes
+
+    t = np.concatenate(
+        [np.arange(0, 100, 1.0), 100 + np.arange(0, 50, 0.1), 150 + np.arange(0, 5, 0.001)]
+    )
+    regimes = sampling_regimes(t)
+    assert [(a, b) for a, b, _ in regimes] == [(0, 100), (100, 600), (600, t.size)]
+    assert [dt for _, _, dt in regimes] == pytest.approx([1.0, 0.1, 0.001])
+    # irregular sampling (exponential gaps) is one regime: its running median stays put
+    irregular = np.cumsum(rng.exponential(0.1, 5000))
+    assert len(sampling_regimes(irregular)) == 1
+
+
+def test_resets_and_spikes_are_removed(rng):
+    from calib.io.runs import remove_resets
+
+    t = np.arange(0, 100, 0.01)
+    truth = piecewise(t, [50.0], [1e-5, 1e-4])  # a velocity step at 50 s
+    sigma = 2e-7
+    y = truth + rng.normal(0, sigma, t.size)
+    jumps = np.zeros(t.size)
+    jumps[3000:] += -2e-3  # a reset at 30 s
+    jumps[7000] += 5e-5  # a one-sample spike at 70 s
+    corrected, resets = remove_resets(t, y + jumps, np.full(t.size, sigma))
+    assert [r.row for r in resets] == [3000, 7000, 7001]
+    assert resets[0].jump == pytest.approx(-2e-3, abs=5 * sigma * np.sqrt(8 / 200))
+    # the corrected record is the noisy one without the jumps (to within the errors of
+    # the jump sizes), and the velocity step is no reset
+    assert np.max(np.abs(corrected - y)) < 10 * sigma
+    # a noise-free record has no resets
+    assert remove_resets(t, truth, np.zeros(t.size))[1] == []
+
+
+def test_a_segment_must_persist_over_the_noise(rng):
+    """At 1 kHz with 2.5 um noise, a 2.3 um/s slide is one segment (detect_segments alone,
+    with one noise level for a record whose coarse part is quiet, cuts it up)."""
+    from calib.io.runs import run_history
+
+    t = np.concatenate([np.arange(0, 200, 1.0), 200 + np.arange(0, 20, 0.001)])
+    x = piecewise(t, [200.0], [10e-6, 2.3e-6])
+    noise = np.where(t < 200, 0.05e-6, 2.5e-6)
+    y = x + rng.standard_normal(t.size) * noise
+    history = run_history(t, y)[0]
+    assert [s.kind for s in history.segments] == ["initial", "step_down"]
+    assert history.segments[1].velocity == pytest.approx(
+        2.3e-6, abs=4 * history.segments[1].velocity_err
+    )
