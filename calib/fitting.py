@@ -236,11 +236,19 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
         if plan.note() and steps != settings.steps:
             data.notes.append(f"{record.path}: {plan.note()}")
         windows = record_windows(
-            record, steps=steps, trend=trend, joint=settings.joint, history=history, rows=plan.rows
+            record,
+            steps=steps,
+            trend=trend,
+            joint=settings.joint,
+            history=history,
+            rows=plan.rows,
+            displacement=plan.displacement,
         )
         main = windows
         if len(windows) > 1:
-            main = record_windows(record, trend=trend, joint=True, history=history)
+            main = record_windows(
+                record, trend=trend, joint=True, history=history, displacement=plan.displacement
+            )
             data.notes.append(
                 f"{record.path}: {len(windows)} steps, each fitted by least squares; the "
                 "posterior and evidence are those of the whole record (shared parameters)"

@@ -968,6 +968,7 @@ class FitPlan:
     rows: dict
     fittable: tuple[int, ...]
     skipped: tuple[tuple[int, str], ...]
+    displacement: np.ndarray | None = None  # without the resets; None: the record's
 
     def steps(self, requested):
         """The steps to fit: those requested, or for 'all' the ones that can be fitted
@@ -995,4 +996,4 @@ def fit_plan(record, *, window=None) -> FitPlan:
     numbered = [s for s in run.steps if s.number is not None]
     rows = {s.number: (s.window[0], s.window[2]) for s in numbered if s.window_rule != "none"}
     skipped = tuple((s.number, s.reason) for s in numbered if not s.fittable)
-    return FitPlan(run.history, rows, run.fittable_numbers(), skipped)
+    return FitPlan(run.history, rows, run.fittable_numbers(), skipped, run.displacement)

@@ -286,7 +286,14 @@ def _forward_model(law, window: FrictionRecordWindow):
 
 
 def record_windows(
-    record, *, steps="all", trend: bool = False, joint: bool = False, history=None, rows=None
+    record,
+    *,
+    steps="all",
+    trend: bool = False,
+    joint: bool = False,
+    history=None,
+    rows=None,
+    displacement=None,
 ) -> list[FrictionRecordWindow]:
     """The windows of a friction record to fit.
 
@@ -312,6 +319,9 @@ def record_windows(
     rows : mapping of int to (int, int), optional
         Step number -> (first row, end row) of its window, instead of the default (the
         fit windows of :mod:`calib.io.runs`, which ``calib fit`` passes).
+    displacement : array, optional
+        The load-point displacement to use (default the record's): the record's with
+        its transducer resets removed (:mod:`calib.io.runs`), which ``calib fit`` passes.
     """
     from calib.io.segments import numbered_changes, record_segments
 
@@ -320,7 +330,7 @@ def record_windows(
     slides = [i for i, s in enumerate(segs) if s.kind not in ("transition", "hold")]
     changes = numbered_changes(history)
     if joint or not changes:
-        return [_window(record, segs, 0, len(segs) - 1, "whole record", trend)]
+        return [_window(record, segs, 0, len(segs) - 1, "whole record", trend, lp=displacement)]
     numbered = list(enumerate(changes, 1))
     if steps != "all":
         wanted = {int(s) for s in steps}
@@ -351,7 +361,9 @@ def record_windows(
         if rows is not None and n in rows:
             start, stop = (int(x) for x in rows[n])
             end = max(j for j in range(len(segs)) if segs[j].i_start < stop)
-        window = _window(record, segs, before, end, label, trend, i_first=start, i_last=stop)
+        window = _window(
+            record, segs, before, end, label, trend, i_first=start, i_last=stop, lp=displacement
+        )
         out.append(
             replace(
                 window,
@@ -367,7 +379,15 @@ def record_windows(
 
 
 def _window(
-    record, segs, first: int, last: int, label: str, trend: bool, i_first=None, i_last=None
+    record,
+    segs,
+    first: int,
+    last: int,
+    label: str,
+    trend: bool,
+    i_first=None,
+    i_last=None,
+    lp=None,
 ):
     """Samples from the start of segment ``first`` (or sample ``i_first`` inside it) to
     the end of segment ``last`` (or to sample ``i_last`` inside it, exclusive).
@@ -397,7 +417,7 @@ def _window(
         tuple(float(d) for d in durations[keep]),
         tuple(float(v) for v, k in zip(velocities, keep, strict=True) if k),
     )
-    lp = np.asarray(record.load_point_displacement[i0:i1], float)
+    lp = np.asarray((record.load_point_displacement if lp is None else lp)[i0:i1], float)
     return FrictionRecordWindow(
         t=t - t0,
         mu=np.asarray(record.mu[i0:i1], float),

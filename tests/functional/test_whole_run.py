@@ -275,7 +275,19 @@ def test_calib_fit_windows_are_the_extracted_ones(run_file, capsys):
     plan = fit_plan(record)
     assert plan.steps("all") == tuple(n for n, s in steps.items() if s["fittable"])
     assert {n for n, _ in plan.skipped} == {n for n, s in steps.items() if not s["fittable"]}
-    windows = record_windows(record, steps=plan.steps("all"), history=plan.history, rows=plan.rows)
+    windows = record_windows(
+        record,
+        steps=plan.steps("all"),
+        history=plan.history,
+        rows=plan.rows,
+        displacement=plan.displacement,
+    )
+    # a window over a transducer reset has the load point without the jump (its trend
+    # term is in load-point displacement)
+    over = [w for w in windows if np.ptp(w.t) > 0 and w.t_offset < 700.2 < w.t_offset + w.t[-1]]
+    assert over
+    for w in over:
+        assert np.max(np.abs(np.diff(w.load_point))) < abs(RESET) / 100
     for w, n in zip(windows, plan.steps("all"), strict=True):
         s = steps[n]
         assert w.window.startswith(f"step {n} ")
