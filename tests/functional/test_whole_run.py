@@ -296,3 +296,27 @@ def test_calib_fit_windows_are_the_extracted_ones(run_file, capsys):
         assert w.kind == ("hold" if s["kind"] == "hold" else w.kind)
         if s["kind"] != "hold":
             assert w.v_after == pytest.approx(s["v_after"])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_no_spurious_steps_in_correlated_heavy_tailed_1khz_noise(seed):
+    """The 1 kHz displacement noise as a lab transducer has it: AR(1) (rho 0.8) with
+    heavy tails (Student t, 3 degrees of freedom), sigma 3 um: every step is found and no
+    other, each segment's velocity within 10 % of the truth."""
+    truth = whole_run(seed=seed, noise=False)
+    rng = np.random.default_rng(100 + seed)
+    n = truth.t.size
+    fast = np.isclose(np.diff(truth.t, prepend=truth.t[0] - 1.0), 1e-3)
+    z = rng.standard_t(3, n) / math.sqrt(3.0)
+    e = np.empty(n)
+    e[0] = z[0]
+    for i in range(1, n):
+        e[i] = 0.8 * e[i - 1] + math.sqrt(1 - 0.64) * z[i]
+    disp = truth.disp + np.where(fast, 3e-6 * e, 0.2e-6 * rng.standard_normal(n))
+    seg = segment_run(truth.t, disp, truth.mu, truth.sigma_n)
+    expected = _truth_segments(truth)
+    found = seg.history.segments
+    assert len(found) == len(expected), [(s.t_start, s.velocity) for s in found]
+    for s, (_, v, _) in zip(found, expected, strict=True):
+        assert (s.kind == "hold") == (v == 0)
+        assert s.velocity == pytest.approx(v, rel=0.1, abs=1e-8)

@@ -306,3 +306,23 @@ def test_a_segment_must_persist_over_the_noise(rng):
     assert history.segments[1].velocity == pytest.approx(
         2.3e-6, abs=4 * history.segments[1].velocity_err
     )
+
+
+def test_a_normal_stress_change_during_sliding_is_a_step_without_number(rng):
+    from calib.io.runs import segment_run
+
+    t = np.arange(0, 300, 0.1)
+    x = piecewise(t, [100.0], [10e-6, 3e-6]) + rng.normal(0, 2e-7, t.size)
+    mu = 0.6 + rng.normal(0, 1e-4, t.size)
+    # 50 -> 60 MPa between 180 and 200 s, while sliding at 3 um/s
+    sigma = 50e6 + 10e6 * np.clip((t - 180) / 20, 0, 1) + rng.normal(0, 0.02e6, t.size)
+    run = segment_run(t, x, mu, sigma)
+    kinds = [(s.number, s.kind) for s in run.steps]
+    assert kinds == [(1, "velocity step down"), (None, "normal-stress change")]
+    change = run.steps[1]
+    assert change.t == pytest.approx(190.0, abs=0.5)
+    assert change.sigma_n == pytest.approx(50e6, rel=0.01)
+    assert change.sigma_n_after == pytest.approx(60e6, rel=0.01)
+    assert not change.fittable and "normal stress" in change.reason
+    # the step before it is fitted on a window at one normal stress
+    assert run.steps[0].fittable
