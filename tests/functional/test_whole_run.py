@@ -222,6 +222,8 @@ def test_hold_with_a_normal_stress_change_is_not_healing(run, seg):
     assert ns.relaxation > 0.1
     assert all(abs(h.t_start - ns_start) >= 1.5 for h in guarded.holds)
     assert len(guarded.holds) == len(plain.holds) - 1
+    # with it, two holds gave a healing rate; the one hold left gives none
+    assert math.isfinite(plain.beta_heal) and not math.isfinite(guarded.beta_heal)
     assert any("normal stress changed" in note and "healing" in note for note in guarded.notes)
 
 
@@ -320,3 +322,26 @@ def test_no_spurious_steps_in_correlated_heavy_tailed_1khz_noise(seed):
     for s, (_, v, _) in zip(found, expected, strict=True):
         assert (s.kind == "hold") == (v == 0)
         assert s.velocity == pytest.approx(v, rel=0.1, abs=1e-8)
+
+
+def test_calib_fit_leaves_the_hold_with_a_normal_stress_change_out_of_healing(tmp_path):
+    """calib fit of a whole run: the 157 s hold during which the normal stress went from
+    75 to 100 MPa is not among the holds of summary.json, and a warning says why; with
+    one healing hold left there is no healing rate (before, the two holds gave one)."""
+    short = whole_run(seed=5, slow_rows=3000)
+    keep = short.sigma_n > 0
+    first, last = int(np.argmax(keep)), short.t.size - int(np.argmax(keep[::-1]))
+    path = tmp_path / "run.txt"
+    write_run(path, short, slice(first, last))
+    argv = ["fit", str(path), "--model", "slip", "--steps", "1", "--fix", "k=0.004/um",
+            "--no-posterior", "--out", str(tmp_path / "out"), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    ns_start = short.starts[[p.sigma for p in short.phases].index((75e6, 100e6))]
+    starts = [h["t_start"] for h in summary["holds"]]
+    assert starts and all(abs(t - ns_start) > 1.5 for t in starts)
+    assert summary["healing"] == []
+    assert any(
+        "normal stress changed during it (75 -> 100 MPa)" in w and "not a healing" in w
+        for w in summary["warnings"]
+    )
