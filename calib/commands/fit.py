@@ -165,7 +165,9 @@ def _add_record_options(parser: argparse.ArgumentParser) -> None:
         "--steps",
         default="all",
         metavar="N[,N...]|all",
-        help="which velocity steps and holds (numbered from 1) to fit one by one (default all)",
+        help="which velocity steps and holds (numbered from 1, as 'calib extract' lists "
+        "them) to fit one by one, each on its steady-state window; all (default): those "
+        "that can be fitted (extract says why the others cannot)",
     )
     records.add_argument(
         "--joint",
