@@ -29,7 +29,8 @@ load-point displacement. See calib.io.runs and calib.io.segments for the rules:
 Then the steps, numbered as 'calib fit --steps' takes them: each velocity step and hold
 (kind "velocity step up/down", "hold", "hold with normal-stress change", "unload",
 "reload") and each normal-stress change during sliding (no number). Each says whether
-it can be fitted (and why not), its normal stress, and its fit window (rows): by
+it can be fitted (and why not), its normal stress, and its fit window (rows: 0-based
+sample indices, the end exclusive; in --json 'window' and 'window_rows'): by
 default from the steady state of the slide before it (friction medians over 20 equal
 stretches of displacement within 3 block-noise sigmas of the level of the slide's
 last quarter), never more slip before the change than after it, to where the slide

@@ -172,7 +172,10 @@ class RunStep:
     reason : str
         Why it cannot be fitted ("" when it can).
     window : (int, int, int)
-        Rows of its fit window: first row, the row where it changes, end (exclusive).
+        Rows of its fit window (0-based indices of the record's samples): first row, the
+        row where it changes, end (exclusive). In :meth:`RunSegmentation.as_dict`,
+        ``window`` is a mapping (first_row, change_row, end_row, rows, rule, slip_before,
+        slip_after) and ``window_rows`` is [first_row, end_row].
     window_rule : str
         "steady state" (the rule of the module notes) or "user" (``window``).
     slip_before, slip_after : float
@@ -242,6 +245,7 @@ def _step_dict(s: RunStep) -> dict:
         "slip_before": s.slip_before,
         "slip_after": s.slip_after,
     }
+    d["window_rows"] = [first, end]
     del d["window_rule"], d["slip_before"], d["slip_after"]
     return d
 

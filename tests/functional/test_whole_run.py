@@ -247,6 +247,7 @@ def test_extract_json_and_text(run_file, capsys):
         w = s["window"]
         assert w["first_row"] <= w["change_row"] < w["end_row"]
         assert w["rows"] == w["end_row"] - w["first_row"]
+        assert s["window_rows"] == [w["first_row"], w["end_row"]]
     ns = [s for s in obj["steps"] if s["kind"] == "hold with normal-stress change"]
     assert len(ns) == 1 and ns[0]["fittable"] is False
     assert main(["extract", str(run_file), "--json", "--window", "50um,100um"]) == 0
