@@ -32,10 +32,10 @@ Then the steps, numbered as 'calib fit --steps' takes them: each velocity step a
 it can be fitted (and why not), its normal stress, and its fit window (rows: 0-based
 sample indices, the end exclusive; in --json 'window' and 'window_rows'): by
 default from the steady state of the slide before it (friction medians over 20 equal
-stretches of displacement within 3 block-noise sigmas of the level of the slide's
-last quarter), never more slip before the change than after it, to where the slide
-after it has been steady for as much slip as its transient took (and at least a
-quarter of the slide). --window BEFORE,AFTER sets it instead: a length each (e.g.
+stretches of displacement within 3 block-noise sigmas of the line, level and trend,
+through the slide's second half), never more slip before the change than after it,
+to where the slide after it has been steady for as much slip as its transient took
+(and at least a quarter of the slide). --window BEFORE,AFTER sets it instead: a length each (e.g.
 '50um,200um': load-point slip before and after the change; for a hold, after counts
 from the reload) or a row count each ('2000,5000': rows before and after the change).
 

@@ -54,18 +54,21 @@ um per sample. The rules, in order:
    after it; :attr:`RunStep.reason` says which.
 7. **Fit windows** (:func:`steady_start`): the friction of a slide, as medians over
    :data:`STEADY_BLOCKS` equal stretches of its load-point displacement (equal times, the
-   velocity being constant), is steady from
-   the first block after which every block lies within :data:`STEADY_Z` block noise of
-   the level of the slide's last quarter (the median of its blocks; a slip-hardening
-   trend so shortens the steady part). The block noise is that of a median of the
-   block's rows, 1.2533 sigma sqrt(L / rows), with the friction's sample noise sigma and
-   long-run factor L measured on the slide (:func:`calib.io.segments.sample_noise`).
-   A step's window
-   starts at the steady start of the slide before it, but never more load-point slip
-   before the change than the window has after it; it ends after the slide after the
-   change (for a hold, the slide after the hold) has been steady for as much slip as its
-   transient took (its steady start minus its start) and for at least a quarter of the
-   slide, or at the slide's end. ``window=(before, after)`` overrides it: that much
+   velocity being constant), is steady from the first block after which every block lies
+   within :data:`STEADY_Z` block noise of the straight line (level and linear trend: a
+   slip-hardening or -weakening trend is steady sliding) fitted to the blocks of the
+   slide's second half. The block noise is that of a median of the block's rows,
+   1.2533 sigma sqrt(L / rows), with the friction's sample noise sigma and long-run
+   factor L measured on the slide (:func:`calib.io.segments.sample_noise`), or the
+   scatter of the second half's blocks (1.4826 times the median absolute deviation of
+   their second differences over sqrt(6): noise correlated over longer than L sees),
+   whichever is larger. A step's window starts at the steady start of the slide before
+   it, but never more load-point slip before the change than the window has after it;
+   it ends after the slide after the change (for a hold, the slide after the hold) has
+   been steady for as much slip as its transient took (its steady start minus its
+   start) and for at least a quarter of the slide, or at the slide's end (a friction
+   that evolves over the whole slide has no steady state: then the window runs to the
+   slide's end, and ``window`` sets it). ``window=(before, after)`` overrides it: that much
    load-point slip (m, floats; for a hold, the slip after counts from the reload) or
    that many rows (ints, counted from the change) before and after each change, each
    within its slide.
@@ -666,8 +669,9 @@ def _parts(t, sigma_n, history: LoadPointHistory) -> list[RunPart]:
 
 def steady_start(t: np.ndarray, mu: np.ndarray, a: int, b: int) -> int:
     """The first row of rows [a, b) (one slide) from which its friction is steady
-    (rule 7): block means over :data:`STEADY_BLOCKS` equal stretches of displacement,
-    each within :data:`STEADY_Z` block noise of the level of the last quarter's blocks."""
+    (rule 7): block medians over :data:`STEADY_BLOCKS` equal stretches of displacement,
+    each within :data:`STEADY_Z` block noise of the line through the second half's
+    blocks."""
     if b - a < 2 * STEADY_BLOCKS:
         return a
     # equal stretches of displacement are equal times over a slide (constant velocity);
@@ -681,13 +685,23 @@ def steady_start(t: np.ndarray, mu: np.ndarray, a: int, b: int) -> int:
     values = mu[a:b]
     mean = np.array([np.median(values[k == j]) if count[j] else 0.0 for j in range(STEADY_BLOCKS)])
     full = count > 0
-    last = full & (np.arange(STEADY_BLOCKS) >= STEADY_BLOCKS - STEADY_BLOCKS // 4)
-    if last.sum() < 3:
+    if full[STEADY_BLOCKS // 2 :].sum() < 3:
         return a
-    resid = mean - float(np.median(mean[last]))
-    # a median of n samples: 1.2533 sigma sqrt(L / n), L the long-run factor
+    # the level and trend of the second half (a slip-hardening trend is steady sliding)
+    second = full & (np.arange(STEADY_BLOCKS) >= STEADY_BLOCKS // 2)
+    centre = 0.5 * (edges[:-1] + edges[1:])
+    slope, level = np.polyfit(centre[second] - d[0], mean[second], 1)
+    resid = mean - (level + slope * (centre - d[0]))
+    # a median of n samples: 1.2533 sigma sqrt(L / n), L the long-run factor; noise
+    # correlated beyond L's scale shows in the scatter of the second half's blocks (their
+    # second differences, which a smooth transient or a trend hardly moves)
     sigma, factor = sample_noise(t[a:b], mu[a:b])
     noise = 1.2533 * sigma * math.sqrt(factor) / np.sqrt(np.maximum(count, 1))
+    half = mean[STEADY_BLOCKS // 2 :][full[STEADY_BLOCKS // 2 :]]
+    if half.size >= 5:
+        d2 = np.diff(half, 2)
+        scatter = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / math.sqrt(6.0)
+        noise = np.maximum(noise, scatter)
     bad = np.flatnonzero(full & (np.abs(resid) > STEADY_Z * noise))
     if bad.size == 0:
         return a
