@@ -112,6 +112,10 @@ class FitSettings(BaseModel):
         Friction records: which velocity steps to fit one by one (None: all), and
         whether to fit the whole record in one simulation with shared parameters. With
         several steps the posterior is that of the whole record.
+    window : (int, int) or (float, float) or None
+        Friction records: the fit window of every step, rows (ints) or load-point slip in
+        m (floats) before and after its change (None: the steady-state rule of
+        :mod:`calib.io.runs`).
     trend : {'none', 'linear'}
         Friction records: fit a linear trend of mu in load-point displacement.
     noise : {'auto', 'white', 'ar1'}
@@ -144,6 +148,7 @@ class FitSettings(BaseModel):
     free: tuple[str, ...] = ()
     steps: tuple[int, ...] | None = None
     joint: bool = False
+    window: tuple[int, int] | tuple[float, float] | None = None
     trend: Literal["none", "linear"] = "none"
     noise: Literal["auto", "white", "ar1"] = "auto"
     evidence: Literal["auto", "ladder", "importance"] = "auto"
@@ -230,7 +235,7 @@ def _observables(experiment, out: Path | None, settings: FitSettings | None = No
     for record in getattr(experiment, "friction_records", ()):
         trend = settings.trend == "linear"
         # segments and steady-state windows found once: the costly part on long records
-        plan = fit_plan(record)
+        plan = fit_plan(record, window=settings.window)
         history = plan.history
         steps = plan.steps("all" if settings.steps is None else settings.steps)
         if plan.note() and steps != settings.steps:

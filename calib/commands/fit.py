@@ -170,6 +170,13 @@ def _add_record_options(parser: argparse.ArgumentParser) -> None:
         "that can be fitted (extract says why the others cannot)",
     )
     records.add_argument(
+        "--window",
+        metavar="BEFORE,AFTER",
+        help="the fit window of every step: load-point slip before and after its change "
+        "('50um,200um') or rows ('2000,5000'); default: the steady-state rule that "
+        "'calib extract' states and shows",
+    )
+    records.add_argument(
         "--joint",
         action="store_true",
         help="fit the whole record in one simulation only (no step-by-step table)",
@@ -194,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from calib.commands.extract import parse_window
     from calib.commands.options import (
         fit_settings_from,
         parse_columns_option,
@@ -232,6 +240,7 @@ def run(args: argparse.Namespace) -> int:
         if args.steps.strip().lower() == "all"
         else parse_whole_numbers(args.steps, "--steps"),
         joint=args.joint,
+        window=parse_window(args.window),
         trend=args.trend,
         noise=args.noise,
         evidence=args.evidence,

@@ -119,6 +119,8 @@ class FrictionRecordWindow(Observable):
     duration: float = math.nan
     #: record time of the window's first sample (t is counted from it), s
     t_offset: float = 0.0
+    #: the record's row (0-based) of the window's first sample
+    first_row: int = 0
 
     name: ClassVar[str] = "friction_record"
     label: ClassVar[str] = "friction record"
@@ -139,7 +141,8 @@ class FrictionRecordWindow(Observable):
         noise = "AR(1) noise" if self.noise_model == "ar1" else "white noise"
         trend = ", linear trend" if self.trend else ""
         where = f"{self.path}: " if self.path else ""
-        return f"{where}{self.window} ({self.n} samples, {noise}{trend})"
+        rows = f"rows {self.first_row}-{self.first_row + self.n - 1}"
+        return f"{where}{self.window} ({self.n} samples, {rows}, {noise}{trend})"
 
     def nuisance(self) -> tuple[ParameterSpec, ...]:
         specs = [SIGMA]
@@ -428,4 +431,5 @@ def _window(
         window=label,
         trend=trend,
         t_offset=float(t0),
+        first_row=int(i0),
     )

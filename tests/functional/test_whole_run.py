@@ -296,6 +296,8 @@ def test_calib_fit_windows_are_the_extracted_ones(run_file, capsys):
         assert w.window.startswith(f"step {n} ")
         assert w.t_offset == pytest.approx(record.t[s["window"]["first_row"]])
         assert w.t.size == s["window"]["rows"]
+        assert w.first_row == s["window"]["first_row"]
+        assert f"rows {w.first_row}-{s['window']['end_row'] - 1}" in w.description
         assert w.kind == ("hold" if s["kind"] == "hold" else w.kind)
         if s["kind"] != "hold":
             assert w.v_after == pytest.approx(s["v_after"])
@@ -326,18 +328,21 @@ def test_no_spurious_steps_in_correlated_heavy_tailed_1khz_noise(seed):
 
 
 def test_calib_fit_leaves_the_hold_with_a_normal_stress_change_out_of_healing(tmp_path):
-    """calib fit of a whole run: the 157 s hold during which the normal stress went from
-    75 to 100 MPa is not among the holds of summary.json, and a warning says why; with
-    one healing hold left there is no healing rate (before, the two holds gave one)."""
+    """calib fit of a whole run (with --window): the 157 s hold during which the normal
+    stress went from 75 to 100 MPa is not among the holds of summary.json, and a warning
+    says why; with one healing hold left there is no healing rate (before, the two holds
+    gave one)."""
     short = whole_run(seed=5, slow_rows=3000)
     keep = short.sigma_n > 0
     first, last = int(np.argmax(keep)), short.t.size - int(np.argmax(keep[::-1]))
     path = tmp_path / "run.txt"
     write_run(path, short, slice(first, last))
     argv = ["fit", str(path), "--model", "slip", "--steps", "1", "--fix", "k=0.004/um",
-            "--no-posterior", "--out", str(tmp_path / "out"), "--quiet"]  # fmt: skip
+            "--window", "20um,40um", "--no-posterior", "--out", str(tmp_path / "out"),
+            "--quiet"]  # fmt: skip
     assert main(argv) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["settings"]["window"] == pytest.approx([20e-6, 40e-6])
     ns_start = short.starts[[p.sigma for p in short.phases].index((75e6, 100e6))]
     starts = [h["t_start"] for h in summary["holds"]]
     assert starts and all(abs(t - ns_start) > 1.5 for t in starts)
