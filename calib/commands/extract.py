@@ -291,11 +291,6 @@ def _record_summary(history, record, path: str) -> str:
     return "\n".join(lines)
 
 
-def _has_displacement(record) -> bool:
-    source = record.info.column_sources.get("load_point_displacement")
-    return source is not None and source.how != "derived"
-
-
 def _run_summary(run, record) -> str:
     """The run-level lines: regimes, resets, parts and the steps with their windows."""
     import math
@@ -353,7 +348,7 @@ def run(args: argparse.Namespace) -> int:
     from calib.commands.options import parse_columns_option
     from calib.errors import DataError
     from calib.features import trace_features
-    from calib.io import load_file, record_segments
+    from calib.io import load_file
     from calib.io.runs import record_run
 
     trace = load_file(args.trace, columns=parse_columns_option(args.columns), format=args.format)
@@ -363,17 +358,15 @@ def run(args: argparse.Namespace) -> int:
                 args.trace, ["--out-dir writes the tables of a force trace; this is a record"]
             )
         window = parse_window(args.window)
-        run = record_run(trace, window=window) if _has_displacement(trace) else None
-        history = run.history if run is not None else record_segments(trace)
+        run = record_run(trace, window=window)
+        history = run.history
         if args.json:
             payload = {"path": args.trace, "kind": trace.kind, **history.as_dict()}
-            if run is not None:
-                payload |= run.as_dict()
+            payload |= run.as_dict()
             print(json.dumps(payload, indent=1, allow_nan=False))
         else:
             print(_record_summary(history, trace, args.trace))
-            if run is not None:
-                print(_run_summary(run, trace))
+            print(_run_summary(run, trace))
         return 0
     if trace.kind != "trace":
         raise DataError(

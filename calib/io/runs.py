@@ -915,7 +915,9 @@ def _normal_changes(t, sigma_n, history, parts) -> list[RunStep]:
     return out
 
 
-def segment_run(t, displacement, mu=None, normal_stress=None, *, window=None) -> RunSegmentation:
+def segment_run(
+    t, displacement, mu=None, normal_stress=None, *, window=None, history=None
+) -> RunSegmentation:
     """Segment a whole run (module notes, rules 1 to 7).
 
     Parameters
@@ -931,6 +933,10 @@ def segment_run(t, displacement, mu=None, normal_stress=None, *, window=None) ->
     window : (before, after), optional
         Fit windows by the user instead of rule 7: load-point slip in m (floats) or rows
         (ints) before and after each change.
+    history : LoadPointHistory, optional
+        The segments, when found otherwise (a record with a velocity column only:
+        :func:`calib.io.segments.detect_segments` on its velocity); rules 1 to 3 are then
+        skipped (one regime, no resets).
     """
     t = np.asarray(t, float)
     y = np.asarray(displacement, float)
@@ -943,7 +949,12 @@ def segment_run(t, displacement, mu=None, normal_stress=None, *, window=None) ->
         raise InputError("segment_run: t and displacement must be finite, t increasing")
     if window is not None:
         _check_window(window)
-    history, regimes, resets, corrected = run_history(t, y)
+    if history is None:
+        history, regimes, resets, corrected = run_history(t, y)
+    else:
+        regimes = [SamplingRegime(0, t.size, float(np.median(np.diff(t))), history.noise,
+                                  history.long_run_factor)]  # fmt: skip
+        resets, corrected = [], y
     mu = None if mu is None else np.asarray(mu, float)
     sigma_n = None if normal_stress is None else np.asarray(normal_stress, float)
     parts = _parts(t, sigma_n, history)
@@ -967,13 +978,20 @@ def _check_window(window) -> None:
 
 
 def record_run(record, *, window=None) -> RunSegmentation:
-    """:func:`segment_run` of a :class:`calib.io.FrictionRecord`."""
+    """:func:`segment_run` of a :class:`calib.io.FrictionRecord`: on its displacement
+    column when the file has one, else on the segments of its velocity column
+    (:func:`calib.io.segments.record_segments`) and the displacement integrated from it."""
+    from calib.io.segments import record_segments
+
+    source = record.info.column_sources.get("load_point_displacement")
+    derived = source is None or source.how == "derived"
     return segment_run(
         record.t,
         record.load_point_displacement,
         record.mu,
         record.normal_stress,
         window=window,
+        history=record_segments(record) if derived else None,
     )
 
 
@@ -1003,13 +1021,7 @@ class FitPlan:
 
 
 def fit_plan(record, *, window=None) -> FitPlan:
-    """The :class:`FitPlan` of a record: from :func:`record_run` when it has a
-    displacement column, else its segments alone (default windows)."""
-    from calib.io.segments import record_segments
-
-    source = record.info.column_sources.get("load_point_displacement")
-    if source is None or source.how == "derived":
-        return FitPlan(record_segments(record), {}, (), ())
+    """The :class:`FitPlan` of a record (:func:`record_run`)."""
     run = record_run(record, window=window)
     numbered = [s for s in run.steps if s.number is not None]
     rows = {s.number: (s.window[0], s.window[2]) for s in numbered if s.window_rule != "none"}

@@ -351,3 +351,30 @@ def test_calib_fit_leaves_the_hold_with_a_normal_stress_change_out_of_healing(tm
         "normal stress changed during it (75 -> 100 MPa)" in w and "not a healing" in w
         for w in summary["warnings"]
     )
+
+
+def test_a_record_with_a_velocity_column_only_has_steps_too(tmp_path, capsys):
+    """Without a displacement column the steps come from the segments of the velocity
+    (as calib fit numbers them), on the displacement integrated from it."""
+    rng = np.random.default_rng(7)
+    t = np.arange(0, 300, 0.1)
+    v = np.where(t < 100, 1.0, np.where(t < 200, 10.0, 1.0))  # um/s
+    mu = 0.6 + rng.normal(0, 1e-4, t.size)
+    path = tmp_path / "velocity.txt"
+    data = np.column_stack([t, v + rng.normal(0, 0.01, t.size), mu])
+    header = "Time (s)\tVelocity (um/s)\tFriction"
+    np.savetxt(path, data, fmt="%.8g", delimiter="\t", header=header, comments="")
+    assert main(["extract", str(path), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    assert obj["source"] == "velocity"
+    steps = obj["steps"]
+    assert [(s["number"], s["kind"]) for s in steps] == [
+        (1, "velocity step up"),
+        (2, "velocity step down"),
+    ]
+    assert [s["t"] for s in steps] == pytest.approx([100, 200], abs=0.3)
+    assert steps[0]["v_after"] == pytest.approx(10e-6, rel=0.01)
+    record = load_file(path)
+    plan = fit_plan(record)
+    assert plan.fittable == (1, 2) and plan.skipped == ()
+    assert plan.rows == {s["number"]: tuple(s["window_rows"]) for s in steps}
