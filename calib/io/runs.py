@@ -360,14 +360,14 @@ def _jump(t: np.ndarray, y: np.ndarray, jumps: np.ndarray, i: int) -> float:
 @dataclass
 class _Part:
     """A segment being merged: rows [a, b), its velocity and error, the long-run
-    displacement noise of its regime(s); ``seg`` the detector's segment while unmerged."""
+    displacement noise of its regime(s), and whether the regime's detector found it to be
+    a transition (a ramp between two velocities)."""
 
     a: int
     b: int
     v: float
     err: float
     noise: float
-    seg: LoadPointSegment | None = None
     transition: bool = False
 
 
@@ -476,7 +476,6 @@ def _regime_parts(t, y, regimes: list[SamplingRegime]) -> list[_Part]:
             continue
         h = detect_segments(t[a:b], displacement=y[a:b])
         for s in h.segments:
-            seg = s if len(h.segments) > 0 else None
             parts.append(
                 _Part(
                     a + s.i_start,
@@ -484,8 +483,7 @@ def _regime_parts(t, y, regimes: list[SamplingRegime]) -> list[_Part]:
                     s.velocity,
                     s.velocity_err,
                     noise,
-                    seg,
-                    s.kind == "transition",
+                    transition=s.kind == "transition",
                 )
             )
     return parts
@@ -801,7 +799,7 @@ def _change_kind(history, i: int, before: int, parts, sigma_n) -> str:
         if sigma_n is not None:
             stop = min([p.i_start for p in parts if p.kind == "unloading"] + [s.i_end])
             if stop - s.i_start >= 2:
-                inside = replace_rows(s, s.i_start, stop)
+                inside = _with_rows(s, s.i_start, stop)
                 if normal_stress_changed(*_levels(sigma_n, inside)):
                     return "hold with normal-stress change"
         return "hold"
@@ -812,7 +810,8 @@ def _change_kind(history, i: int, before: int, parts, sigma_n) -> str:
     return "velocity step up" if s.kind == "step_up" else "velocity step down"
 
 
-def replace_rows(seg: LoadPointSegment, a: int, b: int) -> LoadPointSegment:
+def _with_rows(seg: LoadPointSegment, a: int, b: int) -> LoadPointSegment:
+    """``seg`` over rows [a, b) (for the normal stress of a part of it)."""
     from dataclasses import replace
 
     return replace(seg, i_start=a, i_end=b)
