@@ -29,15 +29,20 @@ load-point displacement. See calib.io.runs and calib.io.segments for the rules:
 Then the steps, numbered as 'calib fit --steps' takes them: each velocity step and hold
 (kind "velocity step up/down", "hold", "hold with normal-stress change", "unload",
 "reload") and each normal-stress change during sliding (no number). Each says whether
-it can be fitted (and why not), its normal stress, and its fit window (rows: 0-based
+it can be fitted: not when its window leaves contact or reaches the loading or
+unloading end, holds a normal-stress change (a hold with one is not a healing
+measurement either: calib fit leaves it out of the holds and the healing rate), moves
+the load point back, or has no forward slide before or after it; 'calib fit --steps
+all' fits the others. Each has its normal stress and its fit window (rows: 0-based
 sample indices, the end exclusive; in --json 'window' and 'window_rows'): by
 default from the steady state of the slide before it (friction medians over 20 equal
 stretches of displacement within 3 block-noise sigmas of the line, level and trend,
 through the slide's second half), never more slip before the change than after it,
 to where the slide after it has been steady for as much slip as its transient took
-(and at least a quarter of the slide). --window BEFORE,AFTER sets it instead: a length each (e.g.
-'50um,200um': load-point slip before and after the change; for a hold, after counts
-from the reload) or a row count each ('2000,5000': rows before and after the change).
+(and at least a quarter of the slide). --window BEFORE,AFTER sets it instead (here
+and in calib fit): a length each (e.g. '50um,200um': load-point slip before and after
+the change; for a hold, after counts from the reload) or a row count each
+('2000,5000': rows before and after the change), each within its slide.
 
 FORCE TRACES: cut a force trace into segments of constant drive velocity (V = 0: a stop) and
 judge each moving segment stick slip or steady against the trace's noise level
@@ -64,6 +69,7 @@ examples:
   calib extract data/hexadecane_trace.csv
   calib extract data/hexadecane_trace.csv --out-dir out/ --json
   calib extract record.txt --json
+  calib extract run.txt --window 50um,200um
   calib extract run.txt --columns 't=Time,disp=LVDT[mm],mu=Friction'
 """
 
