@@ -168,7 +168,16 @@ def _add_record_options(parser: argparse.ArgumentParser) -> None:
         "--steps",
         default="all",
         metavar="N[,N...]|all",
-        help="which velocity steps and holds (numbered from 1) to fit one by one (default all)",
+        help="which velocity steps and holds (numbered from 1, as 'calib extract' lists "
+        "them) to fit one by one, each on its steady-state window; all (default): those "
+        "that can be fitted (extract says why the others cannot)",
+    )
+    records.add_argument(
+        "--window",
+        metavar="BEFORE,AFTER",
+        help="the fit window of every step: load-point slip before and after its change "
+        "('50um,200um') or rows ('2000,5000'); default: the steady-state rule that "
+        "'calib extract' states and shows",
     )
     records.add_argument(
         "--joint",
@@ -195,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from calib.commands.extract import parse_window
     from calib.commands.options import (
         fit_settings_from,
         parse_fixed,
@@ -238,6 +248,7 @@ def run(args: argparse.Namespace) -> int:
         if args.steps.strip().lower() == "all"
         else parse_whole_numbers(args.steps, "--steps"),
         joint=args.joint,
+        window=parse_window(args.window),
         trend=args.trend,
         noise=args.noise,
         evidence=args.evidence,

@@ -119,6 +119,8 @@ class FrictionRecordWindow(Observable):
     duration: float = math.nan
     #: record time of the window's first sample (t is counted from it), s
     t_offset: float = 0.0
+    #: the record's row (0-based) of the window's first sample
+    first_row: int = 0
 
     name: ClassVar[str] = "friction_record"
     label: ClassVar[str] = "friction record"
@@ -139,7 +141,8 @@ class FrictionRecordWindow(Observable):
         noise = "AR(1) noise" if self.noise_model == "ar1" else "white noise"
         trend = ", linear trend" if self.trend else ""
         where = f"{self.path}: " if self.path else ""
-        return f"{where}{self.window} ({self.n} samples, {noise}{trend})"
+        rows = f"rows {self.first_row}-{self.first_row + self.n - 1}"
+        return f"{where}{self.window} ({self.n} samples, {rows}, {noise}{trend})"
 
     def nuisance(self) -> tuple[ParameterSpec, ...]:
         specs = [SIGMA]
@@ -286,7 +289,14 @@ def _forward_model(law, window: FrictionRecordWindow):
 
 
 def record_windows(
-    record, *, steps="all", trend: bool = False, joint: bool = False, history=None
+    record,
+    *,
+    steps="all",
+    trend: bool = False,
+    joint: bool = False,
+    history=None,
+    rows=None,
+    displacement=None,
 ) -> list[FrictionRecordWindow]:
     """The windows of a friction record to fit.
 
@@ -309,25 +319,22 @@ def record_windows(
         simulation, sharing the law's parameters).
     history : LoadPointHistory, optional
         The record's segments (default: detected, :func:`calib.io.segments.record_segments`).
+    rows : mapping of int to (int, int), optional
+        Step number -> (first row, end row) of its window, instead of the default (the
+        fit windows of :mod:`calib.io.runs`, which ``calib fit`` passes).
+    displacement : array, optional
+        The load-point displacement to use (default the record's): the record's with
+        its transducer resets removed (:mod:`calib.io.runs`), which ``calib fit`` passes.
     """
-    from calib.io.segments import record_segments
+    from calib.io.segments import numbered_changes, record_segments
 
     _check_fittable(record)
     history = history if history is not None else record_segments(record)
     segs = list(history.segments)
     slides = [i for i, s in enumerate(segs) if s.kind not in ("transition", "hold")]
-    changes = []
-    for i, s in enumerate(segs):
-        if i == 0 or s.kind not in ("step_up", "step_down", "hold"):
-            continue
-        previous = [j for j in range(i) if segs[j].kind != "transition"]
-        if s.kind != "hold" and previous and segs[previous[-1]].kind == "hold":
-            continue  # the slide after a hold belongs to the hold's window
-        if not any(j < i for j in slides):
-            continue  # nothing steady before it
-        changes.append(i)
+    changes = numbered_changes(history)
     if joint or not changes:
-        return [_window(record, segs, 0, len(segs) - 1, "whole record", trend)]
+        return [_window(record, segs, 0, len(segs) - 1, "whole record", trend, lp=displacement)]
     numbered = list(enumerate(changes, 1))
     if steps != "all":
         wanted = {int(s) for s in steps}
@@ -354,7 +361,13 @@ def record_windows(
             held = segs[i].time_at_velocity
             label = f"step {n} (hold of {held:.3g} s at {v0 * 1e6:.3g} um/s)"
         start = segs[before].i_start + (segs[before].i_end - segs[before].i_start) // 2
-        window = _window(record, segs, before, end, label, trend, i_first=start)
+        stop = None
+        if rows is not None and n in rows:
+            start, stop = (int(x) for x in rows[n])
+            end = max(j for j in range(len(segs)) if segs[j].i_start < stop)
+        window = _window(
+            record, segs, before, end, label, trend, i_first=start, i_last=stop, lp=displacement
+        )
         out.append(
             replace(
                 window,
@@ -384,9 +397,19 @@ def _check_fittable(record) -> None:
         )
 
 
-def _window(record, segs, first: int, last: int, label: str, trend: bool, i_first=None):
+def _window(
+    record,
+    segs,
+    first: int,
+    last: int,
+    label: str,
+    trend: bool,
+    i_first=None,
+    i_last=None,
+    lp=None,
+):
     """Samples from the start of segment ``first`` (or sample ``i_first`` inside it) to
-    the end of segment ``last``.
+    the end of segment ``last`` (or to sample ``i_last`` inside it, exclusive).
 
     The simulation starts in steady sliding, so a window starts in a slide: leading
     holds and transitions are left out (an error when nothing else is left). Each
@@ -402,7 +425,7 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
             "starts in steady sliding; choose the steps to fit with --steps"
         )
     i0 = segs[first].i_start if i_first is None else int(i_first)
-    i1 = segs[last].i_end
+    i1 = segs[last].i_end if i_last is None else int(i_last)
     t = np.asarray(record.t[i0:i1], float)
     t0 = t[0]
     edges = [t0] + [max(s.t_start, t0) for s in segs[first + 1 : last + 1]] + [t[-1]]
@@ -413,7 +436,7 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
         tuple(float(d) for d in durations[keep]),
         tuple(float(v) for v, k in zip(velocities, keep, strict=True) if k),
     )
-    lp = np.asarray(record.load_point_displacement[i0:i1], float)
+    lp = np.asarray((record.load_point_displacement if lp is None else lp)[i0:i1], float)
     return FrictionRecordWindow(
         t=t - t0,
         mu=np.asarray(record.mu[i0:i1], float),
@@ -424,4 +447,5 @@ def _window(record, segs, first: int, last: int, label: str, trend: bool, i_firs
         window=label,
         trend=trend,
         t_offset=float(t0),
+        first_row=int(i0),
     )
