@@ -23,9 +23,10 @@ API
 :func:`ranges_text`
     Row numbers written compactly as ranges (``"1-600, 84001-84100"``) for messages.
 
-A channel is named by ``key``: a 0-based ``int`` (Python's convention), ``"#N"``
-(1-based, as ``--columns`` writes positions) or its name (exact, then
-case-insensitive).
+A channel is named by ``key``: a 0-based ``int`` index (Python's convention), ``"#N"``
+(its :attr:`RawChannel.number`, as ``--columns`` writes positions: 1-based, and for an
+xlook file the header slot + 1, so equal to the index + 1 unless an unused slot comes
+before it) or its name (exact, then case-insensitive).
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ class RawChannel:
     Attributes
     ----------
     number : int
-        1-based position in the file (among the used channels of a binary file).
+        1-based position in the file; for an xlook file, xlook's column number (header
+        slot + 1), so a channel after an unused ``no_val`` slot keeps xlook's number.
     name : str
         The name as written (``"#3"`` for a file without a column line).
     unit : str
@@ -150,7 +152,7 @@ class RawTable:
         return tuple(c.unit for c in self.channels)
 
     def channel(self, key: int | str) -> RawChannel:
-        """The channel ``key``: a 0-based int, ``"#N"`` (1-based) or a name.
+        """The channel ``key``: a 0-based int, ``"#N"`` (its number) or a name.
 
         Raises
         ------
@@ -162,8 +164,9 @@ class RawTable:
                 return self.channels[int(key)]
         elif isinstance(key, str):
             m = _POSITION_RE.fullmatch(key.strip())
-            if m and 1 <= int(m.group(1)) <= len(self.channels):
-                return self.channels[int(m.group(1)) - 1]
+            numbered = [c for c in self.channels if m and c.number == int(m.group(1))]
+            if numbered:
+                return numbered[0]
             exact = [c for c in self.channels if c.name == key.strip()]
             loose = [c for c in self.channels if c.name.lower() == key.strip().lower()]
             if exact or loose:

@@ -71,6 +71,27 @@ def test_raw_table_of_an_xlook_file(tmp_path):
     np.testing.assert_array_equal(table.column(1), np.arange(50.0))
 
 
+def test_xlook_channels_keep_their_slot_numbers_after_an_unused_slot(tmp_path, capsys):
+    # slot 2 (0-based) is unused (no_val): the channel after it is xlook's column 4, in
+    # the raw table, in --columns '#N', in a record's column sources and in inspect
+    from calib.cli import main
+
+    t, x = np.arange(50) * 0.1, np.arange(50.0)
+    channels = [("Time", "s", t), ("mu", ".", 0.6 + 0 * t), ("no_val", "", []), ("lvdt", "um", x)]
+    path = tmp_path / "gap"
+    path.write_bytes(xlook_bytes(channels))
+    table = read_raw(path)
+    assert [c.number for c in table.channels] == [1, 2, 4]
+    assert table.channel("#4").name == "lvdt" and table.channel(2).name == "lvdt"
+    with pytest.raises(InputError, match=r"no channel '#3' \(channels: 1 'Time', 2 'mu', 4 'lvdt'"):
+        table.channel("#3")
+    d = load_file(path, columns="disp=#4[um]")
+    np.testing.assert_array_equal(d.load_point_displacement, x * 1e-6)
+    assert d.sources["load_point_displacement"].position == 4
+    assert main(["inspect", str(path)]) == 0
+    assert any(line.split()[:2] == ["4", "lvdt"] for line in capsys.readouterr().out.splitlines())
+
+
 # -- --rows --------------------------------------------------------------------------------
 
 

@@ -15,7 +15,10 @@ offset     size            what
 after      float32         the data, channel by channel (nelem values each)
 =========  ==============  ====================================================
 
-Slots whose name starts with ``no_val`` are unused and hold no data. Nothing says
+Slots whose name starts with ``no_val`` are unused and hold no data. A channel's number
+is its slot + 1, as xlook numbers its columns (``reed()`` in xlook's filtersm.c reads slot
+s into column s + 1), so a channel after an unused slot keeps xlook's number: in
+``calib inspect``, ``--columns disp=#N``, messages and reduction recipes alike. Nothing says
 whether there are 16 or 32 slots: the count is the one for which
 36 + 84 slots + 4 sum(nelem of the used channels) is the file size.
 
@@ -56,7 +59,7 @@ class XlookChannel:
     """One used channel slot of an xlook file."""
 
     slot: int  # 0-based slot
-    number: int  # 1-based among the used channels
+    number: int  # xlook's column number: slot + 1 (an unused slot keeps its number)
     name: str
     units: str
     gain: float
@@ -93,7 +96,7 @@ def parse_header(head: bytes, slots: int):
         (nelem,) = struct.unpack(">i", head[off + 80 : off + 84])
         if name.lower().startswith("no_val") or not name:
             continue
-        channels.append(XlookChannel(s, len(channels) + 1, name, units, gain, comment, nelem))
+        channels.append(XlookChannel(s, s + 1, name, units, gain, comment, nelem))
     return title, nrec, nchan, swp, dtime, channels
 
 
