@@ -452,7 +452,8 @@ def parse_columns_option(values) -> dict | None:
 
 def reading_options(args: argparse.Namespace) -> dict:
     """The keywords of :func:`calib.io.load_file` from the options of
-    :func:`add_columns_option`: ``columns``, ``format``, ``encoding``, ``rows``."""
+    :func:`add_columns_option` and :func:`add_reduce_option`: ``columns``, ``format``,
+    ``encoding``, ``rows``, ``reduce``."""
     from calib.io.raw import parse_row_selection
 
     return {
@@ -460,6 +461,7 @@ def reading_options(args: argparse.Namespace) -> dict:
         "format": getattr(args, "format", None),
         "encoding": getattr(args, "encoding", None),
         "rows": parse_row_selection(getattr(args, "rows", None)),
+        "reduce": getattr(args, "reduce", None),
     }
 
 

@@ -91,9 +91,12 @@ def load_file(
         from the first line after the column line (and its units line) that is neither
         blank nor a ``#`` comment; records, in a binary file.
     reduce : path or Recipe, optional
-        Read the file as a raw record and reduce it by this recipe (a TOML recipe or
-        an xlook script, :mod:`calib.io.reduce`): the result is a friction record whose
-        header records the raw file's sha256 and the recipe.
+        Read the file as a raw record (:func:`calib.io.raw.read_raw`, with ``format``
+        and ``encoding``) and reduce it by this recipe (a TOML recipe or an xlook
+        script, :mod:`calib.io.reduce`): the result is a friction record whose header
+        records the raw file's sha256 and the recipe. Not with ``columns`` or ``rows``
+        (InputError): the recipe says which column is which, and chooses the rows
+        itself, since its row numbers are the raw file's.
 
     Rows that a friction record cannot use (normal stress <= 0 before loading or after
     unloading, a repeated time stamp, a row out of time order) are left out with a
@@ -117,13 +120,14 @@ def load_file(
     from calib.io.readers import SNIFF_BYTES, choose_reader, get_reader
 
     mapping = _mapping(columns)
+    encoding = None if encoding is None else check_encoding(encoding)
     if reduce is not None:
-        return _reduced(path, reduce, mapping, format)
+        return _reduced(path, reduce, mapping, format, encoding, rows)
     reader = get_reader(format) if format is not None else None
     path_str = str(path)
     options = {}
     if encoding is not None:
-        options["encoding"] = check_encoding(encoding)
+        options["encoding"] = encoding
     if rows is not None:
         options["rows"] = parse_row_selection(rows) if isinstance(rows, str) else tuple(rows)
     raw = read_file_bytes(path)
@@ -151,8 +155,9 @@ def check_encoding(name: str) -> str:
         ) from None
 
 
-def _reduced(path, recipe, mapping, format) -> DataSet:
-    from calib.errors import InputError
+def _reduced(path, recipe, mapping, format, encoding, rows) -> DataSet:
+    """The record of a raw file reduced by ``recipe``, read by :func:`calib.io.raw.read_raw`
+    with ``format`` and ``encoding``; a column mapping or a row selection is refused."""
     from calib.io.reduce import reduce_file
 
     if mapping:
@@ -160,7 +165,13 @@ def _reduced(path, recipe, mapping, format) -> DataSet:
             "a column mapping and a reduction recipe: say which column is which in the "
             "recipe (its [fields] table, or the names it gives the columns)"
         )
-    return reduce_file(path, recipe, format=format)
+    if rows is not None:
+        raise InputError(
+            "--rows and a reduction recipe: choose the rows in the recipe (delete_rows, or "
+            "xlook's r_row), whose row numbers are the raw file's; rows selected before it "
+            "would shift them"
+        )
+    return reduce_file(path, recipe, format=format, encoding=encoding)
 
 
 def _mapping(columns) -> dict[str, ColumnRef]:

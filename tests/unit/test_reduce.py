@@ -24,7 +24,8 @@ import pytest
 
 from calib.errors import DataError, InputError
 from calib.io import FrictionRecord, load_file
-from calib.io.reduce import load_recipe, parse_recipe, read_raw, reduce_table
+from calib.io.raw import read_raw
+from calib.io.reduce import load_recipe, parse_recipe, reduce_table
 
 N = 1200
 CONTACT = 60  # first row with the normal load on
@@ -234,7 +235,7 @@ def test_the_reset_is_removed_and_the_displacement_is_the_true_one(run_files):
     # within the ADC's quantisation (half a bit at each of the rows differenced)
     assert np.abs(disp - want[CONTACT:]).max() <= 2 * DISP_UM + 1e-9
     # and the jump of the reset (5000 bits = 382 um) is really there in the raw channel
-    bits = read_raw(raw).columns[2].values
+    bits = read_raw(raw).column("#2")
     assert bits[RESET[1]] - bits[RESET[1] - 4] < -4000
 
 
@@ -255,22 +256,29 @@ def test_the_reduced_record_loads_as_a_friction_record_in_si(run_files):
         assert json.loads(header["recipe"].value) == recipe.read_text()
 
 
-def test_without_deleting_the_precontact_rows_the_record_is_refused_with_the_fix(
+def test_without_deleting_the_precontact_rows_they_are_left_out_named_in_raw_rows(
     run_files, tmp_path
 ):
+    # the readers' tolerant loading: rows with a normal stress <= 0 (before contact) are
+    # left out with a warning, not a refusal, and the warning names the raw file's rows
     raw, _, _, channels, _ = run_files
     text = TOML_RECIPE.replace(
         'op = "delete_rows"\nrows = [0, 59]', 'op = "zero"\ncolumn = "Time"\nrow = 0'
     )
     recipe = tmp_path / "keep.toml"
     recipe.write_text(text)
-    with pytest.raises(DataError) as err:
-        load_file(raw, reduce=recipe)
-    message = str(err.value)
-    sn = channels[4][2]  # normal-stress bits: where 0, mu = 0/0 and the row is left out
-    bad = np.flatnonzero(sn[sn != 0] <= 0)  # the rows left with a normal stress below 0
-    assert f"must be > 0: {bad.size} rows are not (rows {bad[0]}..{bad[-1]}" in message
-    assert "delete them in the recipe" in message and "not finite in rows" in message
+    record = load_file(raw, reduce=recipe)
+    sn = np.asarray(channels[4][2])  # normal-stress bits: 0 -> mu = 0/0, < 0 -> left out
+    out = np.flatnonzero(sn <= 0)
+    assert out.max() < CONTACT and record.n_rows == N - out.size
+    assert record.info.left_out == tuple(out + 1)  # the raw file's records
+    warnings = "\n".join(record.warnings)
+    assert "output column 'Nor_stress': " in warnings and "normal stress <= 0" in warnings
+    assert f"in all, {out.size} row(s) after the recipe are left out: record(s) " in warnings
+    assert "column 'mu' is not finite in rows" in warnings and "line(s)" not in warnings
+    # pre-contact rows with a normal stress of +1 bit are > 0: kept (delete them in the
+    # recipe, as the README's recipe does)
+    assert np.sum(record.normal_stress < 1e6) == np.sum((sn > 0) & (np.arange(N) < CONTACT))
 
 
 # -- xlook's commands, one at a time, on small tables ------------------------------------
@@ -296,7 +304,8 @@ def test_xlook_columns_are_the_header_slots_so_an_unused_slot_keeps_its_number(t
     assert [c.name for c in table.columns] == ["a", "b", "d", "e", "f"]
     np.testing.assert_array_equal(got["e"], 3 * X + 1)
     np.testing.assert_array_equal(got["f"], 2 * X * 3 * X)
-    assert sorted(read_raw(tmp_path / "small").columns) == [1, 2, 4]
+    assert [c.number for c in read_raw(tmp_path / "small").channels] == [1, 2, 4]
+    assert [c.number for c in table.columns] == [1, 2, 4, 5, 6]
 
 
 def test_offset_int_shifts_from_the_second_row_and_fills_only_with_y(tmp_path):

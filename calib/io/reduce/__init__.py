@@ -3,9 +3,11 @@
 A recipe is data, never code: calib's own TOML (:mod:`calib.io.reduce.toml_recipe`) or
 an xlook reduction script (:mod:`calib.io.reduce.xlook_script`), parsed into typed
 steps (:mod:`calib.io.reduce.recipe`) and applied in float64
-(:mod:`calib.io.reduce.apply`) to the channels of a raw file
-(:mod:`calib.io.reduce.raw`). The result is a friction record whose header records the
-raw file's sha256 and the recipe (:mod:`calib.io.reduce.record`), or a calib CSV file.
+(:mod:`calib.io.reduce.apply`) to the channels of a raw file as calib's raw-table layer
+reads them (:func:`calib.io.raw.read_raw`, the same table ``calib inspect`` shows; an
+xlook channel's column number is its header slot + 1). The result is a friction record
+whose header records the raw file's sha256 and the recipe (:mod:`calib.io.reduce.record`),
+or a calib CSV file.
 
 Which format a recipe is: TOML when its name ends in ``.toml`` or it has a ``[[step]]``
 table; otherwise an xlook script (``begin`` or an xlook command on its first command
@@ -18,9 +20,9 @@ import re
 from pathlib import Path
 
 from calib.errors import InputError
+from calib.io.raw import read_raw
 from calib.io.reduce.apply import apply_recipe
-from calib.io.reduce.raw import read_raw
-from calib.io.reduce.recipe import RawTable, Recipe, ReducedTable
+from calib.io.reduce.recipe import Recipe, ReducedTable
 from calib.io.reduce.record import finite_table, to_record, write_reduced_csv
 from calib.io.reduce.toml_recipe import parse_toml_recipe
 from calib.io.reduce.xlook_script import looks_like_xlook_script, parse_xlook_script
@@ -54,17 +56,21 @@ def load_recipe(recipe) -> Recipe:
     return parse_recipe(text, str(path))
 
 
-def reduce_table(raw_path, recipe, *, format: str | None = None) -> ReducedTable:
+def reduce_table(
+    raw_path, recipe, *, format: str | None = None, encoding: str | None = None
+) -> ReducedTable:
     """The reduced table of a raw file (``recipe``: a Recipe or a recipe file).
 
-    Rows where a field (time, displacement, mu, stresses...) is not finite are left out,
-    and so are other columns that are not finite somewhere, each with a note.
+    ``format`` and ``encoding`` are :func:`calib.io.raw.read_raw`'s. Rows where a field
+    (time, displacement, mu, stresses...) is not finite are left out, and so are other
+    columns that are not finite somewhere, each with a note.
     """
     recipe = load_recipe(recipe)
-    return finite_table(apply_recipe(read_raw(raw_path, format=format), recipe))
+    raw = read_raw(raw_path, format=format, encoding=encoding)
+    return finite_table(apply_recipe(raw, recipe))
 
 
-def reduce_file(raw_path, recipe, *, format: str | None = None):
+def reduce_file(raw_path, recipe, *, format: str | None = None, encoding: str | None = None):
     """The friction record of a raw file reduced by ``recipe`` (a Recipe or a file).
 
     Raises
@@ -74,17 +80,15 @@ def reduce_file(raw_path, recipe, *, format: str | None = None):
     DataError
         A raw file that cannot be read, or reduced columns that are not a record.
     """
-    return to_record(reduce_table(raw_path, recipe, format=format))
+    return to_record(reduce_table(raw_path, recipe, format=format, encoding=encoding))
 
 
 __all__ = [
-    "RawTable",
     "Recipe",
     "ReducedTable",
     "apply_recipe",
     "load_recipe",
     "parse_recipe",
-    "read_raw",
     "reduce_file",
     "reduce_table",
     "to_record",

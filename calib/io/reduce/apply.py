@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib.errors import InputError
+from calib.errors import DataError, InputError
+from calib.io.raw import RawChannel, RawTable
 from calib.io.reduce.expr import evaluate
 from calib.io.reduce.recipe import (
     Call,
     Col,
-    Column,
     Decimate,
     DeleteColumn,
     DeleteRows,
@@ -27,7 +27,6 @@ from calib.io.reduce.recipe import (
     Math,
     Neg,
     Num,
-    RawTable,
     Recipe,
     ReducedTable,
     Ref,
@@ -51,16 +50,59 @@ def _label(ref: Ref) -> str:
     return f"column {ref}" if isinstance(ref, int) else f"column {ref!r}"
 
 
-class Table:
-    """The columns being reduced: number -> :class:`Column`, all of one length."""
+def raw_columns(raw: RawTable) -> tuple[dict[int, RawChannel], list[str]]:
+    """The channels a recipe works on, by column number, and notes on those left out.
 
-    def __init__(self, raw: RawTable, dtype=np.float64):
+    A column's number is its channel's :attr:`calib.io.raw.RawChannel.number`: an xlook
+    file's header slot + 1 (xlook's numbering, so a channel after an unused slot keeps
+    its number), a text table's position from the left. A column of words is not a
+    column of the reduction (noted).
+
+    Raises
+    ------
+    DataError
+        When the raw file has faults (a word in a number column, a row with too few or
+        too many cells) or channels of different lengths: the recipe's row numbers
+        count the file's rows, so none may be left out or padded before it runs.
+    """
+    problems = list(raw.faults)
+    problems += [
+        f"{c.label} holds {c.n_values} values, the others {raw.n_rows}: a recipe needs "
+        "channels of one length (its row numbers are the file's rows)"
+        for c in raw.channels
+        if c.n_values is not None
+    ]
+    if problems:
+        raise DataError(raw.source, problems)
+    numeric = {c.number: c for c in raw.channels if c.is_numeric}
+    notes = [
+        f"{c.label} holds text: not a column of the reduction"
+        for c in raw.channels
+        if not c.is_numeric
+    ]
+    return numeric, notes + [f"raw file: {w}" for w in raw.warnings]
+
+
+class _Column:
+    """A column being reduced (changed in place by the steps; the result is a
+    :class:`calib.io.raw.RawChannel`)."""
+
+    def __init__(self, name: str, unit: str, values: np.ndarray):
+        self.name, self.unit, self.values = name, unit, values
+
+
+class Table:
+    """The columns being reduced: number -> column, all of one length."""
+
+    def __init__(self, columns: dict[int, RawChannel], n: int, dtype=np.float64):
         self.dtype = np.dtype(dtype)
         self.columns = {
-            k: Column(c.name, c.unit, np.array(c.values, dtype=self.dtype))
-            for k, c in raw.columns.items()
+            k: _Column(c.name, c.unit, np.array(c.values, dtype=self.dtype))
+            for k, c in columns.items()
         }
-        self.n = raw.n_rows
+        self.n = n
+        #: per row, its 0-based row in the raw table (rows are deleted, never made)
+        self.origin = np.arange(n)
 
     def find(self, ref: Ref) -> int | None:
         if isinstance(ref, int):
@@ -71,20 +113,20 @@ class Table:
                 return number
         return None
 
-    def get(self, ref: Ref, loc: Loc) -> Column:
+    def get(self, ref: Ref, loc: Loc) -> _Column:
         number = self.find(ref)
         if number is None:
             listing = ", ".join(f"{k} {c.name!r}" for k, c in self.columns.items())
             raise StepError(loc, f"no {_label(ref)} (the columns now: {listing or 'none'})")
         return self.columns[number]
 
-    def output(self, ref: Ref, like: Column | None, name: str | None, unit: str | None) -> Column:
+    def output(self, ref: Ref, like: _Column | None, name: str | None, unit: str | None) -> _Column:
         """The column ``ref`` to write (created, zero-filled, when it does not exist)."""
         number = self.find(ref)
         if number is None:
             number = ref if isinstance(ref, int) else max(self.columns, default=0) + 1
             default_name = ref if isinstance(ref, str) else f"col{ref}"
-            self.columns[number] = Column(
+            self.columns[number] = _Column(
                 default_name, like.unit if like is not None else "", np.zeros(self.n, self.dtype)
             )
         column = self.columns[number]
@@ -123,6 +165,7 @@ class Table:
     def keep(self, mask: np.ndarray) -> None:
         for c in self.columns.values():
             c.values = c.values[mask]
+        self.origin = self.origin[mask]
         self.n = int(mask.sum())
 
 
@@ -243,7 +286,7 @@ def _elastic_float32(d: np.ndarray, s: np.ndarray, k: np.float32) -> np.ndarray:
     return out
 
 
-def _stiffness_in_columns(step: ElasticCorrection, disp: Column, shear: Column) -> float:
+def _stiffness_in_columns(step: ElasticCorrection, disp: _Column, shear: _Column) -> float:
     from calib.units import unit_factor
 
     try:
@@ -293,15 +336,20 @@ _APPLY = {
 
 
 def apply_recipe(raw: RawTable, recipe: Recipe) -> ReducedTable:
-    """The table ``recipe`` makes of ``raw``.
+    """The table ``recipe`` makes of ``raw`` (:func:`calib.io.raw.read_raw`), its columns
+    numbered as in :func:`raw_columns`.
 
     Raises
     ------
     InputError
         Listing every step that could not be applied, each with its file, line and
         column (a step that fails is skipped; the others still run).
+    DataError
+        A raw file with faults or channels of different lengths (:func:`raw_columns`).
     """
-    table = Table(raw, np.float32 if recipe.precision == "float32" else np.float64)
+    columns, raw_notes = raw_columns(raw)
+    dtype = np.float32 if recipe.precision == "float32" else np.float64
+    table = Table(columns, raw.n_rows, dtype)
     problems: list[str] = []
     for step in recipe.steps:
         try:
@@ -316,11 +364,23 @@ def apply_recipe(raw: RawTable, recipe: Recipe) -> ReducedTable:
         if len(problems) > MAX_PROBLEMS:
             shown.append(f"... and {len(problems) - MAX_PROBLEMS} more")
         raise InputError(
-            f"{recipe.source}: the recipe cannot be applied to {raw.path}:\n"
+            f"{recipe.source}: the recipe cannot be applied to {raw.source}:\n"
             + "\n".join(f"  - {p}" for p in shown)
         )
-    columns = tuple(
-        Column(c.name, c.unit, c.values.astype(np.float64))
-        for c in (table.columns[k] for k in sorted(table.columns))
+    out = tuple(
+        RawChannel(k, c.name, c.unit, _readonly(c.values)) for k, c in sorted(table.columns.items())
     )
-    return ReducedTable(raw, recipe, columns, table.n, recipe.notes + raw.notes)
+    notes = (*recipe.notes, *raw_notes)
+    return ReducedTable(raw, recipe, out, table.n, notes, _readonly_index(table.origin))
+
+
+def _readonly(x: np.ndarray) -> np.ndarray:
+    x = np.array(x, dtype=np.float64)
+    x.setflags(write=False)
+    return x
+
+
+def _readonly_index(x: np.ndarray) -> np.ndarray:
+    x = np.array(x, dtype=np.int64)
+    x.setflags(write=False)
+    return x

@@ -1,8 +1,10 @@
 """The typed model of a reduction: where each part was written, the steps, the tables.
 
-A recipe is a list of steps applied in order to a table of columns. A column is named
-by its number (``int``: an xlook file's slot s is column s + 1, as xlook numbers them; a
-text table's columns are 1, 2, ... from the left) or by its current name (``str``,
+A recipe is a list of steps applied in order to a table of columns: the channels of a
+raw file as :func:`calib.io.raw.read_raw` reads them. A column is named by its number
+(``int``: the channel's :attr:`calib.io.raw.RawChannel.number`, so an xlook file's slot s
+is column s + 1, as xlook numbers them; a text table's columns are 1, 2, ... from the
+left) or by its current name (``str``,
 compared case-insensitively). Rows are numbered from 0, as xlook numbers them; a row
 range ``(first, last)`` includes both ends and ``last = -1`` means the last row.
 
@@ -15,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from calib.io.raw import RawChannel, RawTable
 
 #: a column: its number or its (current) name
 Ref = int | str
@@ -255,36 +259,19 @@ class Recipe:
 # -- tables -----------------------------------------------------------------------------
 
 
-@dataclass
-class Column:
-    """One column of a table: its name, its unit as written, and its values."""
-
-    name: str
-    unit: str
-    values: np.ndarray
-
-
-@dataclass(frozen=True)
-class RawTable:
-    """The channels of a raw file, before any reduction or validation.
-
-    ``columns`` maps the channel number (1-based, in file order) to its column.
-    """
-
-    path: str
-    sha256: str
-    format: str
-    columns: dict[int, Column]
-    n_rows: int
-    notes: tuple[str, ...] = ()
-
-
 @dataclass(frozen=True)
 class ReducedTable:
-    """What a recipe made of a raw table: the columns in number order, and notes."""
+    """What a recipe made of a raw table (:class:`calib.io.raw.RawTable`, as
+    :func:`calib.io.raw.read_raw` reads it): the output columns in number order, each a
+    :class:`calib.io.raw.RawChannel` (its ``number`` is its column number in the
+    recipe), notes, per row the 0-based row of the raw table it came from (``raw_rows``;
+    None when not known), and the 0-based raw rows left out after the recipe (``left_out``:
+    a field not finite there, :func:`calib.io.reduce.record.finite_table`)."""
 
     raw: RawTable
     recipe: Recipe
-    columns: tuple[Column, ...]
+    columns: tuple[RawChannel, ...]
     n_rows: int
     notes: tuple[str, ...] = ()
+    raw_rows: np.ndarray | None = None
+    left_out: tuple[int, ...] = ()

@@ -17,7 +17,8 @@ import numpy as np
 from calib.errors import DataError, InputError
 from calib.io.datasets import FrictionRecord
 from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
-from calib.io.reduce.recipe import Column, ReducedTable
+from calib.io.raw import RawChannel
+from calib.io.reduce.recipe import ReducedTable
 
 #: units as written by xlook that pint does not know
 _UNIT_SPELLINGS = {"sec": "s", "secs": "s", "msec": "ms", ".": "", "-": ""}
@@ -30,11 +31,11 @@ def _unit(text: str) -> str:
     return _UNIT_SPELLINGS.get(t.lower(), UNIT_ALIASES.get(t.lower(), t))
 
 
-def field_columns(table: ReducedTable) -> tuple[dict[str, Column], list[str]]:
+def field_columns(table: ReducedTable) -> tuple[dict[str, RawChannel], list[str]]:
     """calib field -> output column, and warnings (a field claimed twice, a missing one)."""
     warnings: list[str] = []
     by_name = {c.name.lower(): c for c in table.columns}
-    out: dict[str, Column] = {}
+    out: dict[str, RawChannel] = {}
     for field, name in table.recipe.fields.items():
         column = by_name.get(name.lower())
         if column is None:
@@ -90,7 +91,8 @@ def finite_table(table: ReducedTable) -> ReducedTable:
         if rows.size:
             notes.append(f"column {c.name!r} is not finite in {rows.size} rows: left out")
             continue
-        columns.append(Column(c.name, c.unit, values))
+        values.setflags(write=False)
+        columns.append(RawChannel(c.number, c.name, c.unit, values))
     if not notes:
         return table
     if table.recipe.fields:
@@ -98,8 +100,16 @@ def finite_table(table: ReducedTable) -> ReducedTable:
         lost = [n for n in table.recipe.fields.values() if n.lower() not in names]
         if lost:
             raise InputError(f"{table.recipe.source}: [fields] names {lost}, left out")
+    raw_rows, left_out = table.raw_rows, table.left_out
+    if raw_rows is not None:
+        raw_rows, left_out = raw_rows[keep], (*left_out, *map(int, raw_rows[bad]))
     return dataclasses.replace(
-        table, columns=tuple(columns), n_rows=int(keep.sum()), notes=(*table.notes, *notes)
+        table,
+        columns=tuple(columns),
+        n_rows=int(keep.sum()),
+        notes=(*table.notes, *notes),
+        raw_rows=raw_rows,
+        left_out=left_out,
     )
 
 
@@ -107,8 +117,8 @@ def provenance(table: ReducedTable) -> dict[str, str]:
     """The header keys that say where a reduced record came from (one line each)."""
     recipe, raw = table.recipe, table.raw
     return {
-        "source": f"reduced by calib from the raw file {raw.path}",
-        "raw_file": raw.path,
+        "source": f"reduced by calib from the raw file {raw.source}",
+        "raw_file": raw.source,
         "raw_sha256": raw.sha256,
         "recipe_file": recipe.source,
         "recipe_format": recipe.format,
@@ -118,7 +128,7 @@ def provenance(table: ReducedTable) -> dict[str, str]:
     }
 
 
-def _si(field: str, column: Column, where: str) -> np.ndarray:
+def _si(field: str, column: RawChannel, where: str) -> np.ndarray:
     from calib.units import unit_factor
 
     quantity = COLUMNS[field].quantity
@@ -132,7 +142,7 @@ def _si(field: str, column: Column, where: str) -> np.ndarray:
     return column.values * scale + offset
 
 
-def _hints(fields: dict[str, Column]) -> list[str]:
+def _hints(fields: dict[str, RawChannel]) -> list[str]:
     """What to do about a normal stress or layer thickness <= 0 (rows before contact)."""
     out = []
     for field in ("normal_stress", "layer_thickness"):
@@ -164,7 +174,7 @@ def to_record(table: ReducedTable) -> FrictionRecord:
 
     from calib.io.readers import get_reader
 
-    where = f"{table.raw.path} reduced by {table.recipe.source}"
+    where = f"{table.raw.source} reduced by {table.recipe.source}"
     fields, warnings = field_columns(table)
     for f, c in fields.items():
         _si(f, c, where)  # a unit that is not the field's quantity, said in recipe terms
@@ -189,15 +199,58 @@ def to_record(table: ReducedTable) -> FrictionRecord:
                 "Shear_stress, Nor_stress...) or say which is which in [fields]"
             ],
         )
+    left_out, reader_warnings = _left_out_in_raw_rows(table, record.info)
     info = dataclasses.replace(
         record.info,
-        path=table.raw.path,
+        path=table.raw.source,
         sha256=table.raw.sha256,
         format=f"{table.raw.format}, reduced by {table.recipe.format} recipe {table.recipe.source}",
         comments=tuple(table.notes),
-        warnings=(*record.info.warnings, *warnings, *table.notes),
+        warnings=(*reader_warnings, *warnings, *table.notes),
+        left_out=left_out,
     )
     return dataclasses.replace(record, info=info)
+
+
+_CSV_ROWS_RE = re.compile(r"\brow\(s\) ([^()]*?) \(line\(s\) [^()]*\)")
+
+
+def _left_out_in_raw_rows(table: ReducedTable, info) -> tuple[tuple[int, ...], list[str]]:
+    """The rows the record leaves out (normal stress <= 0 before contact, a repeated
+    time...) as data rows of the raw file, and the reader's warnings in the reduced
+    record's terms: its rows, not the lines of the in-memory CSV, and one more warning
+    naming the raw file's rows (as ``--rows`` and, from 0, as a recipe counts them)."""
+    from calib.io.raw import ranges_text
+
+    warnings = [_CSV_ROWS_RE.sub(r"row(s) \1 of the reduced record", w) for w in info.warnings]
+    for field, c in field_columns(table)[0].items():
+        unit = _unit(c.unit)
+        written = f"{field} [{unit}]" if unit else field
+        warnings = [
+            re.sub(
+                rf"\bcolumn \d+ '{re.escape(written)}'",
+                lambda _, c=c: f"output column {c.name!r}",
+                w,
+            )
+            for w in warnings
+        ]
+    if table.raw_rows is None or not (info.left_out or table.left_out):
+        return info.left_out, warnings
+    read = table.raw_rows[np.asarray(info.left_out, dtype=np.int64) - 1]
+    index = np.unique(np.concatenate([read, np.asarray(table.left_out, dtype=np.int64)]))
+    numbers = tuple(int(i) + 1 for i in index)
+    raw = table.raw
+    where = (
+        f"record(s) {ranges_text(raw.rows[index])}"
+        if raw.row_unit == "record"
+        else f"data row(s) {ranges_text(numbers)} (line(s) {ranges_text(raw.rows[index])})"
+    )
+    warnings.append(
+        f"in all, {len(numbers)} row(s) after the recipe are left out: {where} of "
+        f"{raw.source} (rows {ranges_text(index)} as a recipe counts them, from 0, before "
+        "it deletes any)"
+    )
+    return numbers, warnings
 
 
 _LINE_RE = re.compile(r"\bline (\d+)")
