@@ -621,3 +621,38 @@ def test_the_recipe_in_data_readme_reads_and_reduces(run_files):
     message = str(err.value)
     assert f"README.toml:{steps[5]}:1: row 18593: the table has rows 0..{N - 1}" in message
     assert f"README.toml:{steps[6]}:1: row 1459: the table has rows 0..{N - 1}" in message
+
+
+def test_the_encoding_reaches_the_raw_reader_and_rows_with_a_recipe_are_refused(tmp_path):
+    # a UTF-8 file read as Latin-1 (as asked): its column 'Länge' is then 'LÃ¤nge', which
+    # is the name the recipe uses; detected as UTF-8 it is not found
+    text = tmp_path / "raw.txt"
+    rows = "".join(f"{i * 0.1:.1f}\t{i * 2.0}\t0.6\n" for i in range(20))
+    text.write_bytes(("Time (s)\tLänge (um)\tmu\n" + rows).encode("utf-8"))
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("[[step]]\nop = 'scale'\ncolumn = 'LÃ¤nge'\nby = '1 um'\nname = 'LP_disp'\n")
+    record = load_file(text, reduce=recipe, encoding="latin-1")
+    np.testing.assert_allclose(record.load_point_displacement, np.arange(20) * 2e-6)
+    with pytest.raises(InputError, match="no column 'LÃ¤nge'"):
+        load_file(text, reduce=recipe)
+    with pytest.raises(InputError, match="--encoding 'nope'"):
+        load_file(text, reduce=recipe, encoding="nope")
+    with pytest.raises(InputError, match=r"--rows and a reduction recipe: .*delete_rows"):
+        load_file(text, reduce=recipe, encoding="latin-1", rows="2:")
+
+
+def test_a_text_column_is_not_a_column_and_a_fault_is_refused(tmp_path):
+    text = tmp_path / "raw.txt"
+    rows = [f"{i * 0.1:.1f}\t{i * 2.0}\t0.6\t{'ok' if i % 2 else 'x'}" for i in range(20)]
+    text.write_text("Time (s)\tDispl (um)\tmu\tNote\n" + "\n".join(rows) + "\n")
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("[[step]]\nop = 'rename'\ncolumn = 'Displ'\nname = 'LP_disp'\n")
+    table = reduce_table(text, recipe)
+    assert [c.name for c in table.columns] == ["Time", "LP_disp", "mu"]
+    assert any(
+        "channel 4 'Note' holds text: not a column of the reduction" in n for n in table.notes
+    )
+    rows[5] = "0.5\t10.0\tjunk\tok"  # a word in a number column: the file's own fault
+    text.write_text("Time (s)\tDispl (um)\tmu\tNote\n" + "\n".join(rows) + "\n")
+    with pytest.raises(DataError, match="junk"):
+        reduce_table(text, recipe)

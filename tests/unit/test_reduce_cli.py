@@ -193,3 +193,32 @@ def test_a_pipeline_reads_its_files_through_the_reduce_recipe(run_files, tmp_pat
     pipeline.write_text(pipeline.read_text().replace(script.name, bad.name))
     with pytest.raises(PipelineError, match=rf"(?s)\[data\] reduce: .*{bad}:2:6:"):
         load_pipeline(pipeline)
+
+
+def test_extract_reduce_of_a_run_whose_first_rows_have_no_normal_stress(tmp_path, capsys):
+    # a raw xlook run (built byte by byte, test_reduce.xlook_bytes) whose first rows
+    # have a normal stress of 0 or a bit either side, reduced by a script that keeps
+    # them: the rows with a normal stress <= 0 are left out with a warning naming the
+    # raw file's records, instead of refusing the record
+    channels, _ = raw_run()
+    raw = tmp_path / "p9999raw"
+    raw.write_bytes(xlook_bytes(channels))
+    script = tmp_path / "keep_r"
+    script.write_text(XLOOK_SCRIPT.replace("r_row 0 59\n", ""))
+    sn = np.asarray(channels[4][2])
+    assert np.all(np.abs(sn[:CONTACT]) <= 1) and (sn[:CONTACT] <= 0).any()
+    assert main(["extract", str(raw), "--reduce", str(script), "--json"]) == 0
+    captured = capsys.readouterr()
+    obj = json.loads(captured.out)
+    assert "step_up" in json.dumps(obj["segments"])
+    assert obj["reduced"]["raw_sha256"] == hashlib.sha256(raw.read_bytes()).hexdigest()
+    record = load_file(raw, reduce=script)
+    out = np.flatnonzero(sn <= 0)  # 0: mu = 0/0, not finite; < 0: normal stress <= 0
+    assert record.n_rows == N - out.size and record.info.left_out == tuple(out + 1)
+    assert any(
+        w.startswith(f"in all, {out.size} row(s) after the recipe are left out: record(s) ")
+        for w in record.warnings
+    )
+    # --rows would shift the recipe's row numbers: refused, exit 2, saying why
+    assert main(["extract", str(raw), "--reduce", str(script), "--rows", "61:"]) == 2
+    assert "--rows and a reduction recipe" in capsys.readouterr().err

@@ -267,7 +267,8 @@ def csv_text(table: ReducedTable, *, fields_only: bool = False) -> tuple[str, in
 
     The fields calib knows are written under their names, the other columns (unless
     ``fields_only``) as the recipe named them, each in its unit; provenance in the
-    header, the field map, the recipe's text and the lines not applied as comments.
+    header; the field map, the recipe's text, the lines not applied and the other notes
+    (left-out columns and rows, the raw file's warnings) as comments.
     """
     from calib.io.writers import _format, _header_lines
 
@@ -299,7 +300,10 @@ def csv_text(table: ReducedTable, *, fields_only: bool = False) -> tuple[str, in
         )
     comments = [f"column | {field} <- {c.name!r} [{c.unit}]" for field, c in fields.items()]
     comments += [f"recipe | {line}" for line in table.recipe.text.splitlines()]
-    comments += [f"not applied | {note}" for note in table.notes]
+    comments += [
+        f"{'not applied' if note in table.recipe.notes else 'note'} | {note}"
+        for note in table.notes
+    ]
     head = _header_lines("friction_record", provenance(table), {}, comments)
     rows = map(",".join, zip(*cells, strict=True))
     text = "\n".join([*head, ",".join(names), *rows]) + "\n"
