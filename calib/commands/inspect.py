@@ -30,6 +30,10 @@ unloading, a repeated time, a row out of time order) are left out with a warning
 naming them; --rows A:B keeps only data rows A to B (1-based, both included).
 Text files may be UTF-8, UTF-16 or cp1252/Latin-1 (detected; --encoding to say).
 
+With --reduce RECIPE, what is shown is the record the recipe makes of the raw
+file (the raw channels: 'calib inspect RAW' without it); a recipe whose result is
+not a friction record is an error (exit status 2) saying why.
+
 Columns whose names calib does not know can be mapped with --columns, e.g.
 --columns 't=Time,disp=LVDT[mm],mu=Friction' (a unit in brackets overrides the
 file's; for a raw channel it may start with a scale: 'disp=ch2[0.25 um]').
@@ -65,11 +69,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _inspect(path: str, options: dict):
     """``(data set or None, raw table or None, problems)`` of one file: the data set as
     calib fit would read it, else its raw table and why it is not one. A file with
-    faults of its own (a cell that is not a number, a short row) is an error."""
+    faults of its own (a cell that is not a number, a short row) is an error. With a
+    reduction recipe, the reduced record or the error that says why it is not one: the
+    raw channels are not what is inspected then (``calib inspect RAW`` lists them)."""
     from calib.errors import DataError
     from calib.io import load_file
     from calib.io.raw import read_raw, select_rows
 
+    if options.get("reduce") is not None:
+        return load_file(path, **options), None, []
     dataset, problems = None, []
     try:
         dataset = load_file(path, **options)

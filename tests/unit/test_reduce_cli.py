@@ -222,3 +222,14 @@ def test_extract_reduce_of_a_run_whose_first_rows_have_no_normal_stress(tmp_path
     # --rows would shift the recipe's row numbers: refused, exit 2, saying why
     assert main(["extract", str(raw), "--reduce", str(script), "--rows", "61:"]) == 2
     assert "--rows and a reduction recipe" in capsys.readouterr().err
+
+
+def test_inspect_reduce_of_a_recipe_that_makes_no_record_exits_2(run_files, tmp_path, capsys):
+    # the reduced record is what is inspected: a recipe whose result is not one is an
+    # error saying why, not the raw channels shown as if no recipe had been given
+    raw = run_files[0]
+    recipe = tmp_path / "bad.toml"
+    recipe.write_text("[[step]]\nop = 'rename'\ncolumn = '#1'\nname = 'x'\n")
+    assert main(["inspect", str(raw), "--reduce", str(recipe)]) == 2
+    captured = capsys.readouterr()
+    assert "not a friction record" in captured.err and "channels (" not in captured.out

@@ -178,6 +178,8 @@ def to_record(table: ReducedTable) -> FrictionRecord:
     fields, warnings = field_columns(table)
     for f, c in fields.items():
         _si(f, c, where)  # a unit that is not the field's quantity, said in recipe terms
+    if not fields:  # no column of a record at all (the CSV would have no column line)
+        raise DataError(where, [_not_a_record(table)])
     text, first = csv_text(table, fields_only=True)
     try:
         record = get_reader("calib-csv").read(where, text.encode("utf-8"))
@@ -191,14 +193,7 @@ def to_record(table: ReducedTable) -> FrictionRecord:
         left_out = [f"(note: {n})" for n in table.notes if "not finite" in n]
         raise DataError(where, _hints(fields) + problems + left_out) from None
     if not isinstance(record, FrictionRecord):
-        raise DataError(
-            where,
-            [
-                f"the reduced columns ({', '.join(c.name for c in table.columns)}) are not a "
-                "friction record: name them as calib knows them (Time, LP_disp, mu, "
-                "Shear_stress, Nor_stress...) or say which is which in [fields]"
-            ],
-        )
+        raise DataError(where, [_not_a_record(table)])
     left_out, reader_warnings = _left_out_in_raw_rows(table, record.info)
     info = dataclasses.replace(
         record.info,
@@ -210,6 +205,14 @@ def to_record(table: ReducedTable) -> FrictionRecord:
         left_out=left_out,
     )
     return dataclasses.replace(record, info=info)
+
+
+def _not_a_record(table: ReducedTable) -> str:
+    return (
+        f"the reduced columns ({', '.join(c.name for c in table.columns)}) are not a "
+        "friction record: name them as calib knows them (Time, LP_disp, mu, "
+        "Shear_stress, Nor_stress...) or say which is which in [fields]"
+    )
 
 
 _CSV_ROWS_RE = re.compile(r"\brow\(s\) ([^()]*?) \(line\(s\) [^()]*\)")
