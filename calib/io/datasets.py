@@ -100,7 +100,8 @@ class FileInfo:
     columns : Mapping[str, str]
         Canonical column name -> unit as written (``""`` when the column has no unit).
     column_names : tuple of str
-        The column line's entries as written.
+        The column line's entries as written, by position (a column's position is its
+        index + 1; ``""`` where no channel has the position, an unused xlook slot).
     delimiter : str
         ``","``, ``";"`` or a tab.
     warnings : tuple of str

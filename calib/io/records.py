@@ -564,6 +564,15 @@ def _si_arrays(table, used: dict, how: dict, mapping: dict, problems: list[str])
     return arrays, sources
 
 
+def names_by_number(channels) -> tuple[str, ...]:
+    """Channel names by position (``number - 1``), ``""`` where no channel has the number
+    (an unused xlook slot), as :attr:`FileInfo.column_names` holds them."""
+    names = [""] * max((c.number for c in channels), default=0)
+    for c in channels:
+        names[c.number - 1] = c.name
+    return tuple(names)
+
+
 def record_from_raw(table, *, columns=None, header=None, info_fields=None) -> FrictionRecord:
     """A checked friction record from a :class:`calib.io.raw.RawTable`.
 
@@ -603,7 +612,7 @@ def record_from_raw(table, *, columns=None, header=None, info_fields=None) -> Fr
         header=MappingProxyType(header),
         comments=tuple(table.comments),
         columns=MappingProxyType({f: s.unit for f, s in sources.items()}),
-        column_names=tuple(table.names),
+        column_names=names_by_number(table.channels),
         delimiter="",
         format=table.format,
     )

@@ -136,7 +136,11 @@ def describe(dataset: DataSet) -> str:
             rng = f"{_fmt(arr.min())} .. {_fmt(arr.max())} {unit}" if arr.size else "empty"
             lines.append(f"    {name:<{width}} <- {source:<{swidth}}  {rng}".rstrip())
     used = {s.position for s in info.column_sources.values() if s.position is not None}
-    unused = [f"{j + 1} '{name}'" for j, name in enumerate(info.column_names) if j + 1 not in used]
+    unused = [
+        f"{j + 1} '{name}'"
+        for j, name in enumerate(info.column_names)
+        if j + 1 not in used and name  # "": no column has the number (an unused slot)
+    ]
     if unused:
         lines.append(f"  not used: column {', column '.join(unused)}")
     if info.comments:

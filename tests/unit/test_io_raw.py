@@ -88,8 +88,11 @@ def test_xlook_channels_keep_their_slot_numbers_after_an_unused_slot(tmp_path, c
     d = load_file(path, columns="disp=#4[um]")
     np.testing.assert_array_equal(d.load_point_displacement, x * 1e-6)
     assert d.sources["load_point_displacement"].position == 4
-    assert main(["inspect", str(path)]) == 0
-    assert any(line.split()[:2] == ["4", "lvdt"] for line in capsys.readouterr().out.splitlines())
+    assert d.info.column_names == ("Time", "mu", "", "lvdt")  # by number: slot 3 unused
+    assert main(["inspect", str(path), "--columns", "disp=#4[um]"]) == 0
+    printed = capsys.readouterr().out
+    assert any(line.split()[:2] == ["4", "lvdt"] for line in printed.splitlines())
+    assert "not used" not in printed
 
 
 # -- --rows --------------------------------------------------------------------------------
