@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import re
+from types import MappingProxyType
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from calib.errors import DataError, InputError
 from calib.io.datasets import FrictionRecord
 from calib.io.formats import COLUMNS, RECORD_FIELDS, resolve_column
 from calib.io.raw import RawChannel
+from calib.io.records import names_by_number
 from calib.io.reduce.recipe import ReducedTable
 
 #: units as written by xlook that pint does not know
@@ -203,8 +205,28 @@ def to_record(table: ReducedTable) -> FrictionRecord:
         comments=tuple(table.notes),
         warnings=(*reader_warnings, *warnings, *table.notes),
         left_out=left_out,
+        column_sources=MappingProxyType(_recipe_sources(table, fields, record.info)),
+        column_names=names_by_number(table.columns),
     )
     return dataclasses.replace(record, info=info)
+
+
+def _recipe_sources(table: ReducedTable, fields: dict, info) -> dict:
+    """Where each field came from, as the recipe's output column (its name and number),
+    not the column of the in-memory CSV."""
+    import dataclasses
+
+    out = dict(info.column_sources)
+    for field, c in fields.items():
+        source = out.get(field)
+        if source is not None and source.how == "column":
+            out[field] = dataclasses.replace(
+                source,
+                column=c.name,
+                position=c.number,
+                note=f"output column {c.number} of {table.recipe.source}",
+            )
+    return out
 
 
 def _not_a_record(table: ReducedTable) -> str:
