@@ -254,6 +254,10 @@ def test_the_reduced_record_loads_as_a_friction_record_in_si(run_files):
         assert header["raw_sha256"].value == record.sha256
         assert header["recipe_sha256"].value == hashlib.sha256(recipe.read_bytes()).hexdigest()
         assert json.loads(header["recipe"].value) == recipe.read_text()
+        # each field names the recipe's output column it came from
+        assert record.sources["t"].column == "Time"
+        assert record.sources["normal_stress"].column == "Nor_stress"
+        assert record.info.column_names[record.sources["mu"].position - 1] == "mu"
 
 
 def test_without_deleting_the_precontact_rows_they_are_left_out_named_in_raw_rows(
