@@ -48,18 +48,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME",
         help="read RAW as this format (xlook, delimited, calib-csv) instead of the one recognised",
     )
+    parser.add_argument(
+        "--encoding",
+        metavar="NAME",
+        help="the text encoding of a text RAW (utf-8, utf-16, cp1252, latin-1...); by default "
+        "detected",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
+    from calib.io.loaders import check_encoding
     from calib.io.reduce import load_recipe, reduce_table, write_reduced_csv
     from calib.io.reduce.record import field_columns
 
     recipe = load_recipe(args.recipe)
     if args.precision:
         recipe = dataclasses.replace(recipe, precision=args.precision)
-    table = reduce_table(args.raw, recipe, format=args.format)
+    encoding = None if args.encoding is None else check_encoding(args.encoding)
+    table = reduce_table(args.raw, recipe, format=args.format, encoding=encoding)
     fields, warnings = field_columns(table)
     names = {id(c): f for f, c in fields.items()}
     lines = [

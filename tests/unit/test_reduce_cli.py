@@ -233,3 +233,16 @@ def test_inspect_reduce_of_a_recipe_that_makes_no_record_exits_2(run_files, tmp_
     assert main(["inspect", str(raw), "--reduce", str(recipe)]) == 2
     captured = capsys.readouterr()
     assert "not a friction record" in captured.err and "channels (" not in captured.out
+
+
+def test_reduce_takes_the_encoding_of_a_text_raw_file(tmp_path, capsys):
+    # read as Latin-1 (as asked), the UTF-8 column 'Länge' is 'LÃ¤nge', the recipe's name
+    text = tmp_path / "raw.txt"
+    rows = "".join(f"{i * 0.1:.1f}\t{i * 2.0}\t0.6\n" for i in range(20))
+    text.write_bytes(("Time (s)\tLänge (um)\tmu\n" + rows).encode("utf-8"))
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("[[step]]\nop = 'rename'\ncolumn = 'LÃ¤nge'\nname = 'LP_disp'\n")
+    assert main(["reduce", str(text), str(recipe), "--encoding", "latin-1"]) == 0
+    assert "LP_disp [um] -> load_point_displacement" in capsys.readouterr().out
+    assert main(["reduce", str(text), str(recipe), "--encoding", "nope"]) == 2
+    assert "unknown text encoding" in capsys.readouterr().err
