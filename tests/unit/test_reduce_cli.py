@@ -193,3 +193,56 @@ def test_a_pipeline_reads_its_files_through_the_reduce_recipe(run_files, tmp_pat
     pipeline.write_text(pipeline.read_text().replace(script.name, bad.name))
     with pytest.raises(PipelineError, match=rf"(?s)\[data\] reduce: .*{bad}:2:6:"):
         load_pipeline(pipeline)
+
+
+def test_extract_reduce_of_a_run_whose_first_rows_have_no_normal_stress(tmp_path, capsys):
+    # a raw xlook run (built byte by byte, test_reduce.xlook_bytes) whose first rows
+    # have a normal stress of 0 or a bit either side, reduced by a script that keeps
+    # them: the rows with a normal stress <= 0 are left out with a warning naming the
+    # raw file's records, instead of refusing the record
+    channels, _ = raw_run()
+    raw = tmp_path / "p9999raw"
+    raw.write_bytes(xlook_bytes(channels))
+    script = tmp_path / "keep_r"
+    script.write_text(XLOOK_SCRIPT.replace("r_row 0 59\n", ""))
+    sn = np.asarray(channels[4][2])
+    assert np.all(np.abs(sn[:CONTACT]) <= 1) and (sn[:CONTACT] <= 0).any()
+    assert main(["extract", str(raw), "--reduce", str(script), "--json"]) == 0
+    captured = capsys.readouterr()
+    obj = json.loads(captured.out)
+    assert "step_up" in json.dumps(obj["segments"])
+    assert obj["reduced"]["raw_sha256"] == hashlib.sha256(raw.read_bytes()).hexdigest()
+    record = load_file(raw, reduce=script)
+    out = np.flatnonzero(sn <= 0)  # 0: mu = 0/0, not finite; < 0: normal stress <= 0
+    assert record.n_rows == N - out.size and record.info.left_out == tuple(out + 1)
+    assert any(
+        w.startswith(f"in all, {out.size} row(s) after the recipe are left out: record(s) ")
+        for w in record.warnings
+    )
+    # --rows would shift the recipe's row numbers: refused, exit 2, saying why
+    assert main(["extract", str(raw), "--reduce", str(script), "--rows", "61:"]) == 2
+    assert "--rows and a reduction recipe" in capsys.readouterr().err
+
+
+def test_inspect_reduce_of_a_recipe_that_makes_no_record_exits_2(run_files, tmp_path, capsys):
+    # the reduced record is what is inspected: a recipe whose result is not one is an
+    # error saying why, not the raw channels shown as if no recipe had been given
+    raw = run_files[0]
+    recipe = tmp_path / "bad.toml"
+    recipe.write_text("[[step]]\nop = 'rename'\ncolumn = '#1'\nname = 'x'\n")
+    assert main(["inspect", str(raw), "--reduce", str(recipe)]) == 2
+    captured = capsys.readouterr()
+    assert "not a friction record" in captured.err and "channels (" not in captured.out
+
+
+def test_reduce_takes_the_encoding_of_a_text_raw_file(tmp_path, capsys):
+    # read as Latin-1 (as asked), the UTF-8 column 'Länge' is 'LÃ¤nge', the recipe's name
+    text = tmp_path / "raw.txt"
+    rows = "".join(f"{i * 0.1:.1f}\t{i * 2.0}\t0.6\n" for i in range(20))
+    text.write_bytes(("Time (s)\tLänge (um)\tmu\n" + rows).encode("utf-8"))
+    recipe = tmp_path / "r.toml"
+    recipe.write_text("[[step]]\nop = 'rename'\ncolumn = 'LÃ¤nge'\nname = 'LP_disp'\n")
+    assert main(["reduce", str(text), str(recipe), "--encoding", "latin-1"]) == 0
+    assert "LP_disp [um] -> load_point_displacement" in capsys.readouterr().out
+    assert main(["reduce", str(text), str(recipe), "--encoding", "nope"]) == 2
+    assert "unknown text encoding" in capsys.readouterr().err
