@@ -163,7 +163,7 @@ def test_fit_is_given_the_reduced_record_and_records_the_recipe(run_files, monke
     monkeypatch.setattr(calib.io, "load_experiment", spy)
     with pytest.raises(Stop):
         fitting.fit([raw], fitting.FitSettings(posterior=False), reduce=script)
-    (record,) = fitting._file_records(seen["experiment"], None)
+    (record,) = fitting._file_records(seen["experiment"], fitting._Staging(None))
     assert record.sha256 == hashlib.sha256(raw.read_bytes()).hexdigest()
     assert record.metadata["recipe_sha256"].value == hashlib.sha256(script.read_bytes()).hexdigest()
     assert json.loads(record.metadata["recipe"].value) == XLOOK_SCRIPT
