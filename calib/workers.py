@@ -268,6 +268,11 @@ class ProcessPool:
         """Process ids of the workers."""
         return [w.process.pid for w in self._workers]
 
+    @property
+    def exit_codes(self) -> list[int | None]:
+        """Each worker's exit status (None while it runs; -N: ended by signal N)."""
+        return [w.process.poll() for w in self._workers]
+
     # ---------------------------------------------------------------- running jobs
 
     def _run(self, jobs: Iterable[tuple[Callable, list]]) -> Iterator[tuple[int, list]]:

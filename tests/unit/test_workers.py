@@ -57,7 +57,9 @@ def _blocked_wait(seconds: float) -> float:
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
     busy = threading.Thread(target=time.sleep, args=(seconds,), daemon=True)
     busy.start()
-    threading.Lock().acquire(timeout=seconds)  # never released
+    lock = threading.Lock()
+    lock.acquire()
+    lock.acquire(timeout=seconds)  # held already: waits the whole time
     return seconds
 
 
@@ -106,6 +108,8 @@ def test_a_worker_that_cannot_be_stopped_politely_is_killed(job):
     results.close()  # the caller stops reading: the pool is closed
     assert time.monotonic() - t0 < 30
     assert _gone(pids, within=1.0) == []
+    # the idle worker left when asked; the one on its job had to be killed
+    assert sorted(pool.exit_codes, key=abs) == [0, -signal.SIGKILL]
 
 
 def test_a_worker_that_dies_is_an_error_not_a_wait():
