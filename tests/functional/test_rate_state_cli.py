@@ -15,7 +15,8 @@ from calib.cli import main
 from calib.simulation.protocols import DriveHistory
 from calib.simulation.rate_state import simulate
 
-PEERS = Path("/work/shared/peers/rsfmodel_velocity_steps.json")
+#: rsfmodel's own cases (MIT licence; source and notice in tests/data/README.md)
+PEERS = Path(__file__).parents[1] / "data" / "rsfmodel_velocity_steps.json"
 STEP = "1 um/s:10 s,10 um/s:30 s"
 
 
@@ -24,7 +25,6 @@ def _json(capsys, argv):
     return json.loads(capsys.readouterr().out)
 
 
-@pytest.mark.skipif(not PEERS.exists(), reason="the peers' reference file is not here")
 def test_simulate_json_reproduces_rsfmodel_one_and_two_states(capsys):
     cases = json.loads(PEERS.read_text())["cases"]
     one = _json(

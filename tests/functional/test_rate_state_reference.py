@@ -1,6 +1,6 @@
 """The dry-law forward model against known answers and an independent solver.
 
-* rsfmodel's own test cases (``/work/shared/peers/rsfmodel_velocity_steps.json``):
+* rsfmodel's own test cases (``tests/data/rsfmodel_velocity_steps.json``):
   one-state aging, slip and PRZ, two-state aging, to rsfmodel's 8 decimals;
 * an independent reference written here: scipy's DOP853 (quasi-static) or Radau
   (inertia) with tight tolerances on rsfmodel's own formulation -- the friction mu (or
@@ -25,7 +25,8 @@ from calib.simulation.protocols import DriveHistory
 from calib.simulation.rate_state import simulate
 from calib.simulation.rsf_protocols import slide_hold_slide
 
-PEERS = Path("/work/shared/peers/rsfmodel_velocity_steps.json")
+#: rsfmodel's own cases (MIT licence; source and notice in tests/data/README.md)
+PEERS = Path(__file__).parents[1] / "data" / "rsfmodel_velocity_steps.json"
 STEP = DriveHistory((10.0, 30.0), (1e-6, 1e-5))  # 1 um/s, then 10 um/s from t = 10 s
 SAMPLES = np.arange(41.0)
 
@@ -166,8 +167,7 @@ def _cases():
     return list(data["cases"].items())
 
 
-@pytest.mark.skipif(not PEERS.exists(), reason="the peers' reference file is not here")
-@pytest.mark.parametrize(("name", "case"), _cases() if PEERS.exists() else [])
+@pytest.mark.parametrize(("name", "case"), _cases())
 def test_rsfmodel_velocity_step_cases(name, case):
     p = case["parameters"]
     values = {"mu0": p["mu0"], "a": p["a"], "k": p["k_per_um"] * 1e6, "v0": p["v0_um_per_s"] * 1e-6}
@@ -189,7 +189,6 @@ def test_rsfmodel_velocity_step_cases(name, case):
     np.testing.assert_almost_equal(tr.v * 1e6, e["v_um_per_s"], decimal=8)
 
 
-@pytest.mark.skipif(not PEERS.exists(), reason="the peers' reference file is not here")
 def test_the_reference_itself_reproduces_rsfmodel():
     """The independent solver used below agrees with the published numbers too."""
     for _, case in _cases():
