@@ -19,11 +19,12 @@ Drops are found by a hysteresis (zig-zag) peak detector on the lightly smoothed
 force (Savitzky-Golay, order 2, 7 samples, only when the noise is resolved).
 
 From a stepped drive, a transition is interval-censored: V_c(up) (the first V,
-going up, at which the block no longer resticks: the paper's ramp definition, SPEC
-section 5) lies in the bracket (V_lo, V_hi] between a stick-slip segment at V_lo and
-the steady segment after it at V_hi; V_c(down) likewise going down (steady at
-V_hi, stick slip at V_lo). The point estimate is the bracket's midpoint with the
-error of a uniform distribution over it, (V_hi - V_lo)/sqrt(12). From stops, the stiction
+going up, at which the block no longer resticks: the paper's ramp definition,
+Batista & Carlson 1998, Fig. 3 caption) lies in the bracket (V_lo, V_hi] between a
+stick-slip segment at V_lo and the steady segment after it at V_hi; V_c(down)
+likewise going down (steady at V_hi, stick slip at V_lo). The point estimate is the
+bracket's midpoint with the error of a uniform distribution over it,
+(V_hi - V_lo)/sqrt(12). From stops, the stiction
 spike is the peak force after restart (up to the first drop) minus the mean force
 over the second half of the steady segment before the stop.
 

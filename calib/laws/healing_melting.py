@@ -185,7 +185,7 @@ class FrictionParameters:
         return {s.name: float(getattr(self, s.name)) for s in PARAMETERS}
 
 
-#: The paper's parameter set (SPEC section 6): tau = 2 s, sigma = 100 mN,
+#: The paper's parameter set (Batista & Carlson 1998, Fig. 3 caption): tau = 2 s, sigma = 100 mN,
 #: theta_m = 0, theta_M = 1, beta = 6e4 N s/m, 1/alpha = 1 um.
 PAPER_PARAMETERS = FrictionParameters(tau=2.0, alpha=1.0e6)
 

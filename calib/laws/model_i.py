@@ -5,7 +5,8 @@
 The melting term does not depend on the state (p = 0). Closed forms: the steady
 state (eq. 10), the Hopf point (eq. 16; dimensional eq. 17 corrected for
 theta_M != 1), the period at the Hopf point and k_max. Above V = 1/(alpha tau) the
-film is melted for good: theta = theta_m is invariant (SPEC section 7).
+film is melted for good: theta_ss = theta_m (eq. 10), and theta = theta_m is invariant
+under eq. 3.
 """
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ class ModelI(HealingMeltingLaw):
     title = "model I (Carlson & Batista 1996)"
     exponent = 0.0
     equation = "theta' = (theta - theta_m)[(theta_M - theta)/tau - alpha U']"
-    #: no hysteresis: V_c(up) = V_c(down) = V_H (SPEC section 5; the paper's Fig. 5 ramps
-    #: converge to it as the dwell grows, and the fast return-map method gives
+    #: no hysteresis: V_c(up) = V_c(down) = V_H (Batista & Carlson 1998, Sec. IV; the
+    #: paper's Fig. 5 ramps converge to it as the dwell grows, and the fast return-map method gives
     #: |V_c(up)/V_H - 1| < 1e-5 over the whole emulator table, tests/unit/test_emulator.py)
     hysteretic = False
     reference = "Carlson & Batista, Phys. Rev. E 53, 4153 (1996)"
@@ -54,7 +55,7 @@ class ModelI(HealingMeltingLaw):
         return 2.0 * math.pi * math.sqrt(alpha * tau - 1.0)
 
     def trap_velocity(self, tau, alpha):
-        """1/(alpha tau): above it theta~_ss = 0 and theta = 0 is invariant (SPEC section 7)."""
+        """1/(alpha tau): above it theta~_ss = 0 and theta = 0 is invariant (eqs. 3, 10)."""
         return 1.0 / (alpha * tau)
 
     def lyapunov_coefficient(self, tau, alpha):

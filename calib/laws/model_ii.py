@@ -55,8 +55,9 @@ class ModelII(HealingMeltingLaw):
 
         With omega = -Omega the second term of (A9) changes sign, giving this value,
         positive for all parameters: model II's Hopf bifurcation is always
-        subcritical (SPEC section 4). The numerical evaluation of the general formula
-        is tested against it.
+        subcritical. (The linear part of (A8) is [[0, Omega], [-Omega, 0]]: the
+        standard formula's omega is -Omega, which the paper's (A11) misses.) The
+        numerical evaluation of the general formula is tested against it.
         """
         return 3.0 * alpha / 8.0 * (1.0 + 1.0 / tau)
 

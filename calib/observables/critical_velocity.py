@@ -1,4 +1,10 @@
-"""Critical velocities V_c(k): where steady sliding turns into stick slip (SPEC sections 5, 7).
+"""Critical velocities V_c(k): where steady sliding turns into stick slip.
+
+V_c(up), raising V, is the first velocity at which the block no longer resticks; V_c(down),
+lowering V, the first at which perturbations of steady sliding grow (Batista & Carlson,
+Phys. Rev. E 58, 4985 (1998), Fig. 3 caption and Sec. IV). In model II they differ:
+V_c(down) = V_H < V_c(up), and fitting eq. (25) to V_c(up) data biases the estimates
+(measured on a synthetic model II table: tau 36 % low).
 
 Predictions per sweep direction:
 

@@ -16,7 +16,8 @@ parameters and no fitting:
 * the hysteresis width of model II, V_c(up) - V_H, from ~10 N/m to k_max, and a
   verdict on the paper's expectation that the loop widens as k -> 0;
 * a table of every number the paper states beside calib's, with what the paper
-  prints and what follows from it (SPEC.md sections 4, 6, 7) in separate columns.
+  prints and what follows from it (its closed forms evaluated, or calib's
+  measurements) in separate columns.
 
 The modules, in the order of the data:
 

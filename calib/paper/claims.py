@@ -2,15 +2,15 @@
 
 Each row keeps two references apart:
 
-* ``paper`` -- only what Batista & Carlson (1998) print, with where they print it
-  (the text is in ``/work/shared/seed/``);
+* ``paper`` -- only what Batista & Carlson (Phys. Rev. E 58, 4985 (1998)) print, with
+  where they print it (figure caption, section, equation);
 * ``expected`` -- a value the paper does not print but that follows from it: a
-  closed form evaluated with the paper's parameters, or a measurement, as
-  SPEC.md states it, with the section that says so.
+  closed form of the paper (its equation number) evaluated with the paper's
+  parameters, or a measurement by calib, saying which.
 
 calib's value is compared with each reference it has, within that reference's
 relative tolerance (a printed value is good to its last digit; a derived one to
-the digits SPEC.md gives). A qualitative claim (yes/no) agrees when calib finds
+the digits it is stated with). A qualitative claim (yes/no) agrees when calib finds
 the same answer.
 """
 
@@ -99,7 +99,7 @@ class Claim:
         }
 
 
-# where the paper prints what (section of the text in /work/shared/seed/)
+# where the paper prints what (Batista & Carlson, Phys. Rev. E 58, 4985 (1998))
 FIG3 = "Fig. 3 caption: V_c at k = 3.5 kN/m, raising V in small steps"
 K_MAX = "Sec. III, after eq. (17): k_max = 7 x 10^4 N/m"
 K_MAX_II = "Sec. III, after eq. (25): the same k_max as model I"
@@ -107,6 +107,10 @@ PERIODS = "Sec. IV: period of small oscillations at the bifurcation point"
 ALPHA_POINT = "Sec. III: alpha set from V_H ~ 10 um/s at k = 440 N/m"
 FIG6 = "Fig. 6 caption: the loop width decreases with increasing k"
 AFTER_A14 = "Appendix, after eq. (A14): as k -> 0 the hysteresis gap is expected to widen"
+#: the paper's parameters (Fig. 3 caption), which its closed forms are evaluated with
+WITH_PARAMETERS = (
+    "with the paper's parameters (tau = 2 s, sigma = 100 mN, beta = 6e4 N s/m, 1/alpha = 1 um)"
+)
 
 
 def paper_claims(results: PaperResults) -> list[Claim]:
@@ -125,14 +129,16 @@ def _model_I_claims(results: PaperResults) -> list[Claim]:
     ref = results.reference
     fast, ramp = ref.fast[I], ref.ramp[I]
     no_hysteresis = Reference(
-        0.475, "SPEC.md §6: eq. (17) with the paper's parameters; no hysteresis in model I", 2e-3
+        0.475,
+        f"eq. (17) {WITH_PARAMETERS}; model I has no hysteresis, V_c(up) = V_H",
+        2e-3,
     )
     return [
         Claim(
             "V_H(I) at 3.5 kN/m (eq. 17)",
             "um/s",
             fast.V_H * UM,
-            expected=Reference(0.475, "SPEC.md §6: eq. (17) with the paper's parameters", 2e-3),
+            expected=Reference(0.475, f"eq. (17) {WITH_PARAMETERS}", 2e-3),
             note="the paper prints V_c(I) (Fig. 3), not V_H(I); in model I they coincide (Sec. IV)",
         ),
         Claim(
@@ -156,7 +162,7 @@ def _model_I_claims(results: PaperResults) -> list[Claim]:
             "V~_H(I) at 3.5 kN/m",
             "",
             fast.nd_V_H,
-            expected=Reference(0.285, "SPEC.md §6: eq. (16) with the paper's parameters", 2e-3),
+            expected=Reference(0.285, f"eq. (16) {WITH_PARAMETERS}", 2e-3),
         ),
     ]
 
@@ -169,7 +175,7 @@ def _model_II_claims(results: PaperResults) -> list[Claim]:
             "V_H(II) = V_c(II) down at 3.5 kN/m (eq. 25)",
             "um/s",
             fast.V_H * UM,
-            expected=Reference(0.3639, "SPEC.md §6: eq. (25) with the paper's parameters", 1e-3),
+            expected=Reference(0.3639, f"eq. (25) {WITH_PARAMETERS}", 1e-3),
         ),
         Claim(
             "V_c(II) up at 3.5 kN/m, paper's ramp",
@@ -183,7 +189,9 @@ def _model_II_claims(results: PaperResults) -> list[Claim]:
             "",
             ramp.nd_Vc_up,
             expected=Reference(
-                0.238, "SPEC.md §6: the paper's 0.397 um/s on the dV~ = 0.001 grid", 1e-6
+                0.238,
+                "the paper's 0.397 um/s (Fig. 3) on its ramp grid dV~ = 0.001 (Sec. IV)",
+                1e-6,
             ),
         ),
         Claim(
@@ -191,7 +199,10 @@ def _model_II_claims(results: PaperResults) -> list[Claim]:
             "um/s",
             fast.Vc_up * UM,
             expected=Reference(
-                0.3955, "SPEC.md §6: measured, dwell -> infinity (V~ ~ 0.2373)", 1e-3
+                0.3955,
+                "measured by calib: the ramp's V_c(up) as the dwell -> infinity "
+                "(fast return map, V~ ~ 0.2373)",
+                1e-3,
             ),
             note=f"V~ = {fast.nd_Vc_up:.5g}; tolerance {fast.tolerance * UM:.2g} um/s",
         ),
@@ -200,7 +211,10 @@ def _model_II_claims(results: PaperResults) -> list[Claim]:
 
 def _common_claims(results: PaperResults) -> list[Claim]:
     ref = results.reference
-    k_max_formula = "SPEC.md §4: k_max = theta_M (sigma theta_M^p alpha - beta/tau), p = {}"
+    k_max_formula = (
+        "eq. ({}) at V_H = 0, scalings of eqs. (6), (18) undone: "
+        "k_max = theta_M (sigma theta_M^p alpha - beta/tau), p = {}"
+    )
     p700 = ref.model_II_at_700
     return [
         Claim(
@@ -208,14 +222,14 @@ def _common_claims(results: PaperResults) -> list[Claim]:
             "N/m",
             results.k_max[I],
             paper=Reference(7.0e4, K_MAX, 1e-9),
-            expected=Reference(7.0e4, k_max_formula.format(0), 1e-9),
+            expected=Reference(7.0e4, k_max_formula.format(17, 0), 1e-9),
         ),
         Claim(
             "k_max, model II",
             "N/m",
             results.k_max[II],
             paper=Reference(7.0e4, K_MAX_II, 1e-9),
-            expected=Reference(7.0e4, k_max_formula.format(1), 1e-9),
+            expected=Reference(7.0e4, k_max_formula.format(25, 1), 1e-9),
         ),
         Claim(
             "period at Hopf, model I (any k)",
@@ -230,7 +244,7 @@ def _common_claims(results: PaperResults) -> list[Claim]:
             "t~",
             p700.nd_hopf_period,
             paper=Reference(0.96, PERIODS + ": model II's is 'at least 0.96' (no k given)", 5e-3),
-            expected=Reference(0.96, "SPEC.md §6: 2 pi sqrt(tau~) at k = 700 N/m", 5e-3),
+            expected=Reference(0.96, "2 pi sqrt(tau~) (eq. 23 at gamma = 0) at k = 700 N/m", 5e-3),
             note=f"2 pi sqrt(tau~) = {p700.nd_hopf_period:.5g}; {p700.hopf_period:.4g} s",
         ),
     ]
@@ -244,7 +258,10 @@ def _normal_form_claims(results: PaperResults) -> list[Claim]:
             "",
             ref.fast[II].a1,
             expected=Reference(
-                102.55, "SPEC.md §4: normal form (A9) with the rotation's sign corrected", 1e-4
+                102.55,
+                "normal-form formula (A9) with the rotation's sign corrected "
+                "(omega = -Omega for the linear part of (A8))",
+                1e-4,
             ),
             note=f"numerical normal form: {ref.a1_numeric:.5g}; > 0: subcritical at every k. "
             "The paper prints eq. (26) instead (next row)",
@@ -253,11 +270,9 @@ def _normal_form_claims(results: PaperResults) -> list[Claim]:
             "a1(II) at 3.5 kN/m, printed (alpha~/8)(3/tau~ - 1) (eq. 26)",
             "",
             ref.a1_printed,
-            expected=Reference(
-                88.27, "SPEC.md §6: the paper's eq. (26) evaluated at 3.5 kN/m", 1e-4
-            ),
+            expected=Reference(88.27, "the paper's eq. (26) evaluated at 3.5 kN/m", 1e-4),
             note="the paper prints the formula, not its value; wrong sign of the second "
-            "term of (A9) (SPEC.md §4)",
+            "term of (A9): the linear part of (A8) rotates the other way (omega = -Omega)",
         ),
         Claim(
             f"unstable-cycle radius in (w, z) at V~_H + {_sci(ref.normal_form_dv)}, 3.5 kN/m",
@@ -265,8 +280,8 @@ def _normal_form_claims(results: PaperResults) -> list[Claim]:
             ref.unstable_radius_wz,
             expected=Reference(
                 0.001898,
-                "SPEC.md §4: measured (backward integration); sqrt(-gamma/a1) with the "
-                "corrected a1 gives 0.0018977",
+                "measured by calib (integrating backward in time just above V_H); "
+                "sqrt(-gamma/a1) (eqs. A12-A14) with the corrected a1 gives 0.0018977",
                 0.01,
             ),
             note=f"sqrt(-gamma/a1): {ref.unstable_radius_normal_form_corrected:.5g} with the "
@@ -283,8 +298,9 @@ def _alpha_point_claims(results: PaperResults) -> list[Claim]:
             "um/s",
             ref.V_H_at_440[m] * UM,
             paper=Reference(10.0, ALPHA_POINT, 0.05),
-            expected=Reference(value, f"SPEC.md §7: eq. ({eq}) with 1/alpha = 1 um", 2e-3),
-            note=f"inconsistent: with 1/alpha = 1 um eq. ({eq}) gives this (SPEC.md §7)",
+            expected=Reference(value, f"eq. ({eq}) {WITH_PARAMETERS}, at k = 440 N/m", 2e-3),
+            note=f"inconsistent: with the 1/alpha = 1 um it derives from this point (Sec. "
+            f"III) the paper's eq. ({eq}) gives this, not 10 um/s",
         )
         for m, value, eq in ((I, 0.497, 17), (II, 0.406, 25))
     ]

@@ -40,9 +40,10 @@ __all__ = [
     "unstable_cycle",
 ]
 
-#: the paper's reference stiffness (Figs. 3 and 5, SPEC section 6), N/m
+#: the paper's reference stiffness (Figs. 3 and 5), N/m
 REFERENCE_STIFFNESS = 3.5e3
-#: the offset above V~_H at which the normal form is checked (SPEC section 4), V~
+#: the offset above V~_H at which the normal form is checked (just above V~_H, where
+#: the normal form's radius sqrt(-gamma/a1), eqs. A12-A14, holds), V~
 NORMAL_FORM_DV = 2e-5
 #: stiffness at which the paper's smallest Hopf period of model II, 0.96, is found, N/m
 PERIOD_STIFFNESS_II = 700.0
@@ -189,7 +190,7 @@ def compute(
 
 
 def _reference(P: FrictionParameters) -> ReferenceNumbers:
-    """The numbers the paper states at 3.5 kN/m, 700 N/m and 440 N/m (SPEC 4, 6, 7)."""
+    """The numbers the paper states at 3.5 kN/m, 700 N/m and 440 N/m (Figs. 3, 4; Sec. III, IV)."""
     from calib.analysis.phase import phase_point
     from calib.laws.healing_melting import lyapunov_coefficient_numeric
 

@@ -35,10 +35,10 @@ TABLE_COLUMNS = (
 COLUMNS_TEXT = (
     "'paper' holds only what Batista & Carlson print, and where they print it. "
     "'expected (derivation)' holds values the paper does not print but that follow from it "
-    "(a closed form evaluated with its parameters, or a measurement), as SPEC.md states "
-    "them, with the section that says so. calib's value is compared with each reference "
-    "it has, within the relative tolerance given in numbers.json; '-' means there is "
-    "nothing to compare."
+    "(a closed form of the paper evaluated with its parameters, or a measurement by "
+    "calib), with the equation it comes from or what was measured. calib's value is "
+    "compared with each reference it has, within the relative tolerance given in "
+    "numbers.json; '-' means there is nothing to compare."
 )
 
 

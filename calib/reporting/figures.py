@@ -66,7 +66,7 @@ VC_LABEL = f"critical velocity $V_c$ [{VELOCITY_UNIT}]"
 STOP_LABEL = "stop time $t_s$ [s]"
 SPIKE_LABEL = f"friction spike $\\Delta F$ [{FORCE_UNIT}]"
 
-#: what a sweep direction of a V_c table means (SPEC section 5)
+#: what a sweep direction of a V_c table means (Batista & Carlson 1998, Sec. IV and Fig. 6)
 DIRECTION_WORDS = {
     "up": "V_c(up), found raising the drive velocity",
     "down": "V_c(down), found lowering it",

@@ -1,4 +1,4 @@
-"""The compiled integrator of the slider block (the only hot loop in calib).
+"""The compiled integrator of the healing-melting slider block (boundary lubrication).
 
 Dimensionless equations (``calib.laws.healing_melting``), spring force f, state theta,
 block velocity u, drive V (constant within one call):
@@ -503,7 +503,7 @@ def _melted_for_good(th, y, lv, v, V, tau, alpha, p):
 
     theta = 0 exactly (y = ln theta = -inf; not a theta that merely underflows) is
     invariant for either law. For model I (p = 0) at V >= 1/(alpha tau) (theta_ss = 0,
-    SPEC section 7) sliding at v >= V: then d(v - V)/dt = -(v - V) - theta' and
+    eq. 10 of Batista & Carlson 1998) sliding at v >= V: then d(v - V)/dt = -(v - V) - theta' and
     (ln theta)' = (1 - theta)/tau - alpha v <= 0 keep v >= V and theta falling for ever.
     """
     if (y == -math.inf) if lv else (th == 0.0):

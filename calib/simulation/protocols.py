@@ -1,4 +1,4 @@
-"""Experimental protocols on the simulated slider block (SPEC section 5).
+"""Experimental protocols on the simulated slider block (Batista & Carlson 1998, Sec. IV).
 
 * :func:`simulate` -- a drive history (steps or a table) from a given start, as an
   SFA run: the SI trace (time, spring force, slip speed, state, displacement,

@@ -29,7 +29,7 @@ def problem(data, stage):
 
 
 def test_refined_fit_removes_the_closed_form_bias_of_model_II():
-    """SPEC section 7: eq. (25) fitted to V_c(up) data biases tau; the simulation does not."""
+    """Measured: eq. (25) fitted to V_c(up) data biases tau; the simulation does not."""
     tau, alpha = 2.0, 1e6
     # 0.5 % noise: the ~8 % bias of the closed form stands out of the statistical error
     data = synthetic_up_table("II", tau, alpha, noise=0.005, seed=11)

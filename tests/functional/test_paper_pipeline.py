@@ -1,4 +1,5 @@
-"""The paper reproduction on a reduced grid: SPEC section 6 numbers and the report."""
+"""The paper reproduction on a reduced grid: the paper's numbers (Batista & Carlson, Phys. Rev.
+E 58, 4985 (1998)), those that follow from its closed forms, and the report."""
 
 from __future__ import annotations
 
@@ -71,27 +72,28 @@ def test_paper_claims_flagged(reproduction):
     assert claim(numbers, "hysteresis loop widens")["agrees_with_paper"] is False
 
 
-# values that SPEC.md derives or measures and the paper does not print (SPEC 4, 6, 7)
+# values the paper does not print but that follow from it (its closed forms with its
+# parameters) or that calib measures, and how each row's source begins
 DERIVED = [
-    ("V_H(I) at 3.5 kN/m", 0.475, "§6"),
-    ("V~_H(I) at 3.5 kN/m", 0.285, "§6"),
-    ("V_H(II) = V_c(II) down", 0.3639, "§6"),
-    ("V~_c(II) up on the ramp grid", 0.238, "§6"),
-    ("V_c(II) up at 3.5 kN/m, converged", 0.3955, "§6"),
-    ("a1(II) at 3.5 kN/m, corrected", 102.55, "§4"),
-    ("a1(II) at 3.5 kN/m, printed", 88.27, "§6"),
-    ("unstable-cycle radius", 0.001898, "§4"),
+    ("V_H(I) at 3.5 kN/m", 0.475, "eq. (17) with the paper's parameters"),
+    ("V~_H(I) at 3.5 kN/m", 0.285, "eq. (16) with the paper's parameters"),
+    ("V_H(II) = V_c(II) down", 0.3639, "eq. (25) with the paper's parameters"),
+    ("V~_c(II) up on the ramp grid", 0.238, "the paper's 0.397 um/s (Fig. 3)"),
+    ("V_c(II) up at 3.5 kN/m, converged", 0.3955, "measured by calib"),
+    ("a1(II) at 3.5 kN/m, corrected", 102.55, "normal-form formula (A9)"),
+    ("a1(II) at 3.5 kN/m, printed", 88.27, "the paper's eq. (26)"),
+    ("unstable-cycle radius", 0.001898, "measured by calib"),
 ]
 
 
-@pytest.mark.parametrize(("start", "value", "section"), DERIVED)
-def test_derived_values_are_not_in_the_paper_column(reproduction, start, value, section):
+@pytest.mark.parametrize(("start", "value", "source"), DERIVED)
+def test_derived_values_are_not_in_the_paper_column(reproduction, start, value, source):
     _, numbers = reproduction
     row = claim(numbers, start)
     assert row["paper"] is None
     assert row["agrees_with_paper"] is None
     assert row["expected"] == value
-    assert row["expected_source"].startswith(f"SPEC.md {section}")
+    assert row["expected_source"].startswith(source)
     assert row["agrees_with_expected"] is True
 
 
@@ -103,21 +105,38 @@ def test_every_row_says_where_its_references_come_from(reproduction):
             assert (row[ref] is None) == (row[f"{ref}_source"] is None), row["quantity"]
 
 
-SEED = Path("/work/shared/seed/000_7dc1c0751a8da258.txt")
-# how the paper's text spells a number it prints
-SPELLED = {7.0e4: "7 \\times 10^4", 10.0: "10 \\ \\mu"}
+# Every number Batista & Carlson, "Bifurcations from steady sliding to stick slip in
+# boundary lubrication", Phys. Rev. E 58, 4985 (1998), print that the table compares
+# with, with where they print it (checked against the paper's text; the numbers are facts
+# about the paper, so they are stated here rather than read from a copy of it):
+PRINTED = {
+    # Fig. 3 caption, k = 3.5 kN/m, V raised in small steps: "for model I V_c = 0.475
+    # um/s, and for model II V_c = 0.397 um/s"
+    0.475: "Fig. 3 caption",
+    0.397: "Fig. 3 caption",
+    # Sec. III, after eq. (17): "its maximum k_max = 7 x 10^4 N/m"; after eq. (25):
+    # "From Eq. (25) we obtain the same value of k_max"
+    7.0e4: "Sec. III, after eq.",
+    # Sec. IV (the ramps' step size h = 5e-5): "for model I the period of small
+    # oscillations at the bifurcation point is approximately 9.6 in our dimensionless
+    # units, while for model II the period is at least 0.96"
+    9.6: "Sec. IV",
+    0.96: "Sec. IV",
+    # Sec. III: "alpha is set using the transition velocity V_H ~ 10 um/s for a specific
+    # value of k = 440 N/m" (models I and II)
+    10.0: "Sec. III",
+}
 
 
-@pytest.mark.skipif(not SEED.is_file(), reason="the paper's text is not on this machine")
 def test_paper_column_holds_only_printed_numbers(reproduction):
-    """Each number in the 'paper' column occurs in the paper's text (independent of SPEC)."""
+    """Each number in the 'paper' column is one the paper prints, cited where it prints it
+    (independent of the derivations in the 'expected' column)."""
     _, numbers = reproduction
-    text = SEED.read_text()
     printed = [r for r in numbers["claims"] if isinstance(r["paper"], float)]
     assert len(printed) >= 8
     for row in printed:
-        spelled = SPELLED.get(row["paper"], f"{row['paper']:g}")
-        assert spelled in text, (row["quantity"], spelled)
+        assert row["paper"] in PRINTED, row["quantity"]
+        assert row["paper_source"].startswith(PRINTED[row["paper"]]), row["quantity"]
 
 
 def test_hysteresis_width(reproduction):
@@ -163,7 +182,7 @@ def test_report_tables_have_the_derivation_column(reproduction):
     cells = [c.strip() for c in row.strip("|").split(" | ")]
     assert cells[1] == "-"
     assert cells[2] == "0.001898"
-    assert "SPEC.md §4" in cells[-1]
+    assert "measured by calib" in cells[-1]
 
 
 def test_progress_callback_hears_every_stage(reproduction):

@@ -1,4 +1,5 @@
-"""Transitions between stick slip and steady sliding: the paper's numbers (SPEC section 6)."""
+"""Transitions between stick slip and steady sliding: the paper's numbers (Batista &
+Carlson 1998, Figs. 3-5, Secs. III-IV)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Closed forms of the bifurcation analysis (SPEC sections 4 and 6)."""
+"""Closed forms of the bifurcation analysis (Batista & Carlson 1998, Sec. III and App.)."""
 
 from __future__ import annotations
 
@@ -85,7 +85,7 @@ def test_general_hopf_forms_match_dimensional_trace_zero(law, theta_m, theta_M):
     general = get_law(law).hopf_velocity_si(p, k)
     assert general == pytest.approx(numeric, rel=1e-6)
     if (theta_m, theta_M) == (0.0, 2.0):
-        # the printed (17)/(25) are off by about a factor 2 here (SPEC section 4)
+        # the printed (17)/(25) are off by about a factor 2 here (they hold only for theta_M = 1)
         printed = printed_hopf(law, p.tau, p.alpha, k, theta_M=theta_M)
         assert abs(printed / numeric - 1) > 0.5
 

@@ -44,7 +44,7 @@ def _bracketed(lo, hi, k=3500.0):
 def test_a_bracket_scores_the_probability_of_the_bracket():
     """With a tiny velocity error, ln L is ~0 anywhere the model's V_c(up) lies inside the
     bracket and falls steeply outside; the bracket's ends are not special."""
-    vc_up = 0.3956e-6  # model II's converged V_c(up) at 3.5 kN/m (SPEC section 6)
+    vc_up = 0.3956e-6  # model II's converged V_c(up) at 3.5 kN/m (measured, fast return map)
     obs = _bracketed(0.3395e-6, 0.4250e-6)
     problem = Problem(MODEL_II, (obs,))
     assert problem.names == ("log10_tau", "log10_alpha", "log10_noise")
