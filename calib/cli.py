@@ -87,9 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="calib",
         description=(
-            "Calibrate the rate-and-state friction models I and II of boundary lubrication "
-            "(Batista & Carlson, Phys. Rev. E 58, 4985 (1998)) against surface-force-apparatus "
-            "data: critical-velocity tables V_c(k), stop-start tables and force traces."
+            "Calibrate rate-and-state friction laws against laboratory friction data: the "
+            "boundary-lubrication models I and II (Batista & Carlson, Phys. Rev. E 58, 4985 "
+            "(1998)) on surface-force-apparatus data (critical-velocity tables V_c(k), "
+            "stop-start tables, force traces), and the dry laws (aging, slip, PRZ, Nagata) on "
+            "friction records (velocity steps, slide-hold-slide). 'calib laws' lists them."
         ),
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -1,6 +1,6 @@
 """xlook binary files (Penn State rock and sediment mechanics lab).
 
-Layout (all big-endian; ``/work/shared/formats/xlook.md`` in the project notes):
+Layout (all big-endian; as read from public xlook files):
 
 =========  ==============  ====================================================
 offset     size            what
