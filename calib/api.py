@@ -1,4 +1,8 @@
-"""The Python interface, for notebooks and scripts (the command line is a thin layer on it).
+"""The Python interface, for notebooks and scripts.
+
+The command line runs the same code (``calib fit`` goes through
+:func:`calib.jobs.fit_and_report`, which calls :func:`calib.fitting.fit` as :func:`fit`
+does, then writes the report as :func:`report` does).
 
 Example (the README tour runs the same)::
 
@@ -9,6 +13,9 @@ Example (the README tour runs the same)::
     law = result.preferred()                           # the law with the largest evidence
     result.models[law].parameters["tau"].median        # typed results, SI units
     calib.report(result, "out")                        # report.html, report.md, figures/
+    saved = calib.FitResult.read("out")                # samples and chains included
+    saved.get_chain(law, discard=100, flat=True)       # emcee-style
+    saved.to_arviz()                                   # ArviZ InferenceData
     trace = calib.simulate(law, {"tau": 2.0}, k=3500.0, drive=[(0.4e-6, 600.0)])
     record = calib.simulate("aging", {"a": 0.005, "b": 0.01, "Dc": 1e-5}, k=1e3,
                             drive=[(1e-6, 10.0), (1e-5, 30.0)], t=range(41))
@@ -16,18 +23,38 @@ Example (the README tour runs the same)::
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+import json
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from calib.fitting import FitSettings
+    from calib.io.datasets import DataSet
+    from calib.laws.base import FrictionLaw
+    from calib.reporting.build import ReportPaths
+    from calib.results import FitResult
+    from calib.simulation.protocols import DriveHistory, Trajectory
+    from calib.simulation.rate_state import RateStateTrajectory
+
+#: ``columns=`` of :func:`load` and :func:`fit`: a column map (calib name -> the file's
+#: column) or its text form ``"V_c=Vc_um,k=K"``
+Columns = str | Mapping[str, Any] | None
 
 
-def load(path: str | Path, **options):
+def load(path: str | Path, *, columns: Columns = None, format: str | None = None) -> DataSet:
     """Read one data file into a validated, read-only data set (SI units).
 
-    Raises :class:`calib.errors.DataError` listing every problem of the file.
+    ``columns`` and ``format`` say how to read a file whose columns or format calib does
+    not recognise (:func:`calib.io.load_file`). Raises :class:`calib.errors.DataError`
+    listing every problem of the file.
     """
     from calib.io import load_file
 
-    return load_file(path, **options)
+    return load_file(path, columns=columns, format=format)
 
 
 def fit(
@@ -35,10 +62,12 @@ def fit(
     models: Sequence[str] | None = None,
     *,
     out_dir: str | Path | None = None,
-    settings=None,
-    progress=None,
-    **settings_values,
-):
+    settings: FitSettings | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    columns: Columns = None,
+    format: str | None = None,
+    **settings_values: Any,
+) -> FitResult:
     """Calibrate friction laws on the data files of one experiment.
 
     Parameters
@@ -54,11 +83,16 @@ def fit(
         All settings at once; ``settings_values`` (e.g. ``walkers=16, seed=3``) override.
     progress : callable, optional
         ``progress(label, done, total)`` during long stages.
+    columns, format : optional
+        How to read files whose columns or format calib does not recognise (as
+        :func:`load`; ``calib fit --columns/--format``).
 
     Returns
     -------
     calib.results.FitResult
-        With ``summary()`` for text and ``_repr_html_`` for Jupyter. Warnings a user
+        With ``summary()`` for text and ``_repr_html_`` for Jupyter, the posterior samples
+        (``posterior_samples``, ``get_chain`` when ``out_dir`` is given), ``predict`` and
+        ``to_arviz``. Warnings a user
         should read are also issued as :class:`calib.errors.CalibWarning`.
     """
     from calib.fitting import FitSettings
@@ -69,19 +103,19 @@ def fit(
     if models is not None:
         base["models"] = tuple(models)
     chosen = FitSettings(**(base | settings_values))
-    return _fit(files, chosen, out_dir=out_dir, progress=progress)
+    return _fit(files, chosen, out_dir=out_dir, progress=progress, columns=columns, format=format)
 
 
 def simulate(
-    law,
+    law: str | FrictionLaw,
     params: Mapping[str, float] | None = None,
     *,
     k: float,
-    drive,
-    t=None,
+    drive: Sequence[tuple[float, float]] | DriveHistory,
+    t: Iterable[float] | None = None,
     start: str | None = None,
     v_init: float | None = None,
-):
+) -> Trajectory | RateStateTrajectory:
     """Simulate a law under a drive history (SI in, SI out).
 
     Parameters
@@ -126,7 +160,9 @@ def simulate(
     return simulator(law, params, k, history, t, start, v_init)
 
 
-def _simulate_healing_melting(law, params, k, history, t, start, v_init):
+def _simulate_healing_melting(
+    law: Any, params: Any, k: float, history: DriveHistory, t: Any, start: Any, v_init: Any
+) -> Trajectory:
     from calib.errors import InputError
     from calib.simulation.protocols import simulate as _simulate
 
@@ -136,7 +172,9 @@ def _simulate_healing_melting(law, params, k, history, t, start, v_init):
     return _simulate(law, values, k, history, start=start or "rest", sample_times=t)
 
 
-def _simulate_rate_state(law, params, k, history, t, start, v_init):
+def _simulate_rate_state(
+    law: FrictionLaw, params: Any, k: float, history: DriveHistory, t: Any, start: Any, v_init: Any
+) -> RateStateTrajectory:
     from calib.errors import InputError
     from calib.simulation.rate_state import simulate as _simulate
 
@@ -146,24 +184,178 @@ def _simulate_rate_state(law, params, k, history, t, start, v_init):
 
 
 #: how each law family is simulated (keyed by the family a law declares)
-_SIMULATORS = {
+_SIMULATORS: dict[str, Callable[..., Trajectory | RateStateTrajectory]] = {
     "healing-melting": _simulate_healing_melting,
     "rate-state": _simulate_rate_state,
 }
 
 
-def report(result, out_dir: str | Path):
+def report(result: FitResult | str | Path, out_dir: str | Path | None = None) -> ReportPaths:
     """Write report.html, report.md and figures/ for a fit into ``out_dir``.
 
-    ``result`` is a :class:`calib.results.FitResult` (its summary.json is written to
-    ``out_dir`` if it is not there yet) or a results directory.
+    ``result`` is a :class:`calib.results.FitResult` or a results directory. The report
+    is built from the saved results (samples, chains, curves): a results directory given
+    with another ``out_dir`` (or a result read from or fitted into a directory other than
+    ``out_dir``) has its saved results copied there first; a result that was never saved
+    has its summary.json written there (its report then has no posterior figures).
+    ``out_dir`` defaults to the result's own directory.
     """
     from calib.atomic import atomic_write_text
+    from calib.errors import InputError
     from calib.reporting import build_report
 
-    out = Path(out_dir)
-    if not isinstance(result, str | Path):
+    source = Path(result) if isinstance(result, str | Path) else result.directory
+    if out_dir is None and source is None:
+        raise InputError("calib.report: give out_dir (this result was never saved)")
+    out = Path(out_dir) if out_dir is not None else Path(source)  # type: ignore[arg-type]
+    if source is not None and Path(source).resolve() != out.resolve():
+        _copy_results(Path(source), out)
+    elif source is None and not isinstance(result, str | Path):
         out.mkdir(parents=True, exist_ok=True)
         if not (out / "summary.json").exists():
             atomic_write_text(out / "summary.json", result.to_json())
-    return build_report(out if not isinstance(result, str | Path) else Path(result))
+    return build_report(out)
+
+
+#: what a report is built from in a results directory (the report itself is rebuilt)
+_REPORT_OUTPUTS = ("report.html", "report.md", "figures")
+
+
+def _copy_results(source: Path, out: Path) -> None:
+    """Copy the saved results of ``source`` into ``out`` (not its report)."""
+    import shutil
+
+    from calib.errors import InputError
+
+    if not (source / "summary.json").is_file():
+        raise InputError(f"{str(source)!r} is not a results directory (no summary.json)")
+    out.mkdir(parents=True, exist_ok=True)
+    for path in source.iterdir():
+        if path.name in _REPORT_OUTPUTS or path.name.startswith("."):
+            continue
+        if path.is_dir():
+            shutil.copytree(path, out / path.name, dirs_exist_ok=True)
+        else:
+            shutil.copy2(path, out / path.name)
+
+
+# ----------------------------------------------------------------------------------------
+# FitResult.predict
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """A law's prediction at new points: the best fit and a posterior-predictive band.
+
+    ``x`` are the points (stiffness k, N/m, for V_c); ``best`` the prediction at the best
+    fit; ``median``, ``lower`` and ``upper`` the median and the central ``level`` band of
+    the predictions at posterior ``draws`` (shape (n_draws, n)), all SI.
+    """
+
+    law: str
+    quantity: str
+    x: np.ndarray
+    best: np.ndarray
+    median: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    level: float
+    draws: np.ndarray
+
+
+def _predict(
+    result: FitResult,
+    key: str,
+    *,
+    k: Any = None,
+    t: Any = None,
+    direction: str = "up",
+    draws: int = 200,
+    level: float = 0.95,
+    seed: int = 0,
+) -> Prediction:
+    """:meth:`calib.results.FitResult.predict` (V_c(k) only; see there)."""
+    import numpy as np
+
+    from calib.errors import InputError
+    from calib.laws import get_law
+    from calib.observables.critical_velocity import CriticalVelocities
+
+    if t is not None:
+        raise InputError(
+            "FitResult.predict(t=...): friction records and stop-start tables follow each "
+            "run's drive history and cannot be predicted at arbitrary t; their best fits "
+            "and bands on the data are in record_<i>.csv and stop_start_fit.csv. "
+            "Give k= (stiffnesses, N/m) to predict critical velocities"
+        )
+    if k is None:
+        raise InputError("FitResult.predict: give k= (stiffnesses, N/m)")
+    if direction not in ("up", "down"):
+        raise InputError(f"direction must be 'up' or 'down', not {direction!r}")
+    law = get_law(key)
+    if not law.supports("critical_velocity"):
+        raise InputError(f"law {key} does not predict critical velocities")
+    kk = np.atleast_1d(np.asarray(k, float))
+    grid = CriticalVelocities(kk, np.ones_like(kk), None, np.full(kk.shape, direction == "up"))
+    best_values, sampled = _prediction_values(result, key, law, draws, seed)
+    best = grid.predict(law, best_values, "simulation")[0]
+    curves = grid.predict(law, sampled, "simulation")
+    tail = (1.0 - level) / 2.0
+    lower, median, upper = np.quantile(curves, [tail, 0.5, 1.0 - tail], axis=0)
+    return Prediction(key, f"V_c({direction}) [m/s]", kk, best, median, lower, upper, level, curves)
+
+
+def _prediction_values(
+    result: FitResult, key: str, law: Any, draws: int, seed: int
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """(best fit, ``draws`` posterior draws) of every parameter of ``law`` (arrays, SI):
+    the sampled ones from the posterior, the others as the fit held them."""
+    import numpy as np
+
+    from calib.errors import InputError
+
+    model = result.models.get(key)
+    samples = result.posterior_samples.get(key)
+    if model is None or not samples:
+        raise InputError(
+            f"FitResult.predict: law {key} has no posterior samples (fit with the posterior "
+            "on; a saved run is read with FitResult.read(directory))"
+        )
+    fixed = _fixed_values(result, key, law)
+    n = len(next(iter(samples.values())))
+    rows = np.random.default_rng(seed).choice(n, size=min(draws, n), replace=False)
+    sampled = {name: np.asarray(v, float)[rows] for name, v in samples.items()}
+    best = {name: np.array([p.best_fit]) for name, p in model.parameters.items()}
+    for name, value in fixed.items():
+        sampled.setdefault(name, np.full(rows.size, value))
+        best.setdefault(name, np.array([value]))
+    return best, sampled
+
+
+def _fixed_values(result: FitResult, key: str, law: Any) -> dict[str, float]:
+    """The values the fit held fixed (not sampled), by name: from the posterior file's
+    record of them, else the data files' headers, else the law's defaults."""
+    draws = result.posterior_draws.get(key)
+    raw = draws.attrs.get("fixed", "{}") if draws is not None else "{}"
+    held = json.loads(raw) if isinstance(raw, str) else dict(raw)
+    headers = {
+        name: h.value
+        for f in result.files
+        for name, h in f.metadata.items()
+        if isinstance(h.value, int | float) and not isinstance(h.value, bool)
+    }
+    out = {}
+    for spec in law.specs:
+        value = held.get(spec.name, headers.get(spec.name, spec.default))
+        if value is not None:
+            out[spec.name] = float(value)
+    return out
+
+
+def _register_predictor() -> None:
+    from calib import results
+
+    results.PREDICTOR = _predict
+
+
+_register_predictor()

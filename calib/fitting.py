@@ -389,6 +389,8 @@ class _Run:
     created: str = field(default_factory=lambda: datetime.now(UTC).isoformat(timespec="seconds"))
     laws: tuple[str, ...] = ()
     samples: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: per law, its posterior as chains x draws (what posterior_<law>.nc holds)
+    draws: dict[str, Any] = field(default_factory=dict)
     predictive: dict[str, np.ndarray] = field(default_factory=dict)
     stop_start_curves: dict[str, np.ndarray] = field(default_factory=dict)
     steps: list[StepRecord] = field(default_factory=list)
@@ -423,6 +425,8 @@ class _Run:
             holds=list(self.holds),
             healing=list(self.healing),
             posterior_samples=dict(self.samples),
+            posterior_draws=dict(self.draws),
+            directory=self.out,
         )
 
     def save(self) -> None:
@@ -1441,6 +1445,8 @@ def _collect(run: _Run, key: str, outcome: _Outcome, quiet: bool = False) -> Non
     for outcomes warned about before)."""
     run.models[key] = outcome.model
     run.samples[key] = outcome.samples
+    if outcome.draws is not None:
+        run.draws[key] = outcome.draws
     run.predictive |= outcome.predictive
     for i, cols in outcome.records.items():
         shared = {k: v for k, v in cols.items() if k in RECORD_DATA_COLUMNS}
@@ -1462,6 +1468,7 @@ class _Collected:
     predictive: dict
     records: dict
     warnings: list
+    draws: dict = field(default_factory=dict)
 
     @classmethod
     def of(cls, run: _Run) -> _Collected:
@@ -1471,11 +1478,13 @@ class _Collected:
             dict(run.predictive),
             {i: dict(c) for i, c in run.records.items()},
             list(run.warnings),
+            dict(run.draws),
         )
 
     def restore(self, run: _Run) -> None:
         run.models = dict(self.models)
         run.samples = dict(self.samples)
+        run.draws = dict(self.draws)
         run.predictive = dict(self.predictive)
         run.records = {i: dict(c) for i, c in self.records.items()}
         run.warnings = list(self.warnings)
@@ -1490,6 +1499,8 @@ class _Outcome:
     warnings: list[str]
     predictive: dict[str, np.ndarray]
     records: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: the posterior as chains x draws (calib.io.posterior.PosteriorDraws), or None
+    draws: Any = None
 
 
 #: the columns of a record's curves that are data (shared by the laws)
@@ -1512,6 +1523,8 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
     evidence estimates against each other) decide "converged".
     """
     from calib.bayes import laplace_evidence
+    from calib.bayes.draws import posterior_draws
+    from calib.io.posterior import posterior_name, write_posterior
     from calib.optimize import PosteriorDensity, find_modes, overdispersed_starts
 
     x0 = _start_point(problem, fit)
@@ -1563,11 +1576,15 @@ def _posterior_and_evidence(key, problem, fit, settings, rng, out, progress, poo
         key, problem, pooled, runs, ev, lap, best_x, report, search, exact, nested
     )
     notes += extra_notes
+    draws = posterior_draws(key, problem, runs, seed=settings.seed)
     if out is not None:
         _write_samples(out / f"samples_{key}.csv", problem, pooled)
+        if draws is not None:
+            write_posterior(out / posterior_name(key), draws)
     phys = _physical_samples(problem, pooled.samples)
     records = _record_curves(problem, pooled, best_x, rng)
-    return _Outcome(model, phys, notes, _predictive(key, problem, pooled, fit, rng), records)
+    predictive = _predictive(key, problem, pooled, fit, rng)
+    return _Outcome(model, phys, notes, predictive, records, draws)
 
 
 def _record_curves(problem: Problem, post, best_x, rng, n_draws: int = 200) -> dict:

@@ -764,3 +764,95 @@ def _stop_start_lines(ss) -> list[str]:
 
 def join(items: Iterable[str]) -> str:
     return ", ".join(items)
+
+
+# ----------------------------------------------------------------------------------------
+# the notebook view (FitResult._repr_html_)
+
+
+def _table(head: Iterable[str], rows: Iterable[Iterable[Any]], caption: str = "") -> str:
+    from html import escape
+
+    cap = f"<caption style='text-align:left'><b>{escape(caption)}</b></caption>" if caption else ""
+    th = "".join(f"<th>{escape(str(h))}</th>" for h in head)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table>{cap}<thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _parameter_rows(law, key: str, result) -> list[list[str]]:
+    """One row per parameter: the posterior's median [95 %] and best fit, or (before the
+    posterior) the last least-squares stage's value +- error."""
+    model = result.models.get(key)
+    if model is not None:
+        units = {n: p.unit for n, p in model.parameters.items()}
+        views = law_views(law, model.parameters, units)
+        return [
+            [key, views[n].label, views[n].interval(p.median, p.q025, p.q975),
+             views[n].measurement(p.best_fit), "posterior"]
+            for n, p in model.parameters.items()
+        ]  # fmt: skip
+    est = result.estimates.get(key)
+    if est is None or not est.stages:
+        return []
+    stage, fit = list(est.stages.items())[-1]
+    views = law_views(law, fit.parameters)
+    return [
+        [key, views[n].label, views[n].measurement(e.value, e.stderr), "", stage]
+        for n, e in fit.parameters.items()
+    ]
+
+
+def _evidence_rows(result) -> list[list[str]]:
+    rows = []
+    for key, model in result.models.items():
+        problems = convergence_problems(model)
+        rows.append(
+            [key, format_measurement(model.log_evidence, model.log_evidence_err),
+             model.evidence.method, format_number(model.chi2), str(model.n_data),
+             "yes" if not problems else "NO: " + "; ".join(problems)]
+        )  # fmt: skip
+    return rows
+
+
+def _check_rows(result) -> list[list[str]]:
+    rows = []
+    for key, model in result.models.items():
+        for c in convergence_checks(model):
+            word = {True: "passed", False: "FAILED", None: "-"}[c.passed]
+            rows.append([key, c.name, word, c.message])
+    return rows
+
+
+def result_html(result) -> str:
+    """An HTML view of a fit: the parameters, the evidence and Bayes factors, the
+    convergence checks and the warnings, as tables (Jupyter's ``_repr_html_``)."""
+    from html import escape
+
+    parts = [
+        f"<div><p><b>calib {escape(result.calib_version)}</b>, seed {result.seed}: "
+        + escape(", ".join(f"{f.path} ({f.kind}, {f.n_rows} rows)" for f in result.files))
+        + "</p>"
+    ]
+    rows = [r for key in result.laws for r in _parameter_rows(_law(key), key, result)]
+    if rows:
+        head = ("law", "parameter", "median [95 %] / value", "best fit", "from")
+        parts.append(_table(head, rows, "Parameters"))
+    if result.models:
+        columns = ("law", "ln Z", "method", "chi2", "points", "converged")
+        parts.append(_table(columns, _evidence_rows(result), "Evidence"))
+    if result.bayes_factors:
+        bf_rows = [
+            [k.replace("_vs_", " vs "), format_measurement(b.log, b.err), b.wording,
+             "yes" if bayes_factor_is_decided(b) else "no (its error exceeds it)"]
+            for k, b in result.bayes_factors.items()
+        ]  # fmt: skip
+        parts.append(_table(("ln B", "value", "wording", "decided"), bf_rows, "Bayes factors"))
+    checks = _check_rows(result)
+    if checks:
+        parts.append(_table(("law", "check", "result", "message"), checks, "Checks"))
+    if result.warnings:
+        items = "".join(f"<li>{escape(w)}</li>" for w in result.warnings)
+        parts.append(f"<p><b>Warnings</b></p><ul>{items}</ul>")
+    return "".join(parts) + "</div>"

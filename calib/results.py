@@ -28,10 +28,13 @@ import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from calib.atomic import to_jsonable
 from calib.errors import CalibError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 SCHEMA_VERSION = 2
 
@@ -74,7 +77,7 @@ def from_jsonable(tp: Any, data: Any, where: str = "summary") -> Any:
                 kwargs[f.name] = from_jsonable(hints[f.name], data[f.name], f"{where}.{f.name}")
             elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise ResultsError(f"{where}: missing key {f.name!r}")
-        return tp(**kwargs)
+        return tp(**kwargs)  # type: ignore[operator]  # a dataclass type, not an instance
     if origin is dict:
         if not isinstance(data, dict):
             raise ResultsError(f"{where}: expected an object, got {type(data).__name__}")
@@ -388,7 +391,7 @@ class EvidenceEstimates:
 
     def estimates(self) -> list[tuple[str, float, float | None]]:
         """(method, ln Z, standard error or None) of every estimate recorded."""
-        out = []
+        out: list[tuple[str, float, float | None]] = []
         if self.thermodynamic is not None:
             out.append(
                 ("thermodynamic integration", self.thermodynamic.value, self.thermodynamic.err)
@@ -489,9 +492,19 @@ class FitResult:
     holds: list[HoldRecord] = field(default_factory=list)
     healing: list[HealingRecord] = field(default_factory=list)
     schema_version: int = SCHEMA_VERSION
-    #: posterior samples by law and parameter (SI); in memory only, not in summary.json
+    #: posterior samples by law and parameter (SI), pooled over the ensembles; not in
+    #: summary.json (:meth:`read` of a results directory reads them from samples_<law>.csv)
     posterior_samples: dict[str, dict[str, Any]] = field(
         default_factory=dict, repr=False, compare=False, metadata={"json": False}
+    )
+    #: per law, the posterior as chains x draws (:class:`calib.io.posterior.PosteriorDraws`,
+    #: what posterior_<law>.nc holds); not in summary.json
+    posterior_draws: dict[str, Any] = field(
+        default_factory=dict, repr=False, compare=False, metadata={"json": False}
+    )
+    #: the results directory this result was fitted into or read from (None: in memory)
+    directory: Path | None = field(
+        default=None, repr=False, compare=False, metadata={"json": False}
     )
 
     @property
@@ -516,9 +529,132 @@ class FitResult:
         return summary_text(self)
 
     def _repr_html_(self) -> str:
-        from html import escape
+        """Jupyter's view: tables of the parameters, the evidence and the checks."""
+        from calib.presentation import result_html
 
-        return f"<pre>{escape(self.summary())}</pre>"
+        return result_html(self)
+
+    # ----- posterior samples and chains -------------------------------------------------
+    def _law(self, law: str | None) -> str:
+        """The law key asked for (default: the preferred law, or the only one)."""
+        keys = list(self.models) or self.laws
+        if law is None:
+            chosen = self.preferred() or (keys[0] if len(keys) == 1 else None)
+            if chosen is None:
+                raise ResultsError(f"say which law: one of {', '.join(keys) or '(none)'}")
+            return chosen
+        if law not in keys:
+            raise ResultsError(f"no law {law!r} in this result (laws: {', '.join(keys)})")
+        return law
+
+    def get_chain(
+        self, law: str | None = None, *, discard: int = 0, thin: int = 1, flat: bool = False
+    ) -> np.ndarray:
+        """The first posterior ensemble of ``law`` as emcee's ``get_chain`` gives it.
+
+        Shape (n_steps, n_walkers, n_dim), or (n_steps * n_walkers, n_dim) with ``flat``
+        (steps first, as emcee flattens), after dropping the first ``discard`` steps and
+        keeping every ``thin``-th. The coordinates are the sampler's
+        (:meth:`chain_coordinates`: ``log10_<name>`` for a log-scale parameter), as they
+        are stored in ``chains_<law>.h5`` (emcee's HDF5 backend), which this reads; the
+        physical values with chains and draws are :attr:`posterior_draws` and
+        :meth:`to_arviz`. Needs the results directory (:meth:`read`, or ``out_dir``).
+        """
+        import h5py
+        import numpy as np
+
+        key = self._law(law)
+        path = self._file(f"chains_{key}.h5")
+        with h5py.File(path, "r") as hf:
+            group = hf[f"{key}/posterior"]
+            n_steps = int(group.attrs.get("iteration", group["chain"].shape[0]))
+            chain = np.asarray(group["chain"][:n_steps], dtype=float)
+        chain = chain[discard + thin - 1 :: thin]
+        return chain.reshape(-1, chain.shape[-1]) if flat else chain
+
+    def get_log_prob(
+        self, law: str | None = None, *, discard: int = 0, thin: int = 1, flat: bool = False
+    ) -> np.ndarray:
+        """ln posterior of :meth:`get_chain`'s positions, shape (n_steps, n_walkers) (or flat)."""
+        import h5py
+        import numpy as np
+
+        key = self._law(law)
+        with h5py.File(self._file(f"chains_{key}.h5"), "r") as hf:
+            group = hf[f"{key}/posterior"]
+            n_steps = int(group.attrs.get("iteration", group["log_prob"].shape[0]))
+            log_prob = np.asarray(group["log_prob"][:n_steps], dtype=float)
+        log_prob = log_prob[discard + thin - 1 :: thin]
+        return log_prob.reshape(-1) if flat else log_prob
+
+    def chain_coordinates(self, law: str | None = None) -> tuple[str, ...]:
+        """Names of :meth:`get_chain`'s last axis (the sampler's coordinates)."""
+        key = self._law(law)
+        draws = self.posterior_draws.get(key)
+        if draws is None:
+            raise ResultsError(f"no posterior draws of law {key} (was the posterior sampled?)")
+        return tuple(draws.sampler_coordinates)
+
+    def to_arviz(self, law: str | None = None) -> Any:
+        """ArviZ ``InferenceData`` of ``law``'s posterior (default: the preferred law).
+
+        Groups: ``posterior`` (every sampled parameter, SI, dims chain x draw: the emcee
+        walkers of each ensemble x the kept steps), ``sample_stats`` (lp, total_log_likelihood,
+        log_prior), and for the observables that give each point's ln L (V_c tables)
+        ``log_likelihood`` (pointwise, for ``az.loo``), ``observed_data`` and
+        ``posterior_predictive`` (replicated data). ``az.summary``, ``az.plot_trace``
+        and ``az.loo`` take it. The same is in ``posterior_<law>.nc``
+        (``az.from_netcdf``). Imports ArviZ.
+        """
+        key = self._law(law)
+        draws = self.posterior_draws.get(key)
+        if draws is None:
+            raise ResultsError(
+                f"no posterior draws of law {key}: fit with the posterior on (and, for a "
+                f"saved run, posterior_{key}.nc beside summary.json)"
+            )
+        return draws.to_arviz()
+
+    def predict(
+        self,
+        law: str | None = None,
+        *,
+        k: Any = None,
+        t: Any = None,
+        direction: str = "up",
+        draws: int = 200,
+        level: float = 0.95,
+        seed: int = 0,
+    ) -> Any:
+        """The best fit and a posterior-predictive band at new points, like lmfit's
+        ``eval`` and ``eval_uncertainty``.
+
+        Implemented for critical velocities: V_c(k) at stiffnesses ``k`` (N/m), raising V
+        (``direction='up'``, simulated: the emulator table) or lowering it (``'down'``,
+        the Hopf point), at the best fit and at ``draws`` posterior draws. Returns a
+        :class:`calib.api.Prediction` (``x``, ``best``, ``median``, ``lower``, ``upper``
+        at ``level``, and the ``draws``). Friction records and stop-start tables depend on
+        the drive history of each run, so they cannot be predicted at arbitrary ``t``:
+        their best fits and 95 % bands on the data are in ``record_<i>.csv`` and
+        ``stop_start_fit.csv``; ``t`` raises a clear error. Needs ``import calib``.
+        """
+        if PREDICTOR is None:
+            raise ResultsError("FitResult.predict needs the calib package: import calib")
+        return PREDICTOR(
+            self, self._law(law), k=k, t=t, direction=direction, draws=draws, level=level,
+            seed=seed,
+        )  # fmt: skip
+
+    def _file(self, name: str) -> Path:
+        if self.directory is None:
+            raise ResultsError(
+                f"{name} is in the results directory, and this result has none: fit with "
+                "out_dir, or read it with FitResult.read(directory)"
+            )
+        path = Path(self.directory) / name
+        if not path.is_file():
+            raise ResultsError(f"{str(path)!r} not found")
+        return path
 
     # ----- JSON -----------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -565,12 +701,66 @@ class FitResult:
 
     @classmethod
     def read(cls, path: str | Path) -> FitResult:
+        """Read ``summary.json``, or a results directory: its summary.json with the
+        posterior samples (``samples_<law>.csv``) and draws (``posterior_<law>.nc``)
+        beside it; :meth:`get_chain` then reads ``chains_<law>.h5``."""
         path = Path(path)
+        directory = path if path.is_dir() else None
+        if directory is not None:
+            path = directory / "summary.json"
+            if not path.is_file():
+                raise ResultsError(
+                    f"{str(path)!r} not found: a results directory holds the summary.json "
+                    "that 'calib fit' writes"
+                )
         try:
             text = path.read_text(encoding="utf-8")
         except UnicodeDecodeError as exc:
             raise ResultsError(f"{str(path)!r} is not UTF-8 text: {exc}") from None
-        return cls.from_json(text, str(path))
+        result = cls.from_json(text, str(path))
+        if directory is None:
+            return result
+        return result.replace(
+            directory=directory,
+            posterior_samples=_read_samples(directory, list(result.models)),
+            posterior_draws=_read_draws(directory, list(result.models)),
+        )
+
+
+#: the function behind :meth:`FitResult.predict`, set by :mod:`calib.api` when the package
+#: is imported (the forward models it needs are layers above the results)
+PREDICTOR: Any = None
+
+
+def _read_samples(directory: Path, laws: list[str]) -> dict[str, dict[str, np.ndarray]]:
+    """Each law's ``samples_<law>.csv`` by parameter name (SI; the unit dropped)."""
+    import numpy as np
+
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for key in laws:
+        path = directory / f"samples_{key}.csv"
+        if not path.is_file():
+            continue
+        with path.open(encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+        try:
+            table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        except ValueError as exc:
+            raise ResultsError(f"{str(path)!r} could not be read: {exc}") from None
+        names = [h.split(" [", 1)[0] for h in header]
+        out[key] = {n: table[:, i] for i, n in enumerate(names) if n != "log_likelihood"}
+    return out
+
+
+def _read_draws(directory: Path, laws: list[str]) -> dict[str, Any]:
+    """Each law's ``posterior_<law>.nc`` (chains x draws), where the fit wrote one."""
+    from calib.io.posterior import posterior_name, read_posterior
+
+    return {
+        key: read_posterior(directory / posterior_name(key))
+        for key in laws
+        if (directory / posterior_name(key)).is_file()
+    }
 
 
 def bayes_factor_key(a: str, b: str) -> str:

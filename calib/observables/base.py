@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Mapping
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -24,6 +24,20 @@ from calib.laws.base import FrictionLaw, ParameterSpec
 
 #: stages of prediction: closed forms where the observable has them, or the simulation
 STAGES = ("analytic", "simulation")
+
+
+class Pointwise(NamedTuple):
+    """Per-point terms of an observable's ln L at n_sets parameter sets.
+
+    ``log_likelihood``, ``predicted`` and ``sigma`` have shape (n_sets, n): each point's
+    ln L, the predicted value and the Gaussian noise of a replicated measurement;
+    ``observed`` (n,) is the data (SI).
+    """
+
+    log_likelihood: np.ndarray
+    predicted: np.ndarray
+    sigma: np.ndarray
+    observed: np.ndarray
 
 
 class Observable(abc.ABC):
@@ -109,6 +123,13 @@ class Observable(abc.ABC):
     def noise_scale(self) -> tuple[np.ndarray, bool]:
         """(scale, stated): the stated errors (stated True), or the base that an estimated
         noise scale multiplies (the data for a relative error, ones for an absolute one)."""
+
+    def pointwise(self, law, values, stage: str) -> Pointwise | None:
+        """Each data point's ln L at parameter sets ``values`` (the terms whose sum is
+        :meth:`log_likelihood`), with what replicated data need, or None when this
+        observable does not give them (the default): the posterior's ``log_likelihood``
+        and ``posterior_predictive`` groups (``az.loo``) then leave it out."""
+        return None
 
     def predictive(self, law, best: Mapping[str, float], draws: Mapping[str, np.ndarray]):
         """Columns the report draws for this observable at the best fit and over

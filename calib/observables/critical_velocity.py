@@ -38,8 +38,13 @@ from typing import ClassVar
 import numpy as np
 
 from calib.laws.base import ParameterSpec, PriorSpec
-from calib.likelihood import gaussian_log_likelihood, interval_log_likelihood
-from calib.observables.base import Observable
+from calib.likelihood import (
+    LOG_2PI,
+    gaussian_log_likelihood,
+    interval_log_likelihood,
+    log_interval_probability,
+)
+from calib.observables.base import Observable, Pointwise
 
 #: relative error of V_c when the files state none (a nuisance parameter)
 NOISE = ParameterSpec(
@@ -231,6 +236,22 @@ class CriticalVelocities(Observable):
         return total + interval_log_likelihood(
             self.Vc_lo[None, censored], self.Vc_hi[None, censored], p, sigma
         )
+
+    def pointwise(self, law, values, stage: str) -> Pointwise:
+        """Each point's ln L (Gaussian, or the interval probability of a censored point)."""
+        pred = self.predict(law, values, stage)
+        sigma = np.array(self._sigma(values, pred.shape), dtype=float)
+        terms = np.empty(pred.shape)
+        point, censored = ~self.censored, self.censored
+        r = (self.Vc[None, point] - pred[:, point]) / sigma[:, point]
+        terms[:, point] = -0.5 * r * r - np.log(sigma[:, point]) - 0.5 * LOG_2PI
+        if censored.any():
+            p = pred[:, censored]
+            sigma[:, censored] = np.asarray(values["noise"])[:, None] * np.maximum(p, 1e-300)
+            terms[:, censored] = log_interval_probability(
+                self.Vc_lo[None, censored], self.Vc_hi[None, censored], p, sigma[:, censored]
+            )
+        return Pointwise(terms, pred, sigma, np.asarray(self.Vc, float))
 
     has_closed_form: ClassVar[bool] = True
 
