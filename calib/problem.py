@@ -13,12 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from calib.errors import InputError
 from calib.laws.base import FrictionLaw, ParameterSpec, PriorSpec
 from calib.observables.base import Observable
+
+if TYPE_CHECKING:
+    from calib.priors import JointPrior
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,9 @@ class Problem:
     #: names in ``fixed`` that the observables implied (not given): another set of
     #: observables (:meth:`with_observables`) implies its own
     implied: frozenset = frozenset()
+    if TYPE_CHECKING:  # set by __post_init__ (derived, never given; no fields at run time)
+        coordinates: tuple[Coordinate, ...] = field(init=False)
+        prior: JointPrior = field(init=False)
 
     def __post_init__(self):
         object.__setattr__(self, "observables", tuple(self.observables))

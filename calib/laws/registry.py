@@ -9,14 +9,18 @@ with each law's ``aliases`` ("2" and "model II" for model II).
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING, Any
 
 from calib.errors import InputError, LawDefinitionError
 
+if TYPE_CHECKING:
+    from calib.laws.base import FrictionLaw
+
 log = logging.getLogger(__name__)
 
-_CLASSES: dict[str, type] = {}
+_CLASSES: dict[str, type[FrictionLaw]] = {}
 _ALIASES: dict[str, str] = {}
-_INSTANCES: dict[tuple, object] = {}
+_INSTANCES: dict[tuple, FrictionLaw] = {}
 _ENTRY_POINTS_LOADED = False
 
 
@@ -24,7 +28,7 @@ def _normal(text: str) -> str:
     return " ".join(str(text).strip().lower().split())
 
 
-def register(cls: type) -> None:
+def register(cls: type[FrictionLaw]) -> None:
     """Register a concrete law class under its name and aliases.
 
     A second class with a name already taken is refused, unless it is the same
@@ -79,7 +83,7 @@ def _load_entry_points() -> None:
             log.warning("friction-law plugin %s could not be loaded: %s", ep.value, exc)
 
 
-def law_classes() -> dict[str, type]:
+def law_classes() -> dict[str, type[FrictionLaw]]:
     """Registered law classes by name, in registration order."""
     _load_entry_points()
     return {cls.name: cls for cls in _CLASSES.values()}
@@ -90,7 +94,7 @@ def available_laws() -> tuple[str, ...]:
     return tuple(law_classes())
 
 
-def _instance(key: str, options: tuple) -> object:
+def _instance(key: str, options: tuple) -> FrictionLaw:
     """One instance per law and options: ``get_law("II") is get_law("model 2")``."""
     cached = _INSTANCES.get((key, options))
     if cached is None:
@@ -98,7 +102,7 @@ def _instance(key: str, options: tuple) -> object:
     return cached
 
 
-def get_law(name, **options) -> object:
+def get_law(name: str | FrictionLaw, **options: Any) -> FrictionLaw:
     """The friction law called ``name`` (an instance; a law instance is returned as is).
 
     ``options`` are passed to the law's constructor (e.g. ``states=2`` for the
@@ -108,7 +112,7 @@ def get_law(name, **options) -> object:
     if not isinstance(name, str) and hasattr(name, "specs"):
         return name  # already a law
     _load_entry_points()
-    text = _normal(name)
+    text = _normal(name)  # type: ignore[arg-type]  # (a law was returned above)
     key = _ALIASES.get(text)
     if key is None:
         for cls_key, cls in _CLASSES.items():
