@@ -270,39 +270,74 @@ def _predict(
     k: Any = None,
     t: Any = None,
     direction: str = "up",
+    window: int = 0,
     draws: int = 200,
     level: float = 0.95,
     seed: int = 0,
 ) -> Prediction:
-    """:meth:`calib.results.FitResult.predict` (V_c(k) only; see there)."""
+    """:meth:`calib.results.FitResult.predict`: V_c(k), or a friction record's mu(t)."""
     import numpy as np
 
     from calib.errors import InputError
     from calib.laws import get_law
-    from calib.observables.critical_velocity import CriticalVelocities
 
-    if t is not None:
+    if (k is None) == (t is None):
         raise InputError(
-            "FitResult.predict(t=...): friction records and stop-start tables follow each "
-            "run's drive history and cannot be predicted at arbitrary t; their best fits "
-            "and bands on the data are in record_<i>.csv and stop_start_fit.csv. "
-            "Give k= (stiffnesses, N/m) to predict critical velocities"
+            "FitResult.predict: give k= (stiffnesses, N/m: critical velocities) or t= "
+            "(times, s: a friction record's window)"
         )
-    if k is None:
-        raise InputError("FitResult.predict: give k= (stiffnesses, N/m)")
-    if direction not in ("up", "down"):
-        raise InputError(f"direction must be 'up' or 'down', not {direction!r}")
     law = get_law(key)
-    if not law.supports("critical_velocity"):
-        raise InputError(f"law {key} does not predict critical velocities")
-    kk = np.atleast_1d(np.asarray(k, float))
-    grid = CriticalVelocities(kk, np.ones_like(kk), None, np.full(kk.shape, direction == "up"))
+    if k is not None:
+        observable, x, quantity = _vc_at(law, k, direction)
+    else:
+        observable, x, quantity = _window_at(result, key, t, window)
     best_values, sampled = _prediction_values(result, key, law, draws, seed)
-    best = grid.predict(law, best_values, "simulation")[0]
-    curves = grid.predict(law, sampled, "simulation")
+    best = observable.predict(law, best_values, "simulation")[0]
+    curves = observable.predict(law, sampled, "simulation")
+    curves = curves[np.all(np.isfinite(curves), axis=1)]
+    if curves.shape[0] == 0:
+        raise InputError(f"law {key}: no posterior draw gives a finite prediction there")
     tail = (1.0 - level) / 2.0
     lower, median, upper = np.quantile(curves, [tail, 0.5, 1.0 - tail], axis=0)
-    return Prediction(key, f"V_c({direction}) [m/s]", kk, best, median, lower, upper, level, curves)
+    return Prediction(key, quantity, x, best, median, lower, upper, level, curves)
+
+
+def _vc_at(law: Any, k: Any, direction: str) -> tuple[Any, np.ndarray, str]:
+    """The V_c observable at stiffnesses ``k`` (no data)."""
+    import numpy as np
+
+    from calib.errors import InputError
+    from calib.observables.critical_velocity import CriticalVelocities
+
+    if direction not in ("up", "down"):
+        raise InputError(f"direction must be 'up' or 'down', not {direction!r}")
+    if not law.supports("critical_velocity"):
+        raise InputError(f"law {law.key} does not predict critical velocities")
+    kk = np.atleast_1d(np.asarray(k, float))
+    grid = CriticalVelocities(kk, np.ones_like(kk), None, np.full(kk.shape, direction == "up"))
+    return grid, kk, f"V_c({direction}) [m/s]"
+
+
+def _window_at(result: FitResult, key: str, t: Any, window: int) -> tuple[Any, np.ndarray, str]:
+    """Friction-record window ``window`` of the fit (its drive, as saved with the posterior
+    draws) sampled at times ``t``."""
+    from calib.errors import InputError
+    from calib.observables.friction_record import FrictionRecordWindow
+
+    draws = result.posterior_draws.get(key)
+    raw = draws.attrs.get("prediction_setups", "[]") if draws is not None else "[]"
+    setups = [s for s in json.loads(raw) if s.get("observable") == FrictionRecordWindow.name]
+    if not setups:
+        raise InputError(
+            f"FitResult.predict(t=...): law {key} was not fitted to a friction record (with "
+            "the posterior): only friction records are predicted at times t; V_c tables take "
+            "k=, and stop-start tables are not predicted at new points (their curves are in "
+            "stop_start_fit.csv)"
+        )
+    if not 0 <= window < len(setups):
+        raise InputError(f"window must be 0 to {len(setups) - 1} (this fit has {len(setups)})")
+    observable = FrictionRecordWindow.at_times(setups[window], t)
+    return observable, observable.t, f"mu ({setups[window]['window']})"
 
 
 def _prediction_values(

@@ -622,6 +622,7 @@ class FitResult:
         k: Any = None,
         t: Any = None,
         direction: str = "up",
+        window: int = 0,
         draws: int = 200,
         level: float = 0.95,
         seed: int = 0,
@@ -629,20 +630,26 @@ class FitResult:
         """The best fit and a posterior-predictive band at new points, like lmfit's
         ``eval`` and ``eval_uncertainty``.
 
-        Implemented for critical velocities: V_c(k) at stiffnesses ``k`` (N/m), raising V
-        (``direction='up'``, simulated: the emulator table) or lowering it (``'down'``,
-        the Hopf point), at the best fit and at ``draws`` posterior draws. Returns a
-        :class:`calib.api.Prediction` (``x``, ``best``, ``median``, ``lower``, ``upper``
-        at ``level``, and the ``draws``). Friction records and stop-start tables depend on
-        the drive history of each run, so they cannot be predicted at arbitrary ``t``:
-        their best fits and 95 % bands on the data are in ``record_<i>.csv`` and
-        ``stop_start_fit.csv``; ``t`` raises a clear error. Needs ``import calib``.
+        * ``k=`` (stiffnesses, N/m): critical velocities V_c(k), raising V
+          (``direction='up'``, simulated: the emulator table) or lowering it (``'down'``,
+          the Hopf point);
+        * ``t=`` (times, s from the window's first sample, as ``record_<i>.csv``'s
+          ``t [s]``): the friction coefficient of friction-record window ``window``
+          (from 0), simulated under that window's drive; times outside the window raise
+          an error.
+
+        Stop-start tables are not predicted at new points (their curves are in
+        ``stop_start_fit.csv``); asking for a kind of data the fit did not have raises a
+        clear error. The prediction is made at the best fit and at ``draws`` posterior
+        draws (``seed`` picks them); the band is the model's uncertainty, without the
+        noise. Returns a :class:`calib.api.Prediction` (``x``, ``best``, ``median``,
+        ``lower``, ``upper`` at ``level``, and the ``draws``, all SI).
         """
         if PREDICTOR is None:
             raise ResultsError("FitResult.predict needs the calib package: import calib")
         return PREDICTOR(
-            self, self._law(law), k=k, t=t, direction=direction, draws=draws, level=level,
-            seed=seed,
+            self, self._law(law), k=k, t=t, direction=direction, window=window, draws=draws,
+            level=level, seed=seed,
         )  # fmt: skip
 
     def _file(self, name: str) -> Path:

@@ -67,6 +67,9 @@ def posterior_draws(
     # the values the fit held (fixed, header or default), for predictions from the file
     held = problem.physical(flat[:1])
     attrs["fixed"] = json.dumps({n: float(v[0]) for n, v in held.items() if n not in posterior})
+    # what predicting the observables at other points needs (friction records: the drive)
+    setups = [s for o in problem.observables if (s := o.prediction_setup()) is not None]
+    attrs["prediction_setups"] = json.dumps(setups)
     coordinates = tuple(c.name for c in problem.coordinates)
     return PosteriorDraws(groups=groups, sampler_coordinates=coordinates, attrs=attrs)
 

@@ -131,6 +131,12 @@ class Observable(abc.ABC):
         and ``posterior_predictive`` groups (``az.loo``) then leave it out."""
         return None
 
+    def prediction_setup(self) -> dict | None:
+        """What predicting this observable at other points (e.g. other times) needs,
+        JSON-compatible (it is saved with the posterior draws), or None (the default)
+        when this observable is not predicted elsewhere than at its data."""
+        return None
+
     def predictive(self, law, best: Mapping[str, float], draws: Mapping[str, np.ndarray]):
         """Columns the report draws for this observable at the best fit and over
         posterior draws (by column name), or None when it draws nothing of its own."""

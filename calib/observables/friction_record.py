@@ -254,6 +254,53 @@ class FrictionRecordWindow(Observable):
     def with_trend(self, trend: bool) -> FrictionRecordWindow:
         return replace(self, trend=bool(trend))
 
+    # ----- predictions at other times ---------------------------------------------------
+    def prediction_setup(self) -> dict:
+        """The window's drive, start and options (JSON), for :meth:`at_times`."""
+        return {
+            "observable": self.name,
+            "path": self.path,
+            "window": self.window,
+            "durations": list(self.drive.durations),
+            "velocities": list(self.drive.velocities),
+            "v_init": float(self.v_init),
+            "t_offset": float(self.t_offset),
+            "t_end": float(self.t[-1]) if self.n else 0.0,
+            "trend": bool(self.trend),
+        }
+
+    @classmethod
+    def at_times(cls, setup: Mapping, t) -> FrictionRecordWindow:
+        """The window of ``setup`` (:meth:`prediction_setup`) sampled at times ``t`` (s from
+        the window's first sample, within the window), with no data; the load point (for
+        a trend) follows the drive."""
+        from calib.simulation.protocols import DriveHistory
+
+        t = np.asarray(t, float).ravel()
+        t_end = float(setup["t_end"])
+        if t.size == 0 or not np.all(np.isfinite(t)) or t.min() < 0 or t.max() > t_end:
+            raise InputError(
+                f"times must lie in the window {setup['window']!r}: 0 to {t_end:.6g} s from its "
+                "first sample"
+            )
+        if np.any(np.diff(t) <= 0):
+            raise InputError("times must increase")
+        durations = np.asarray(setup["durations"], float)
+        velocities = np.asarray(setup["velocities"], float)
+        edges = np.concatenate([[0.0], np.cumsum(durations)])
+        displacement = np.concatenate([[0.0], np.cumsum(durations * velocities)])
+        return cls(
+            t=t,
+            mu=np.zeros(t.size),
+            load_point=np.interp(t, edges, displacement),
+            drive=DriveHistory(tuple(durations), tuple(velocities)),
+            v_init=float(setup["v_init"]),
+            path=str(setup.get("path", "")),
+            window=str(setup.get("window", "")),
+            trend=bool(setup.get("trend", False)),
+            t_offset=float(setup.get("t_offset", 0.0)),
+        )
+
 
 def ar1_log_likelihood(residuals: np.ndarray, sigma: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Exact ln L of stationary Gaussian AR(1) residuals, per row.

@@ -107,8 +107,34 @@ def test_predict_band_holds_the_best_fit(saved):
     # V_c(up) >= V_c(down) = V_H at the best fit, as each law says
     up, down = (saved.predict(key, k=k, direction=d, draws=10).best for d in ("up", "down"))
     assert np.all(up >= down * (1 - 1e-6))
-    with pytest.raises(InputError, match="arbitrary t"):
+    with pytest.raises(InputError, match="not fitted to a friction record"):
         saved.predict(key, t=[0.0, 1.0])
+    with pytest.raises(InputError, match="give k="):
+        saved.predict(key)
+
+
+def test_predict_a_friction_record_at_other_times(fitted_record):
+    import pandas as pd
+
+    saved = FitResult.read(fitted_record)
+    curves = pd.read_csv(fitted_record / "record_1.csv")
+    t = curves["t [s]"].to_numpy()
+    for key in saved.models:
+        # at the data's own times: the best-fit curve the fit saved, and a band around it
+        p = saved.predict(key, t=t, draws=40)
+        np.testing.assert_allclose(p.best, curves[f"{key} best"], rtol=0, atol=1e-9)
+        assert np.all(p.lower <= p.upper) and p.draws.shape[1] == t.size
+        inside = (p.lower - 1e-9 <= p.best) & (p.best <= p.upper + 1e-9)
+        assert inside.mean() > 0.9
+        # at other times in the window: finer sampling, the same curve where they meet
+        fine = np.linspace(0.0, t[-1], 2 * t.size)
+        q = saved.predict(key, t=fine, draws=10)
+        assert q.best.shape == fine.shape and np.all(np.isfinite(q.best))
+        assert q.best[0] == pytest.approx(p.best[0], abs=1e-9)
+    with pytest.raises(InputError, match="must lie in the window"):
+        saved.predict(next(iter(saved.models)), t=[0.0, t[-1] + 10.0])
+    with pytest.raises(InputError, match=r"give k= .* or t="):
+        saved.predict(next(iter(saved.models)), k=[1e3], t=[0.0])
 
 
 def test_to_arviz_and_the_netcdf_file(fitted_vc, saved):
