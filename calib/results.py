@@ -600,7 +600,9 @@ class FitResult:
 
         Groups: ``posterior`` (every sampled parameter, SI, dims chain x draw: the emcee
         walkers of each ensemble x the kept steps), ``sample_stats`` (lp, total_log_likelihood,
-        log_prior), and for the observables that give each point's ln L (V_c tables)
+        log_prior), and for the observables that give each point's ln L (V_c and
+        stop-start tables; not friction records, whose pointwise terms would be draws x
+        samples simulated values in every save)
         ``log_likelihood`` (pointwise, for ``az.loo``), ``observed_data`` and
         ``posterior_predictive`` (replicated data). ``az.summary``, ``az.plot_trace``
         and ``az.loo`` take it. The same is in ``posterior_<law>.nc``

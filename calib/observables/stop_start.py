@@ -32,8 +32,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from calib.likelihood import gaussian_log_likelihood
-from calib.observables.base import Observable
+from calib.likelihood import LOG_2PI, gaussian_log_likelihood
+from calib.observables.base import Observable, Pointwise
 
 #: the onset coordinate: sigma(|w|) = A ln(1 + |w|/EPS) + B |w|, w = ln(t_s/t_c), with
 #: nodes at sigma = 0, 1, 2, ... (A nodes per e-fold close to the onset, B per unit of
@@ -612,6 +612,16 @@ class StopStartSpikes(Observable):
             raise ValueError("stop-start data need spike_err to enter the posterior")
         pred = self.predict(law, values, stage)
         return gaussian_log_likelihood(self.spike[None, :], pred, self.spike_err[None, :])
+
+    def pointwise(self, law, values, stage: str) -> Pointwise | None:
+        """Each spike's Gaussian ln L (None without stated errors: not in the posterior)."""
+        if self.spike_err is None:
+            return None
+        pred = self.predict(law, values, stage)
+        sigma = np.broadcast_to(np.asarray(self.spike_err, float)[None, :], pred.shape)
+        r = (self.spike[None, :] - pred) / sigma
+        terms = -0.5 * r * r - np.log(sigma) - 0.5 * LOG_2PI
+        return Pointwise(terms, pred, np.array(sigma), np.asarray(self.spike, float))
 
     noise_label = "noise of the spikes fitted from the residuals [N]"
 

@@ -196,3 +196,22 @@ def test_report_of_a_directory_into_another(fitted_vc, saved, tmp_path):
     second = tmp_path / "second"
     calib.report(saved, second)
     assert (second / f"samples_{saved.preferred()}.csv").is_file()
+
+
+def test_joint_fit_has_each_kind_pointwise(fitted_stop_start):
+    """V_c and stop-start data together: one pointwise variable each, adding up to ln L."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        import arviz as az
+
+    saved = FitResult.read(fitted_stop_start)
+    data = saved.to_arviz(saved.preferred())
+    names = set(data.log_likelihood.data_vars)
+    assert names == {"critical_velocity", "stop_start"}
+    total = sum(data.log_likelihood[n].sum(f"{n}_dim_0") for n in names)
+    stats = data.sample_stats["total_log_likelihood"]
+    np.testing.assert_allclose(total, stats, rtol=1e-9, atol=1e-9)
+    assert data.observed_data["stop_start"].shape == (saved.files[1].n_rows,)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert np.isfinite(az.loo(data, var_name="stop_start").elpd_loo)

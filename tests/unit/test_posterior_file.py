@@ -84,3 +84,22 @@ def test_pointwise_terms_add_up_to_the_log_likelihood(censored):
     np.testing.assert_allclose(
         terms.log_likelihood.sum(axis=1), obs.log_likelihood(law, values, "analytic"), rtol=1e-12
     )
+
+
+def test_stop_start_pointwise_terms_add_up(monkeypatch):
+    from calib.laws import get_law
+    from calib.observables.stop_start import StopStartSpikes
+
+    rng = np.random.default_rng(3)
+    stops = np.geomspace(1.0, 100.0, 6)
+    obs = StopStartSpikes(stops, rng.normal(1e-3, 1e-4, 6), np.full(6, 5e-5), 3.5e3, V=1e-7)
+    predicted = rng.normal(1e-3, 1e-4, (4, 6))
+    monkeypatch.setattr(StopStartSpikes, "predict", lambda self, law, values, stage: predicted)
+    law = get_law("II")
+    terms = obs.pointwise(law, {}, "simulation")
+    assert terms.log_likelihood.shape == (4, 6)
+    np.testing.assert_allclose(
+        terms.log_likelihood.sum(axis=1), obs.log_likelihood(law, {}, "simulation"), rtol=1e-12
+    )
+    no_errors = StopStartSpikes(stops, obs.spike, None, 3.5e3, V=1e-7)
+    assert no_errors.pointwise(law, {}, "simulation") is None
