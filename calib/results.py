@@ -548,9 +548,16 @@ class FitResult:
         return law
 
     def get_chain(
-        self, law: str | None = None, *, discard: int = 0, thin: int = 1, flat: bool = False
+        self,
+        law: str | None = None,
+        *,
+        discard: int = 0,
+        thin: int = 1,
+        flat: bool = False,
+        ensemble: int = 0,
     ) -> np.ndarray:
-        """The first posterior ensemble of ``law`` as emcee's ``get_chain`` gives it.
+        """Posterior ensemble ``ensemble`` of ``law`` (0: the first; a fit runs two) as
+        emcee's ``get_chain`` gives it.
 
         Shape (n_steps, n_walkers, n_dim), or (n_steps * n_walkers, n_dim) with ``flat``
         (steps first, as emcee flattens), after dropping the first ``discard`` steps and
@@ -566,22 +573,29 @@ class FitResult:
         key = self._law(law)
         path = self._file(f"chains_{key}.h5")
         with h5py.File(path, "r") as hf:
-            group = hf[f"{key}/posterior"]
+            group = hf[_ensemble_group(hf, key, ensemble, path)]
             n_steps = int(group.attrs.get("iteration", group["chain"].shape[0]))
             chain = np.asarray(group["chain"][:n_steps], dtype=float)
         chain = chain[discard + thin - 1 :: thin]
         return chain.reshape(-1, chain.shape[-1]) if flat else chain
 
     def get_log_prob(
-        self, law: str | None = None, *, discard: int = 0, thin: int = 1, flat: bool = False
+        self,
+        law: str | None = None,
+        *,
+        discard: int = 0,
+        thin: int = 1,
+        flat: bool = False,
+        ensemble: int = 0,
     ) -> np.ndarray:
         """ln posterior of :meth:`get_chain`'s positions, shape (n_steps, n_walkers) (or flat)."""
         import h5py
         import numpy as np
 
         key = self._law(law)
-        with h5py.File(self._file(f"chains_{key}.h5"), "r") as hf:
-            group = hf[f"{key}/posterior"]
+        path = self._file(f"chains_{key}.h5")
+        with h5py.File(path, "r") as hf:
+            group = hf[_ensemble_group(hf, key, ensemble, path)]
             n_steps = int(group.attrs.get("iteration", group["log_prob"].shape[0]))
             log_prob = np.asarray(group["log_prob"][:n_steps], dtype=float)
         log_prob = log_prob[discard + thin - 1 :: thin]
@@ -734,6 +748,16 @@ class FitResult:
             posterior_samples=_read_samples(directory, list(result.models)),
             posterior_draws=_read_draws(directory, list(result.models)),
         )
+
+
+def _ensemble_group(hf: Any, key: str, ensemble: int, path: Path) -> str:
+    """The HDF5 group of a law's ``ensemble``-th posterior ensemble (``<law>/posterior``,
+    ``<law>/posterior_1``, ...), or a clear error."""
+    name = f"{key}/posterior" if ensemble == 0 else f"{key}/posterior_{ensemble}"
+    if name not in hf:
+        found = sorted(g for g in hf.get(key, {}) if g.startswith("posterior"))
+        raise ResultsError(f"{path.name} has no group {name!r} (ensembles: {', '.join(found)})")
+    return name
 
 
 #: the function behind :meth:`FitResult.predict`, set by :mod:`calib.api` when the package

@@ -80,6 +80,10 @@ def test_reload_keeps_samples_and_chains(fitted_vc, saved):
         flat = saved.get_chain(key, discard=10, flat=True)
         np.testing.assert_array_equal(flat, chain[10:].reshape(-1, n_dim))
         assert saved.get_log_prob(key).shape == (n_steps, n_walkers)
+        second = saved.get_chain(key, ensemble=1)
+        assert second.shape[1:] == (n_walkers, n_dim) and not np.array_equal(second, chain)
+        with pytest.raises(ResultsError, match="no group"):
+            saved.get_chain(key, ensemble=2)
         # the physical draws are the sampler's coordinates through each parameter's scale
         draws = saved.posterior_draws[key]
         for name, coord in zip(names, saved.chain_coordinates(key), strict=True):
