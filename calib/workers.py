@@ -45,6 +45,7 @@ import sys
 import threading
 import time
 import traceback
+import typing
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import Connection, wait
@@ -108,6 +109,7 @@ def _unwind(signum, _frame):
 
 
 def _send(message) -> None:
+    assert _channel is not None, "not in a worker"
     with _channel_lock:
         _channel.send(message)
 
@@ -298,14 +300,15 @@ class ProcessPool:
                 worker.job, job = pending.popleft()
                 worker.conn.send(job)
                 busy[worker.conn] = worker
-            for conn in wait(list(busy)):
+            for ready in wait(list(busy)):
+                conn = typing.cast(Connection, ready)
                 worker = busy[conn]
                 message = self._receive(worker)
                 if message[0] == "progress":
                     if self._progress is not None:
                         self._progress(*message[1:])
                     continue
-                index, worker.job = worker.job, None
+                index, worker.job = typing.cast(int, worker.job), None
                 del busy[conn]
                 idle.append(worker)
                 if message[0] == "error":
