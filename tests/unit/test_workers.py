@@ -97,8 +97,13 @@ def test_hundreds_of_open_close_cycles_leave_no_worker(cycles):
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc: Linux")
-@pytest.mark.parametrize("job", [_deaf_sleep, _blocked_wait])
-def test_a_worker_that_cannot_be_stopped_politely_is_killed(job):
+@pytest.mark.parametrize(
+    ("job", "busy_exit"),
+    # a worker blocking SIGTERM in the threads it starts may still get it in a thread
+    # started before (OpenBLAS's): then it unwinds politely; else it is killed
+    [(_deaf_sleep, {-signal.SIGKILL}), (_blocked_wait, {0, -signal.SIGKILL})],
+)
+def test_a_worker_that_cannot_be_stopped_politely_is_killed(job, busy_exit):
     pool = ProcessPool(2, grace=1.0)
     pids = pool.pids
     results = pool.imap_unordered(job, [0.0, 600.0])
@@ -109,7 +114,8 @@ def test_a_worker_that_cannot_be_stopped_politely_is_killed(job):
     assert time.monotonic() - t0 < 30
     assert _gone(pids, within=1.0) == []
     # the idle worker left when asked; the one on its job had to be killed
-    assert sorted(pool.exit_codes, key=abs) == [0, -signal.SIGKILL]
+    idle, busy = sorted(pool.exit_codes, key=abs)
+    assert idle == 0 and busy in busy_exit, pool.exit_codes
 
 
 def test_a_worker_that_dies_is_an_error_not_a_wait():
