@@ -362,10 +362,15 @@ def claim_output_dir(
 
     path = check_output_dir(directory)
     with contextlib.ExitStack() as held:
+        taken = []
 
         def take() -> Path:
-            make_output_dir(path)
-            held.enter_context(DirectoryLock(path, command=command))  # re-entrant
+            # once: a second acquisition would rewrite the lock record (truncate, then
+            # write) while another run may be reading it
+            if not taken:
+                make_output_dir(path)
+                held.enter_context(DirectoryLock(path, command=command))
+                taken.append(path)
             return path
 
         if path.is_dir():

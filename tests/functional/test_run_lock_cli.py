@@ -86,7 +86,10 @@ def concurrent(tmp_path_factory):
     """
     out = tmp_path_factory.mktemp("shared")
     a = _calib("fit", DATA, "--out", out, *SMALL)
-    _wait_for(lambda: (out / LOCK_NAME).exists() or a.poll() is not None, "run A's lock")
+    # A holds the lock once its record is in the file: the file exists a moment before
+    # A locks it (a run stopped in that moment has not claimed the directory yet; B
+    # would rightly win it, as this test once saw under load)
+    _wait_for(lambda: read_holder(out) is not None or a.poll() is not None, "run A's lock")
     holder = read_holder(out)
     a.send_signal(signal.SIGSTOP)
     try:
