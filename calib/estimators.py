@@ -8,11 +8,17 @@ Least squares (:func:`fit_least_squares`) work for any law and observables:
 * stage ``simulation`` -- what the simulation predicts for the measured quantity
   (V_c(up) for upward sweeps: model II is hysteretic, so eq. 25 gives V_H, not V_c(up)).
 
-Fits run in the sampled coordinates of the Problem (log10 of log-scale parameters)
-from several starting points -- the best distinct points of a grid over each
-parameter's search range, ranked at the cheapest stage -- and keep the best (a local
-minimum is not reported as the fit). Standard errors come from the covariance and
-95 % intervals from the profile likelihood (lmfit's ``conf_interval``).
+Fits run in the sampled coordinates of the Problem (log10 of log-scale parameters).
+Where the observables give exact derivatives and closed-form guesses (friction
+records: the engine's forward sensitivities, :meth:`Observable.residual_jacobian`),
+the local fit (Levenberg-Marquardt with the exact Jacobian) starts from the guesses
+and from the best node of a grid, and the global search for starts runs only when a
+stated check of that optimum fails (:func:`_checks`; the fit's notes say which). Else,
+and for the other observables, the fit starts from the best distinct points of a
+global search and of a grid over each parameter's search range, ranked at the cheapest
+stage, and keeps the best (a local minimum is not reported as the fit). Standard
+errors come from the covariance and 95 % intervals from the profile likelihood
+(lmfit's ``conf_interval``).
 """
 
 from __future__ import annotations
@@ -84,6 +90,31 @@ class _LeastSquares:
         x = np.array([[params[n].value for n in self.names]])
         R, _, _ = self.scaled(x, self.problem.stage)
         return R[0]
+
+    @property
+    def exact(self) -> bool:
+        """Whether every observable gives exact derivatives of its residuals."""
+        from calib.observables.base import Observable
+
+        return all(
+            type(o).residual_jacobian is not Observable.residual_jacobian
+            for o in self.problem.observables
+        )
+
+    def jacobian(self, params) -> np.ndarray:
+        """d residual/d coordinate (n_data, varying coordinates) at lmfit ``params``: the
+        observables' exact derivatives (lmfit's ``Dfun``; the columns of the parameters
+        that vary, in order, so that profiles which hold one fixed get theirs)."""
+        x = np.array([[params[n].value for n in self.names]])
+        vals = self.values(x)
+        law, stage = self.problem.law, self.problem.stage
+        parts = []
+        for o in self.problem.observables:
+            _, J = o.residual_jacobian(law, vals, stage, self.coords)
+            scale, _ = o.noise_scale()
+            parts.append(J / scale[:, None])
+        J = np.concatenate(parts, axis=0)
+        return J[:, [i for i, n in enumerate(self.names) if params[n].vary]]
 
 
 def grid_starts(problem: Problem, n: int = N_STARTS) -> list[tuple[float, ...]]:
@@ -201,11 +232,14 @@ def fit_least_squares(
     scales = [o.noise_scale() for o in problem.observables]
     base = np.concatenate([s for s, _ in scales])
     rel = not all(stated for _, stated in scales)
+    search_notes: list[str] = []
     if start is not None:
-        starts = [tuple(start)]
+        best = _best_local_fit(ls, [tuple(start)], rel)
+    elif global_search and ls.exact and _guess(problem, ls) is not None:
+        best, search_notes = _checked_search(problem, ls, rel)
     else:
         starts = (global_starts(problem) if global_search else []) + grid_starts(problem)
-    best = _best_local_fit(ls, starts, rel)
+        best = _best_local_fit(ls, starts, rel)
     xs = [best.params[n].value for n in ls.names]
     n = problem.n_data
     n_fit = len(ls.names)
@@ -242,25 +276,117 @@ def fit_least_squares(
         bic=float(n_par * math.log(n) - 2 * loglike),
         correlations=_correlations(best, ls),
         flagged=flagged,
-        notes=tuple(notes),
+        notes=tuple(search_notes + notes),
         x=tuple(float(v) for v in xs),
         coordinates=tuple(ls.names),
     )
 
 
+def _bounds(c) -> tuple[float, float]:
+    """A coordinate's bounds in its sampled scale."""
+    lo, hi = c.spec.bounds
+    if c.spec.scale == "log":
+        lo, hi = (math.log10(lo) if lo > 0 else -math.inf), math.log10(hi)
+    return lo, hi
+
+
 def _fit_from(ls: _LeastSquares, x0, rel: bool):
     """One local Levenberg-Marquardt fit (lmfit ``leastsq``) from ``x0``, within the
-    parameters' bounds in the fitted coordinates; the covariance is scaled by chi^2/dof
-    when the noise is estimated (``rel``)."""
+    parameters' bounds in the fitted coordinates, with the observables' exact Jacobian
+    when they give one (finite differences otherwise); the covariance is scaled by
+    chi^2/dof when the noise is estimated (``rel``)."""
     import lmfit
 
     params = lmfit.Parameters()
     for c, v in zip(ls.coords, x0, strict=True):
-        lo, hi = c.spec.bounds
-        if c.spec.scale == "log":
-            lo, hi = (math.log10(lo) if lo > 0 else -math.inf), math.log10(hi)
-        params.add(c.name, value=v, min=lo, max=hi)
-    return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel)
+        lo, hi = _bounds(c)
+        params.add(c.name, value=float(np.clip(v, lo, hi)), min=lo, max=hi)
+    jac = {"Dfun": ls.jacobian} if ls.exact else {}
+    return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel, **jac)
+
+
+def local_fit(ls: _LeastSquares, x0, rel: bool):
+    """One local fit from ``x0`` (what the benchmarks time), RuntimeWarnings silenced."""
+    return _best_local_fit(ls, [tuple(x0)], rel)
+
+
+#: checks of a local optimum found without a global search (:func:`_checks`): relative
+#: agreement of chi^2 from the two starts, distance from a bound (in the sampled
+#: coordinates), largest rms residual over the noise the data show sample to sample
+SAME_OPTIMUM = 1e-6
+AT_BOUND = 1e-6
+RESIDUAL_RATIO = 3.0
+
+
+def _guess(problem: Problem, ls: _LeastSquares):
+    """The closed-form guesses of the observables as a start in the fitted coordinates
+    (the first observable that has them; coordinates it does not guess at their
+    default, or the middle of their search range), or None when none has any."""
+    guess = next((g for o in problem.observables if (g := o.initial_guess(problem.law))), None)
+    if not guess:
+        return None
+    x = []
+    for c in ls.coords:
+        lo, hi = c.spec.search_range
+        value = guess.get(c.spec.name)
+        if value is None:
+            value = c.spec.default if c.spec.default is not None else problem.value_of(c.spec.name)
+        if value is None or not math.isfinite(value) or (c.spec.scale == "log" and value <= 0):
+            value = math.sqrt(lo * hi) if c.spec.scale == "log" else 0.5 * (lo + hi)
+        blo, bhi = c.spec.bounds
+        x.append(float(c.spec.to_sampled(min(max(value, blo), bhi))))
+    return tuple(x)
+
+
+def _checks(problem: Problem, ls: _LeastSquares, best, other) -> list[str]:
+    """Why the optimum of the local fits may not be the global one (empty: none): the two
+    starts reached optima whose chi^2 differ by more than :data:`SAME_OPTIMUM`
+    (relative), a fitted coordinate sits at its bound, or the rms residual of an
+    observable exceeds :data:`RESIDUAL_RATIO` times the noise its data show sample to
+    sample (:meth:`FrictionRecordWindow.data_noise`)."""
+    why = []
+    lo_chi, hi_chi = sorted((float(best.chisqr), float(other.chisqr)))
+    if not hi_chi - lo_chi <= SAME_OPTIMUM * max(lo_chi, 1e-300):
+        why.append(f"the second start reached another optimum (chi^2 {hi_chi:.6g} vs {lo_chi:.6g})")
+    for c in ls.coords:
+        value = best.params[c.name].value
+        for bound in _bounds(c):
+            if math.isfinite(bound) and abs(value - bound) <= AT_BOUND * max(1.0, abs(bound)):
+                why.append(f"{c.name} at its bound {bound:g}")
+    x = np.array([[best.params[n].value for n in ls.names]])
+    vals = ls.values(x)
+    for o in problem.observables:
+        floor = o.data_noise()
+        if floor is None or not floor > 0:
+            continue
+        r, _, _ = o.residuals(problem.law, vals, problem.stage)
+        rms = float(np.sqrt(np.mean(r[0] ** 2)))
+        if not rms <= RESIDUAL_RATIO * floor:
+            why.append(
+                f"rms residual {rms:.3g} above {RESIDUAL_RATIO:g} times the noise the data show "
+                f"sample to sample ({floor:.3g})"
+            )
+    return why
+
+
+def _checked_search(problem: Problem, ls: _LeastSquares, rel: bool):
+    """Local fits from the closed-form guess and from the best grid node; the global
+    search (:func:`global_starts`) only when :func:`_checks` finds a reason. Returns the
+    best fit and the note that says whether the global search ran, and why."""
+    first = _best_local_fit(ls, [_guess(problem, ls)], rel)
+    second = _best_local_fit(ls, grid_starts(problem, n=1), rel)
+    best = first if first.chisqr <= second.chisqr else second
+    other = second if best is first else first
+    why = _checks(problem, ls, best, other)
+    if not why:
+        return best, [
+            "starting points: the closed-form guesses and the best grid node reached the same "
+            "optimum, no bound hit and residuals at the data's noise: no global search"
+        ]
+    alt = _best_local_fit(ls, global_starts(problem) + grid_starts(problem), rel)
+    if alt.chisqr < best.chisqr:
+        best = alt
+    return best, ["global search for starting points ran: " + "; ".join(why)]
 
 
 def _best_local_fit(ls: _LeastSquares, starts, rel: bool):
@@ -317,14 +443,123 @@ def _correlations(best, ls: _LeastSquares) -> dict[str, float]:
     return correlations
 
 
+#: 95 % level of the profile (as lmfit's conf_interval: an F-test when the noise is
+#: estimated, chi^2(1) with stated errors); the crossing is found to this fraction of
+#: the standard error
+PROFILE_LEVEL = 0.95
+PROFILE_XTOL = 1e-4
+
+
+def _profile_level(best, rel: bool) -> float:
+    """chi^2 of the profile at the 95 % ends: chi^2_min (1 + F(0.95; 1, n - p)/(n - p))
+    when the noise is estimated (lmfit's F-test), chi^2_min + chi^2(0.95; 1) else."""
+    from scipy.stats import chi2, f
+
+    if rel:
+        nfree = max(int(best.nfree), 1)
+        return float(best.chisqr) * (1.0 + f.ppf(PROFILE_LEVEL, 1, nfree) / nfree)
+    return float(best.chisqr) + float(chi2.ppf(PROFILE_LEVEL, 1))
+
+
+def _exact_profile_intervals(best, ls: _LeastSquares, rel: bool):
+    """Profile-likelihood 95 % intervals with the exact Jacobian: for each coordinate
+    and side, the value c where the profile chi^2 (the others refitted) reaches
+    :func:`_profile_level`, found on the signed root sqrt(chi^2(c) - chi^2_min) (linear
+    in c for a quadratic profile): the Wald end (1.96 standard errors), then secant
+    steps outwards until the level is bracketed, then Brent's method to
+    :data:`PROFILE_XTOL` standard errors. Each refit starts from the previous one's
+    optimum shifted along the covariance. (lmfit's ``conf_interval`` finds the same
+    crossings to a relative 5e-5 of the value -- measured, within 0.01 standard errors
+    of these -- restarting every refit from the optimum, with about twice the refits.)
+    NaN on a side whose crossing lies beyond the coordinate's bound."""
+    chi_min = float(best.chisqr)
+    target = math.sqrt(max(_profile_level(best, rel) - chi_min, 0.0))
+    names = ls.names
+    x_hat = np.array([best.params[n].value for n in names])
+    cov = best.covar
+    ci = {}
+    for i, name in enumerate(names):
+        se = best.params[name].stderr
+        if not (se and math.isfinite(se) and se > 0 and target > 0):
+            ci[name] = (math.nan, math.nan)
+            continue
+        bounds = _bounds(ls.coords[i])
+        ends = []
+        for side in (-1.0, 1.0):
+            warm = {"x": x_hat}
+            seen: dict[float, float] = {}
+
+            def gap(c, i=i, warm=warm, seen=seen):
+                if c not in seen:  # brentq evaluates the ends of the bracket again
+                    x0 = warm["x"] + cov[:, i] / cov[i, i] * (c - warm["x"][i])
+                    res = _profile_fit(ls, best, i, c, x0)
+                    warm["x"] = np.array([res.params[n].value for n in names])
+                    seen[c] = math.sqrt(max(float(res.chisqr) - chi_min, 0.0)) - target
+                return seen[c]
+
+            ends.append(_crossing(gap, x_hat[i], side, se, bounds, target))
+        finite = all(math.isfinite(e) for e in ends)
+        ci[name] = (ends[0], ends[1]) if finite else (math.nan, math.nan)
+    return ci, []
+
+
+def _crossing(gap, x0: float, side: float, se: float, bounds, target: float) -> float:
+    """Where ``gap`` (-target at x0, growing outwards on ``side``) crosses 0."""
+    from scipy.optimize import brentq
+
+    lo, hi = bounds
+    bound = lo if side < 0 else hi
+    inner, g_inner = x0, -target
+    outer = x0 + side * 1.959963984540054 * se
+    for _ in range(12):
+        outer = min(max(outer, lo), hi)
+        g = gap(outer)
+        if g > 0:
+            a, b = sorted((inner, outer))
+            return brentq(gap, a, b, xtol=PROFILE_XTOL * se)
+        if outer == bound:
+            return math.nan
+        slope = (g - g_inner) / (outer - inner)
+        # the secant's crossing, 20 % further out (else: twice as far from x0)
+        secant = side * max(1.2 * abs(g / slope), 0.05 * se)
+        step = secant if slope * side > 0 else outer - x0
+        inner, g_inner = outer, g
+        outer = outer + step
+    return math.nan
+
+
+def _profile_fit(ls: _LeastSquares, best, i: int, value: float, x0):
+    """The fit with coordinate ``i`` held at ``value``, the others from ``x0``."""
+    import lmfit
+
+    params = best.params.copy()
+    for j, name in enumerate(ls.names):
+        p = params[name]
+        p.value = float(np.clip(x0[j], p.min, p.max)) if j != i else float(value)
+        p.vary = j != i
+    return lmfit.minimize(ls.residual, params, method="leastsq", Dfun=ls.jacobian)
+
+
 def _profile_intervals(best, ls: _LeastSquares, rel: bool):
     import lmfit
+
+    if ls.exact and best.covar is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                return _exact_profile_intervals(best, ls, rel)
+            except (ValueError, lmfit.minimizer.MinimizerException) as exc:
+                names = ls.names
+                return {n: (math.nan, math.nan) for n in names}, [
+                    f"profile-likelihood interval not available: {exc}"
+                ]
 
     ci = {name: (math.nan, math.nan) for name in ls.names}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            mini = lmfit.Minimizer(ls.residual, best.params, scale_covar=rel)
+            jac = {"Dfun": ls.jacobian} if ls.exact else {}
+            mini = lmfit.Minimizer(ls.residual, best.params, scale_covar=rel, **jac)
             out = lmfit.conf_interval(
                 mini, best, sigmas=[0.95], maxiter=200, prob_func=None if rel else _chi2_profile
             )

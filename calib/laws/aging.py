@@ -21,6 +21,18 @@ def aging_rate(v, theta, Dc, extra, dmu_dt):
     return 1.0 / theta - v / Dc
 
 
+@aging_rate.derivative
+def aging_partials(v, theta, Dc, extra, dmu_dt, which):
+    """d/d(v, theta, Dc, extra, dmu_dt) of 1/theta - v/Dc."""
+    if which == 0:
+        return -1.0 / Dc
+    if which == 1:
+        return -1.0 / (theta * theta)
+    if which == 2:
+        return v / (Dc * Dc)
+    return 0.0
+
+
 class Aging(RateStateLaw):
     """The aging law: d theta/dt = 1 - v theta/Dc."""
 

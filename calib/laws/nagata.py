@@ -40,6 +40,20 @@ def nagata_rate(v, theta, Dc, extra, dmu_dt):
     return 1.0 / theta - v / Dc - extra * dmu_dt
 
 
+@nagata_rate.derivative
+def nagata_partials(v, theta, Dc, extra, dmu_dt, which):
+    """d/d(v, theta, Dc, extra, dmu_dt) of 1/theta - v/Dc - extra dmu/dt."""
+    if which == 0:
+        return -1.0 / Dc
+    if which == 1:
+        return -1.0 / (theta * theta)
+    if which == 2:
+        return v / (Dc * Dc)
+    if which == 3:
+        return -dmu_dt
+    return -extra
+
+
 class Nagata(RateStateLaw):
     """The Nagata law: d theta/dt = 1 - v theta/Dc - (c/b) theta dmu/dt."""
 
@@ -55,6 +69,15 @@ class Nagata(RateStateLaw):
     def state_extra(self, values, i):
         """c/b_i, the coefficient of dmu/dt in d ln(theta_i)/dt."""
         return np.asarray(values["c"], float) / np.asarray(values[self.state_name("b", i)], float)
+
+    def state_extra_derivative(self, values, i, name):
+        """d(c/b_i)/d name: 1/b_i for c, -c/b_i^2 for b_i, 0 otherwise."""
+        b = np.asarray(values[self.state_name("b", i)], float)
+        if name == "c":
+            return 1.0 / b
+        if name == self.state_name("b", i):
+            return -np.asarray(values["c"], float) / (b * b)
+        return np.zeros_like(b)
 
     def linearisation(self, values, V, i=0):
         """(p, q, r) = (1, 1, -c/b_i)."""

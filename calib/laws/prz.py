@@ -24,6 +24,19 @@ def prz_rate(v, theta, Dc, extra, dmu_dt):
     return 1.0 / theta - w * w * theta
 
 
+@prz_rate.derivative
+def prz_partials(v, theta, Dc, extra, dmu_dt, which):
+    """d/d(v, theta, Dc, extra, dmu_dt) of 1/theta - (v/(2 Dc))^2 theta."""
+    w = v / (2.0 * Dc)
+    if which == 0:
+        return -w * theta / Dc
+    if which == 1:
+        return -1.0 / (theta * theta) - w * w
+    if which == 2:
+        return 2.0 * w * w * theta / Dc
+    return 0.0
+
+
 class PRZ(RateStateLaw):
     """The PRZ law: d theta/dt = 1 - (v theta/(2 Dc))^2."""
 

@@ -35,6 +35,21 @@ five floats decorated with :func:`state_rate`::
   the engine solves the implicit relation between the friction rate and the state
   rates by secant steps (exact in one step when the rate is affine in ``dmu_dt``).
 
+Optionally, the law gives the rate's partial derivatives too, for the forward
+sensitivities of the engine (the exact Jacobian of least squares)::
+
+    @aging_rate.derivative
+    def aging_partials(v, theta, Dc, extra, dmu_dt, which):
+        if which == 0:  # d/dv
+            return -1.0 / Dc
+        ...
+
+``which`` counts the arguments from 0 (v, theta, Dc, extra, dmu_dt); the function
+returns the plain partial d rate/d argument. A law without one still gets its
+sensitivities: the engine then takes fourth-order central differences of the compiled
+rate itself (:func:`calib.simulation.rsf_kernel._partial`; ~1e-12 relative, exact to
+rounding for a rate affine in the argument).
+
 The signature is fixed (:data:`STATE_RATE_SIGNATURE`). The function is compiled into
 a numba ``cfunc`` the first time a simulation needs it (cached on disk, like every
 kernel of calib), so importing a law costs no compilation and ``calib --help`` does
@@ -79,6 +94,10 @@ from calib.laws.base import Display, FrictionLaw, ParameterSpec, PriorSpec
 #: (v m/s, theta s, Dc m, extra, dmu_dt 1/s)
 STATE_RATE_SIGNATURE = "float64(float64, float64, float64, float64, float64)"
 
+#: the numba signature of a rate's partial derivative: d rate/d argument ``which``
+#: (0..4: v, theta, Dc, extra, dmu_dt) from the rate's five arguments and ``which``
+PARTIALS_SIGNATURE = "float64(float64, float64, float64, float64, float64, int64)"
+
 #: largest number of state variables a law instance may have
 MAX_STATES = 8
 
@@ -98,9 +117,30 @@ class StateRate:
         self.__doc__ = function.__doc__
         self.__name__ = function.__name__
         self._cfunc = None
+        #: the law's partial derivatives (:meth:`derivative`), or None
+        self.partials: StateRatePartials | None = None
 
     def __call__(self, v, theta, Dc, extra, dmu_dt):
         return self.function(v, theta, Dc, extra, dmu_dt)
+
+    def derivative(self, function) -> StateRatePartials:
+        """Declare the rate's partial derivatives (a decorator; module docstring)."""
+        import inspect
+
+        names = list(inspect.signature(function).parameters)
+        if len(names) != 6:
+            raise TypeError(
+                f"partial derivatives {function.__name__} must take (v, theta, Dc, extra, "
+                f"dmu_dt, which), got ({', '.join(names)})"
+            )
+        self.partials = StateRatePartials(function)
+        return self.partials
+
+    @property
+    def partials_address(self) -> int:
+        """Address of the partials' cfunc, 0 when the law gives none (the engine's
+        fallback then differentiates the rate numerically)."""
+        return 0 if self.partials is None else self.partials.cfunc.address
 
     @property
     def cfunc(self):
@@ -116,6 +156,28 @@ class StateRate:
 
     def __repr__(self) -> str:
         return f"<state rate {self.function.__module__}.{self.__name__}>"
+
+
+class StateRatePartials:
+    """The partial derivatives of a state rate (:meth:`StateRate.derivative`): the Python
+    function and, on demand, its cfunc of signature :data:`PARTIALS_SIGNATURE`."""
+
+    def __init__(self, function):
+        self.function = function
+        self.__doc__ = function.__doc__
+        self.__name__ = function.__name__
+        self._cfunc = None
+
+    def __call__(self, v, theta, Dc, extra, dmu_dt, which):
+        return self.function(v, theta, Dc, extra, dmu_dt, which)
+
+    @property
+    def cfunc(self):
+        if self._cfunc is None:
+            from numba import cfunc
+
+            self._cfunc = cfunc(PARTIALS_SIGNATURE, cache=True, error_model="numpy")(self.function)
+        return self._cfunc
 
 
 def state_rate(function) -> StateRate:
@@ -368,6 +430,18 @@ class RateStateLaw(FrictionLaw, abstract=True):
     def state_extra(self, values: Mapping[str, Any], i: int):
         """The ``extra`` argument of the state rate for state variable ``i`` (0 here)."""
         return np.zeros_like(np.asarray(values[self.state_name("b", i)], float))
+
+    def state_extra_derivative(self, values: Mapping[str, Any], i: int, name: str):
+        """d extra_i/d ``name`` (for the engine's sensitivities): 0 for the family's
+        extra; for a law that overrides :meth:`state_extra` without this, central
+        differences of it (relative step 1e-5; ~1e-10 relative for a smooth closed form)."""
+        if type(self).state_extra is RateStateLaw.state_extra:
+            return np.zeros_like(np.asarray(values[self.state_name("b", i)], float))
+        x = np.asarray(values[name], float)
+        h = 1e-5 * np.maximum(np.abs(x), 1e-12)
+        up = self.state_extra({**values, name: x + h}, i)
+        down = self.state_extra({**values, name: x - h}, i)
+        return (np.asarray(up, float) - np.asarray(down, float)) / (2 * h)
 
     def steady_state_theta(self, values: Mapping[str, Any], V, i: int = 0):
         """theta_ss of state variable ``i`` at slip velocity V (m/s): s Dc_i/V (s)."""

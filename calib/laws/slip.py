@@ -25,6 +25,21 @@ def slip_rate(v, theta, Dc, extra, dmu_dt):
     return -(v / Dc) * math.log(v * theta / Dc)
 
 
+@slip_rate.derivative
+def slip_partials(v, theta, Dc, extra, dmu_dt, which):
+    """d/d(v, theta, Dc, extra, dmu_dt) of -(v/Dc) ln(v theta/Dc) (0 at v = 0)."""
+    if v <= 0.0:
+        return 0.0
+    log_term = math.log(v * theta / Dc)
+    if which == 0:
+        return -(log_term + 1.0) / Dc
+    if which == 1:
+        return -v / (Dc * theta)
+    if which == 2:
+        return v * (log_term + 1.0) / (Dc * Dc)
+    return 0.0
+
+
 class Slip(RateStateLaw):
     """The slip law: d theta/dt = -(v theta/Dc) ln(v theta/Dc)."""
 

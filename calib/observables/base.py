@@ -132,6 +132,24 @@ class Observable(abc.ABC):
         none): the reference the fit checks its fast likelihood against."""
         return self
 
+    def residual_jacobian(self, law, values, stage: str, coordinates):
+        """(R, J) at one parameter set: the residuals R (n,) of :meth:`residuals` and their
+        exact derivatives J (n, len(coordinates)) with respect to the fitted
+        ``coordinates`` (:class:`calib.problem.Coordinate`, in their sampled scale), or
+        None when this observable has no exact derivatives (least squares then take
+        finite differences)."""
+        return None
+
+    def data_noise(self) -> float | None:
+        """The noise the data show without any model (e.g. from successive differences),
+        or None: a check of least-squares residuals (:func:`calib.estimators._checks`)."""
+        return None
+
+    def initial_guess(self, law) -> dict[str, float]:
+        """Closed-form guesses of the law's parameters from the data alone (SI, by name),
+        for starting a local fit without a global search; empty when there are none."""
+        return {}
+
     def diagnostics(self, law, values) -> dict:
         """Facts about the prediction at parameter sets ``values`` (e.g. how many used an
         emulator's edge), computed where they are needed, not counted as a side effect."""

@@ -207,6 +207,98 @@ class FrictionRecordWindow(Observable):
         r = self.mu[None, :] - pred
         return np.where(np.isfinite(r), r, 1e3), np.ones(self.n), False
 
+    def residual_jacobian(self, law, values, stage: str, coordinates):
+        """The residuals mu - f at one set and their exact derivatives: the engine's
+        forward sensitivities d f/dp (:meth:`ForwardModel.run_sensitivities`), times
+        dp/dx (p ln 10 for a coordinate in log10), and -load_point for the trend."""
+        model = self._model(law)
+        names = {s.name for s in law.specs}
+        wrt = [c.spec.name for c in coordinates if c.spec.name in names]
+        given = {k: np.asarray(v, float) for k, v in values.items() if k in names}
+        sens = model.run_sensitivities(given, wrt, v_init=self.v_init)
+        J = np.zeros((self.n, len(coordinates)))
+        if not sens.run.ok[0]:
+            return np.full(self.n, 1e3), J
+        pred = sens.run.spring[0]
+        if self.trend:
+            pred = pred + float(np.ravel(values["trend"])[0]) * self.load_point
+        for col, c in enumerate(coordinates):
+            name = c.spec.name
+            if name == "trend":
+                J[:, col] = -self.load_point
+            elif name in names:
+                d = sens.d_spring[0, wrt.index(name)]
+                if c.spec.scale == "log":
+                    d = d * float(np.ravel(values[name])[0]) * math.log(10.0)
+                J[:, col] = -d
+            else:
+                raise InputError(f"{self.window}: no derivative with respect to {name}")
+        r = self.mu - pred
+        bad = ~np.isfinite(r)
+        if bad.any():
+            r = np.where(bad, 1e3, r)
+            J[bad] = 0.0
+        return r, J
+
+    def data_noise(self) -> float:
+        """The noise the data show sample to sample: 1.4826 median |d mu|/sqrt(2) of
+        successive differences (robust to the few large ones of a transient; for
+        correlated noise it is below the marginal noise, by sqrt(1 - phi) for AR(1))."""
+        d = np.diff(self.mu)
+        return float(1.4826 * np.median(np.abs(d)) / math.sqrt(2.0)) if d.size > 2 else math.nan
+
+    def initial_guess(self, law) -> dict[str, float]:
+        """Closed-form guesses at the window's first change between two sliding velocities
+        v0 -> v1 (none for a window without one: a hold's window, say).
+
+        * mu0: the median friction of the steady sliding before the change;
+        * a: the direct effect, the extreme of mu after the change over ln(v1/v0) (a
+          stiff machine's peak; a softer one shows less, so it errs low);
+        * a - b: the new steady state, mu at the end of the segment after the change;
+        * Dc: the evolution distance, the load-point slip from the extreme to where
+          mu - mu_ss has fallen by 1/e;
+        * k (used only when k is fitted): the loading slope right after the change,
+          d mu/dt = k (v1 - v0).
+        Further state variables and law parameters keep their defaults."""
+        v = [self.v_init, *self.drive.velocities]
+        edges = np.concatenate(([0.0], np.cumsum(self.drive.durations)))
+        change = next(
+            (i for i in range(1, len(v)) if v[i] > 0 and v[i - 1] > 0 and v[i] != v[i - 1]),
+            None,
+        )
+        if change is None or change - 1 >= edges.size - 1:
+            return {}
+        v0, v1 = v[change - 1], v[change]
+        t_change, t_end = edges[change - 1], edges[min(change, edges.size - 1)]
+        before = self.mu[self.t < t_change]
+        after = np.nonzero((self.t >= t_change) & (self.t <= t_end))[0]
+        if before.size < 3 or after.size < 10:
+            return {}
+        mu0 = float(np.median(before))
+        seg = self.mu[after]
+        log_ratio = math.log(v1 / v0)
+        tail = float(np.median(seg[-max(3, seg.size // 10) :]))
+        peak_at = int(np.argmax(seg) if v1 > v0 else np.argmin(seg))
+        a = abs(float(seg[peak_at]) - mu0) / abs(log_ratio)
+        a_minus_b = (tail - mu0) / log_ratio
+        b = a - a_minus_b if a - a_minus_b > 0 else 0.5 * a
+        excess = (seg[peak_at:] - tail) / (seg[peak_at] - tail) if seg[peak_at] != tail else None
+        dc = math.nan
+        if excess is not None:
+            fallen = np.nonzero(excess < math.exp(-1.0))[0]
+            if fallen.size:
+                lp = self.load_point[after]
+                dc = float(lp[peak_at + fallen[0]] - lp[peak_at])
+        out = {"mu0": mu0, "a": a, "b": b}
+        if math.isfinite(dc) and dc > 0:
+            out["Dc"] = dc
+        dt = np.diff(self.t[after[:4]])
+        if dt.size and np.all(dt > 0):
+            slope = float(np.median(np.diff(seg[:4]) / dt))
+            if slope * (v1 - v0) > 0:
+                out["k"] = slope / (v1 - v0)
+        return {k: val for k, val in out.items() if math.isfinite(val) and val != 0}
+
     def chi2(self, law, values, stage: str) -> float:
         r = self.mu - self.predict(law, values, stage)[0]
         sigma = float(np.asarray(values["sigma_mu"], float).ravel()[0])

@@ -142,6 +142,20 @@ class BatchRun:
 STATUS_INVALID = -4
 
 
+@dataclass(frozen=True)
+class SensitivityRun:
+    """Outputs of :meth:`ForwardModel.run_sensitivities`: the run itself and the exact
+    derivatives of mu and of the spring force at the samples with respect to the
+    parameters ``names`` (SI: per unit of each parameter), shape (n_sets, P, n).
+
+    For an imposed slip velocity the spring is NaN and so is its derivative."""
+
+    run: BatchRun
+    names: tuple[str, ...]
+    d_mu: np.ndarray
+    d_spring: np.ndarray
+
+
 def drive_from_displacement(t, displacement) -> DriveHistory:
     """A load-point drive from a table of load-point displacement (m) at times t (s).
 
@@ -310,6 +324,7 @@ class ForwardModel:
         self.load_point_velocity = load_point_velocity(drive, self.t)
         # the cfunc object stays referenced by the law; the kernel gets its address
         self._rate = self.law.state_rate.cfunc.address
+        self._partials = None  # the partials' cfunc address, looked up on first use
 
     def _pack(self, values: Mapping[str, object], v_init, n_sets: int):
         """Kernel parameters, initial states, invalid rows, the steady spring force and
@@ -396,6 +411,137 @@ class ForwardModel:
             spring,
             counters,
         )
+
+    def _directions(self, arr, params, y0, v_init, wrt, n_sets: int):
+        """The derivatives of the kernel's parameter rows (n_sets, parameters, P) and of
+        the initial state (n_sets, n + 2, P) along each parameter of ``wrt``, and the
+        scale of each direction: a positive log-scale parameter p is followed along
+        ln p (p d/dp: the sensitivities stay of order one, which the error control of
+        the kernel weighs like the state), any other along itself."""
+        law, n = self.law, self.law.states
+        P = len(wrt)
+        dprm = np.zeros((n_sets, params.shape[1], P))
+        s0 = np.zeros((n_sets, n + 2, P))
+        scale = np.ones((n_sets, P))
+        specs = {s.name: s for s in law.specs}
+        b_names = [law.state_name("b", i) for i in range(n)]
+        dc_names = [law.state_name("Dc", i) for i in range(n)]
+        col = _k.P_STATES + _k.PER_STATE * np.arange(n)
+        for p, name in enumerate(wrt):
+            spec = specs.get(name)
+            if spec is None or name in ("v0", "mass"):
+                raise InputError(f"law {law.key}: no sensitivity with respect to {name!r}")
+            x = np.asarray(arr[name], float)
+            if spec.scale == "log":
+                scale[:, p] = np.where(x > 0, x, 1.0)
+            own = {"mu0": _k.P_MU0, "a": _k.P_A, "k": _k.P_K, "eta": _k.P_ETA}
+            if name in own:
+                dprm[:, own[name], p] = 1.0
+            if name in b_names:
+                dprm[:, col[b_names.index(name)] + _k.S_B, p] = 1.0
+            if name in dc_names:
+                i = dc_names.index(name)
+                dprm[:, col[i] + _k.S_DC, p] = 1.0
+                dprm[:, col[i] + _k.S_C, p] = -1.0 / x
+                s0[:, 1 + i, p] = 1.0 / x  # ln theta_ss = ln(s Dc) - ln v_init
+            for i in range(n):
+                if self._own_extra:
+                    dprm[:, col[i] + _k.S_EXTRA, p] = law.state_extra_derivative(arr, i, name)
+                if self._own_steady_state:
+                    h = 1e-6 * np.maximum(np.abs(x), 1e-12)
+                    up = law.steady_state_theta({**arr, name: x + h}, v_init, i)
+                    down = law.steady_state_theta({**arr, name: x - h}, v_init, i)
+                    s0[:, 1 + i, p] = (np.log(up) - np.log(down)) / (2 * h)
+        # the spring force before t = 0, f = mu_ss(v_init) + eta v_init, as _pack makes it
+        per = params[:, _k.P_STATES :].reshape(n_sets, n, _k.PER_STATE)
+        lnth = y0[:, 1 : n + 1]
+        with np.errstate(invalid="ignore"):
+            s0[:, n + 1] = (
+                dprm[:, _k.P_MU0]
+                + dprm[:, _k.P_A] * (y0[:, :1] - params[:, _k.P_LNV0, None])
+                - params[:, _k.P_A, None] * dprm[:, _k.P_LNV0]
+                + np.einsum("si,sip->sp", lnth + per[:, :, _k.S_C], dprm[:, col + _k.S_B])
+                + np.einsum(
+                    "si,sip->sp", per[:, :, _k.S_B], s0[:, 1 : n + 1] + dprm[:, col + _k.S_C]
+                )
+                + dprm[:, _k.P_ETA] * np.asarray(v_init, float).reshape(-1, 1)
+            )
+        return dprm * scale[:, None, :], s0 * scale[:, None, :], scale
+
+    def run_sensitivities(self, values: Mapping[str, object], wrt, v_init=None) -> SensitivityRun:
+        """:meth:`run` with the forward sensitivities: d mu/dp and d f/dp (f the spring
+        force) at the samples for every parameter p of ``wrt`` (law parameters: mu0, a,
+        b_i, Dc_i, k, eta, a law's own such as Nagata's c), integrated next to the state
+        by the compiled kernel (:func:`calib.simulation.rsf_kernel._tangents`), with the
+        law's own partial derivatives of its state rate or the kernel's fallback."""
+        wrt = tuple(wrt)
+        sizes = {np.size(v) for v in values.values()} | (
+            set() if v_init is None else {np.size(v_init)}
+        )
+        sizes.discard(1)
+        if len(sizes) > 1:
+            raise InputError(f"parameter arrays must have one common length, got {sorted(sizes)}")
+        n_sets = sizes.pop() if sizes else 1
+        params, y0, bad, spring_start, arr = self._pack(values, v_init, n_sets)
+        vi = arr["v0"] if v_init is None else np.broadcast_to(np.asarray(v_init, float), (n_sets,))
+        dprm, s0, scale = self._directions(arr, params, y0, vi, wrt, n_sets)
+        if self._partials is None:
+            self._partials = self.law.state_rate.partials_address
+        n, ns, P = self.law.states, self.t.size, len(wrt)
+        mu = np.full((n_sets, ns), np.nan)
+        lnv = np.full((n_sets, ns), np.nan)
+        lnth = np.full((n_sets, n, ns), np.nan)
+        spring = np.full((n_sets, ns), np.nan)
+        d_mu = np.full((n_sets, P, ns), np.nan)
+        d_f = np.full((n_sets, P, ns), np.nan)
+        counters = np.zeros((n_sets, _k.COUNTERS), np.int64)
+        counters[bad, _k.C_STATUS] = STATUS_INVALID
+        inertial = ~self.imposed_velocity & (params[:, _k.P_MASS] > 0)
+        for group in (~bad & ~inertial, ~bad & inertial):
+            rows = np.nonzero(group)[0]
+            if not rows.size:
+                continue
+            N = n + 2 if inertial[rows[0]] else n + 1
+            z0 = np.concatenate(
+                [y0[rows, :N], s0[rows, :N].transpose(0, 2, 1).reshape(rows.size, -1)], axis=1
+            )
+            outs = [x[rows] for x in (mu, lnv, lnth, spring, counters, d_mu, d_f)]
+            _k.integrate_batch_sensitivities(
+                self._rate,
+                self._partials,
+                self.law.uses_friction_rate,
+                self.imposed_velocity,
+                n,
+                np.ascontiguousarray(params[rows]),
+                np.ascontiguousarray(z0),
+                self.edges,
+                self.velocities,
+                self.t,
+                self.rtol,
+                self.atol,
+                self.max_steps,
+                self.method,
+                *outs[:5],
+                np.ascontiguousarray(dprm[rows]),
+                *outs[5:],
+            )
+            for x, o in zip((mu, lnv, lnth, spring, counters, d_mu, d_f), outs, strict=True):
+                x[rows] = o
+        run = BatchRun(
+            mu=mu,
+            log_v=lnv,
+            log_theta=lnth,
+            spring=spring,
+            status=counters[:, _k.C_STATUS].copy(),
+            steps=counters[:, _k.C_STEPS].copy(),
+            rejected=counters[:, _k.C_REJECTED].copy(),
+            evaluations=counters[:, _k.C_EVALS].copy(),
+            forced=counters[:, _k.C_FORCED].copy(),
+            switches=counters[:, _k.C_SWITCHES].copy(),
+            spring_start=spring_start,
+        )
+        per_unit = 1.0 / scale[:, :, None]
+        return SensitivityRun(run, wrt, d_mu * per_unit, d_f * per_unit)
 
     def run(self, values: Mapping[str, object], v_init=None) -> BatchRun:
         """Integrate every parameter set; ``values`` maps names to arrays (n_sets,) or

@@ -217,7 +217,8 @@ def _friction(n, lnv, y, prm):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _rates(rate, uses_rate, mode, n, y, vlp, prm, dy, g):
-    """dy/dt into ``dy`` (g: work array of n state rates)."""
+    """dy/dt into ``dy`` (g: work array of n state rates); returns the friction rate D
+    the state rates were evaluated at (0 for a law that does not use it)."""
     a = prm[P_A]
     eta = prm[P_ETA]
     v = vlp if mode == IMPOSED else math.exp(y[0])
@@ -233,9 +234,11 @@ def _rates(rate, uses_rate, mode, n, y, vlp, prm, dy, g):
     else:
         alpha = 0.0
         beta = 1.0
+    D = 0.0
     if not uses_rate:
         sbg = _state_sum(rate, n, v, y, prm, 0.0, g)
     elif beta == 0.0:
+        D = alpha
         sbg = _state_sum(rate, n, v, y, prm, alpha, g)
     else:
         # D = alpha + beta sum b G(D): secant steps from a fixed-point iterate
@@ -252,6 +255,7 @@ def _rates(rate, uses_rate, mode, n, y, vlp, prm, dy, g):
             d1 = d2
             sbg = _state_sum(rate, n, v, y, prm, d1, g)
             phi1 = alpha + beta * sbg - d1
+        D = d1
     if mode == QUASI_STATIC:
         dy[0] = (prm[P_K] * (vlp - v) - sbg) / (a + eta * v)
     elif mode == INERTIAL:
@@ -261,6 +265,198 @@ def _rates(rate, uses_rate, mode, n, y, vlp, prm, dy, g):
         dy[0] = 0.0
     for i in range(n):
         dy[1 + i] = g[i]
+    return D
+
+
+# ----------------------------------------------------------------------------------------
+# forward sensitivities: z = (y, S[:, 0], ..., S[:, P-1]), S = dy/dq for P directions q.
+# Each direction is given by the derivatives of the parameter row along it (dprm[:, p],
+# made by the caller from the law's parameters) and by S(0); dS/dt = (df/dy) S +
+# (df/dprm) dprm, evaluated exactly by :func:`_tangents` (the derivative of
+# :func:`_rates` along each direction, written out line by line).
+
+#: arguments of a state rate, in the order of its signature (the ``which`` of a partial)
+D_V, D_THETA, D_DC, D_EXTRA, D_DMU = 0, 1, 2, 3, 4
+#: relative step of the fallback derivative of a state rate (fourth-order central
+#: differences: truncation ~ h^4, rounding ~ eps/h, both ~1e-12 relative at h = 1e-3)
+_PARTIAL_STEP = 1e-3
+
+
+@intrinsic
+def _call_partial(typingctx, address, v, theta, dc, extra, dmu_dt, which):
+    """Call the law's partial-derivative cfunc at ``address`` (as :func:`_call_rate`)."""
+    sig = types.float64(types.int64, *([types.float64] * 5), types.int64)
+
+    def codegen(context, builder, signature, args):
+        double = ir.DoubleType()
+        fnty = ir.FunctionType(double, [double] * 5 + [ir.IntType(64)])
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), args[1:])
+
+    return sig, codegen
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rate_at(rate, v, theta, dc, extra, D, which, x):
+    """The state rate with argument ``which`` replaced by x."""
+    if which == D_V:
+        return _call_rate(rate, x, theta, dc, extra, D)
+    if which == D_THETA:
+        return _call_rate(rate, v, x, dc, extra, D)
+    if which == D_DC:
+        return _call_rate(rate, v, theta, x, extra, D)
+    if which == D_EXTRA:
+        return _call_rate(rate, v, theta, dc, x, D)
+    return _call_rate(rate, v, theta, dc, extra, x)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _partial(rate, deriv, v, theta, dc, extra, D, which):
+    """d rate/d (argument ``which``): the law's own derivative when it gives one
+    (``deriv`` != 0), else fourth-order central differences of the compiled rate.
+
+    The fallback is a finite difference of the scalar state rate alone (not of the
+    solution): relative steps h = 1e-3 of v, theta, Dc (positive), steps of 1e-3 of
+    the argument's size for extra and dmu/dt, so that error ~1e-12 relative, and exact
+    to rounding for a rate affine in the argument (Nagata's dmu/dt). A complex step
+    would be exact, but numba's math functions take no complex argument and a rate may
+    compare v with 0 (the slip law): every plugin would have to be written for it.
+    """
+    if deriv != 0:
+        return _call_partial(deriv, v, theta, dc, extra, D, which)
+    if which == D_V:
+        x = v
+        h = _PARTIAL_STEP * v
+    elif which == D_THETA:
+        x = theta
+        h = _PARTIAL_STEP * theta
+    elif which == D_DC:
+        x = dc
+        h = _PARTIAL_STEP * dc
+    elif which == D_EXTRA:
+        x = extra
+        h = _PARTIAL_STEP * max(abs(extra), 1.0)
+    else:
+        x = D
+        h = _PARTIAL_STEP * max(abs(D), v / dc, 1e-12)
+    if not h > 0.0:
+        return 0.0
+    f1 = _rate_at(rate, v, theta, dc, extra, D, which, x + h)
+    f_1 = _rate_at(rate, v, theta, dc, extra, D, which, x - h)
+    f2 = _rate_at(rate, v, theta, dc, extra, D, which, x + 2.0 * h)
+    f_2 = _rate_at(rate, v, theta, dc, extra, D, which, x - 2.0 * h)
+    return (8.0 * (f1 - f_1) - (f2 - f_2)) / (12.0 * h)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _tangents(rate, deriv, uses_rate, mode, n, N, P, z, vlp, prm, dprm, D, dz, g, gw):
+    """dS/dt of the P sensitivity directions into dz[N:], given dz[:N] = f(z[:N]) by
+    :func:`_rates` (which left the state rates G_i in g and returned D).
+
+    The derivative of :func:`_rates` along direction p: the tangent of every quantity
+    (t_x below) from the tangents of the state, S[:, p] = z[N + p N : N + (p + 1) N],
+    and of the parameter row, dprm[:, p]. The friction rate D = alpha + beta sum b_i
+    G_i(D) is differentiated implicitly: t_D (1 - beta sum b_i dG_i/dD) = t_alpha +
+    t_beta sum b_i G_i + beta sum (t_b_i G_i + b_i t_G_i at fixed D).
+    gw (5, >= n): the partials of each G_i (d/dv, d/dln theta, d/dDc, d/dextra, d/dD).
+
+    Not inlined (nor is :func:`_partial`): the right-hand side is inlined at every call
+    site of the integrators, and this body there would multiply the compile time; a
+    call costs little beside the P directions it computes.
+
+    Why it is one long function: it is the compiled derivative of :func:`_rates`, one
+    tangent line per line of it, for the three modes; split, the quantities shared by
+    the directions (the partials, alpha, beta and their parts) would travel through
+    arrays between frames on every right-hand side.
+    """
+    a = prm[P_A]
+    eta = prm[P_ETA]
+    k = prm[P_K]
+    v = vlp if mode == IMPOSED else math.exp(z[0])
+    sbg = 0.0
+    bgd = 0.0
+    spring = 0.0
+    den = 1.0
+    mass = 1.0
+    x = 0.0
+    for i in range(n):
+        j = P_STATES + PER_STATE * i
+        th = math.exp(z[1 + i])
+        dc = prm[j + S_DC]
+        ex = prm[j + S_EXTRA]
+        gw[0, i] = _partial(rate, deriv, v, th, dc, ex, D, D_V) if mode != IMPOSED else 0.0
+        gw[1, i] = th * _partial(rate, deriv, v, th, dc, ex, D, D_THETA)
+        gw[2, i] = _partial(rate, deriv, v, th, dc, ex, D, D_DC)
+        gw[3, i] = _partial(rate, deriv, v, th, dc, ex, D, D_EXTRA)
+        gw[4, i] = _partial(rate, deriv, v, th, dc, ex, D, D_DMU) if uses_rate else 0.0
+        sbg += prm[j + S_B] * g[i]
+        bgd += prm[j + S_B] * gw[4, i]
+    if mode == QUASI_STATIC:
+        spring = k * (vlp - v)
+        den = a + eta * v
+        beta = eta * v / den
+    elif mode == INERTIAL:
+        mass = prm[P_MASS]
+        x = (z[n + 1] - _friction(n, z[0], z, prm) - eta * v) / (mass * v)
+        beta = 1.0
+    else:
+        beta = 1.0
+    rho = 1.0 - beta * bgd
+    for p in range(P):
+        s = N + p * N  # S[:, p] starts here in z and dz
+        tu = 0.0 if mode == IMPOSED else z[s]
+        tv = v * tu
+        ta = dprm[P_A, p]
+        teta = dprm[P_ETA, p]
+        tk = dprm[P_K, p]
+        t_beta = 0.0
+        t_spring = 0.0
+        t_den = 0.0
+        t_x = 0.0
+        if mode == QUASI_STATIC:
+            t_spring = tk * (vlp - v) - k * tv
+            t_den = ta + teta * v + eta * tv
+            t_alpha = (ta * spring + a * t_spring - a * spring * t_den / den) / den
+            t_beta = (teta * v + eta * tv - beta * t_den) / den
+        elif mode == INERTIAL:
+            t_fr = dprm[P_MU0, p] + ta * (z[0] - prm[P_LNV0]) + a * (tu - dprm[P_LNV0, p])
+            for i in range(n):
+                j = P_STATES + PER_STATE * i
+                t_fr += dprm[j + S_B, p] * (z[1 + i] + prm[j + S_C])
+                t_fr += prm[j + S_B] * (z[s + 1 + i] + dprm[j + S_C, p])
+            t_x = (z[s + n + 1] - t_fr - teta * v - eta * tv) / (mass * v)
+            t_x -= x * (dprm[P_MASS, p] / mass + tu)
+            t_alpha = ta * x + a * t_x
+        else:
+            t_alpha = 0.0
+        # the state rates at fixed D, then D's tangent, then the full ones
+        t_sum0 = 0.0
+        for i in range(n):
+            j = P_STATES + PER_STATE * i
+            t_g = gw[0, i] * tv + gw[1, i] * z[s + 1 + i]
+            t_g += gw[2, i] * dprm[j + S_DC, p] + gw[3, i] * dprm[j + S_EXTRA, p]
+            dz[s + 1 + i] = t_g
+            t_sum0 += dprm[j + S_B, p] * g[i] + prm[j + S_B] * t_g
+        t_D = (t_alpha + t_beta * sbg + beta * t_sum0) / rho if uses_rate else 0.0
+        t_sbg = 0.0
+        for i in range(n):
+            j = P_STATES + PER_STATE * i
+            dz[s + 1 + i] += gw[4, i] * t_D
+            t_sbg += dprm[j + S_B, p] * g[i] + prm[j + S_B] * dz[s + 1 + i]
+        if mode == QUASI_STATIC:
+            dz[s] = (t_spring - t_sbg - dz[0] * t_den) / den
+        elif mode == INERTIAL:
+            dz[s] = t_x
+            dz[s + n + 1] = tk * (vlp - v) - k * tv
+        else:
+            dz[s] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rhs(rate, deriv, uses_rate, mode, n, N, P, z, vlp, prm, dprm, dz, g, gw):
+    """dz/dt of the state and, when P > 0, of its P sensitivity directions."""
+    D = _rates(rate, uses_rate, mode, n, z, vlp, prm, dz, g)
+    if P > 0:
+        _tangents(rate, deriv, uses_rate, mode, n, N, P, z, vlp, prm, dprm, D, dz, g, gw)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -308,14 +504,16 @@ def _solve(LU, piv, b, N):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _norm(N, n, mode, err, y, ynew, rtol, atol):
-    """RMS of err over the error weights (module docstring)."""
+def _norm(M, N, n, mode, err, y, ynew, rtol, atol):
+    """RMS of err over the error weights (module docstring) of the M components; a
+    sensitivity component (index >= N) is weighted as the state component it is of."""
     s = 0.0
     m = 0
-    for i in range(N):
-        if mode == IMPOSED and i == 0:
+    for i in range(M):
+        ib = i if i < N else (i - N) % N
+        if mode == IMPOSED and ib == 0:
             continue
-        sk = rtol if i <= n else atol + rtol * max(abs(y[i]), abs(ynew[i]))
+        sk = rtol if ib <= n else atol + rtol * max(abs(y[i]), abs(ynew[i]))
         e = err[i] / sk
         s += e * e
         m += 1
@@ -344,19 +542,54 @@ def _record(mode, n, y, vlp, prm, k, out_mu, out_lnv, out_th, out_f):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _initial_step(rate, uses_rate, mode, n, N, y, vlp, prm, rtol, atol, hmax, f0, y1, f1, g):
+def _record_tangents(mode, n, N, P, z, vlp, prm, dprm, k, out_dmu, out_df):
+    """d mu/dq and d f/dq (f: the spring force, NaN for an imposed velocity) of the P
+    directions at sample k, from the sensitivities in z[N:] (the tangent of
+    :func:`_friction` and of f = mu + eta v)."""
+    a = prm[P_A]
+    if mode != IMPOSED:
+        lnv = z[0]
+    elif vlp > 0.0:
+        lnv = math.log(vlp)
+    else:
+        lnv = -math.inf
+    for p in range(P):
+        s = N + p * N
+        tu = 0.0 if mode == IMPOSED else z[s]
+        t_mu = dprm[P_MU0, p] + a * (tu - dprm[P_LNV0, p])
+        if dprm[P_A, p] != 0.0:
+            t_mu += dprm[P_A, p] * (lnv - prm[P_LNV0])
+        for i in range(n):
+            j = P_STATES + PER_STATE * i
+            t_mu += dprm[j + S_B, p] * (z[1 + i] + prm[j + S_C])
+            t_mu += prm[j + S_B] * (z[s + 1 + i] + dprm[j + S_C, p])
+        out_dmu[p, k] = t_mu
+        if mode == INERTIAL:
+            out_df[p, k] = z[s + n + 1]
+        elif mode == IMPOSED:
+            out_df[p, k] = math.nan
+        else:
+            v = math.exp(lnv)
+            out_df[p, k] = t_mu + dprm[P_ETA, p] * v + prm[P_ETA] * v * tu
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _initial_step(
+    rate, deriv, uses_rate, mode, n, N, P, M, y, vlp, prm, dprm, rtol, atol, hmax, f0, y1, f1,
+    g, gw,
+):  # fmt: skip
     """Starting step (Hairer, Norsett & Wanner, Solving ODEs I, II.4) for order 4."""
-    _rates(rate, uses_rate, mode, n, y, vlp, prm, f0, g)
-    d0 = _norm(N, n, mode, y, y, y, rtol, atol)
-    d1 = _norm(N, n, mode, f0, y, y, rtol, atol)
+    _rhs(rate, deriv, uses_rate, mode, n, N, P, y, vlp, prm, dprm, f0, g, gw)
+    d0 = _norm(M, N, n, mode, y, y, y, rtol, atol)
+    d1 = _norm(M, N, n, mode, f0, y, y, rtol, atol)
     h0 = 1e-06 if d0 < 1e-05 or d1 < 1e-05 else 0.01 * d0 / d1
     h0 = min(h0, hmax)
-    for i in range(N):
+    for i in range(M):
         y1[i] = y[i] + h0 * f0[i]
-    _rates(rate, uses_rate, mode, n, y1, vlp, prm, f1, g)
-    for i in range(N):
+    _rhs(rate, deriv, uses_rate, mode, n, N, P, y1, vlp, prm, dprm, f1, g, gw)
+    for i in range(M):
         f1[i] -= f0[i]
-    d2 = _norm(N, n, mode, f1, y, y, rtol, atol) / h0
+    d2 = _norm(M, N, n, mode, f1, y, y, rtol, atol) / h0
     big = max(d1, d2)
     h1 = max(1e-06, h0 * 0.001) if big <= 1e-15 else (0.01 / big) ** 0.2
     return min(100.0 * h0, h1, hmax)
@@ -364,8 +597,8 @@ def _initial_step(rate, uses_rate, mode, n, N, y, vlp, prm, rtol, atol, hmax, f0
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _rodas_step(
-    rate, uses_rate, mode, n, N, y, v, prm, hh, jacobian_ok, J, E, piv, fy, ytmp, f1, g, K,
-    ynew, rtol, atol,
+    rate, deriv, uses_rate, mode, n, N, P, M, y, v, prm, dprm, hh, jacobian_ok, J, E, piv, fy,
+    ytmp, f1, g, gw, K, ynew, rtol, atol,
 ):  # fmt: skip
     """One RODAS4 attempt of size hh from y: stages in K[0..5], the solution in ynew.
 
@@ -375,35 +608,35 @@ def _rodas_step(
     """
     evals = 0
     if not jacobian_ok:
-        _rates(rate, uses_rate, mode, n, y, v, prm, fy, g)
+        _rhs(rate, deriv, uses_rate, mode, n, N, P, y, v, prm, dprm, fy, g, gw)
         first = 1 if mode == IMPOSED else 0  # ln v is not a variable then
-        for j in range(first, N):
+        for j in range(first, M):
             yj = y[j]
-            for i in range(N):
+            for i in range(M):
                 ytmp[i] = y[i]
             d = _FD_STEP_FORWARD * max(1.0, abs(yj))
             ytmp[j] = yj + d
-            _rates(rate, uses_rate, mode, n, ytmp, v, prm, f1, g)
+            _rhs(rate, deriv, uses_rate, mode, n, N, P, ytmp, v, prm, dprm, f1, g, gw)
             dd = (yj + d) - yj
-            for i in range(N):
+            for i in range(M):
                 J[i, j] = (f1[i] - fy[i]) / dd
         if first == 1:
-            for i in range(N):
+            for i in range(M):
                 J[i, 0] = 0.0
-        evals += 1 + N - first
+        evals += 1 + M - first
     fac = 1.0 / (hh * _GAMMA)
-    for i in range(N):
-        for j in range(N):
+    for i in range(M):
+        for j in range(M):
             E[i, j] = -J[i, j]
         E[i, i] += fac
-    if not _lu(E, piv, N):
+    if not _lu(E, piv, M):
         return math.inf, evals
     ih = 1.0 / hh
-    for i in range(N):
+    for i in range(M):
         K[0, i] = fy[i]
-    _solve(E, piv, K[0], N)
+    _solve(E, piv, K[0], M)
     for st in range(1, 6):
-        for i in range(N):
+        for i in range(M):
             acc = y[i] if st < 5 else ytmp[i]
             if st < 5:
                 for j in range(st):
@@ -411,19 +644,19 @@ def _rodas_step(
             else:
                 acc += K[4, i]  # stage 6 at Y5 + k5 (stiffly accurate)
             ytmp[i] = acc
-        _rates(rate, uses_rate, mode, n, ytmp, v, prm, K[st], g)
-        for i in range(N):
+        _rhs(rate, deriv, uses_rate, mode, n, N, P, ytmp, v, prm, dprm, K[st], g, gw)
+        for i in range(M):
             acc = 0.0
             for j in range(st):
                 acc += _ROS_C[st, j] * K[j, i]
             K[st, i] += ih * acc
-        _solve(E, piv, K[st], N)
+        _solve(E, piv, K[st], M)
     evals += 5
-    for i in range(N):
+    for i in range(M):
         ynew[i] = ytmp[i] + K[5, i]
         if not math.isfinite(ynew[i]):
             return math.inf, evals
-    return _norm(N, n, mode, K[5], y, ynew, rtol, atol), evals
+    return _norm(M, N, n, mode, K[5], y, ynew, rtol, atol), evals
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -439,7 +672,10 @@ def _rodas_dense(s, N, y, ynew, K, out):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _dop853_step(rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, ystiff, g, rtol, atol):
+def _dop853_step(
+    rate, deriv, uses_rate, mode, n, N, P, M, y, v, prm, dprm, hh, KD, ynew, ytmp, ystiff, g, gw,
+    rtol, atol,
+):  # fmt: skip
     """One DOP853 attempt of size hh from y, KD[0] = f(y) given (first same as last).
 
     Stages in KD[0..11], KD[12] = f(ynew), the solution in ynew, the stage-12 point in
@@ -447,13 +683,13 @@ def _dop853_step(rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, yst
     3rd-order estimates combined, as in scipy's DOP853; inf if not finite).
     """
     for st in range(1, 12):
-        for i in range(N):
+        for i in range(M):
             acc = 0.0
             for j in range(st):
                 acc += _DOP_A[st, j] * KD[j, i]
             ytmp[i] = y[i] + hh * acc
-        _rates(rate, uses_rate, mode, n, ytmp, v, prm, KD[st], g)
-    for i in range(N):
+        _rhs(rate, deriv, uses_rate, mode, n, N, P, ytmp, v, prm, dprm, KD[st], g, gw)
+    for i in range(M):
         ystiff[i] = ytmp[i]
         acc = 0.0
         for j in range(12):
@@ -461,14 +697,15 @@ def _dop853_step(rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, yst
         ynew[i] = y[i] + hh * acc
         if not math.isfinite(ynew[i]):
             return math.inf
-    _rates(rate, uses_rate, mode, n, ynew, v, prm, KD[12], g)
+    _rhs(rate, deriv, uses_rate, mode, n, N, P, ynew, v, prm, dprm, KD[12], g, gw)
     e5 = 0.0
     e3 = 0.0
     m = 0
-    for i in range(N):
-        if mode == IMPOSED and i == 0:
+    for i in range(M):
+        ib = i if i < N else (i - N) % N
+        if mode == IMPOSED and ib == 0:
             continue
-        sk = rtol if i <= n else atol + rtol * max(abs(y[i]), abs(ynew[i]))
+        sk = rtol if ib <= n else atol + rtol * max(abs(y[i]), abs(ynew[i]))
         a5 = 0.0
         a3 = 0.0
         for j in range(13):
@@ -484,16 +721,18 @@ def _dop853_step(rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, yst
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _dop853_dense_setup(rate, uses_rate, mode, n, N, y, ynew, v, prm, hh, KD, F, ytmp, g):
+def _dop853_dense_setup(
+    rate, deriv, uses_rate, mode, n, N, P, M, y, ynew, v, prm, dprm, hh, KD, F, ytmp, g, gw
+):  # fmt: skip
     """The three extra stages and the coefficients F (7, N) of DOP853's 7th-order output."""
     for st in range(13, 16):
-        for i in range(N):
+        for i in range(M):
             acc = 0.0
             for j in range(st):
                 acc += _DOP_A[st, j] * KD[j, i]
             ytmp[i] = y[i] + hh * acc
-        _rates(rate, uses_rate, mode, n, ytmp, v, prm, KD[st], g)
-    for i in range(N):
+        _rhs(rate, deriv, uses_rate, mode, n, N, P, ytmp, v, prm, dprm, KD[st], g, gw)
+    for i in range(M):
         dy = ynew[i] - y[i]
         F[0, i] = dy
         F[1, i] = hh * KD[0, i] - dy
@@ -518,6 +757,7 @@ def _dop853_dense(x, N, y, F, out):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def integrate_one(
     rate,
+    deriv,
     uses_rate,
     mode,
     n,
@@ -542,6 +782,11 @@ def integrate_one(
     J,
     E,
     piv,
+    P,
+    dprm,
+    out_dmu,
+    out_df,
+    gw,
 ):
     """Integrate one parameter set over the drive; samples at times ``ts`` (sorted, in
     [edges[0], edges[-1]]). Fills the out_* rows and ``counters``; returns the status.
@@ -555,12 +800,22 @@ def integrate_one(
     array arguments of the inlined helpers cost atomic increments and decrements on every
     right-hand side (measured: 3x the whole step).
 
+    Sensitivities (``P`` > 0): ``y0`` holds the state and then S(0) = dy(0)/dq for
+    each of the P directions (N values each), ``dprm`` (parameters, P) the derivatives
+    of the parameter row along them; the augmented system (:func:`_tangents`) is
+    integrated with the same steps and error control (the sensitivities weighted as
+    the state components they belong to), and ``out_dmu``, ``out_df`` (P, samples)
+    receive d mu/dq and d f/dq. ``deriv``: address of the law's partial-derivative
+    cfunc, 0 for the fallback (:func:`_partial`). The work arrays are then sized for
+    M = N (1 + P) components; ``gw`` (5, >= n).
+
     Why it is one long function: it is the compiled inner loop (segment by segment, step
     by step, with the switch between the two methods and the dense output), and the
     per-step state stays in registers only while it is in one numba frame; the pieces
     that are separable (the stages, the error norm, the Jacobian) are helpers already.
     """
     N = n + 2 if mode == INERTIAL else n + 1
+    M = N * (1 + P)
     y = work[0]
     ynew = work[1]
     ytmp = work[2]
@@ -569,13 +824,15 @@ def integrate_one(
     g = work[5]
     ystiff = work[6]
     yout = work[7]
-    for i in range(N):
+    for i in range(M):
         y[i] = y0[i]
     ns = ts.size
     isample = 0
     t = edges[0]
     while isample < ns and ts[isample] <= t:
         _record(mode, n, y, vlp[0], prm, isample, out_mu, out_lnv, out_th, out_f)
+        if P > 0:
+            _record_tangents(mode, n, N, P, y, vlp[0], prm, dprm, isample, out_dmu, out_df)
         isample += 1
     steps = 0
     rejected = 0
@@ -601,8 +858,9 @@ def integrate_one(
         if span <= 0.0:
             continue
         h_guess = _initial_step(
-            rate, uses_rate, mode, n, N, y, v, prm, rtol, atol, span, fy, ytmp, f1, g
-        )
+            rate, deriv, uses_rate, mode, n, N, P, M, y, v, prm, dprm, rtol, atol, span, fy,
+            ytmp, f1, g, gw,
+        )  # fmt: skip
         evals += 2
         h = h_guess if h <= 0.0 else min(h, h_guess * 100.0, span)
         bad = 0
@@ -635,19 +893,19 @@ def integrate_one(
             hh = t_end - t if last else h
             if explicit:
                 if not fsal_ok:
-                    _rates(rate, uses_rate, mode, n, y, v, prm, KD[0], g)
+                    _rhs(rate, deriv, uses_rate, mode, n, N, P, y, v, prm, dprm, KD[0], g, gw)
                     evals += 1
                     fsal_ok = True
                 err = _dop853_step(
-                    rate, uses_rate, mode, n, N, y, v, prm, hh, KD, ynew, ytmp, ystiff, g,
-                    rtol_dop, atol_dop,
+                    rate, deriv, uses_rate, mode, n, N, P, M, y, v, prm, dprm, hh, KD, ynew,
+                    ytmp, ystiff, g, gw, rtol_dop, atol_dop,
                 )  # fmt: skip
                 evals += 12
                 exponent = -0.125
             else:
                 err, e = _rodas_step(
-                    rate, uses_rate, mode, n, N, y, v, prm, hh, jacobian_ok, J, E, piv, fy,
-                    ytmp, f1, g, K, ynew, rtol, atol,
+                    rate, deriv, uses_rate, mode, n, N, P, M, y, v, prm, dprm, hh, jacobian_ok,
+                    J, E, piv, fy, ytmp, f1, g, gw, K, ynew, rtol, atol,
                 )  # fmt: skip
                 evals += e
                 jacobian_ok = True
@@ -671,22 +929,27 @@ def integrate_one(
                 # samples in (t, t_new]: continuous output of the step
                 if isample < ns and ts[isample] <= t_new and explicit:
                     _dop853_dense_setup(
-                        rate, uses_rate, mode, n, N, y, ynew, v, prm, hh, KD, F, ytmp, g
-                    )
+                        rate, deriv, uses_rate, mode, n, N, P, M, y, ynew, v, prm, dprm, hh, KD,
+                        F, ytmp, g, gw,
+                    )  # fmt: skip
                     evals += 3
                 while isample < ns and ts[isample] <= t_new:
                     s = min((ts[isample] - t) / hh, 1.0)
                     if explicit:
-                        _dop853_dense(s, N, y, F, yout)
+                        _dop853_dense(s, M, y, F, yout)
                     else:
-                        _rodas_dense(s, N, y, ynew, K, yout)
+                        _rodas_dense(s, M, y, ynew, K, yout)
                     _record(mode, n, yout, v, prm, isample, out_mu, out_lnv, out_th, out_f)
+                    if P > 0:
+                        _record_tangents(
+                            mode, n, N, P, yout, v, prm, dprm, isample, out_dmu, out_df
+                        )
                     isample += 1
                 if explicit:
                     # stiffness test (Hairer's DOP853): h lambda from two stages at t + h
                     num = 0.0
                     den = 0.0
-                    for i in range(N):
+                    for i in range(M):
                         num += (KD[12, i] - KD[11, i]) ** 2
                         den += (ynew[i] - ystiff[i]) ** 2
                     if den > 0.0 and hh * math.sqrt(num / den) > _DOP_STIFF:
@@ -700,15 +963,15 @@ def integrate_one(
                         calm_count += 1
                         if calm_count >= _CALM_STEPS:
                             stiff_count = 0
-                    for i in range(N):
+                    for i in range(M):
                         KD[0, i] = KD[12, i]
                 elif method == METHOD_AUTO:
                     # back to DOP853 once its stability would not limit this step size:
                     # h ||J||_inf (a bound of the spectral radius) well inside its region
                     norm_j = 0.0
-                    for i in range(N):
+                    for i in range(M):
                         row = 0.0
-                        for j in range(N):
+                        for j in range(M):
                             row += abs(J[i, j])
                         norm_j = max(norm_j, row)
                     if hh * norm_j < 0.5 * _DOP_STIFF:
@@ -720,7 +983,7 @@ def integrate_one(
                             calm_count = 0
                     else:
                         calm_count = 0
-                for i in range(N):
+                for i in range(M):
                     y[i] = ynew[i]
                 jacobian_ok = False
                 t = t_new
@@ -736,6 +999,10 @@ def integrate_one(
         # samples at the very end (rounding of the last edge)
         while isample < ns:
             _record(mode, n, y, vlp[nseg - 1], prm, isample, out_mu, out_lnv, out_th, out_f)
+            if P > 0:
+                _record_tangents(
+                    mode, n, N, P, y, vlp[nseg - 1], prm, dprm, isample, out_dmu, out_df
+                )
             isample += 1
     else:
         while isample < ns:
@@ -744,6 +1011,9 @@ def integrate_one(
             for i in range(n):
                 out_th[i, isample] = math.nan
             out_f[isample] = math.nan
+            for p in range(P):
+                out_dmu[p, isample] = math.nan
+                out_df[p, isample] = math.nan
             isample += 1
     counters[C_STATUS] = status
     counters[C_STEPS] = steps
@@ -752,6 +1022,103 @@ def integrate_one(
     counters[C_FORCED] = n_forced
     counters[C_SWITCHES] = switches
     return status
+
+
+@njit(cache=True, error_model="numpy")
+def _batch(
+    rate, deriv, uses_rate, imposed, n, params, y0, edges, vlp, ts, rtol, atol, max_steps, method,
+    out_mu, out_lnv, out_th, out_f, counters, P, dprm, out_dmu, out_df,
+):  # fmt: skip
+    """The loop over parameter sets of both entry points (work arrays allocated once)."""
+    size = (n + 2) * (1 + P)
+    work = np.zeros((8, size))
+    K = np.zeros((6, size))
+    KD = np.zeros((16, size))
+    F = np.zeros((7, size))
+    J = np.zeros((size, size))
+    E = np.zeros((size, size))
+    piv = np.zeros(size, np.int64)
+    gw = np.zeros((5, max(n, 1)))
+    for r in range(params.shape[0]):
+        prm = params[r]
+        if imposed:
+            mode = IMPOSED
+        elif prm[P_MASS] > 0.0:
+            mode = INERTIAL
+        else:
+            mode = QUASI_STATIC
+        integrate_one(
+            rate, deriv, uses_rate, mode, n, prm, y0[r], edges, vlp, ts, rtol, atol, max_steps,
+            method, out_mu[r], out_lnv[r], out_th[r], out_f[r], counters[r], work, K, KD, F, J,
+            E, piv, P, dprm[min(r, dprm.shape[0] - 1)], out_dmu[min(r, out_dmu.shape[0] - 1)],
+            out_df[min(r, out_df.shape[0] - 1)], gw,
+        )  # fmt: skip
+
+
+@njit(
+    types.void(
+        types.int64,
+        types.int64,
+        types.boolean,
+        types.boolean,
+        types.int64,
+        types.float64[:, ::1],
+        types.float64[:, ::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.int64,
+        types.int64,
+        types.float64[:, ::1],
+        types.float64[:, ::1],
+        types.float64[:, :, ::1],
+        types.float64[:, ::1],
+        types.int64[:, ::1],
+        types.float64[:, :, ::1],
+        types.float64[:, :, ::1],
+        types.float64[:, :, ::1],
+    ),
+    cache=True,
+    error_model="numpy",
+)
+def integrate_batch_sensitivities(
+    rate,
+    deriv,
+    uses_rate,
+    imposed,
+    n,
+    params,
+    y0,
+    edges,
+    vlp,
+    ts,
+    rtol,
+    atol,
+    max_steps,
+    method,
+    out_mu,
+    out_lnv,
+    out_th,
+    out_f,
+    counters,
+    dprm,
+    out_dmu,
+    out_df,
+):
+    """:func:`integrate_batch` with the forward sensitivities of P directions.
+
+    ``deriv``: address of the law's partial-derivative cfunc (0: the fallback of
+    :func:`_partial`); ``y0`` (sets, N (1 + P)): the state and S(0) per direction;
+    ``dprm`` (sets, parameters, P): the derivatives of each row along the directions;
+    ``out_dmu``, ``out_df`` (sets, P, samples): d mu/dq and d f/dq. Every row must have
+    the mode of the first (all with mass or none): N is the same for all.
+    """
+    _batch(
+        rate, deriv, uses_rate, imposed, n, params, y0, edges, vlp, ts, rtol, atol, max_steps,
+        method, out_mu, out_lnv, out_th, out_f, counters, dprm.shape[2], dprm, out_dmu, out_df,
+    )  # fmt: skip
 
 
 @njit(
@@ -808,46 +1175,10 @@ def integrate_batch(
     quasi-static otherwise. Outputs have one row per set (``out_th``: (sets, n, samples),
     ln theta; ``out_lnv``: ln v; ``out_f``: spring force over normal stress).
     """
-    size = n + 2
-    work = np.zeros((8, size))
-    K = np.zeros((6, size))
-    KD = np.zeros((16, size))
-    F = np.zeros((7, size))
-    J = np.zeros((size, size))
-    E = np.zeros((size, size))
-    piv = np.zeros(size, np.int64)
-    for r in range(params.shape[0]):
-        prm = params[r]
-        if imposed:
-            mode = IMPOSED
-        elif prm[P_MASS] > 0.0:
-            mode = INERTIAL
-        else:
-            mode = QUASI_STATIC
-        integrate_one(
-            rate,
-            uses_rate,
-            mode,
-            n,
-            prm,
-            y0[r],
-            edges,
-            vlp,
-            ts,
-            rtol,
-            atol,
-            max_steps,
-            method,
-            out_mu[r],
-            out_lnv[r],
-            out_th[r],
-            out_f[r],
-            counters[r],
-            work,
-            K,
-            KD,
-            F,
-            J,
-            E,
-            piv,
-        )
+    # the same compiled loop as the sensitivities' (one specialisation: compiled once),
+    # with no direction (P = dprm.shape[2] = 0)
+    integrate_batch_sensitivities(
+        rate, 0, uses_rate, imposed, n, params, y0, edges, vlp, ts, rtol, atol, max_steps,
+        method, out_mu, out_lnv, out_th, out_f, counters, np.zeros((1, 1, 0)),
+        np.zeros((1, 0, 1)), np.zeros((1, 0, 1)),
+    )  # fmt: skip
