@@ -328,9 +328,7 @@ def _guess(problem: Problem, ls: _LeastSquares):
     x = []
     for c in ls.coords:
         lo, hi = c.spec.search_range
-        value = guess.get(c.spec.name)
-        if value is None:
-            value = c.spec.default if c.spec.default is not None else problem.value_of(c.spec.name)
+        value = guess.get(c.spec.name, c.spec.default)
         if value is None or not math.isfinite(value) or (c.spec.scale == "log" and value <= 0):
             value = math.sqrt(lo * hi) if c.spec.scale == "log" else 0.5 * (lo + hi)
         blo, bhi = c.spec.bounds
