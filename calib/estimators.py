@@ -282,6 +282,10 @@ def fit_least_squares(
     )
 
 
+#: evaluations per fitted parameter (+1) a local fit with the exact Jacobian may take
+MAX_EVALUATIONS = 40
+
+
 def _bounds(c) -> tuple[float, float]:
     """A coordinate's bounds in its sampled scale."""
     lo, hi = c.spec.bounds
@@ -301,7 +305,15 @@ def _fit_from(ls: _LeastSquares, x0, rel: bool):
     for c, v in zip(ls.coords, x0, strict=True):
         lo, hi = _bounds(c)
         params.add(c.name, value=float(np.clip(v, lo, hi)), min=lo, max=hi)
-    jac = {"Dfun": ls.jacobian} if ls.exact else {}
+    # with the exact Jacobian a fit took 5 to 21 evaluations (measured); one that crawls
+    # into a degenerate corner (Dc -> 1e-10 m, a ~ b -> 0: measured from a grid node on a
+    # step down, 0.08 s per evaluation there) is stopped at MAX_EVALUATIONS per parameter
+    # instead of MINPACK's 2000 (1000 s)
+    jac = (
+        {"Dfun": ls.jacobian, "max_nfev": MAX_EVALUATIONS * (len(ls.coords) + 1)}
+        if ls.exact
+        else {}
+    )
     return lmfit.minimize(ls.residual, params, method="leastsq", scale_covar=rel, **jac)
 
 
