@@ -251,6 +251,7 @@ def _observables(experiment, staging: _Staging, settings: FitSettings | None = N
             rows=plan.rows,
             displacement=plan.displacement,
         )
+        windows = [replace(w, sigma_n=plan.sigma_n.get(w.number, math.nan)) for w in windows]
         main = windows
         if len(windows) > 1:
             main = record_windows(
@@ -509,7 +510,30 @@ class _Run:
             write_columns(self.out / record_name(i), cols)
         if self.stop_start_curves:
             write_columns(self.out / "stop_start_fit.csv", self.stop_start_curves)
-        atomic_write_text(self.out / SUMMARY_NAME, self.result().to_json())
+        result = self.result()
+        if self.steps:
+            atomic_write_text(self.out / STEPS_NAME, steps_csv(result))
+        atomic_write_text(self.out / SUMMARY_NAME, result.to_json())
+
+
+#: the table of every fitted step and law (:meth:`FitResult.step_table`)
+STEPS_NAME = "steps.csv"
+
+
+def steps_csv(result: FitResult) -> str:
+    """``steps.csv``: :data:`calib.results.STEP_COLUMNS`, a row per fitted step and law
+    (SI; floats at full precision, ``nan`` where there is none; text quoted as CSV)."""
+    import csv
+    import io
+
+    from calib.results import STEP_COLUMNS
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(STEP_COLUMNS)
+    for row in result.step_table():
+        writer.writerow([repr(float(v)) if isinstance(v, float) else v for v in row.values()])
+    return buf.getvalue()
 
 
 def fit(
@@ -874,11 +898,16 @@ def _step_table(run: _Run, data: _Data, problems: dict[str, Problem]) -> list[St
     entries += [(w, "simulation") for w in singles if not any(data.step_windows)]
     rows = []
     for w, stage in entries:
-        per_law = {}
+        per_law, k, k_fitted = {}, {}, {}
         for key, problem in problems.items():
             est = run.estimates.get(key)
             fit = est.stages.get(stage) if est is not None else None
-            if fit is None or w.kind == "hold":
+            if fit is None:
+                continue
+            stiffness = _step_stiffness(problem, fit)
+            if stiffness is not None:
+                k[key], k_fitted[key] = stiffness
+            if w.kind == "hold":
                 continue
             dep = _velocity_dependence(problem.law, fit, w.v_init, w.v_after)
             if dep is not None:
@@ -893,9 +922,32 @@ def _step_table(run: _Run, data: _Data, problems: dict[str, Problem]) -> list[St
                 float(w.t_change),
                 float(w.duration),
                 per_law,
+                stage=stage,
+                number=int(w.number),
+                first_row=int(w.first_row),
+                end_row=int(w.first_row + w.n),
+                sigma_n=float(w.sigma_n),
+                k=k,
+                k_fitted=k_fitted,
             )
         )
     return rows
+
+
+def _step_stiffness(problem: Problem, fit: StageFit) -> tuple[ValueWithError, bool] | None:
+    """The k of a step's fit (1/m) with its error, and whether it was fitted; else the
+    k it was given (``--fix``, or a file header with its stated error); None when the
+    law has no k."""
+    if "k" in fit.parameters:
+        est = fit.parameters["k"]
+        return ValueWithError(float(est.value), float(est.stderr)), True
+    if "k" in problem.fixed:
+        return ValueWithError(float(problem.fixed["k"]), math.nan), False
+    header = problem.header.get("k")
+    if header is None:
+        return None
+    err = math.nan if header.error is None else float(header.error)
+    return ValueWithError(float(header.value), err), False
 
 
 def _velocity_dependence(law, fit: StageFit, v1: float, v2: float) -> ValueWithError | None:

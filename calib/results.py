@@ -274,6 +274,14 @@ class StepRecord:
     (mu_ss(v_after) - mu_ss(v_before)) / ln(v_after / v_before), which is a - b for the
     aging and slip laws with one state variable (a - b - b2 with two), with its standard
     error from the fit's covariance; a hold has none.
+
+    ``stage`` is the key of that stage ('' in files written before it was kept: then
+    ``window``, or 'simulation' for a record of one step). ``number`` is what
+    ``calib fit --steps`` takes (0 when unknown), ``first_row`` and ``end_row`` (exclusive)
+    the record's rows (0-based) of the fit window, as ``calib extract`` gives them (-1
+    when unknown); ``sigma_n`` the normal stress before the change (Pa, NaN without that
+    column). ``k`` is, per law, the stiffness of the fit (1/m) with its error, and
+    ``k_fitted`` whether it was fitted (else given: a header or ``--fix``).
     """
 
     path: str
@@ -284,6 +292,52 @@ class StepRecord:
     t_change: float
     duration: float
     a_minus_b: dict[str, ValueWithError] = field(default_factory=dict)
+    stage: str = ""
+    number: int = 0
+    first_row: int = -1
+    end_row: int = -1
+    sigma_n: float = math.nan
+    k: dict[str, ValueWithError] = field(default_factory=dict)
+    k_fitted: dict[str, bool] = field(default_factory=dict)
+
+
+#: the columns of ``steps.csv`` (:meth:`FitResult.step_table`), as xlook's data_table
+#: has them: rows are the fit window's (0-based, end exclusive), SI units
+STEP_COLUMNS = (
+    "step", "first_row", "end_row", "t", "v_before", "v_after", "sigma_n", "kind", "law",
+    "mu0", "sigma_mu0", "a", "sigma_a", "b", "sigma_b", "Dc", "sigma_Dc",
+    "a_minus_b", "sigma_a_minus_b", "k", "sigma_k", "k_fitted", "trend", "sigma_trend",
+    "chi2", "n", "path", "window",
+)  # fmt: skip
+
+
+def _step_row(step: StepRecord, law: str, fit: StageFit) -> dict[str, Any]:
+    """One row of :meth:`FitResult.step_table`."""
+    row: dict[str, Any] = {
+        "step": step.number,
+        "first_row": step.first_row,
+        "end_row": step.end_row,
+        "t": step.t_change,
+        "v_before": step.v_before,
+        "v_after": step.v_after,
+        "sigma_n": step.sigma_n,
+        "kind": step.kind,
+        "law": law,
+    }
+    for name in ("mu0", "a", "b", "Dc", "trend"):
+        est = fit.parameters.get(name)
+        row[name] = math.nan if est is None else est.value
+        row[f"sigma_{name}"] = math.nan if est is None else est.stderr
+    dep = step.a_minus_b.get(law)
+    row["a_minus_b"] = math.nan if dep is None else dep.value
+    row["sigma_a_minus_b"] = math.nan if dep is None else dep.err
+    k = step.k.get(law)
+    row["k"] = math.nan if k is None else k.value
+    row["sigma_k"] = math.nan if k is None else k.err
+    fitted = step.k_fitted.get(law)
+    row["k_fitted"] = "" if fitted is None else ("fitted" if fitted else "given")
+    row |= {"chi2": fit.chi2, "n": fit.n_points, "path": step.path, "window": step.window}
+    return {c: row[c] for c in STEP_COLUMNS}
 
 
 @dataclass(frozen=True)
@@ -521,6 +575,22 @@ class FitResult:
 
     def replace(self, **changes) -> FitResult:
         return dataclasses.replace(self, **changes)
+
+    def step_table(self) -> list[dict[str, Any]]:
+        """One row per fitted step (or hold) and law, with :data:`STEP_COLUMNS` (what
+        ``steps.csv`` holds): each from the step's own least-squares fit in
+        ``estimates.<law>``; NaN where a law has no such parameter (or a hold no a - b)."""
+        out = []
+        for step in self.steps:
+            stage = step.stage or step.window
+            for law in self.laws:
+                est = self.estimates.get(law)
+                fit = None if est is None else est.stages.get(stage)
+                if fit is None and not step.stage and est is not None:
+                    fit = est.stages.get("simulation") if len(self.steps) == 1 else None
+                if fit is not None:
+                    out.append(_step_row(step, law, fit))
+        return out
 
     def summary(self) -> str:
         """The text summary ``calib fit`` prints."""

@@ -1004,6 +1004,8 @@ class FitPlan:
     fittable: tuple[int, ...]
     skipped: tuple[tuple[int, str], ...]
     displacement: np.ndarray | None = None  # without the resets; None: the record's
+    #: step number -> normal stress before the change, Pa (NaN without that column)
+    sigma_n: dict = field(default_factory=dict)
 
     def steps(self, requested):
         """The steps to fit: those requested, or for 'all' the ones that can be fitted
@@ -1025,4 +1027,5 @@ def fit_plan(record, *, window=None) -> FitPlan:
     numbered = [s for s in run.steps if s.number is not None]
     rows = {s.number: (s.window[0], s.window[2]) for s in numbered if s.window_rule != "none"}
     skipped = tuple((s.number, s.reason) for s in numbered if not s.fittable)
-    return FitPlan(run.history, rows, run.fittable_numbers(), skipped, run.displacement)
+    sigma_n = {s.number: float(s.sigma_n) for s in numbered}
+    return FitPlan(run.history, rows, run.fittable_numbers(), skipped, run.displacement, sigma_n)

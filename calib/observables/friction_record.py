@@ -121,6 +121,11 @@ class FrictionRecordWindow(Observable):
     t_offset: float = 0.0
     #: the record's row (0-based) of the window's first sample
     first_row: int = 0
+    #: the change's number, what ``calib fit --steps`` takes (0: the whole record)
+    number: int = 0
+    #: normal stress before the change, Pa, as the run's segmentation gives it
+    #: (:mod:`calib.io.runs`; NaN when the record has no normal-stress column)
+    sigma_n: float = math.nan
 
     name: ClassVar[str] = "friction_record"
     label: ClassVar[str] = "friction record"
@@ -419,6 +424,7 @@ def record_windows(
             replace(
                 window,
                 kind=segs[i].kind,
+                number=int(n),
                 v_after=0.0 if hold else float(v1),
                 t_change=float(segs[i].t_change),
                 duration=float(
