@@ -568,6 +568,8 @@ class StepDependence:
     value: np.ndarray
     err: np.ndarray
     colour: str
+    #: normal stress before each step, Pa (NaN where the record has none)
+    sigma_n: np.ndarray | None = None
 
 
 #: markers of the laws in the a - b figure, in the order they are drawn
@@ -594,30 +596,64 @@ def velocity_dependence_figure(laws: Mapping[str, StepDependence]) -> Figure:
         fig = _new_figure()
         ax = fig.add_subplot()
         centre = (len(laws) - 1) / 2
-        for i, (key, dep) in enumerate(laws.items()):
-            ax.errorbar(
-                dep.v_after * VELOCITY_SCALE * DODGE ** (i - centre),
-                dep.value,
-                yerr=dep.err,
-                linestyle="none",
-                marker=LAW_MARKERS[i % len(LAW_MARKERS)],
-                color=dep.colour,
-                label=f"law {key}",
-                zorder=3,
-            )
-        low, high = ax.get_ylim()
-        if low - (high - low) < 0.0 < high + (high - low):
-            # a - b = 0 (velocity neutral), when it is near the points; far from them it
-            # would squeeze them into a line
-            ax.axhline(0.0, color=OKABE_ITO["black"], linewidth=0.8)
+        xs = [dep.v_after * VELOCITY_SCALE * DODGE ** (i - centre) for i, dep in
+              enumerate(laws.values())]  # fmt: skip
+        _dependence_points(ax, laws, xs)
         ax.set_xscale("log")
         _plain_log_labels(ax.xaxis)
-        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
         ax.set_xlabel(f"velocity after the step [{VELOCITY_UNIT}]")
-        ax.set_ylabel(r"$a - b$")
         ax.set_title("Velocity dependence of steady friction")
-        ax.legend()
     return fig
+
+
+def normal_stress_dependence_figure(laws: Mapping[str, StepDependence]) -> Figure:
+    """a - b of each velocity step against the normal stress before it (MPa, linear x),
+    error bars; the laws' markers at one stress are spread by 1 % of the largest stress."""
+    with report_style():
+        fig = _new_figure()
+        ax = fig.add_subplot()
+        centre = (len(laws) - 1) / 2
+        top = max(
+            float(np.nanmax(np.abs(d.sigma_n))) for d in laws.values() if d.sigma_n is not None
+        )
+        xs = [
+            (np.full(d.value.shape, np.nan) if d.sigma_n is None else d.sigma_n / 1e6)
+            + 0.01 * top / 1e6 * (i - centre)
+            for i, d in enumerate(laws.values())
+        ]
+        _dependence_points(ax, laws, xs)
+        # at one stress, the scatter of its measurement must not fill the axis
+        lo, hi = (float(f(np.concatenate(xs))) for f in (np.nanmin, np.nanmax))
+        span = max(hi - lo, 0.2 * top / 1e6)
+        ax.set_xlim((lo + hi) / 2 - 0.6 * span, (lo + hi) / 2 + 0.6 * span)
+        ax.ticklabel_format(axis="x", useOffset=False)
+        ax.set_xlabel("normal stress before the step [MPa]")
+        ax.set_title("a − b against normal stress")
+    return fig
+
+
+def _dependence_points(ax, laws: Mapping[str, StepDependence], xs) -> None:
+    """The a - b points of each law at ``xs`` (one array per law), the line a - b = 0
+    when it lies within one data range of the points, the y label and the legend."""
+    for i, ((key, dep), x) in enumerate(zip(laws.items(), xs, strict=True)):
+        ax.errorbar(
+            x,
+            dep.value,
+            yerr=dep.err,
+            linestyle="none",
+            marker=LAW_MARKERS[i % len(LAW_MARKERS)],
+            color=dep.colour,
+            label=f"law {key}",
+            zorder=3,
+        )
+    low, high = ax.get_ylim()
+    if low - (high - low) < 0.0 < high + (high - low):
+        # a - b = 0 (velocity neutral), when it is near the points; far from them it
+        # would squeeze them into a line
+        ax.axhline(0.0, color=OKABE_ITO["black"], linewidth=0.8)
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    ax.set_ylabel(r"$a - b$")
+    ax.legend()
 
 
 @dataclass(frozen=True)

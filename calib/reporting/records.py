@@ -47,8 +47,8 @@ def record_section(b: Builder) -> Section | None:
         )
     if steps:
         blocks.append(_steps_table(b, steps))
-        block = _dependence_figure(b, steps)
-        blocks += [block] if block else []
+        for block in (_dependence_figure(b, steps), _stress_figure(b, steps)):
+            blocks += [block] if block else []
     if holds:
         blocks.append(_holds_table(b, holds))
         block = _healing_figure(b, holds)
@@ -234,17 +234,39 @@ def _healing_figure(b: Builder, holds):
     )
 
 
-def _dependence_figure(b: Builder, steps):
+def _dependences(b: Builder, steps) -> dict[str, figures.StepDependence]:
+    """Per law, a - b of the steps that have one, with their velocity and normal stress."""
     laws: dict[str, figures.StepDependence] = {}
     for key in b.laws:
         points = [
-            (s.v_after, s.a_minus_b[key].value, s.a_minus_b[key].err)
+            (s.v_after, s.a_minus_b[key].value, s.a_minus_b[key].err, s.sigma_n)
             for s in steps
             if key in s.a_minus_b
         ]
         if points:
-            v, value, err = (np.asarray(c, float) for c in zip(*points, strict=True))
-            laws[key] = figures.StepDependence(v, value, err, b.colours[key])
+            v, value, err, sn = (np.asarray(c, float) for c in zip(*points, strict=True))
+            laws[key] = figures.StepDependence(v, value, err, b.colours[key], sn)
+    return laws
+
+
+def _stress_figure(b: Builder, steps):
+    """a - b against the normal stress before each step, when the record has one."""
+    laws = _dependences(b, steps)
+    if not any(d.sigma_n is not None and np.isfinite(d.sigma_n).any() for d in laws.values()):
+        return None
+    return b.figure(
+        "normal_stress_dependence",
+        "a − b against the normal stress of each step",
+        "a − b of each velocity step (table above) against the normal stress before the "
+        "step [MPa], as calib extract measures it; one marker per law, bars: ± the "
+        "standard error; the laws' markers at one stress are spread by 1 % of the largest "
+        "stress so that they do not hide each other.",
+        lambda: figures.normal_stress_dependence_figure(laws),
+    )
+
+
+def _dependence_figure(b: Builder, steps):
+    laws = _dependences(b, steps)
     if not laws:
         return None
     return b.figure(

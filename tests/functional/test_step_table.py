@@ -1,6 +1,7 @@
 """``calib fit RUN --steps all`` writes steps.csv: a row per fitted step and law with the
 columns of xlook's data_table, the numbers of summary.json (both written by the fit),
-and the step numbers and fit-window rows of ``calib extract --json``.
+and the step numbers and fit-window rows of ``calib extract --json``; the report plots
+a - b against normal stress.
 
 The record is made by an independent simulator (scipy Radau, tests/functional/
 aging_radau.py): three velocity steps at a normal stress of 10 MPa, written as lab text
@@ -87,6 +88,9 @@ def test_steps_csv_matches_summary_and_extract(record, tmp_path, capsys):
         assert math.isnan(_num(row["sigma_k"])) and math.isnan(_num(row["trend"]))
         # and the step's own fit finds the truth
         assert abs(dep["value"] - (TRUTH["a"] - TRUTH["b"])) < 4 * dep["err"]
+    # the report draws a - b against normal stress beside a - b against velocity
+    assert (out / "figures" / "normal_stress_dependence.png").is_file()
+    assert (out / "figures" / "velocity_dependence.png").is_file()
     # the result read back gives the same table
     table = FitResult.read(out).step_table()
     assert [str(r["step"]) for r in table] == [r["step"] for r in rows]
