@@ -119,3 +119,36 @@ def test_a_summary_written_before_the_step_columns_still_reads(tmp_path):
     (row,) = back.step_table()
     assert row["chi2"] == 10.0 and row["n"] == 12 and row["a_minus_b"] == -0.003
     assert row["k_fitted"] == "" and math.isnan(row["k"])
+
+
+@pytest.mark.timeout(900)
+def test_steps_csv_of_a_whole_run_at_two_normal_stresses(tmp_path, capsys):
+    """A whole lab run (tests/functional/whole_run.py: loading, resets, sampling changes,
+    holds, steps at 75 then 100 MPa): steps.csv has a row for each step calib extract
+    marks fittable, with its number, window rows and normal stress."""
+    from whole_run import whole_run, write_run
+
+    short = whole_run(seed=5, slow_rows=3000)
+    keep = short.sigma_n > 0
+    first, last = int(np.argmax(keep)), short.t.size - int(np.argmax(keep[::-1]))
+    path = tmp_path / "run.txt"
+    write_run(path, short, slice(first, last))
+    assert main(["extract", str(path), "--json", "--window", "20um,40um"]) == 0
+    extracted = {s["number"]: s for s in json.loads(capsys.readouterr().out)["steps"]
+                 if s["number"] is not None}  # fmt: skip
+    out = tmp_path / "out"
+    argv = ["fit", str(path), "--model", "slip", "--steps", "all", "--fix", "k=0.004/um",
+            "--window", "20um,40um", "--no-posterior", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    capsys.readouterr()
+    with open(out / "steps.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    fittable = [n for n, s in extracted.items() if s["fittable"]]
+    assert [int(r["step"]) for r in rows] == fittable and len(fittable) >= 6
+    for r in rows:
+        s = extracted[int(r["step"])]
+        assert [int(r["first_row"]), int(r["end_row"])] == s["window_rows"]
+        assert _num(r["sigma_n"]) == pytest.approx(s["sigma_n"])
+    stresses = sorted({round(_num(r["sigma_n"]) / 1e6) for r in rows})
+    assert stresses == [75, 100]
+    assert (out / "figures" / "normal_stress_dependence.png").is_file()
