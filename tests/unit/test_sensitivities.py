@@ -161,7 +161,7 @@ def test_the_laws_partial_derivatives_match_differences_of_their_rates(key, rng)
             x = args[which]
             h = 1e-3 * (abs(x) if which < 3 else 1.0)
 
-            def at(d, which=which):
+            def at(d, which=which, args=args):
                 moved = list(args)
                 moved[which] += d
                 return rate(*moved)
