@@ -166,6 +166,7 @@ def test_importance_sampling_agrees_with_nested_sampling_on_a_record(tmp_path, r
     from calib.bayes import nested_sampling
     from calib.fitting import header_values
     from calib.io import load_experiment
+    from calib.io.runs import fit_plan
     from calib.laws import get_law
     from calib.observables.friction_record import record_windows
     from calib.problem import Problem
@@ -178,7 +179,16 @@ def test_importance_sampling_agrees_with_nested_sampling_on_a_record(tmp_path, r
     assert imp.evidence.method == "importance sampling" and imp.converged
     experiment = load_experiment([path])
     law = get_law("aging")
-    (window,) = record_windows(experiment.friction_records[0])
+    record = experiment.friction_records[0]
+    # the window the fit itself fitted: the run's steady-state window of the step
+    plan = fit_plan(record)
+    (window,) = record_windows(
+        record,
+        steps=plan.steps("all"),
+        history=plan.history,
+        rows=plan.rows,
+        displacement=plan.displacement,
+    )
     problem = Problem(law, (window,), header_values(law, experiment, []))
     assert problem.n_data == window.n
     ns = nested_sampling(problem, problem.prior, rng=np.random.default_rng(1), n_live=200)
